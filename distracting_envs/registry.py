@@ -1,0 +1,99 @@
+"""The ID grammar of every registered environment, built from the task, difficulty and door tables.
+
+``DCS/{domain}-{task}-clean-v0``,
+``DCS/{domain}-{task}-{static|dynamic}-{easy|medium|hard}-v0`` (all three distractions) and
+``DCS/{domain}-{task}-{static|dynamic}-{background|camera|color}-{easy|medium|hard}-v0`` (one distraction);
+``Robosuite/door-{panda|jaco}-{clean|color-lighting|color-lighting-camera}[-pixels]-v0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import gymnasium as gym
+
+from distracting_envs.dcs.difficulty import DIFFICULTIES
+from distracting_envs.dcs.tasks import TASKS
+from distracting_envs.robosuite.settings import DOOR_SETTINGS, ROBOTS
+
+DCS_ENTRY_POINT = "distracting_envs.dcs.env:DistractingControlEnv"
+DOOR_ENTRY_POINT = "distracting_envs.robosuite.door:RobosuiteDoorEnv"
+
+#: Distraction types, in the suite's wrapper order (inner to outer).
+DISTRACTION_TYPES = ("background", "camera", "color")
+MODES = ("static", "dynamic")
+
+
+@dataclasses.dataclass(frozen=True)
+class RegisteredEnv:
+    """One registered ID and the constructor kwargs it stands for."""
+
+    id: str
+    entry_point: str
+    kwargs: dict[str, Any]
+    #: The family the ID belongs to ("dcs" or "robosuite"), e.g. for configs.
+    family: str
+
+
+def dcs_envs() -> list[RegisteredEnv]:
+    """Every DCS ID (150) with its kwargs, in a stable order."""
+    entries = []
+    for task in TASKS.values():
+        base = {"domain": task.domain, "task": task.task}
+
+        def add(suffix: str, **kwargs: Any) -> None:
+            entries.append(
+                RegisteredEnv(f"DCS/{task.name}-{suffix}-v0", DCS_ENTRY_POINT, {**base, **kwargs}, family="dcs")
+            )
+
+        add("clean", distractions=())
+        for mode in MODES:
+            for difficulty in DIFFICULTIES:
+                add(f"{mode}-{difficulty}", distractions=DISTRACTION_TYPES, difficulty=difficulty, dynamic=mode == "dynamic")
+            for kind in DISTRACTION_TYPES:
+                for difficulty in DIFFICULTIES:
+                    add(f"{mode}-{kind}-{difficulty}", distractions=(kind,), difficulty=difficulty, dynamic=mode == "dynamic")
+    return entries
+
+
+def door_envs() -> list[RegisteredEnv]:
+    """Every Robosuite door ID (12) with its kwargs."""
+    entries = []
+    for arm, robot in ROBOTS.items():
+        for setting in DOOR_SETTINGS.values():
+            for pixels_only in (False, True):
+                suffix = "-pixels" if pixels_only else ""
+                entries.append(
+                    RegisteredEnv(
+                        f"Robosuite/door-{arm}-{setting.name}{suffix}-v0",
+                        DOOR_ENTRY_POINT,
+                        {
+                            "robot": robot,
+                            "randomize_color_lighting": setting.color_lighting,
+                            "randomize_camera": setting.camera,
+                            "pixels_only": pixels_only,
+                        },
+                        family="robosuite",
+                    )
+                )
+    return entries
+
+
+def all_envs() -> list[RegisteredEnv]:
+    """Every ID this package registers."""
+    return dcs_envs() + door_envs()
+
+
+def list_ids() -> list[str]:
+    """Every ID this package registers, DCS first."""
+    return [entry.id for entry in all_envs()]
+
+
+def register_all() -> None:
+    """Register every ID with Gymnasium (idempotent: IDs already registered are left alone)."""
+    for entry in all_envs():
+        if entry.id in gym.registry:
+            continue
+        # No max_episode_steps: the envs end their own episodes with truncated=True (one source of truth).
+        gym.register(id=entry.id, entry_point=entry.entry_point, kwargs=dict(entry.kwargs))
