@@ -1,0 +1,388 @@
+"""``DistractingControlEnv``: a Gymnasium env over dm_control with the suite's distractions, and a dm_env twin.
+
+The distractions are the dm_env wrappers of :mod:`background`, :mod:`camera` and :mod:`color`, composed in the suite's
+order (inner to outer: background, camera, color). The Gymnasium env steps that same wrapped dm_env environment
+``action_repeat`` times per agent step (so the distractions advance once per physics control step, as in the suite),
+uploads the skybox once and renders once per agent step.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any, SupportsFloat
+
+import cv2
+import dm_env
+import gymnasium as gym
+import numpy as np
+from dm_control import suite
+
+from distracting_envs.dcs import difficulty as difficulty_table
+from distracting_envs.dcs.background import SUITE_TEXTURE_SIZE, BackgroundDistraction
+from distracting_envs.dcs.background_sources import ProceduralVideoSource, VideoSource, default_video_source
+from distracting_envs.dcs.camera import CameraDistraction
+from distracting_envs.dcs.color import ColorDistraction
+from distracting_envs.dcs.tasks import (
+    EPISODE_PHYSICS_STEPS,
+    TASKS,
+    UNLIMITED_QUADRANT_DOMAINS,
+    default_action_repeat,
+    ground_plane_alpha,
+)
+from distracting_envs.dcs.videos import canonical_split, select_videos
+from distracting_envs.dcs.wrapper import DistractionWrapper
+
+DISTRACTION_TYPES = ("background", "camera", "color")
+RENDER_QUALITIES = ("default", "fast")
+
+
+def _check_distractions(distractions: Sequence[str], difficulty: str | None) -> tuple[str, ...]:
+    if isinstance(distractions, str):
+        distractions = (distractions,)
+    unknown = [d for d in distractions if d not in DISTRACTION_TYPES]
+    if unknown:
+        raise ValueError(f"Unknown distraction(s) {unknown}; expected any of {', '.join(DISTRACTION_TYPES)}.")
+    if distractions and difficulty is None:
+        raise ValueError("A difficulty ('easy', 'medium' or 'hard') is needed when distractions are enabled.")
+    # Keep the suite's wrapper order whatever order the caller used.
+    return tuple(d for d in DISTRACTION_TYPES if d in distractions)
+
+
+def _load_suite(domain: str, task: str) -> dm_env.Environment:
+    if (domain, task) not in suite.ALL_TASKS:
+        known = ", ".join(f"{d}-{t}" for d, t in suite.ALL_TASKS)
+        raise ValueError(f"Unknown dm_control task {domain}-{task}; available: {known}.")
+    # No dm_control time limit: episode length is counted by the caller (DCS tasks run 1000 control steps).
+    return suite.load(domain, task, task_kwargs={"time_limit": float("inf")})
+
+
+def _background_videos(
+    source: VideoSource, split: str, background_videos: Sequence[str] | int | None, difficulty: str
+) -> list[str]:
+    names = source.names(split)
+    if background_videos is None:
+        return select_videos(names, difficulty_table.num_videos(difficulty))
+    if isinstance(background_videos, int) and not isinstance(background_videos, bool):
+        return select_videos(names, background_videos)
+    if isinstance(background_videos, str) or not isinstance(background_videos, Sequence) or not background_videos:
+        raise ValueError(
+            f"background_videos must be None, a count, or a non-empty list of video names; got {background_videos!r}."
+        )
+    videos = list(background_videos)
+    if isinstance(source, ProceduralVideoSource):
+        valid = set(source.names("train")) | set(source.names("validation"))
+        unknown = [v for v in videos if v not in valid]
+        if unknown:
+            raise ValueError(
+                f"background_videos {unknown} are not built-in procedural videos (e.g. 'procedural-train-00'); "
+                "to use DAVIS videos by name, set background_dataset_path or $DCS_DAVIS_PATH."
+            )
+    return videos
+
+
+def build_distraction_wrappers(
+    env: dm_env.Environment,
+    domain: str,
+    distractions: Sequence[str],
+    difficulty: str | None,
+    dynamic: bool,
+    camera_id: int = 0,
+    split: str = "train",
+    background_dataset_path: str | os.PathLike | None = None,
+    background_videos: Sequence[str] | int | None = None,
+    background_texture_size: int = SUITE_TEXTURE_SIZE,
+) -> dm_env.Environment:
+    """Wrap a dm_control environment in the requested distraction wrappers, in the suite's order.
+
+    :param env: a dm_control ``Environment``.
+    :param domain: its domain (ground-plane alpha and camera quadrant depend on it).
+    :param distractions: any of ``"background"``, ``"camera"``, ``"color"``.
+    :param difficulty: ``"easy"``, ``"medium"`` or ``"hard"``.
+    :param dynamic: distractions change every control step (True) or once per episode (False).
+    :param camera_id: the rendered camera, moved by the camera distraction.
+    :param split: ``"train"`` or ``"validation"`` video list.
+    :param background_dataset_path: DAVIS ``JPEGImages/480p`` folder (default ``$DCS_DAVIS_PATH``, else built-in).
+    :param background_videos: explicit video names, or how many of the split's first videos (default: difficulty's).
+    :param background_texture_size: side of the skybox image (the suite: 800).
+    :return: the outermost wrapper.
+    """
+    distractions = _check_distractions(distractions, difficulty)
+    split = canonical_split(split)
+    if "background" in distractions:
+        if isinstance(background_videos, (list, tuple)):
+            required = list(background_videos)
+        else:
+            from distracting_envs.dcs.videos import DAVIS_SPLITS
+
+            required = select_videos(
+                DAVIS_SPLITS[split],
+                background_videos if background_videos is not None else difficulty_table.num_videos(difficulty),
+            )
+        source = default_video_source(background_dataset_path, required)
+        videos = _background_videos(source, split, background_videos, difficulty)
+        env = DistractionWrapper(
+            env,
+            BackgroundDistraction(source, videos, dynamic, ground_plane_alpha(domain), background_texture_size),
+        )
+    if "camera" in distractions:
+        settings = difficulty_table.camera_settings(difficulty, dynamic)
+        env = DistractionWrapper(
+            env, CameraDistraction(settings, camera_id, limit_to_upper_quadrant=domain not in UNLIMITED_QUADRANT_DOMAINS)
+        )
+    if "color" in distractions:
+        env = DistractionWrapper(env, ColorDistraction(difficulty_table.color_settings(difficulty, dynamic)))
+    return env
+
+
+def iter_distractions(env: dm_env.Environment) -> list[Any]:
+    """The distractions of a wrapper stack, outermost first."""
+    found = []
+    while isinstance(env, DistractionWrapper):
+        found.append(env.distraction)
+        env = env._env
+    return found
+
+
+def make_dm_env(
+    domain: str,
+    task: str,
+    distractions: Sequence[str] = DISTRACTION_TYPES,
+    difficulty: str | None = "medium",
+    dynamic: bool = False,
+    *,
+    pixels: bool = True,
+    height: int = 84,
+    width: int = 84,
+    camera_id: int | None = None,
+    seed: int | None = None,
+    **distraction_kwargs: Any,
+) -> dm_env.Environment:
+    """A dm_env environment of any dm_control suite task with the suite's distractions, for dm_env-based code.
+
+    Rendering happens at every control step (dm_control's pixel wrapper), as in the original suite; use the
+    Gymnasium :class:`DistractingControlEnv` for the faster path with action repeat.
+
+    :param domain: dm_control domain, e.g. ``"cheetah"``.
+    :param task: dm_control task, e.g. ``"run"``.
+    :param distractions: any of ``"background"``, ``"camera"``, ``"color"``.
+    :param difficulty: ``"easy"``, ``"medium"`` or ``"hard"``.
+    :param dynamic: distractions change every control step.
+    :param pixels: add dm_control's pixel wrapper (observation ``"pixels"`` only).
+    :param height: rendered height.
+    :param width: rendered width.
+    :param camera_id: rendered camera (default: the suite's, 0).
+    :param seed: seeds the task and every distraction.
+    :param distraction_kwargs: ``split``, ``background_dataset_path``, ``background_videos``,
+        ``background_texture_size`` (see :func:`build_distraction_wrappers`).
+    """
+    from dm_control.suite.wrappers import pixels as pixel_wrapper
+
+    camera_id = TASKS[f"{domain}-{task}"].camera_id if camera_id is None and f"{domain}-{task}" in TASKS else camera_id or 0
+    base = _load_suite(domain, task)
+    rng = np.random.default_rng(seed)
+    base.task.random.seed(int(rng.integers(2**31 - 1)))
+    env = build_distraction_wrappers(base, domain, distractions, difficulty, dynamic, camera_id, **distraction_kwargs)
+    for distraction in iter_distractions(env):
+        distraction.random = np.random.RandomState(int(rng.integers(2**31 - 1)))
+    if pixels:
+        env = pixel_wrapper.Wrapper(
+            env, pixels_only=True, render_kwargs={"height": height, "width": width, "camera_id": camera_id}
+        )
+    return env
+
+
+class DistractingControlEnv(gym.Env):
+    """A dm_control task from pixels under the Distracting Control Suite's distractions.
+
+    Observations are ``Box(0, 255, (height, width, 3), uint8)`` frames: rendered at ``render_height × render_width``
+    (dm_control's 240×320 by default, as in CoRe) and resized with area interpolation, or rendered directly at the
+    output size when the render size is ``None``. One render per agent step; the action is repeated
+    ``action_repeat`` times and the rewards summed. Episodes last ``episode_length`` physics control steps and end
+    with ``truncated=True`` (``terminated`` only if a task itself terminates).
+
+    :param domain: dm_control domain.
+    :param task: dm_control task.
+    :param distractions: any of ``"background"``, ``"camera"``, ``"color"``; empty for the clean task.
+    :param difficulty: ``"easy"``, ``"medium"`` or ``"hard"`` (needed with distractions).
+    :param dynamic: distractions change every control step (True) or are drawn once per episode (False).
+    :param height: observation height.
+    :param width: observation width.
+    :param render_height: rendered height before resizing (``None``: render at ``height``).
+    :param render_width: rendered width before resizing (``None``: render at ``width``).
+    :param render_quality: ``"default"`` keeps the model's shadows and 4× multisampling (what the suite and CoRe
+        rendered); ``"fast"`` turns both off (several times faster on a software renderer, different pixels).
+    :param action_repeat: physics control steps per agent step (default: the paper's value for the task, else 1).
+    :param episode_length: physics control steps per episode (the suite: 1000).
+    :param camera_id: rendered camera (default: the task table's, 0).
+    :param split: background video list, ``"train"`` or ``"validation"``.
+    :param background_dataset_path: DAVIS ``JPEGImages/480p`` folder (default ``$DCS_DAVIS_PATH``; if neither is set,
+        the built-in procedural videos are used and a warning says so).
+    :param background_videos: explicit video names, or a count of the split's first videos (default: the
+        difficulty's count: easy 4, medium 8, hard all).
+    :param background_texture_size: side of the skybox image uploaded per frame; the suite uploads 800×800.
+    :param render_mode: ``"rgb_array"`` (``render()`` returns the latest full-size frame) or ``None``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        domain: str,
+        task: str,
+        distractions: Sequence[str] = (),
+        difficulty: str | None = None,
+        dynamic: bool = False,
+        *,
+        height: int = 100,
+        width: int = 100,
+        render_height: int | None = 240,
+        render_width: int | None = 320,
+        render_quality: str = "default",
+        action_repeat: int | None = None,
+        episode_length: int = EPISODE_PHYSICS_STEPS,
+        camera_id: int | None = None,
+        split: str = "train",
+        background_dataset_path: str | os.PathLike | None = None,
+        background_videos: Sequence[str] | int | None = None,
+        background_texture_size: int = SUITE_TEXTURE_SIZE,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}.")
+        if render_quality not in RENDER_QUALITIES:
+            raise ValueError(f"render_quality must be one of {RENDER_QUALITIES}, got {render_quality!r}.")
+        for name, value in (("height", height), ("width", width), ("episode_length", episode_length)):
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}.")
+        if action_repeat is None:
+            action_repeat = default_action_repeat(domain, task)
+        if not isinstance(action_repeat, int) or action_repeat < 1:
+            raise ValueError(f"action_repeat must be a positive int, got {action_repeat!r}.")
+        self.domain, self.task_name = domain, task
+        self.distractions = _check_distractions(distractions, difficulty)
+        self.difficulty, self.dynamic, self.split = difficulty, bool(dynamic), canonical_split(split)
+        self.height, self.width = height, width
+        self.render_height = render_height or height
+        self.render_width = render_width or width
+        self.render_quality = render_quality
+        self.action_repeat = action_repeat
+        self.episode_length = episode_length
+        key = f"{domain}-{task}"
+        self.camera_id = camera_id if camera_id is not None else (TASKS[key].camera_id if key in TASKS else 0)
+        self.render_mode = render_mode
+
+        self._base = _load_suite(domain, task)
+        self.physics = self._base.physics
+        self._configure_rendering()
+        self._dm_env = build_distraction_wrappers(
+            self._base,
+            domain,
+            self.distractions,
+            difficulty,
+            self.dynamic,
+            self.camera_id,
+            split=self.split,
+            background_dataset_path=background_dataset_path,
+            background_videos=background_videos,
+            background_texture_size=background_texture_size,
+        )
+        self._distractions = {d.name: d for d in iter_distractions(self._dm_env)}
+        background = self._distractions.get("background")
+        if background is not None:
+            background.defer_upload = True  # upload once per agent step, just before the render
+
+        spec = self._base.action_spec()
+        self.action_space = gym.spaces.Box(
+            low=spec.minimum.astype(np.float32), high=spec.maximum.astype(np.float32), dtype=np.float32
+        )
+        self.observation_space = gym.spaces.Box(0, 255, (height, width, 3), dtype=np.uint8)
+        self.metadata = {
+            **self.metadata,
+            "render_fps": round(1.0 / (self._base.control_timestep() * action_repeat)),
+        }
+        self._frame: np.ndarray | None = None
+        self._physics_steps = 0
+        self._closed = False
+
+    # -- construction helpers -------------------------------------------------------------------------------------
+
+    def _configure_rendering(self) -> None:
+        quality = self.physics.model.vis.quality
+        global_ = self.physics.model.vis.global_
+        # Read when the GL contexts are created, i.e. at the first render: set them now.
+        global_.offwidth = max(global_.offwidth, self.render_width)
+        global_.offheight = max(global_.offheight, self.render_height)
+        if self.render_quality == "fast":
+            quality.shadowsize = 0
+            quality.offsamples = 0
+
+    # -- Gymnasium API --------------------------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        # One seed per random stream, all drawn from the env's generator: the same reset seed fixes physics, task and
+        # every distraction; later unseeded resets continue the same generator, so episodes differ but reproduce.
+        task_seed, *distraction_seeds = self.np_random.integers(0, 2**31 - 1, size=1 + len(DISTRACTION_TYPES))
+        self._base.task.random.seed(int(task_seed))
+        for kind, kind_seed in zip(DISTRACTION_TYPES, distraction_seeds):
+            if kind in self._distractions:
+                self._distractions[kind].random = np.random.RandomState(int(kind_seed))
+        self._dm_env.reset()
+        self._physics_steps = 0
+        return self._observe(), self._info()
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict]:
+        action = np.asarray(action, dtype=np.float64)
+        reward = 0.0
+        time_step = None
+        for _ in range(self.action_repeat):
+            time_step = self._dm_env.step(action)
+            reward += time_step.reward or 0.0
+            self._physics_steps += 1
+            if time_step.last() or self._physics_steps >= self.episode_length:
+                break
+        terminated = bool(time_step.last() and time_step.discount == 0.0)
+        truncated = not terminated and (time_step.last() or self._physics_steps >= self.episode_length)
+        return self._observe(), reward, terminated, bool(truncated), self._info()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        if self._frame is None:
+            self._observe()
+        return self._frame.copy()
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self.physics.free()
+
+    # -- internals ------------------------------------------------------------------------------------------------
+
+    def _observe(self) -> np.ndarray:
+        background = self._distractions.get("background")
+        if background is not None:
+            background.sync(self.physics)
+        frame = self.physics.render(self.render_height, self.render_width, camera_id=self.camera_id)
+        self._frame = frame
+        if frame.shape[:2] == (self.height, self.width):
+            return frame.copy()
+        return cv2.resize(frame, (self.width, self.height), interpolation=cv2.INTER_AREA)
+
+    def _info(self) -> dict[str, Any]:
+        info: dict[str, Any] = {"physics_steps": self._physics_steps}
+        for distraction in self._distractions.values():
+            info.update(distraction.state())
+        return info
+
+
+def make_dcs_env(domain: str, task: str, **kwargs: Any) -> DistractingControlEnv:
+    """The Gymnasium env for any dm_control suite task, e.g. ``make_dcs_env("hopper", "hop", distractions=...)``.
+
+    The background distraction needs the model's texture 0 to be the skybox (true of the standard suite domains
+    built on ``common/skybox.xml``, but not of fish, whose texture 0 is its grid); the camera distraction needs a
+    fixed or trackcom camera. Keyword arguments are those of :class:`DistractingControlEnv`.
+    """
+    return DistractingControlEnv(domain, task, **kwargs)
