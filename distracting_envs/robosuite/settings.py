@@ -34,3 +34,32 @@ DOOR_SETTINGS: dict[str, DoorSetting] = {
 
 #: Agent steps per episode (20 Hz control, 500 steps; CoRe appendix A).
 DOOR_HORIZON = 500
+
+#: The camera the observation is rendered from (CoRe: ``camera_names: frontview``).
+DOOR_CAMERA = "frontview"
+
+#: Side of the square rendered frame, in pixels (CoRe appendix A: 256x256).
+DOOR_RENDER_SIZE = 256
+
+#: The default crop of a 256x256 upright frame, as (top, left, height, width): the 128x128 centre of CoRe's 144x144 crop
+#: box (upright rows 40:184, cols 32:176, ``robosuite-door.md`` section 3), i.e. rows 48:176 and cols 40:168. CoRe
+#: trained on random 128 crops inside that box; this is the box's centre crop. For other render sizes it is scaled.
+DOOR_CROP_BOX = (48, 40, 128, 128)
+
+#: Observation keys of the Dict variant.
+PIXELS_KEY = "pixels"
+PROPRIO_KEY = "proprio"
+
+#: robosuite observation keys concatenated, in this order, into the proprioceptive vector.
+#: ``"core"`` is robosuite <= 1.4's ``robot0_proprio-state``, which CoRe used (32-D Panda, 40-D Jaco); ``"full"`` is
+#: robosuite 1.5's (50-D Panda, 58-D Jaco: it adds joint positions, joint accelerations and the eef-site quaternion).
+PROPRIO_KEYS: dict[str, tuple[str, ...]] = {
+    "core": (
+        "robot0_joint_pos_cos", "robot0_joint_pos_sin", "robot0_joint_vel", "robot0_eef_pos", "robot0_eef_quat",
+        "robot0_gripper_qpos", "robot0_gripper_qvel",
+    ),
+    "full": (
+        "robot0_joint_pos", "robot0_joint_pos_cos", "robot0_joint_pos_sin", "robot0_joint_vel", "robot0_joint_acc",
+        "robot0_eef_pos", "robot0_eef_quat", "robot0_eef_quat_site", "robot0_gripper_qpos", "robot0_gripper_qvel",
+    ),
+}  # fmt: skip
