@@ -12,6 +12,7 @@ mujoco 3 API (robosuite 1.5.2's color modder is broken there, see ``robosuite-do
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -47,14 +48,17 @@ class StaticDistractions:
         self._rngs: dict[str, np.random.Generator] = {}
 
     def seed(self, seed_sequence: np.random.SeedSequence) -> None:
-        """Give every distraction a fresh generator, spawned from ``seed_sequence`` in a fixed name order.
+        """Give every distraction a fresh generator, a child of ``seed_sequence`` keyed by the distraction's name.
 
         :param seed_sequence: the root of the distraction streams.
         """
-        # Spawn by sorted name, so adding a distraction to a setting does not shift the others' streams.
-        names = sorted(self.distractions)
-        children = seed_sequence.spawn(len(names)) if names else []
-        self._rngs = {name: np.random.default_rng(child) for name, child in zip(names, children)}
+        # Keyed by name, not by position, so adding a distraction to a setting does not shift the others' streams.
+        self._rngs = {
+            name: np.random.default_rng(
+                np.random.SeedSequence(seed_sequence.entropy, spawn_key=(*seed_sequence.spawn_key, zlib.crc32(name.encode())))
+            )
+            for name in self.distractions
+        }
 
     def sample(self) -> tuple[int, ...]:
         """Sample every distraction; return the texture ids to re-upload."""
