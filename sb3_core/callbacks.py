@@ -1,0 +1,230 @@
+"""Callbacks ``sb3_core.train`` adds to every run: CSV logs, a timing breakdown and resumable checkpoints.
+
+They are plain SB3 callbacks, usable without rl_zoo3::
+
+    model.learn(n, callback=[CSVLoggerCallback("run/progress.csv"), TimingCallback(),
+                             ResumableCheckpointCallback(10_000, "run")])
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.logger import CSVOutputFormat
+
+from sb3_core.zoo_checkpoint import prune_checkpoints, save_checkpoint
+
+
+class CSVLoggerCallback(BaseCallback):
+    """Add a CSV file to the model's logger, next to its other outputs (stdout, TensorBoard).
+
+    Every key the algorithm records (``train/*`` losses, ``time/*``, ``rollout/*``, ``eval/*``) becomes a column; SB3
+    rewrites the header when a key first appears. The file is flushed at each dump, so it survives a SIGKILL.
+
+    :param path: the CSV file, e.g. ``logs/coresac/ENV_1/progress.csv``.
+    """
+
+    def __init__(self, path: str | os.PathLike, verbose: int = 0):
+        super().__init__(verbose)
+        self.path = Path(path)
+        self._output: CSVOutputFormat | None = None
+
+    def _on_training_start(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        formats = self.model.logger.output_formats
+        if not any(isinstance(f, CSVOutputFormat) and Path(f.file.name) == self.path for f in formats):
+            self._output = CSVOutputFormat(str(self.path))
+            formats.append(self._output)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._output is not None:
+            self.model.logger.output_formats.remove(self._output)
+            self._output.close()
+            self._output = None
+
+
+class TimingCallback(BaseCallback):
+    """Log where wall time goes, cumulated since training started.
+
+    * ``time/env_s``: inside ``env.step`` (simulation, rendering, distractions);
+    * ``time/act_s``: the rest of data collection (policy forward, latent filtering, storing transitions);
+    * ``time/callbacks_s``: inside the ``timed_callbacks`` (evaluation, checkpoints), which run during collection;
+    * ``time/sample_s``: inside the replay buffer's ``sample``/``sample_sequences`` during ``train()``;
+    * ``time/update_s``: the rest of ``train()`` (forward, losses, backward, optimizer steps);
+    * ``time/env_ms_per_step`` and ``time/update_ms_per_grad_step``: per-unit costs.
+
+    The hooks wrap the env's ``step`` and the buffer's sampling methods on the instances, and only while they are
+    needed (the sampling hooks only during ``train()``), so saved models and pickled buffers never contain them.
+
+    :param timed_callbacks: callbacks whose ``on_step`` time is reported apart from ``act``.
+    """
+
+    _SAMPLE_METHODS = ("sample", "sample_sequences")
+
+    def __init__(self, timed_callbacks: list[BaseCallback] | None = None, verbose: int = 0):
+        super().__init__(verbose)
+        self.timed_callbacks = list(timed_callbacks or [])
+        self.totals = {"env": 0.0, "act": 0.0, "callbacks": 0.0, "sample": 0.0, "update": 0.0}
+        self._env_steps = 0
+        self._updates_at_start = 0
+        self._phase_start = 0.0
+        self._in_train = False
+        self._depth = dict.fromkeys(self.totals, 0)
+        self._patched_buffer: Any = None
+        self._env_at_phase = self._callbacks_at_phase = self._sample_at_phase = 0.0
+
+    # ---------------------------------------------------------------------------------------------- hooks
+    def _timed(self, key: str, method: Callable[..., Any]) -> Callable[..., Any]:
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            # Only the outermost call counts (sample() may call sample_sequences()).
+            self._depth[key] += 1
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                self._depth[key] -= 1
+                if self._depth[key] == 0:
+                    self.totals[key] += time.perf_counter() - start
+
+        return timed
+
+    def _on_training_start(self) -> None:
+        env = self.model.get_env()
+        if env is not None and "step" not in vars(env):
+            env.step = self._timed("env", env.step)  # type: ignore[method-assign]
+        for callback in self.timed_callbacks:
+            if "on_step" not in vars(callback):
+                callback.on_step = self._timed("callbacks", callback.on_step)  # type: ignore[method-assign]
+        self._updates_at_start = getattr(self.model, "_n_updates", 0)
+        self._phase_start = time.perf_counter()
+
+    def _on_rollout_start(self) -> None:
+        now = time.perf_counter()
+        if self._in_train:
+            # The time between the end of a rollout and the start of the next one is train().
+            self._unpatch_buffer()
+            self.totals["update"] += now - self._phase_start - self._sample_in_phase
+            self._in_train = False
+            self._record()
+        self._phase_start = now
+        self._env_at_phase = self.totals["env"]
+        self._callbacks_at_phase = self.totals["callbacks"]
+
+    def _on_step(self) -> bool:
+        self._env_steps += self.training_env.num_envs
+        return True
+
+    def _on_rollout_end(self) -> None:
+        now = time.perf_counter()
+        other = self.totals["env"] - self._env_at_phase + self.totals["callbacks"] - self._callbacks_at_phase
+        self.totals["act"] += now - self._phase_start - other
+        self._phase_start = now
+        self._in_train = True
+        self._sample_at_phase = self.totals["sample"]
+        self._patch_buffer()
+        self._record()
+
+    def _on_training_end(self) -> None:
+        self._unpatch_buffer()
+        env = self.model.get_env()
+        if env is not None and "step" in vars(env):
+            del env.step
+        for callback in self.timed_callbacks:
+            vars(callback).pop("on_step", None)
+        self._in_train = False
+
+    # ---------------------------------------------------------------------------------------------- helpers
+    @property
+    def _sample_in_phase(self) -> float:
+        return self.totals["sample"] - self._sample_at_phase
+
+    def _patch_buffer(self) -> None:
+        buffer = getattr(self.model, "replay_buffer", None)
+        if buffer is None or self._patched_buffer is not None:
+            return
+        for name in self._SAMPLE_METHODS:
+            if hasattr(buffer, name):
+                setattr(buffer, name, self._timed("sample", getattr(buffer, name)))
+        self._patched_buffer = buffer
+
+    def _unpatch_buffer(self) -> None:
+        buffer, self._patched_buffer = self._patched_buffer, None
+        if buffer is not None:
+            for name in self._SAMPLE_METHODS:
+                vars(buffer).pop(name, None)
+
+    def _record(self) -> None:
+        for key, value in self.totals.items():
+            self.logger.record(f"time/{key}_s", round(value, 3))
+        if self._env_steps:
+            self.logger.record("time/env_ms_per_step", round(1000 * self.totals["env"] / self._env_steps, 3))
+        updates = getattr(self.model, "_n_updates", 0) - self._updates_at_start
+        if updates:
+            self.logger.record("time/update_ms_per_grad_step", round(1000 * self.totals["update"] / updates, 3))
+
+
+class ResumableCheckpointCallback(BaseCallback):
+    """Save a complete, resumable checkpoint every ``save_freq`` calls (see :mod:`sb3_core.zoo_checkpoint`).
+
+    Resume with ``python -m sb3_core.train ... -i RUN/rl_model_{N}_steps.zip`` (or ``-i RUN`` for the newest).
+
+    :param save_freq: calls between checkpoints (agent steps // n_envs).
+    :param save_path: the run folder.
+    :param name_prefix: file name prefix (SB3's default ``rl_model``).
+    :param keep_replay_buffers: keep the replay buffers and RNG states of this many newest checkpoints.
+    """
+
+    def __init__(
+        self,
+        save_freq: int,
+        save_path: str | os.PathLike,
+        name_prefix: str = "rl_model",
+        keep_replay_buffers: int = 1,
+        verbose: int = 0,
+    ):
+        super().__init__(verbose)
+        self.save_freq = save_freq
+        self.save_path = Path(save_path)
+        self.name_prefix = name_prefix
+        self.keep_replay_buffers = keep_replay_buffers
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            start = time.perf_counter()
+            paths = save_checkpoint(self.model, self.save_path, self.name_prefix)
+            prune_checkpoints(self.save_path, self.keep_replay_buffers, self.name_prefix)
+            self.logger.record("time/checkpoint_s", round(time.perf_counter() - start, 3))
+            if self.verbose:
+                print(f"Saved resumable checkpoint {paths['model']} ({time.perf_counter() - start:.1f} s)")
+        return True
+
+
+def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike, up_to_step: int) -> int:
+    """Continue a resumed run's ``evaluations.npz``: copy the earlier run's evaluations up to the checkpoint.
+
+    :param eval_callback: the new run's callback (before training starts).
+    :param npz_path: the interrupted run's ``evaluations.npz``.
+    :param up_to_step: the checkpoint's step count; later evaluations (after the checkpoint) are dropped.
+    :return: the number of evaluations copied.
+    """
+    if not os.path.isfile(npz_path):
+        return 0
+    data = np.load(npz_path)
+    keep = data["timesteps"] <= up_to_step
+    eval_callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
+    eval_callback.evaluations_results = [list(r) for r in data["results"][keep]]
+    eval_callback.evaluations_length = [list(r) for r in data["ep_lengths"][keep]]
+    if "successes" in data:
+        eval_callback.evaluations_successes = [list(r) for r in data["successes"][keep]]
+    if eval_callback.evaluations_results:
+        eval_callback.best_mean_reward = float(max(np.mean(r) for r in eval_callback.evaluations_results))
+    return int(keep.sum())

@@ -1,0 +1,347 @@
+"""Load and check the packaged hyperparameter YAML (``zoo_configs/*.yml``) without rl_zoo3.
+
+Each YAML file maps a registered env ID to one entry in rl_zoo3's format. Keys fall in three groups:
+
+* keys rl_zoo3 consumes (``n_timesteps``, ``env_kwargs``, ``n_envs``, ``frame_stack``, ...);
+* protocol keys that ``sb3_core.train`` consumes and plain rl_zoo3 does not know (:data:`RUN_KEYS`):
+  ``eval_env_kwargs`` (merged over ``env_kwargs`` for the evaluation env), ``eval_freq``, ``n_eval_episodes`` and
+  ``save_freq`` (defaults for the CLI flags of the same meaning);
+* everything else: keyword arguments of the algorithm's constructor.
+
+Outside rl_zoo3::
+
+    from sb3_core import CoReSAC, load_hyperparams
+    from sb3_core.hyperparams import split_hyperparams
+
+    model_kwargs, run = split_hyperparams(load_hyperparams("DCS/cartpole-swingup-clean-v0"))
+    env = gym.make("DCS/cartpole-swingup-clean-v0", **run["env_kwargs"])
+    CoReSAC(env=env, **model_kwargs).learn(run["n_timesteps"])
+"""
+
+from __future__ import annotations
+
+import collections.abc
+import copy
+import difflib
+import importlib
+import inspect
+import os
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+#: Keys that rl_zoo3's ExperimentManager consumes itself (the rest go to the algorithm's constructor).
+ZOO_KEYS = frozenset(
+    {
+        "n_timesteps",
+        "n_envs",
+        "normalize",
+        "frame_stack",
+        "env_wrapper",
+        "vec_env_wrapper",
+        "callback",
+        "env_kwargs",
+        "monitor_kwargs",
+        "noise_type",
+        "noise_std",
+    }
+)
+
+#: Protocol keys consumed by ``sb3_core.train`` (see the module docstring).
+RUN_KEYS = frozenset({"eval_env_kwargs", "eval_freq", "n_eval_episodes", "save_freq"})
+
+#: Constructor arguments rl_zoo3 passes itself; a YAML entry must not set them.
+_MANAGED_ARGS = frozenset({"env", "tensorboard_log", "seed", "verbose", "device", "_init_setup_model"})
+
+#: Keys rl_zoo3 ``eval()``s when they are strings.
+_EVAL_KEYS = frozenset({"policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"})
+
+#: Keys rl_zoo3 turns into schedules (``lin_<float>`` strings or numbers).
+_SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf", "delta_std"})
+
+#: Algorithm name -> "module:Class". ``coresac`` is this package's; ``sac`` is the SB3 baseline.
+ALGORITHMS: dict[str, str] = {
+    "coresac": "sb3_core.core_sac:CoReSAC",
+    "sac": "stable_baselines3:SAC",
+}
+
+
+class ConfigError(ValueError):
+    """A configuration mistake the user can fix: the message is one line naming the key, ID or file."""
+
+
+def config_dir() -> Path:
+    """The folder that holds the packaged ``zoo_configs/*.yml``."""
+    import zoo_configs
+
+    return Path(zoo_configs.__file__).parent
+
+
+def resolve_conf_file(conf: str | os.PathLike | None, algo: str = "coresac") -> str:
+    """Turn a ``-conf`` value into a file path.
+
+    :param conf: ``None`` for the packaged ``{algo}.yml``; a bare name such as ``coresac-cpu`` for a packaged file;
+        any other value is returned unchanged (a path, or a Python module rl_zoo3 imports).
+    :param algo: the algorithm whose packaged config is the default.
+    :return: the path (or module name) rl_zoo3 should read.
+    """
+    if conf is None:
+        path = config_dir() / f"{algo}.yml"
+        if not path.is_file():
+            raise ConfigError(f"no packaged config for --algo {algo} (looked for {path}); pass -conf FILE")
+        return str(path)
+    conf = str(conf)
+    packaged = config_dir() / f"{conf}.yml"
+    if not os.path.exists(conf) and os.sep not in conf and packaged.is_file():
+        return str(packaged)
+    return conf
+
+
+def read_config(conf_file: str) -> dict[str, Any]:
+    """Read a whole YAML config (every env ID's entry).
+
+    :param conf_file: path of a ``.yml``/``.yaml`` file.
+    :return: the mapping env ID -> entry.
+    """
+    try:
+        with open(conf_file) as f:
+            config = yaml.safe_load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"config file {conf_file} not found") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"config file {conf_file} is not valid YAML: {' '.join(str(e).split())}") from None
+    if not isinstance(config, dict):
+        raise ConfigError(f"config file {conf_file} must map env IDs to hyperparameter entries")
+    return config
+
+
+def load_hyperparams(
+    env_id: str,
+    algo: str = "coresac",
+    conf_file: str | os.PathLike | None = None,
+    check: bool = True,
+) -> dict[str, Any]:
+    """The hyperparameter entry of one env ID, as rl_zoo3 would read it.
+
+    :param env_id: a registered ID, e.g. ``DCS/cheetah-run-dynamic-medium-v0``.
+    :param algo: ``coresac`` or ``sac``; picks the packaged file and the class the entry is checked against.
+    :param conf_file: another YAML file, or a packaged name such as ``coresac-cpu``; default ``zoo_configs/{algo}.yml``.
+    :param check: check every key and value type against the algorithm's constructor (imports the algorithm).
+    :return: a fresh copy of the entry.
+    :raises ConfigError: the ID has no entry, or a key or value is wrong.
+    """
+    path = resolve_conf_file(conf_file, algo)
+    config = read_config(path)
+    if env_id not in config:
+        close = difflib.get_close_matches(env_id, [str(k) for k in config], n=1)
+        hint = f"; did you mean {close[0]}?" if close else ""
+        raise ConfigError(f"no entry for env ID {env_id!r} in {path}{hint}")
+    entry = copy.deepcopy(config[env_id])
+    if not isinstance(entry, dict):
+        raise ConfigError(f"entry {env_id!r} in {path} must be a mapping of hyperparameters")
+    if check:
+        check_hyperparams(entry, algorithm_class(algo), where=f"{env_id} in {path}")
+    return entry
+
+
+def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split an entry into constructor kwargs and run settings, converting what rl_zoo3 would convert.
+
+    :param hyperparams: an entry from :func:`load_hyperparams`.
+    :return: ``(model_kwargs, run)``; ``run`` holds ``n_timesteps``, ``env_kwargs``, ``eval_env_kwargs`` (already
+        merged over ``env_kwargs``) and the other rl_zoo3/protocol keys present.
+    """
+    model_kwargs, run = {}, {}
+    for key, value in copy.deepcopy(hyperparams).items():
+        (run if key in ZOO_KEYS | RUN_KEYS else model_kwargs)[key] = value
+    run.setdefault("env_kwargs", {})
+    run["eval_env_kwargs"] = {**run["env_kwargs"], **(run.get("eval_env_kwargs") or {})}
+    if isinstance(model_kwargs.get("train_freq"), list):
+        model_kwargs["train_freq"] = tuple(model_kwargs["train_freq"])
+    return model_kwargs, run
+
+
+def algorithm_class(algo: str) -> type:
+    """Import the class behind an algorithm name of :data:`ALGORITHMS` (or of rl_zoo3's table when installed)."""
+    if algo in ALGORITHMS:
+        module, name = ALGORITHMS[algo].split(":")
+        return getattr(importlib.import_module(module), name)
+    try:
+        from rl_zoo3 import ALGOS
+    except ImportError:
+        ALGOS = {}
+    if algo in ALGOS:
+        return ALGOS[algo]
+    raise ConfigError(f"unknown algorithm {algo!r}; expected one of {', '.join(ALGORITHMS)}")
+
+
+def check_hyperparams(hyperparams: dict[str, Any], algo_class: type, where: str) -> None:
+    """Check every key of an entry and the type of every value against the algorithm's constructor.
+
+    :param hyperparams: an entry (rl_zoo3 format).
+    :param algo_class: the algorithm class, e.g. ``CoReSAC``.
+    :param where: what to name in the error ("ID in file").
+    :raises ConfigError: naming the first wrong key or value.
+    """
+    params = _init_parameters(algo_class)
+    accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    valid = {name for name in params if name not in _MANAGED_ARGS} | ZOO_KEYS | RUN_KEYS
+    for key, value in hyperparams.items():
+        if key in _MANAGED_ARGS:
+            raise ConfigError(f"hyperparameter {key!r} ({where}) is set by the command line, not the config")
+        if key not in valid:
+            if accepts_any:
+                continue
+            close = difflib.get_close_matches(key, sorted(valid), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"unknown hyperparameter {key!r} for {algo_class.__name__} ({where}){hint}")
+        if key in params:
+            _check_value(key, value, params[key].annotation, where)
+    for key in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "save_freq", "frame_stack"):
+        if key in hyperparams and not _is_int(hyperparams[key]):
+            raise ConfigError(f"hyperparameter {key!r} ({where}) must be an integer, got {hyperparams[key]!r}")
+    for key in ("env_kwargs", "eval_env_kwargs"):
+        if key in hyperparams and not isinstance(hyperparams[key], (dict, type(None))):
+            raise ConfigError(f"hyperparameter {key!r} ({where}) must be a mapping, got {hyperparams[key]!r}")
+    if isinstance(hyperparams.get("policy_kwargs"), dict) and isinstance(hyperparams.get("policy"), str):
+        _check_policy_kwargs(hyperparams["policy_kwargs"], algo_class, hyperparams["policy"], where)
+
+
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None, where: str) -> None:
+    """Check that every env kwarg is a parameter of the env's constructor (skipped if it takes ``**kwargs``).
+
+    :param env_id: a registered ID.
+    :param env_kwargs: the kwargs passed to ``gym.make``.
+    :param where: what to name in the error.
+    :raises ConfigError: naming the first unknown kwarg.
+    """
+    import gymnasium as gym
+
+    if not env_kwargs:
+        return
+    try:
+        creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+        signature = inspect.signature(creator)
+    except Exception:  # entry point not importable yet, or no signature: gym.make will report it
+        return
+    params = signature.parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    gym_kwargs = {"render_mode"}  # handled by gym.make itself
+    for key in env_kwargs:
+        if key not in params and key not in gym_kwargs:
+            close = difflib.get_close_matches(key, list(params), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"unknown env kwarg {key!r} for {env_id} ({where}){hint}")
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Type checks against annotations. Only what can be decided is rejected; unknown annotations accept any value.
+
+
+def _init_parameters(cls: type) -> dict[str, inspect.Parameter]:
+    signature = inspect.signature(cls.__init__)
+    try:
+        hints = typing.get_type_hints(cls.__init__)
+    except Exception:  # unresolvable forward references: fall back to the raw annotations
+        hints = {}
+    return {
+        name: p.replace(annotation=hints.get(name, p.annotation))
+        for name, p in signature.parameters.items()
+        if name != "self"
+    }
+
+
+def _check_policy_kwargs(policy_kwargs: dict[str, Any], algo_class: type, policy: str, where: str) -> None:
+    policy_class = getattr(algo_class, "policy_aliases", {}).get(policy)
+    if policy_class is None:
+        return
+    params = _init_parameters(policy_class)
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    settable = {n for n in params if n not in ("observation_space", "action_space", "lr_schedule")}
+    for key, value in policy_kwargs.items():
+        if key not in settable:
+            close = difflib.get_close_matches(key, sorted(settable), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"unknown policy_kwargs key {key!r} for {policy_class.__name__} ({where}){hint}")
+        _check_value(f"policy_kwargs.{key}", value, params[key].annotation, where)
+
+
+def _check_value(key: str, value: Any, annotation: Any, where: str) -> None:
+    if key in _EVAL_KEYS and isinstance(value, str):
+        return  # rl_zoo3 eval()s it; errors surface there
+    if key in _SCHEDULE_KEYS and isinstance(value, str):
+        kind, _, number = value.partition("_")
+        if kind == "lin" and _is_float_text(number):
+            return
+        raise ConfigError(
+            f"hyperparameter {key!r} ({where}) must be a number or 'lin_<number>', got {value!r}"
+            " (YAML reads 3e-4 as text: write 3.0e-4)"
+        )
+    if _matches(value, annotation) is False:
+        raise ConfigError(
+            f"hyperparameter {key!r} ({where}) has the wrong type: expected {_type_name(annotation)}, got {value!r}"
+        )
+
+
+def _matches(value: Any, annotation: Any) -> bool | None:
+    """``True``/``False`` when the value does or does not fit the annotation, ``None`` when it cannot be told."""
+    if annotation is inspect.Parameter.empty or annotation is Any:
+        return None
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        results = [_matches(value, arg) for arg in args]
+        if any(r is True for r in results):
+            return True
+        return None if any(r is None for r in results) else False
+    if annotation is type(None):
+        return value is None
+    if annotation is bool:
+        return isinstance(value, bool)
+    if annotation is int:
+        return _is_int(value)
+    if annotation is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if annotation is str:
+        return isinstance(value, str)
+    if origin is tuple or annotation is tuple:
+        if not isinstance(value, (list, tuple)):
+            return False
+        if args and Ellipsis not in args:
+            if len(args) != len(value):
+                return False
+            results = [_matches(v, a) for v, a in zip(value, args)]
+            return False if any(r is False for r in results) else True
+        return True
+    if origin is list or annotation is list:
+        return isinstance(value, (list, tuple))
+    if origin is dict or annotation is dict:
+        return isinstance(value, dict)
+    if origin is type:
+        return isinstance(value, (str, type))
+    if origin is collections.abc.Callable:
+        return callable(value)
+    return None
+
+
+def _type_name(annotation: Any) -> str:
+    if isinstance(annotation, type):
+        return annotation.__name__
+    return str(annotation).replace("typing.", "")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_float_text(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

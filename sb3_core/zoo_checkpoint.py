@@ -1,0 +1,177 @@
+"""Resumable checkpoints: model (with every optimizer), replay buffer, RNG states and step count, written atomically.
+
+One checkpoint at ``N`` agent steps is three files in the run folder, named like SB3's ``CheckpointCallback``
+(so rl_zoo3's ``enjoy --load-checkpoint N`` finds the model):
+
+* ``rl_model_{N}_steps.zip``: ``model.save`` (policy, all optimizers listed by ``_get_torch_save_params``,
+  ``num_timesteps``, ``_n_updates``, ``_episode_num``);
+* ``rl_model_replay_buffer_{N}_steps.pkl``: ``model.save_replay_buffer``;
+* ``rl_model_rng_state_{N}_steps.pkl``: Python, NumPy, torch (and CUDA) global RNG states and the action space's.
+
+Each file is written to a temporary name and renamed, the zip last, so a process killed at any moment (SIGKILL)
+leaves either a complete checkpoint or none: the zip's presence marks a complete one.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import pickle
+import random
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+_ZIP_PATTERN = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
+
+
+def checkpoint_files(folder: str | os.PathLike, steps: int, prefix: str = "rl_model") -> dict[str, Path]:
+    """The three paths of the checkpoint at ``steps`` agent steps.
+
+    :param folder: the run folder.
+    :param steps: agent steps (``model.num_timesteps``) at the checkpoint.
+    :param prefix: file name prefix.
+    :return: ``{"model": ..., "replay_buffer": ..., "rng_state": ...}``.
+    """
+    folder = Path(folder)
+    return {
+        "model": folder / f"{prefix}_{steps}_steps.zip",
+        "replay_buffer": folder / f"{prefix}_replay_buffer_{steps}_steps.pkl",
+        "rng_state": folder / f"{prefix}_rng_state_{steps}_steps.pkl",
+    }
+
+
+def files_of_model(model_path: str | os.PathLike) -> dict[str, Path]:
+    """The checkpoint files that belong to a checkpoint's ``.zip`` (or, for any other zip, rl_zoo3's names).
+
+    :param model_path: a ``{prefix}_{N}_steps.zip`` checkpoint, or a final model zip.
+    :return: the same mapping as :func:`checkpoint_files`; a final model maps to ``replay_buffer.pkl`` (what
+        ``--save-replay-buffer`` writes) and has no RNG state file.
+    """
+    path = Path(model_path)
+    match = _ZIP_PATTERN.match(path.name)
+    if match and not match["prefix"].endswith(("_replay_buffer", "_rng_state")):
+        return checkpoint_files(path.parent, int(match["steps"]), match["prefix"])
+    return {"model": path, "replay_buffer": path.parent / "replay_buffer.pkl", "rng_state": path.parent / "rng_state.pkl"}
+
+
+def checkpoint_step(model_path: str | os.PathLike) -> int | None:
+    """The step count in a checkpoint's name (``rl_model_{N}_steps.zip`` -> N), or ``None`` for other names."""
+    match = _ZIP_PATTERN.match(Path(model_path).name)
+    return int(match["steps"]) if match else None
+
+
+def latest_checkpoint(folder: str | os.PathLike, prefix: str = "rl_model") -> Path | None:
+    """The complete checkpoint with the most steps in a run folder, or ``None``.
+
+    :param folder: the run folder (``logs/{algo}/{EnvName}_{k}``).
+    :param prefix: file name prefix.
+    """
+    found = []
+    for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip")):
+        match = _ZIP_PATTERN.match(os.path.basename(name))
+        if match and match["prefix"] == prefix:
+            found.append((int(match["steps"]), Path(name)))
+    return max(found)[1] if found else None
+
+
+def rng_state(model: BaseAlgorithm) -> dict[str, Any]:
+    """Every RNG the training loop draws from, plus the counters that go with them."""
+    state: dict[str, Any] = {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": th.get_rng_state(),
+        "num_timesteps": model.num_timesteps,
+        "n_updates": getattr(model, "_n_updates", 0),
+        "episode_num": model._episode_num,
+    }
+    if th.cuda.is_available():
+        state["cuda"] = th.cuda.get_rng_state_all()
+    # Warm-up actions come from action_space.sample(), which has its own generator.
+    if model.action_space is not None and model.action_space._np_random is not None:
+        state["action_space"] = model.action_space.np_random.bit_generator.state
+    return state
+
+
+def restore_rng_state(model: BaseAlgorithm, state: dict[str, Any]) -> None:
+    """Put back the RNG states saved by :func:`rng_state` (after ``load``, which reseeds everything)."""
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    th.set_rng_state(state["torch"])
+    if "cuda" in state and th.cuda.is_available():
+        th.cuda.set_rng_state_all(state["cuda"])
+    if "action_space" in state and model.action_space is not None:
+        model.action_space.np_random.bit_generator.state = state["action_space"]
+
+
+def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, prefix: str = "rl_model") -> dict[str, Path]:
+    """Write a complete checkpoint of ``model`` at its current step count.
+
+    :param model: an off-policy model (its replay buffer is saved when it has one).
+    :param folder: the run folder.
+    :param prefix: file name prefix.
+    :return: the paths written.
+    """
+    paths = checkpoint_files(folder, model.num_timesteps, prefix)
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    if getattr(model, "replay_buffer", None) is not None:
+        _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
+    _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
+    _atomic_write(paths["model"], model.save)  # last: its presence marks a complete checkpoint
+    return paths
+
+
+def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_model") -> None:
+    """Delete the replay buffers and RNG states of all but the ``keep`` newest checkpoints (models are kept).
+
+    Replay buffers are the large part (GBs at the paper's settings); older model zips stay for ``enjoy``.
+    """
+    steps = sorted(
+        int(m["steps"])
+        for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip"))
+        if (m := _ZIP_PATTERN.match(os.path.basename(name))) and m["prefix"] == prefix
+    )
+    for old in steps[: max(len(steps) - keep, 0)]:
+        for key in ("replay_buffer", "rng_state"):
+            checkpoint_files(folder, old, prefix)[key].unlink(missing_ok=True)
+
+
+def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, verbose: int = 1) -> dict[str, Any] | None:
+    """Complete a loaded model from its checkpoint: replay buffer (if not loaded yet) and RNG states.
+
+    :param model: the model returned by ``load(model_path)``.
+    :param model_path: the checkpoint zip it was loaded from.
+    :param verbose: print what was restored.
+    :return: the RNG state mapping, or ``None`` when the checkpoint has none.
+    """
+    files = files_of_model(model_path)
+    buffer = getattr(model, "replay_buffer", None)
+    if buffer is not None and buffer.size() == 0 and files["replay_buffer"].is_file():
+        if verbose:
+            print(f"Loading replay buffer {files['replay_buffer']}")
+        model.load_replay_buffer(files["replay_buffer"])  # type: ignore[attr-defined]
+        buffer = model.replay_buffer  # type: ignore[attr-defined]
+    elif buffer is not None and buffer.size() == 0 and verbose:
+        print(f"WARNING: no replay buffer next to {model_path}: resuming with an empty buffer")
+    if buffer is not None and hasattr(buffer, "truncate_last_steps"):
+        # The envs are reset on resume: close the episode that was in progress at the checkpoint.
+        buffer.truncate_last_steps()
+    if not files["rng_state"].is_file():
+        return None
+    with open(files["rng_state"], "rb") as f:
+        state = pickle.load(f)
+    restore_rng_state(model, state)
+    if verbose:
+        print(f"Restored RNG states from {files['rng_state']} (step {state['num_timesteps']})")
+    return state
+
+
+def _atomic_write(path: Path, write: Any) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        write(f)
+    os.replace(tmp, path)
