@@ -1,0 +1,62 @@
+"""Image cropping for CoRe: a random crop shared by every step of a sequence (training), a centre crop (acting).
+
+Both work on uint8 tensors, before the conversion to float, so the gather moves a quarter of the bytes, and both are
+one vectorised indexing operation on the tensor's device (no Python loop over sequences).
+"""
+
+from __future__ import annotations
+
+import torch as th
+
+
+def _check_size(height: int, width: int, size: int) -> None:
+    if size > height or size > width:
+        raise ValueError(
+            f"crop_size={size} is larger than the {height}x{width} observation. Render larger frames (the paper "
+            f"renders 100x100 and crops 84x84) or pass policy_kwargs=dict(features_extractor_kwargs=dict(crop_size=...))."
+        )
+
+
+def random_sequence_crop(frames: th.Tensor, size: int, generator: th.Generator | None = None) -> th.Tensor:
+    """Crop a random ``size x size`` window, one offset per sequence, the same for all its steps.
+
+    :param frames: ``(N, T, C, H, W)`` images.
+    :param size: side of the square crop.
+    :param generator: optional torch generator for the offsets (default: torch's global RNG, seeded by SB3).
+    :return: ``(N, T, C, size, size)`` crops (a new tensor).
+    """
+    n_seq, _, _, height, width = frames.shape
+    _check_size(height, width, size)
+    top = th.randint(0, height - size + 1, (n_seq,), device=frames.device, generator=generator)
+    left = th.randint(0, width - size + 1, (n_seq,), device=frames.device, generator=generator)
+    return crop_at(frames, top, left, size)
+
+
+def crop_at(frames: th.Tensor, top: th.Tensor, left: th.Tensor, size: int) -> th.Tensor:
+    """Crop ``frames[n, :, :, top[n]:top[n]+size, left[n]:left[n]+size]`` for every sequence ``n`` in one gather.
+
+    :param frames: ``(N, T, C, H, W)`` images.
+    :param top: ``(N,)`` row offsets.
+    :param left: ``(N,)`` column offsets.
+    :param size: side of the square crop.
+    :return: ``(N, T, C, size, size)``.
+    """
+    steps = th.arange(size, device=frames.device)
+    rows = (top[:, None] + steps)[:, :, None]  # (N, size, 1)
+    cols = (left[:, None] + steps)[:, None, :]  # (N, 1, size)
+    seq = th.arange(frames.shape[0], device=frames.device)[:, None, None]
+    # Advanced indices separated by slices move to the front: (N, size, size, T, C).
+    crops = frames[seq, :, :, rows, cols]
+    return crops.permute(0, 3, 4, 1, 2)
+
+
+def center_crop(images: th.Tensor, size: int) -> th.Tensor:
+    """Deterministic centre crop of the last two dimensions (used when acting and evaluating).
+
+    :param images: ``(..., H, W)`` images.
+    :param size: side of the square crop.
+    """
+    height, width = images.shape[-2:]
+    _check_size(height, width, size)
+    top, left = (height - size) // 2, (width - size) // 2
+    return images[..., top : top + size, left : left + size]

@@ -1,0 +1,541 @@
+"""CoReSAC: CoRe (Srivastava et al., "Robust Robotic Control from Pixels using Contrastive Recurrent State-Space
+Models") as a Stable-Baselines3 algorithm, a sibling of SB3's ``SAC`` and sb3-contrib's ``RecurrentPPO``.
+
+Only what is specific to CoRe lives here: the per-env rollout latent (three SB3 hooks) and ``train()``, which adds
+the world-model losses to SAC's. Networks are in :mod:`sb3_core.policies`, the RSSM in :mod:`sb3_core.rssm`, the
+losses in :mod:`sb3_core.losses`, sequence sampling in :mod:`sb3_core.buffers`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.sac import SAC
+
+from sb3_core import losses
+from sb3_core.augmentation import random_sequence_crop
+from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
+from sb3_core.policies import CoReSACPolicy, RolloutState
+
+SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
+
+_CHOICES = {
+    "representation_loss": ("contrastive", "reconstruction"),
+    "contrastive_from": ("prior", "posterior"),
+    "contrastive_negatives": ("all", "same_sequence"),
+    "reward_loss": ("mse", "huber"),
+    "critic_model_update": ("joint", "sequential"),
+    "mixed_precision": ("no", "bf16"),
+}
+
+
+class CoReSAC(SAC):
+    """CoRe: SAC on the posterior latent of a contrastively trained recurrent state-space model.
+
+    Defaults are the paper's (appendix A, tables 4 and 5); where the paper is silent they follow the authors' code
+    (``core-reference.md``). Per update: sample ``batch_size`` sequences of ``sequence_length`` steps, crop them
+    (one random 84x84 window per sequence), run the encoder and RSSM **once**, then take the world-model + critic
+    step, the actor step, the entropy step and the Polyak update.
+
+    Choices where the paper and the authors' code differ (each reachable by an option):
+
+    * **Free nats / KL balancing**: the paper's equation 2 is a plain KL with beta = 0.01, so ``free_nats=0`` and
+      ``kl_balance=0.5`` (which is exactly the plain KL). The authors clamp each step's KL at 1 nat:
+      ``free_nats=1.0``.
+    * **Gaussian parameters**: the paper does not say; the authors' LayerNorm over ``[mean, log_std]`` with a
+      [-10, 10] clamp is the default (``features_extractor_kwargs=dict(gaussian_head="softplus")`` for Dreamer's).
+    * **Critic gradients into Theta**: the authors run encoder + RSSM a second time after the world-model step and
+      step Theta with a *second* Adam (separate moments, unclipped). By default CoReSAC adds the critic loss to the
+      world-model loss on one forward pass and takes one Adam step on Theta, clipped at ``model_max_grad_norm``
+      (``critic_model_update="joint"``): the same losses and gradient directions for half the encoder work, the
+      main reason one update costs well under half the authors' time. ``"sequential"`` reproduces the authors'
+      two-pass scheme (the benchmark compares both).
+    * **Crop**: the paper renders 100x100 and crops 84x84; the authors crop 84x84 out of a 256x256 resize (a
+      strong zoom-in). Cropping takes whatever the env renders, so the authors' pipeline is ``height=width=256``.
+    * **Losses**: squared errors for reward and inverse dynamics as in the paper (``reward_loss="huber"`` for the
+      authors'); the contrastive loss is equation 1 averaged over its ``2 N (T-1)`` terms, as the authors do.
+    * **Entropy**: ``ent_coef="auto_0.1"`` (the authors' initial alpha of 0.1), SB3's log-alpha loss, own lr 1e-3.
+    * **Acting**: filter from the zero state at each episode start, propagating posterior samples (the posterior
+      mean when ``deterministic=True``); SAC sees ``[posterior mean, h]``.
+
+    :param policy: ``"CnnPolicy"`` (image observations) or ``"MultiInputPolicy"`` (Dict of one image + vectors).
+    :param env: the environment (``None`` only when loading).
+    :param learning_rate: lr of the world model Theta (3e-4; a schedule scales every lr below by the same factor).
+    :param buffer_size: replay capacity in steps (100,000).
+    :param learning_starts: steps of uniform random actions before training (1000; the latent is filtered anyway).
+    :param batch_size: number of **sequences** per update (32). Each has ``sequence_length`` steps.
+    :param tau: Polyak coefficient of the target critics (0.005).
+    :param gamma: discount (0.99).
+    :param train_freq: collect this much between training phases (one episode, as in the paper).
+    :param gradient_steps: updates per training phase; ``-1`` means ``update_ratio`` times the steps collected.
+    :param action_noise: optional exploration noise added to the policy's actions.
+    :param replay_buffer_class: defaults to :class:`SequenceReplayBuffer` (required: sequences are sampled).
+    :param replay_buffer_kwargs: extra buffer kwargs (``sequence_length`` is filled in).
+    :param optimize_memory_usage: accepted for SB3 compatibility; the sequence buffer stores frames once anyway.
+    :param ent_coef: ``"auto"``, ``"auto_<init>"`` or a fixed float.
+    :param target_update_interval: Polyak update every this many updates (1).
+    :param target_entropy: ``"auto"`` (``-|A|``) or a float.
+    :param sequence_length: steps per sampled sequence ``T`` (32).
+    :param update_ratio: gradient updates per collected step when ``gradient_steps=-1`` (0.5; fractions carry over).
+    :param critic_learning_rate: lr of the Q heads (1e-3).
+    :param actor_learning_rate: lr of the actor (1e-3).
+    :param ent_coef_learning_rate: lr of log alpha (1e-3, the authors').
+    :param inverse_temperature_learning_rate: lr of the contrastive inverse temperature (2e-3, the authors').
+    :param model_max_grad_norm: global grad-norm clip of Theta (10).
+    :param critic_max_grad_norm: grad-norm clip of the Q heads (100).
+    :param actor_max_grad_norm: grad-norm clip of the actor (10).
+    :param representation_loss: ``"contrastive"`` (CoRe) or ``"reconstruction"`` (the paper's "Recon" ablation:
+        decode the crop's pixels from the posterior state, sum of squared errors).
+    :param contrastive_coef: weight of the contrastive loss (1).
+    :param reconstruction_coef: weight of the pixel loss in the "Recon" ablation (1).
+    :param contrastive_from: decode the predicted encoding from the ``"prior"`` (CoRe) or ``"posterior"`` state.
+    :param contrastive_negatives: ``"all"`` (N x (T-1) candidates) or ``"same_sequence"`` (other steps of the same
+        sequence only).
+    :param kl_coef: beta (0.01).
+    :param free_nats: per-step lower clamp of the KL (0: off; the authors use 1.0).
+    :param kl_balance: KL-balancing weight of the posterior side (0.5: the plain KL).
+    :param reward_coef: alpha_r (1; 0 removes reward prediction).
+    :param reward_loss: ``"mse"`` (paper) or ``"huber"`` (authors).
+    :param inverse_dynamics_coef: alpha_a (1; 0 removes inverse dynamics).
+    :param critic_grads_into_model: let the critic loss train Theta (paper's default); ``False`` detaches the latent.
+    :param critic_model_update: ``"joint"`` (one pass, default) or ``"sequential"`` (authors), see above.
+    :param mixed_precision: ``"no"`` (default, fp32 everywhere) or ``"bf16"``: autocast the pixel encoder (the
+        convolutions, >80 % of the FLOPs) to bfloat16 during training; the RSSM, the losses, the contrastive
+        logits and every optimizer stay fp32. Worth it on CPUs with AVX-512-BF16/AMX and on GPUs; see the
+        benchmark for the machine at hand.
+    :param stats_window_size: episodes averaged for rollout logging.
+    :param tensorboard_log: tensorboard log folder.
+    :param policy_kwargs: policy keyword arguments (sizes, ``features_extractor_class``/``features_extractor_kwargs``).
+    :param verbose: 0 silent, 1 info (including the replay memory estimate), 2 debug.
+    :param seed: random seed.
+    :param device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
+    :param _init_setup_model: build the networks now (``load()`` passes False).
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "CnnPolicy": CoReSACPolicy,
+        "MultiInputPolicy": CoReSACPolicy,
+    }
+    policy: CoReSACPolicy
+    replay_buffer: SequenceReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[CoReSACPolicy] = "CnnPolicy",
+        env: GymEnv | str | None = None,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 100_000,
+        learning_starts: int = 1000,
+        batch_size: int = 32,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = (1, "episode"),
+        gradient_steps: int = -1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        ent_coef: str | float = "auto_0.1",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        sequence_length: int = 32,
+        update_ratio: float = 0.5,
+        critic_learning_rate: float = 1e-3,
+        actor_learning_rate: float = 1e-3,
+        ent_coef_learning_rate: float = 1e-3,
+        inverse_temperature_learning_rate: float = 2e-3,
+        model_max_grad_norm: float = 10.0,
+        critic_max_grad_norm: float = 100.0,
+        actor_max_grad_norm: float = 10.0,
+        representation_loss: str = "contrastive",
+        contrastive_coef: float = 1.0,
+        reconstruction_coef: float = 1.0,
+        contrastive_from: str = "prior",
+        contrastive_negatives: str = "all",
+        kl_coef: float = 0.01,
+        free_nats: float = 0.0,
+        kl_balance: float = 0.5,
+        reward_coef: float = 1.0,
+        reward_loss: str = "mse",
+        inverse_dynamics_coef: float = 1.0,
+        critic_grads_into_model: bool = True,
+        critic_model_update: str = "joint",
+        mixed_precision: str = "no",
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        if replay_buffer_class is not None and not issubclass(replay_buffer_class, SequenceReplayBuffer):
+            raise TypeError(f"CoReSAC samples sequences: replay_buffer_class must subclass SequenceReplayBuffer, got {replay_buffer_class}")
+        super().__init__(
+            policy,
+            env,  # type: ignore[arg-type]
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class or SequenceReplayBuffer,
+            replay_buffer_kwargs=dict(replay_buffer_kwargs or {}),
+            optimize_memory_usage=optimize_memory_usage,
+            ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self.sequence_length = sequence_length
+        self.update_ratio = update_ratio
+        self.critic_learning_rate = critic_learning_rate
+        self.actor_learning_rate = actor_learning_rate
+        self.ent_coef_learning_rate = ent_coef_learning_rate
+        self.inverse_temperature_learning_rate = inverse_temperature_learning_rate
+        self.model_max_grad_norm = model_max_grad_norm
+        self.critic_max_grad_norm = critic_max_grad_norm
+        self.actor_max_grad_norm = actor_max_grad_norm
+        self.representation_loss = representation_loss
+        self.contrastive_coef = contrastive_coef
+        self.reconstruction_coef = reconstruction_coef
+        self.contrastive_from = contrastive_from
+        self.contrastive_negatives = contrastive_negatives
+        self.kl_coef = kl_coef
+        self.free_nats = free_nats
+        self.kl_balance = kl_balance
+        self.reward_coef = reward_coef
+        self.reward_loss = reward_loss
+        self.inverse_dynamics_coef = inverse_dynamics_coef
+        self.critic_grads_into_model = critic_grads_into_model
+        self.critic_model_update = critic_model_update
+        self.mixed_precision = mixed_precision
+        self._check_options()
+        # Fraction of an update carried between training phases when update_ratio * steps is not an integer.
+        self._update_carry = 0.0
+        self._last_latent: RolloutState | None = None
+        # Set to a dict to collect per-phase wall times of train() (benchmarks/update_throughput.py does).
+        self.phase_times: dict[str, list[float]] | None = None
+        if _init_setup_model:
+            self._setup_model()
+
+    def _check_options(self) -> None:
+        for name, allowed in _CHOICES.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        if self.sequence_length < 2:
+            raise ValueError(f"sequence_length must be at least 2, got {self.sequence_length}")
+        if self.update_ratio <= 0:
+            raise ValueError(f"update_ratio must be positive, got {self.update_ratio}")
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size (number of sequences) must be positive, got {self.batch_size}")
+
+    # ------------------------------------------------------------------------------------------ setup
+    def _setup_model(self) -> None:
+        self.replay_buffer_kwargs.setdefault("sequence_length", self.sequence_length)
+        self.policy_kwargs["pixel_decoder"] = self.representation_loss == "reconstruction"
+        # OffPolicyAlgorithm adds use_sde for SAC's policies; gSDE does not apply to CoReSAC's actor.
+        if self.policy_kwargs.pop("use_sde", False):
+            raise ValueError("CoReSAC does not support gSDE (use_sde=True)")
+        super()._setup_model()
+        if self.ent_coef_optimizer is not None:
+            lr = self.ent_coef_learning_rate
+            self.ent_coef_optimizer = th.optim.Adam([{"params": [self.log_ent_coef], "lr": lr, "base_lr": lr}])
+        sequential = self.critic_grads_into_model and self.critic_model_update == "sequential"
+        self.policy.build_optimizers(
+            model_lr=self.lr_schedule(1.0),
+            critic_lr=self.critic_learning_rate,
+            actor_lr=self.actor_learning_rate,
+            inverse_temperature_lr=self.inverse_temperature_learning_rate,
+            critic_model_lr=self.lr_schedule(1.0) if sequential else None,
+        )
+        if self.verbose >= 1:
+            print(self.replay_buffer.memory_summary())
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts = ["policy", "policy.model_optimizer", "policy.critic_optimizer", "policy.actor_optimizer"]
+        if self.ent_coef_optimizer is not None:
+            return [*state_dicts, "ent_coef_optimizer"], ["log_ent_coef"]
+        return state_dicts, ["ent_coef_tensor"]
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_last_latent", "phase_times"]
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        """Scale every param group's own lr by the schedule's progress (SB3's version would set them all equal)."""
+        progress_lr = self.lr_schedule(self._current_progress_remaining)
+        initial_lr = self.lr_schedule(1.0)
+        ratio = progress_lr / initial_lr if initial_lr else 1.0
+        self.logger.record("train/learning_rate", progress_lr)
+        for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
+            for group in optimizer.param_groups:
+                group["lr"] = group.get("base_lr", group["lr"]) * ratio
+
+    # ------------------------------------------------------------------------------------------ rollouts
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, Any]:
+        envs_reset = reset_num_timesteps or self._last_obs is None
+        if envs_reset and self.replay_buffer is not None:
+            # The envs restart: close the stored episodes so no sequence joins them to the new ones.
+            self.replay_buffer.truncate_last_steps()
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        assert self.env is not None
+        n_envs = self.env.num_envs
+        if envs_reset or self._last_latent is None or self._last_latent[0].shape[0] != n_envs:
+            self._last_latent = self.policy.initial_state(n_envs)
+            self._last_episode_starts = np.ones(n_envs, dtype=bool)
+        return result
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Filter the rollout latent with the newest observation, then act (uniformly during warm-up).
+
+        The latent is filtered during warm-up too, so it is valid when the policy takes over; envs whose last step
+        ended an episode are reset to the zero state first.
+        """
+        assert self._last_obs is not None and self._last_latent is not None, "call learn(), which runs _setup_learn"
+        obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
+        starts = th.as_tensor(np.asarray(self._last_episode_starts, dtype=np.float32), device=self.device)
+        with th.no_grad():
+            latent, (deter, stoch) = self.policy.features_extractor.filter_step(obs_tensor, self._last_latent, starts)
+            if self.num_timesteps < learning_starts:
+                scaled_action = self.policy.scale_action(np.array([self.action_space.sample() for _ in range(n_envs)]))
+            else:
+                scaled_action = self.actor(latent).cpu().numpy()
+        if action_noise is not None:
+            scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
+        scaled_action = scaled_action.astype(np.float32)
+        self._last_latent = (deter, stoch, th.as_tensor(scaled_action, device=self.device))
+        return self.policy.unscale_action(scaled_action), scaled_action
+
+    def _store_transition(self, replay_buffer: ReplayBuffer, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]) -> None:  # fmt: skip
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        # new_obs of a done env is already the next episode's first observation (VecEnv autoreset).
+        self._last_episode_starts = np.asarray(dones, dtype=bool).copy()
+
+    # ------------------------------------------------------------------------------------------ training
+    def train(self, gradient_steps: int, batch_size: int = 32) -> None:
+        """Run the updates of one training phase; ``batch_size`` is the number of sequences."""
+        self.policy.set_training_mode(True)
+        optimizers = self.policy.optimizers() + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
+        self._update_learning_rate(optimizers)
+        if self.gradient_steps < 0:
+            # learn() passes the steps collected; CoRe takes update_ratio updates per step.
+            total = self.update_ratio * gradient_steps + self._update_carry
+            gradient_steps = int(total)
+            self._update_carry = total - gradient_steps
+        metrics: dict[str, list[float]] = defaultdict(list)
+        for _ in range(gradient_steps):
+            for key, value in self._update(batch_size).items():
+                metrics[key].append(value)
+            self._n_updates += 1
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        for key, values in metrics.items():
+            self.logger.record(f"train/{key}", float(np.mean(values)))
+
+    @contextlib.contextmanager
+    def _phase(self, name: str) -> Iterator[None]:
+        if self.phase_times is None:
+            yield
+            return
+        if self.device.type == "cuda":
+            th.cuda.synchronize(self.device)
+        start = time.perf_counter()
+        yield
+        if self.device.type == "cuda":
+            th.cuda.synchronize(self.device)
+        self.phase_times.setdefault(name, []).append(time.perf_counter() - start)
+
+    def _encoder_autocast(self) -> contextlib.AbstractContextManager:
+        if self.mixed_precision == "bf16":
+            return th.autocast(device_type=self.device.type, dtype=th.bfloat16)
+        return contextlib.nullcontext()
+
+    def _encode_sequences(self, batch: SequenceSamples, crops: th.Tensor) -> tuple[th.Tensor, th.Tensor, Any]:
+        """Encoder and RSSM over the batch. Returns time-major features x, actions and the RSSM outputs."""
+        extractor = self.policy.features_extractor
+        n_seq, n_steps = crops.shape[:2]
+        with self._encoder_autocast():
+            features = extractor.encoder(crops.flatten(0, 1).float().div_(255.0))
+        features = features.float().view(n_seq, n_steps, -1).transpose(0, 1)  # (T, N, F)
+        vectors = extractor.vectors(batch.observations, (n_seq, n_steps))
+        embeds = extractor.embed(features, None if vectors is None else vectors.transpose(0, 1))
+        actions = batch.actions.transpose(0, 1)
+        return features, actions, extractor.observe_sequence(embeds, actions)
+
+    def _world_model_losses(self, features: th.Tensor, actions: th.Tensor, rewards: th.Tensor, crops: th.Tensor, seq: Any) -> dict[str, th.Tensor]:  # fmt: skip
+        """The weighted terms of J_M (paper section 2.2). Step 0 has no informed prior, so the KL, the predicted
+        encoding and the reward start at step 1, as in the authors' code."""
+        policy = self.policy
+        terms: dict[str, th.Tensor] = {}
+        posterior_state = th.cat([seq.posterior.sample, seq.deter], dim=-1)  # (T, N, S)
+        terms["kl_loss"] = losses.kl_loss(
+            (seq.posterior.mean[1:], seq.posterior.log_std[1:]),
+            (seq.prior.mean[1:], seq.prior.log_std[1:]),
+            self.free_nats,
+            self.kl_balance,
+        )
+        if self.representation_loss == "contrastive":
+            source = th.cat([seq.prior.sample, seq.deter], dim=-1) if self.contrastive_from == "prior" else posterior_state
+            terms["contrastive_loss"] = losses.contrastive_loss(
+                features[1:],
+                policy.observation_decoder(source[1:]),
+                policy.inverse_temperature,
+                same_sequence_only=self.contrastive_negatives == "same_sequence",
+            )
+        else:
+            assert policy.pixel_decoder is not None
+            target = crops.transpose(0, 1).flatten(0, 1).float() / 255.0
+            decoded = policy.pixel_decoder(posterior_state.flatten(0, 1))
+            terms["reconstruction_loss"] = (decoded - target).pow(2).flatten(1).sum(-1).mean()
+        if self.reward_coef > 0:
+            # rewards[t] follows action t, so it is predicted from the state after it.
+            predicted = policy.reward_head(posterior_state[1:]).squeeze(-1)
+            terms["reward_loss"] = losses.reward_loss(predicted, rewards[:-1], self.reward_loss)
+        if self.inverse_dynamics_coef > 0:
+            predicted = policy.inverse_dynamics_head(th.cat([posterior_state[:-1], posterior_state[1:]], dim=-1))
+            terms["inverse_dynamics_loss"] = losses.inverse_dynamics_loss(predicted, actions[:-1])
+        return terms
+
+    def _model_loss(self, terms: dict[str, th.Tensor]) -> th.Tensor:
+        weights = {
+            "kl_loss": self.kl_coef,
+            "contrastive_loss": self.contrastive_coef,
+            "reconstruction_loss": self.reconstruction_coef,
+            "reward_loss": self.reward_coef,
+            "inverse_dynamics_loss": self.inverse_dynamics_coef,
+        }
+        return sum(weights[name] * value for name, value in terms.items())  # type: ignore[return-value]
+
+    def _critic_loss(self, latent: th.Tensor, batch: SequenceSamples, actions: th.Tensor, ent_coef: th.Tensor) -> th.Tensor:
+        """Masked double-Q Bellman error on all ``T x N`` transitions; targets use the detached online latent."""
+        n_steps, n_seq = latent.shape[:2]
+        rewards = batch.rewards.transpose(0, 1)
+        not_terminal = 1.0 - batch.terminated.transpose(0, 1)
+        mask = batch.transition_mask.transpose(0, 1).reshape(-1)
+        with th.no_grad():
+            next_latent = latent[1:].detach().flatten(0, 1)
+            next_actions, next_log_prob = self.actor.action_log_prob(next_latent)
+            next_q = th.min(th.stack(self.critic_target(next_latent, next_actions)), dim=0).values
+            next_value = (next_q - ent_coef * next_log_prob).view(n_steps - 1, n_seq)
+            # The last step of a window has no next latent: it only counts when it is terminal (value unused).
+            next_value = th.cat([next_value, th.zeros_like(next_value[:1])])
+            target = (rewards + not_terminal * self.gamma * next_value).reshape(-1)
+        critic_input = latent if self.critic_grads_into_model else latent.detach()
+        q_values = self.critic(critic_input.flatten(0, 1), actions.flatten(0, 1))
+        count = mask.sum().clamp(min=1.0)
+        return sum(((q - target).pow(2) * mask).sum() / count for q in q_values)  # type: ignore[return-value]
+
+    def _update(self, n_sequences: int) -> dict[str, float]:
+        """One gradient update: world model + critic, actor, entropy coefficient, target critics."""
+        policy, extractor = self.policy, self.policy.features_extractor
+        model_opt, critic_opt, actor_opt = policy.optimizers()
+        with self._phase("sample"):
+            batch = self.replay_buffer.sample_sequences(n_sequences, self.sequence_length)
+            crops = random_sequence_crop(extractor.images(batch.observations), extractor.crop_size)
+        ent_coef = th.exp(self.log_ent_coef.detach()) if self.log_ent_coef is not None else self.ent_coef_tensor
+        rewards = batch.rewards.transpose(0, 1)
+
+        with self._phase("world_model"):
+            features, actions, seq = self._encode_sequences(batch, crops)
+            terms = self._world_model_losses(features, actions, rewards, crops, seq)
+            model_loss = self._model_loss(terms)
+            if self.critic_model_update == "sequential":
+                model_opt.zero_grad(set_to_none=True)
+                model_loss.backward()
+                th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
+                model_opt.step()
+                model_opt.zero_grad(set_to_none=True)
+                # Re-run encoder and RSSM with the updated weights for the critic (the authors' second pass).
+                features, actions, seq = self._encode_sequences(batch, crops)
+
+        with self._phase("critic"):
+            latent = extractor.latent(seq.deter, seq.posterior.mean)  # (T, N, S): [posterior mean, h]
+            critic_loss = self._critic_loss(latent, batch, actions, ent_coef)
+            critic_opt.zero_grad(set_to_none=True)
+            if self.critic_model_update == "joint":
+                model_opt.zero_grad(set_to_none=True)
+                (model_loss + critic_loss).backward()
+                th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
+                model_opt.step()
+            else:
+                critic_loss.backward()  # Theta's share is stepped by the critic optimizer's own Adam, unclipped
+            th.nn.utils.clip_grad_norm_(self.critic.parameters(), self.critic_max_grad_norm)
+            critic_opt.step()
+
+        with self._phase("actor"):
+            detached = latent.detach().flatten(0, 1)
+            self.critic.requires_grad_(False)  # the actor loss needs dQ/da, not the critic's weight gradients
+            actions_pi, log_prob = self.actor.action_log_prob(detached)
+            q_pi = th.min(th.stack(self.critic(detached, actions_pi)), dim=0).values
+            actor_loss = (ent_coef * log_prob - q_pi).mean()
+            actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.critic.requires_grad_(True)
+            th.nn.utils.clip_grad_norm_(self.actor.parameters(), self.actor_max_grad_norm)
+            actor_opt.step()
+
+            metrics = {name: value.item() for name, value in terms.items()}
+            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+                ent_coef_loss = -(self.log_ent_coef * (log_prob.detach() + self.target_entropy)).mean()
+                self.ent_coef_optimizer.zero_grad()
+                ent_coef_loss.backward()
+                self.ent_coef_optimizer.step()
+                metrics["ent_coef_loss"] = ent_coef_loss.item()
+            if (self._n_updates + 1) % self.target_update_interval == 0:
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+
+        metrics.update(
+            model_loss=model_loss.item(),
+            critic_loss=critic_loss.item(),
+            actor_loss=actor_loss.item(),
+            ent_coef=float(ent_coef.item()),
+            inverse_temperature=policy.inverse_temperature.item(),
+        )
+        return metrics
+
+    def learn(
+        self: SelfCoReSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "CoReSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfCoReSAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

@@ -1,0 +1,273 @@
+"""CoRe's observation encoder and RSSM as an SB3 ``BaseFeaturesExtractor``.
+
+``CoReFeaturesExtractor`` is what ``policy_kwargs=dict(features_extractor_class=..., features_extractor_kwargs=...)``
+selects: pixel encoder (with the optional gating network), then the RSSM. It is stateful over a sequence, so
+besides SB3's stateless ``forward`` (one filtering step from the zero state) it offers :meth:`encode`,
+:meth:`filter_step` (acting) and :meth:`observe_sequence` (training).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from sb3_core.augmentation import center_crop
+from sb3_core.layers import orthogonal_init
+from sb3_core.rssm import RSSM, RSSMSequence
+
+
+class Encoded(NamedTuple):
+    """Encoder outputs: ``features`` x_t (the contrastive target) and ``embed`` = ObsMLP([x_t, vector_t])."""
+
+    features: th.Tensor
+    embed: th.Tensor
+
+
+class GatingNetwork(nn.Module):
+    """Per-pixel sigmoid mask (paper table 4, optional): CNN [16, 5x5, 1] x 3, [1, 1x1, 1], sigmoid.
+
+    The authors' code also applies ELU after the 1x1 conv, which bounds the mask below by sigmoid(-1) = 0.27; this
+    follows the paper (sigmoid of the 1x1 conv), so the mask spans (0, 1).
+    """
+
+    def __init__(self, in_channels: int, channels: int = 16):
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Conv2d(in_channels, channels, 5, padding=2), nn.ELU(),
+            nn.Conv2d(channels, channels, 5, padding=2), nn.ELU(),
+            nn.Conv2d(channels, channels, 5, padding=2), nn.ELU(),
+            nn.Conv2d(channels, 1, 1),
+        )  # fmt: skip
+
+    def forward(self, images: th.Tensor) -> th.Tensor:
+        return th.sigmoid(self.net(images))
+
+
+class PixelEncoder(nn.Module):
+    """CNN [32, 3x3, 2], [32, 3x3, 1] x 3, fully connected 50, LayerNorm (no affine), ReLU inside (paper table 4).
+
+    Runs channels-last: on CPU the oneDNN convolutions are markedly faster in NHWC, and flattening the NHWC
+    activations is a view, so the image never goes back to NCHW.
+
+    :param in_channels: image channels.
+    :param crop_size: side of the (square) input.
+    :param channels: filters per conv layer.
+    :param strides: stride of each 3x3 conv; ``[2, 1, 1, 1]`` for 84x84 (paper), ``[2, 2, 1, 1, 1]`` for the
+        paper's 128x128 Robosuite crops.
+    :param feature_dim: output width (50).
+    :param gating: prepend a :class:`GatingNetwork`.
+    """
+
+    def __init__(
+        self,
+        in_channels: int,
+        crop_size: int,
+        channels: int = 32,
+        strides: list[int] | None = None,
+        feature_dim: int = 50,
+        gating: bool = False,
+    ):
+        super().__init__()
+        strides = [2, 1, 1, 1] if strides is None else list(strides)
+        self.gate = GatingNetwork(in_channels) if gating else None
+        layers: list[nn.Module] = []
+        width, side = in_channels, crop_size
+        for stride in strides:
+            layers += [nn.Conv2d(width, channels, 3, stride=stride), nn.ReLU()]
+            width, side = channels, (side - 3) // stride + 1
+            if side < 1:
+                raise ValueError(f"crop_size={crop_size} is too small for {len(strides)} conv layers {strides}")
+        self.convs = nn.Sequential(*layers)
+        self.conv_output_shape = (channels, side, side)
+        self.head = nn.Sequential(nn.Linear(channels * side * side, feature_dim), nn.LayerNorm(feature_dim, elementwise_affine=False))
+        self.apply(orthogonal_init)
+        self.to(memory_format=th.channels_last)  # type: ignore[call-overload]
+
+    def forward(self, images: th.Tensor) -> th.Tensor:
+        """:param images: ``(B, C, S, S)`` floats in [0, 1]. :return: ``(B, feature_dim)``."""
+        images = images.contiguous(memory_format=th.channels_last)
+        if self.gate is not None:
+            images = images * self.gate(images)
+        hidden = self.convs(images)
+        # NHWC view of channels-last activations: flattening it is free (the linear layer's input order is H, W, C).
+        hidden = hidden.permute(0, 2, 3, 1).flatten(1)
+        return self.head(hidden)
+
+
+class CoReFeaturesExtractor(BaseFeaturesExtractor):
+    """Encoder + RSSM; ``features_dim`` is the latent ``[s, h]`` width (64 + 200).
+
+    Observations are an image ``Box`` (channels first, as SB3's ``VecTransposeImage`` delivers them) or a ``Dict``
+    with exactly one image and any number of vectors, which are concatenated (in key order) to the image features
+    before the RSSM's ObsMLP.
+
+    :param observation_space: the (channels-first) observation space.
+    :param action_dim: action dimension (set by the policy).
+    :param crop_size: side of the square crop the encoder sees: random during training (the same for every step
+        of a sequence), centred when acting. 84 as in the paper, which crops 100x100 renders; the authors' code
+        crops 256x256 renders, which is reachable by rendering at 256.
+    :param feature_dim: encoder output width (50).
+    :param cnn_channels: filters per conv layer (32).
+    :param cnn_strides: conv strides, see :class:`PixelEncoder`.
+    :param gating: use the optional gating network (masks via :meth:`gating_masks`).
+    :param deterministic_dim: GRU state (200).
+    :param stochastic_dim: Gaussian state (64).
+    :param obs_mlp_sizes: ObsMLP ([256, 256]).
+    :param gru_mlp_sizes: GRU_MLP ([400, 400]).
+    :param prior_sizes: PriorMLP ([400, 400, 400]).
+    :param posterior_sizes: PosteriorMLP ([400, 400]).
+    :param gaussian_head: ``"layernorm"`` (authors' code, default) or ``"softplus"``; see :class:`sb3_core.rssm.GaussianHead`.
+    :param min_std: minimum std of the softplus head.
+    :param layer_norm_gru: LayerNorm GRU cell (authors' code, default) or ``torch.nn.GRUCell``.
+    """
+
+    def __init__(
+        self,
+        observation_space: gym.Space,
+        action_dim: int = 1,
+        crop_size: int = 84,
+        feature_dim: int = 50,
+        cnn_channels: int = 32,
+        cnn_strides: list[int] | None = None,
+        gating: bool = False,
+        deterministic_dim: int = 200,
+        stochastic_dim: int = 64,
+        obs_mlp_sizes: list[int] | None = None,
+        gru_mlp_sizes: list[int] | None = None,
+        prior_sizes: list[int] | None = None,
+        posterior_sizes: list[int] | None = None,
+        gaussian_head: str = "layernorm",
+        min_std: float = 0.1,
+        layer_norm_gru: bool = True,
+    ):
+        super().__init__(observation_space, features_dim=stochastic_dim + deterministic_dim)
+        self.image_key, self.vector_keys = _split_observation_space(observation_space)
+        image_space = observation_space[self.image_key] if self.image_key is not None else observation_space
+        channels, height, width = image_space.shape  # type: ignore[misc]
+        if min(height, width) < crop_size:
+            raise ValueError(
+                f"crop_size={crop_size} does not fit the {height}x{width} observations (channels-first "
+                f"{image_space.shape}). Render larger frames or pass features_extractor_kwargs=dict(crop_size=...)."
+            )
+        self.crop_size = crop_size
+        vector_dim = sum(int(np.prod(observation_space[key].shape)) for key in self.vector_keys)  # type: ignore[index]
+        self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating)
+        self.feature_dim = feature_dim
+        self.rssm = RSSM(
+            feature_dim + vector_dim,
+            action_dim,
+            deterministic_dim,
+            stochastic_dim,
+            obs_mlp_sizes,
+            gru_mlp_sizes,
+            prior_sizes,
+            posterior_sizes,
+            gaussian_head,
+            min_std,
+            layer_norm_gru,
+        )
+        self.rssm.apply(orthogonal_init)
+
+    # ------------------------------------------------------------------------------------------ inputs
+    def images(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
+        """The uint8 image part of the observations."""
+        return observations[self.image_key] if self.image_key is not None else observations  # type: ignore[index]
+
+    def vectors(self, observations: th.Tensor | dict[str, th.Tensor], batch_shape: tuple[int, ...]) -> th.Tensor | None:
+        """The vector parts, flattened and concatenated, shaped ``(*batch_shape, D)``; ``None`` without any."""
+        if not self.vector_keys:
+            return None
+        parts = [observations[key].float().reshape(*batch_shape, -1) for key in self.vector_keys]  # type: ignore[index]
+        return th.cat(parts, dim=-1)
+
+    # ------------------------------------------------------------------------------------------ encoder
+    def encode(self, images: th.Tensor, vectors: th.Tensor | None = None) -> Encoded:
+        """Encode already cropped images.
+
+        :param images: ``(B, C, S, S)`` uint8 (or float in [0, 1]) crops.
+        :param vectors: ``(B, D)`` proprioceptive vectors, or ``None``.
+        """
+        pixels = images.float() / 255.0 if images.dtype == th.uint8 else images.float()
+        features = self.encoder(pixels).float()
+        return Encoded(features, self.embed(features, vectors))
+
+    def embed(self, features: th.Tensor, vectors: th.Tensor | None) -> th.Tensor:
+        """ObsMLP on the encoder features (with the vectors appended)."""
+        inputs = features if vectors is None else th.cat([features, vectors], dim=-1)
+        return self.rssm.obs_mlp(inputs)
+
+    def gating_masks(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
+        """Gating masks ``(B, S, S)`` in (0, 1) for the centre crops of ``observations`` (for pictures)."""
+        if self.encoder.gate is None:
+            raise RuntimeError("this extractor has no gating network: pass features_extractor_kwargs=dict(gating=True)")
+        pixels = center_crop(self.images(observations), self.crop_size).float() / 255.0
+        return self.encoder.gate(pixels)[:, 0]
+
+    # ------------------------------------------------------------------------------------------ filtering
+    @staticmethod
+    def latent(deter: th.Tensor, posterior_mean: th.Tensor) -> th.Tensor:
+        """The latent SAC sees: ``[posterior mean, h]`` (the authors' ``sac_deterministic_state``)."""
+        return th.cat([posterior_mean, deter], dim=-1)
+
+    def filter_step(
+        self,
+        observations: th.Tensor | dict[str, th.Tensor],
+        state: tuple[th.Tensor, th.Tensor, th.Tensor],
+        episode_start: th.Tensor,
+        deterministic: bool = False,
+    ) -> tuple[th.Tensor, tuple[th.Tensor, th.Tensor]]:
+        """One acting step: centre crop, encode, reset the envs that start an episode, filter.
+
+        :param observations: a batch of ``B`` channels-first observations.
+        :param state: ``(h, s, previous scaled action)``, each ``(B, ·)``.
+        :param episode_start: ``(B,)`` 1 where the observation is the first of an episode.
+        :param deterministic: propagate the posterior mean instead of a sample (deterministic acting).
+        :return: the SAC latent ``(B, features_dim)`` and the new ``(h, s)``.
+        """
+        keep = (1.0 - episode_start.float()).unsqueeze(-1)
+        deter, stoch, prev_action = (part * keep for part in state)
+        images = center_crop(self.images(observations), self.crop_size)
+        encoded = self.encode(images, self.vectors(observations, (images.shape[0],)))
+        deter, stoch, posterior = self.rssm.step(deter, stoch, prev_action, encoded.embed, deterministic)
+        return self.latent(deter, posterior.mean), (deter, stoch)
+
+    def observe_sequence(self, embeds: th.Tensor, actions: th.Tensor) -> RSSMSequence:
+        """Filter ``(T, N, E)`` embeddings with ``(T, N, A)`` actions from the zero state (training)."""
+        return self.rssm.observe(embeds, actions)
+
+    def forward(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
+        """SB3's stateless call: the latent after one filtering step from the zero state (an episode's first step)."""
+        batch = self.images(observations).shape[0]
+        deter, stoch = self.rssm.initial_state(batch, self.images(observations).device)
+        state = (deter, stoch, th.zeros(batch, self.rssm.action_dim, device=deter.device))
+        latent, _ = self.filter_step(observations, state, th.ones(batch, device=deter.device), deterministic=True)
+        return latent
+
+
+def _split_observation_space(observation_space: gym.Space) -> tuple[str | None, list[str]]:
+    """``(image key or None for a plain image Box, vector keys)``, with clear errors for unsupported spaces."""
+    if isinstance(observation_space, spaces.Dict):
+        images = [key for key, space in observation_space.spaces.items() if is_image_space(space, check_channels=False)]
+        if len(images) != 1:
+            raise ValueError(
+                f"CoRe's MultiInputPolicy needs exactly one image in the Dict observation space, found {images} "
+                f"among {list(observation_space.spaces)}"
+            )
+        vectors = [key for key in observation_space.spaces if key != images[0]]
+        for key in vectors:
+            if not isinstance(observation_space[key], spaces.Box):
+                raise ValueError(f"observation {key!r} must be a Box vector, got {observation_space[key]}")
+        return images[0], vectors
+    if not is_image_space(observation_space, check_channels=False):
+        raise ValueError(
+            f"CoRe's CnnPolicy needs uint8 image observations Box(0, 255, (C, H, W)), got {observation_space}; "
+            "use MultiInputPolicy for a Dict of an image and vectors"
+        )
+    return None, []

@@ -1,0 +1,187 @@
+"""The recurrent state-space model of CoRe (paper appendix A.1).
+
+    h_t          = GRUCell(h_{t-1}, GRU_MLP(s_{t-1}, a_{t-1}))
+    prior        = PriorMLP(h_t)                      -> mean, std of s_hat_t
+    posterior    = PosteriorMLP(h_t, ObsMLP(x_t))     -> mean, std of s_t
+    s_t          = mean + std * eps                   (reparameterised sample, fed to the next step)
+
+The latent state is ``[s, h]`` (stochastic first, as in the authors' code). A sequence (or an episode) starts from
+the zero state ``h = 0, s = 0`` with a zero previous action, so the first step is an ordinary GRU step: training
+windows, rollouts and ``predict(state=None)`` all use one rule.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch as th
+from torch import nn
+from torch.nn import functional as F
+
+from sb3_core.layers import mlp
+
+
+class Gaussian(NamedTuple):
+    """A diagonal Gaussian with its reparameterised sample."""
+
+    mean: th.Tensor
+    log_std: th.Tensor
+    sample: th.Tensor
+
+
+class RSSMSequence(NamedTuple):
+    """Time-major ``(T, N, ...)`` outputs of :meth:`RSSM.observe`."""
+
+    deter: th.Tensor
+    prior: Gaussian
+    posterior: Gaussian
+
+
+class LayerNormGRUCell(nn.Module):
+    """GRU cell with one fused input/hidden projection and a LayerNorm on it (the Dreamer-style cell the authors use).
+
+    The update gate has a -1 bias so the cell starts by mostly keeping its state.
+    """
+
+    def __init__(self, input_size: int, hidden_size: int):
+        super().__init__()
+        self.hidden_size = hidden_size
+        self.linear = nn.Linear(input_size + hidden_size, 3 * hidden_size, bias=False)
+        self.norm = nn.LayerNorm(3 * hidden_size)
+
+    def forward(self, inputs: th.Tensor, hidden: th.Tensor) -> th.Tensor:
+        parts = self.norm(self.linear(th.cat([inputs, hidden], dim=-1)))
+        reset, candidate, update = parts.split(self.hidden_size, dim=-1)
+        reset = th.sigmoid(reset)
+        candidate = th.tanh(reset * candidate)
+        update = th.sigmoid(update - 1.0)
+        return update * candidate + (1.0 - update) * hidden
+
+
+class GaussianHead(nn.Module):
+    """Maps features to ``(mean, log_std)``.
+
+    ``"layernorm"`` (the authors' code): a LayerNorm with affine over the concatenated ``[mean, log_std]``, then
+    ``log_std`` clamped to [-10, 10]; no minimum std. ``"softplus"`` (Dreamer): ``std = softplus(raw) + min_std``.
+    The paper does not specify the parameterisation.
+    """
+
+    def __init__(self, input_dim: int, hidden_sizes: list[int], latent_dim: int, kind: str, min_std: float):
+        super().__init__()
+        if kind not in ("layernorm", "softplus"):
+            raise ValueError(f"gaussian_head must be 'layernorm' or 'softplus', got {kind!r}")
+        self.kind, self.min_std = kind, min_std
+        self.net = mlp(input_dim, hidden_sizes, 2 * latent_dim)
+        self.norm = nn.LayerNorm(2 * latent_dim) if kind == "layernorm" else nn.Identity()
+
+    def forward(self, inputs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        mean, raw = self.norm(self.net(inputs)).chunk(2, dim=-1)
+        if self.kind == "layernorm":
+            return mean, raw.clamp(-10.0, 10.0)
+        return mean, th.log(F.softplus(raw) + self.min_std)
+
+
+class RSSM(nn.Module):
+    """CoRe's RSSM: ObsMLP, GRU_MLP, GRUCell, PriorMLP and PosteriorMLP with the paper's default sizes.
+
+    :param obs_feature_dim: width of the observation features fed to ObsMLP (encoder output plus any vector).
+    :param action_dim: action dimension.
+    :param deterministic_dim: GRU state size (200).
+    :param stochastic_dim: Gaussian state size (64, from the authors' code; the paper does not give it).
+    :param obs_mlp_sizes: ObsMLP widths ([256, 256], LayerNorm on the output).
+    :param gru_mlp_sizes: GRU_MLP widths ([400, 400]).
+    :param prior_sizes: PriorMLP hidden widths ([400, 400, 400]).
+    :param posterior_sizes: PosteriorMLP hidden widths ([400, 400]).
+    :param gaussian_head: ``"layernorm"`` or ``"softplus"``, see :class:`GaussianHead`.
+    :param min_std: minimum std of the ``"softplus"`` head.
+    :param layer_norm_gru: use :class:`LayerNormGRUCell` (authors) instead of ``torch.nn.GRUCell``.
+    """
+
+    def __init__(
+        self,
+        obs_feature_dim: int,
+        action_dim: int,
+        deterministic_dim: int = 200,
+        stochastic_dim: int = 64,
+        obs_mlp_sizes: list[int] | None = None,
+        gru_mlp_sizes: list[int] | None = None,
+        prior_sizes: list[int] | None = None,
+        posterior_sizes: list[int] | None = None,
+        gaussian_head: str = "layernorm",
+        min_std: float = 0.1,
+        layer_norm_gru: bool = True,
+    ):
+        super().__init__()
+        obs_mlp_sizes = [256, 256] if obs_mlp_sizes is None else list(obs_mlp_sizes)
+        gru_mlp_sizes = [400, 400] if gru_mlp_sizes is None else list(gru_mlp_sizes)
+        prior_sizes = [400, 400, 400] if prior_sizes is None else list(prior_sizes)
+        posterior_sizes = [400, 400] if posterior_sizes is None else list(posterior_sizes)
+        self.deterministic_dim, self.stochastic_dim, self.action_dim = deterministic_dim, stochastic_dim, action_dim
+        self.embed_dim = obs_mlp_sizes[-1]
+        self.obs_mlp = mlp(obs_feature_dim, obs_mlp_sizes[:-1], obs_mlp_sizes[-1], output_layer_norm=True)
+        self.gru_mlp = mlp(stochastic_dim + action_dim, gru_mlp_sizes[:-1], gru_mlp_sizes[-1], output_activation=nn.ELU)
+        gru_input = gru_mlp_sizes[-1]
+        self.gru = LayerNormGRUCell(gru_input, deterministic_dim) if layer_norm_gru else nn.GRUCell(gru_input, deterministic_dim)
+        self.prior = GaussianHead(deterministic_dim, prior_sizes, stochastic_dim, gaussian_head, min_std)
+        self.posterior = GaussianHead(deterministic_dim + self.embed_dim, posterior_sizes, stochastic_dim, gaussian_head, min_std)
+
+    @property
+    def state_dim(self) -> int:
+        """Width of the latent state ``[s, h]``."""
+        return self.stochastic_dim + self.deterministic_dim
+
+    def initial_state(self, batch_size: int, device: th.device) -> tuple[th.Tensor, th.Tensor]:
+        """Zero ``(h, s)`` for ``batch_size`` sequences."""
+        return (
+            th.zeros(batch_size, self.deterministic_dim, device=device),
+            th.zeros(batch_size, self.stochastic_dim, device=device),
+        )
+
+    def transition(self, deter: th.Tensor, stoch: th.Tensor, prev_action: th.Tensor) -> tuple[th.Tensor, Gaussian]:
+        """Advance the GRU with ``(s_{t-1}, a_{t-1})`` and return ``h_t`` and the prior over ``s_t``."""
+        deter = self.gru(self.gru_mlp(th.cat([stoch, prev_action], dim=-1)), deter)
+        mean, log_std = self.prior(deter)
+        return deter, Gaussian(mean, log_std, mean + th.exp(log_std) * th.randn_like(mean))
+
+    def correct(self, deter: th.Tensor, embed: th.Tensor) -> Gaussian:
+        """The posterior over ``s_t`` given ``h_t`` and the embedded observation."""
+        mean, log_std = self.posterior(th.cat([deter, embed], dim=-1))
+        return Gaussian(mean, log_std, mean + th.exp(log_std) * th.randn_like(mean))
+
+    def step(
+        self,
+        deter: th.Tensor,
+        stoch: th.Tensor,
+        prev_action: th.Tensor,
+        embed: th.Tensor,
+        deterministic: bool = False,
+    ) -> tuple[th.Tensor, th.Tensor, Gaussian]:
+        """One filtering step. Returns ``(h_t, s_t, posterior)``; ``s_t`` is the posterior mean if ``deterministic``."""
+        deter, _ = self.transition(deter, stoch, prev_action)
+        posterior = self.correct(deter, embed)
+        return deter, (posterior.mean if deterministic else posterior.sample), posterior
+
+    def observe(self, embeds: th.Tensor, actions: th.Tensor) -> RSSMSequence:
+        """Filter a batch of sequences from the zero state, propagating posterior samples.
+
+        :param embeds: ``(T, N, E)`` ObsMLP outputs.
+        :param actions: ``(T, N, A)``; ``actions[t]`` is taken after observation ``t``, so step ``t`` uses
+            ``actions[t-1]`` (zero at ``t = 0``).
+        """
+        n_steps, batch = embeds.shape[:2]
+        deter, stoch = self.initial_state(batch, embeds.device)
+        deter, stoch = deter.to(embeds.dtype), stoch.to(embeds.dtype)
+        prev_action = th.zeros_like(actions[0])
+        outputs: dict[str, list[th.Tensor]] = {key: [] for key in ("deter", "pm", "ps", "pz", "qm", "qs", "qz")}
+        for t in range(n_steps):
+            deter, prior = self.transition(deter, stoch, prev_action)
+            posterior = self.correct(deter, embeds[t])
+            stoch, prev_action = posterior.sample, actions[t]
+            for key, value in zip(outputs, (deter, *prior, *posterior)):
+                outputs[key].append(value)
+        stacked = {key: th.stack(values) for key, values in outputs.items()}
+        return RSSMSequence(
+            deter=stacked["deter"],
+            prior=Gaussian(stacked["pm"], stacked["ps"], stacked["pz"]),
+            posterior=Gaussian(stacked["qm"], stacked["qs"], stacked["qz"]),
+        )
