@@ -1,0 +1,104 @@
+"""Agent steps per second and reset time of the Robosuite door environments, with and without distractions.
+
+One fresh environment per row; each row times ``--resets`` seeded resets, then ``--warmup`` untimed and ``--steps``
+timed steps of uniform random actions (every step includes the 256x256 front-view render). The machine's load
+average is printed with each row: other processes on the same cores slow every figure down.
+
+    python benchmarks/door_throughput.py                      # Panda, every setting, both render qualities
+    python benchmarks/door_throughput.py --robot Jaco --quality fast --steps 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import statistics
+import time
+
+import distracting_envs  # noqa: F401  (headless GL default)
+from distracting_envs.robosuite.door import RobosuiteDoorEnv
+from distracting_envs.robosuite.settings import DOOR_SETTINGS
+
+
+@dataclasses.dataclass
+class Args:
+    """Command-line arguments."""
+
+    robot: str = "Panda"  # "Panda" or "Jaco"
+    settings: tuple[str, ...] = tuple(DOOR_SETTINGS)  # door settings to time
+    qualities: tuple[str, ...] = ("default", "fast")  # render qualities to time
+    steps: int = 150  # timed steps per row
+    warmup: int = 10  # untimed steps before timing
+    resets: int = 5  # timed resets per row
+    recolor_textures: bool = True  # the color distraction's texture patterns (False: tints, cheaper resets)
+
+
+def parse_args() -> Args:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--robot", default=Args.robot)
+    parser.add_argument("--settings", nargs="+", default=list(Args.settings), choices=list(DOOR_SETTINGS))
+    parser.add_argument("--quality", dest="qualities", nargs="+", default=list(Args.qualities), choices=["default", "fast"])
+    parser.add_argument("--steps", type=int, default=Args.steps)
+    parser.add_argument("--warmup", type=int, default=Args.warmup)
+    parser.add_argument("--resets", type=int, default=Args.resets)
+    parser.add_argument("--tint-textures", dest="recolor_textures", action="store_false")
+    ns = parser.parse_args()
+    return Args(**{**vars(ns), "settings": tuple(ns.settings), "qualities": tuple(ns.qualities)})
+
+
+def time_row(args: Args, setting_name: str, quality: str) -> dict[str, float]:
+    """Build one environment and time its resets and steps."""
+    setting = DOOR_SETTINGS[setting_name]
+    start = time.perf_counter()
+    env = RobosuiteDoorEnv(
+        args.robot,
+        randomize_color_lighting=setting.color_lighting,
+        randomize_camera=setting.camera,
+        render_quality=quality,
+        recolor_textures=args.recolor_textures,
+    )
+    build_s = time.perf_counter() - start
+    try:
+        env.action_space.seed(0)
+        reset_s = []
+        for seed in range(args.resets):
+            start = time.perf_counter()
+            env.reset(seed=seed)
+            reset_s.append(time.perf_counter() - start)
+        for _ in range(args.warmup):
+            env.step(env.action_space.sample())
+        actions = [env.action_space.sample() for _ in range(args.steps)]
+        start = time.perf_counter()
+        for action in actions:
+            env.step(action)
+        steps_per_s = args.steps / (time.perf_counter() - start)
+    finally:
+        env.close()
+    return {
+        "build_s": build_s,
+        "reset_mean_s": statistics.mean(reset_s),
+        "reset_median_s": statistics.median(reset_s),
+        "steps_per_s": steps_per_s,
+    }
+
+
+def main() -> None:
+    args = parse_args()
+    print(f"robot={args.robot} steps={args.steps} resets={args.resets} recolor_textures={args.recolor_textures} "
+          f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} cpus={os.cpu_count()}")  # fmt: skip
+    header = f"{'setting':<24}{'quality':<9}{'steps/s':>9}{'reset mean':>12}{'reset median':>14}{'build':>8}{'load (1 min)':>14}"
+    print(header)
+    print("-" * len(header))
+    for setting_name in args.settings:
+        for quality in args.qualities:
+            row = time_row(args, setting_name, quality)
+            print(
+                f"{setting_name:<24}{quality:<9}{row['steps_per_s']:>9.1f}{row['reset_mean_s']:>11.3f}s"
+                f"{row['reset_median_s']:>13.3f}s{row['build_s']:>7.1f}s{os.getloadavg()[0]:>14.2f}",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()
