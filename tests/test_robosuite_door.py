@@ -214,8 +214,11 @@ def test_short_panda_episode_truncates_and_never_terminates():
         assert flags == [(False, False), (False, False), (False, True)]
         with pytest.raises(RuntimeError, match="reset"):
             env.step(np.zeros(7))
+        sim = env.task.sim
         env.reset()
+        assert env.task.sim is sim  # a soft reset: the simulation is not rebuilt
         assert env.step(np.zeros(7))[3] is False  # a new episode counts from zero
+        assert env.task.sim.model.vis.quality.offsamples == 0  # the fast mode: no MSAA
     finally:
         env.close()
     env.close()  # idempotent
