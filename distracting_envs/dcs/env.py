@@ -17,6 +17,7 @@ import dm_env
 import gymnasium as gym
 import numpy as np
 from dm_control import suite
+from dm_control.mujoco import engine as mujoco_engine
 
 from distracting_envs.dcs import difficulty as difficulty_table
 from distracting_envs.dcs.background import SUITE_TEXTURE_SIZE, BackgroundDistraction
@@ -35,6 +36,8 @@ from distracting_envs.dcs.wrapper import DistractionWrapper
 
 DISTRACTION_TYPES = ("background", "camera", "color")
 RENDER_QUALITIES = ("default", "fast")
+#: dm_control's default render size (rows, columns), which the suite and CoRe render at.
+DEFAULT_RENDER_SIZE = (240, 320)
 
 
 def _check_distractions(distractions: Sequence[str], difficulty: str | None) -> tuple[str, ...]:
@@ -49,11 +52,13 @@ def _check_distractions(distractions: Sequence[str], difficulty: str | None) -> 
     return tuple(d for d in DISTRACTION_TYPES if d in distractions)
 
 
-def _load_suite(domain: str, task: str) -> dm_env.Environment:
+def _load_suite(domain: str, task: str, time_limit: bool = True) -> dm_env.Environment:
     if (domain, task) not in suite.ALL_TASKS:
         known = ", ".join(f"{d}-{t}" for d, t in suite.ALL_TASKS)
         raise ValueError(f"Unknown dm_control task {domain}-{task}; available: {known}.")
-    # No dm_control time limit: episode length is counted by the caller (DCS tasks run 1000 control steps).
+    if time_limit:
+        return suite.load(domain, task)
+    # No dm_control time limit: the Gymnasium env counts the episode length itself.
     return suite.load(domain, task, task_kwargs={"time_limit": float("inf")})
 
 
@@ -196,8 +201,8 @@ class DistractingControlEnv(gym.Env):
     """A dm_control task from pixels under the Distracting Control Suite's distractions.
 
     Observations are ``Box(0, 255, (height, width, 3), uint8)`` frames: rendered at ``render_height × render_width``
-    (dm_control's 240×320 by default, as in CoRe) and resized with area interpolation, or rendered directly at the
-    output size when the render size is ``None``. One render per agent step; the action is repeated
+    (dm_control's 240×320 by default, as in CoRe) and resized with area interpolation; pass the observation size as
+    the render size to render directly at it. One render per agent step; the action is repeated
     ``action_repeat`` times and the rewards summed. Episodes last ``episode_length`` physics control steps and end
     with ``truncated=True`` (``terminated`` only if a task itself terminates).
 
@@ -208,10 +213,12 @@ class DistractingControlEnv(gym.Env):
     :param dynamic: distractions change every control step (True) or are drawn once per episode (False).
     :param height: observation height.
     :param width: observation width.
-    :param render_height: rendered height before resizing (``None``: render at ``height``).
-    :param render_width: rendered width before resizing (``None``: render at ``width``).
+    :param render_height: rendered height before resizing (default: 240, or ``height`` in fast mode).
+    :param render_width: rendered width before resizing (default: 320, or the width that keeps 240:320's aspect at
+        ``height`` rows in fast mode, so the view is the same as the default pipeline's).
     :param render_quality: ``"default"`` keeps the model's shadows and 4× multisampling (what the suite and CoRe
-        rendered); ``"fast"`` turns both off (several times faster on a software renderer, different pixels).
+        rendered); ``"fast"`` turns both off and renders only as many rows as the observation has (the same view,
+        several times faster on a software renderer, different pixels). Opt-in.
     :param action_repeat: physics control steps per agent step (default: the paper's value for the task, else 1).
     :param episode_length: physics control steps per episode (the suite: 1000).
     :param camera_id: rendered camera (default: the task table's, 0).
@@ -220,7 +227,12 @@ class DistractingControlEnv(gym.Env):
         the built-in procedural videos are used and a warning says so).
     :param background_videos: explicit video names, or a count of the split's first videos (default: the
         difficulty's count: easy 4, medium 8, hard all).
-    :param background_texture_size: side of the skybox image uploaded per frame; the suite uploads 800×800.
+    :param background_texture_size: side of the skybox image uploaded per frame; the suite uploads 800×800, which costs
+        ~25 ms per upload on a software renderer. ``"auto"`` (default) picks :func:`auto_texture_size`: 384 when a
+        large render is downsampled to the observation (the default 240×320 → 100×100 pipeline; measured mean
+        absolute difference to the 800 upload 0.4 intensity levels on the observation, 0.8 on the render), and
+        800 otherwise, where a smaller texture changes the mipmapped sky by more than one level; the fast mode
+        uses a texture about the observation's size.
     :param render_mode: ``"rgb_array"`` (``render()`` returns the latest full-size frame) or ``None``.
     """
 
@@ -236,8 +248,8 @@ class DistractingControlEnv(gym.Env):
         *,
         height: int = 100,
         width: int = 100,
-        render_height: int | None = 240,
-        render_width: int | None = 320,
+        render_height: int | None = None,
+        render_width: int | None = None,
         render_quality: str = "default",
         action_repeat: int | None = None,
         episode_length: int = EPISODE_PHYSICS_STEPS,
@@ -245,7 +257,7 @@ class DistractingControlEnv(gym.Env):
         split: str = "train",
         background_dataset_path: str | os.PathLike | None = None,
         background_videos: Sequence[str] | int | None = None,
-        background_texture_size: int = SUITE_TEXTURE_SIZE,
+        background_texture_size: int | str = "auto",
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -263,8 +275,13 @@ class DistractingControlEnv(gym.Env):
         self.distractions = _check_distractions(distractions, difficulty)
         self.difficulty, self.dynamic, self.split = difficulty, bool(dynamic), canonical_split(split)
         self.height, self.width = height, width
-        self.render_height = render_height or height
-        self.render_width = render_width or width
+        if render_quality == "fast":
+            fast_height = render_height or height
+            self.render_height = fast_height
+            self.render_width = render_width or round(fast_height * DEFAULT_RENDER_SIZE[1] / DEFAULT_RENDER_SIZE[0])
+        else:
+            self.render_height = render_height or DEFAULT_RENDER_SIZE[0]
+            self.render_width = render_width or DEFAULT_RENDER_SIZE[1]
         self.render_quality = render_quality
         self.action_repeat = action_repeat
         self.episode_length = episode_length
@@ -272,7 +289,12 @@ class DistractingControlEnv(gym.Env):
         self.camera_id = camera_id if camera_id is not None else (TASKS[key].camera_id if key in TASKS else 0)
         self.render_mode = render_mode
 
-        self._base = _load_suite(domain, task)
+        if background_texture_size == "auto":
+            background_texture_size = auto_texture_size(
+                (self.render_height, self.render_width), (height, width), render_quality
+            )
+        self.background_texture_size = background_texture_size
+        self._base = _load_suite(domain, task, time_limit=False)
         self.physics = self._base.physics
         self._configure_rendering()
         self._dm_env = build_distraction_wrappers(
@@ -299,9 +321,10 @@ class DistractingControlEnv(gym.Env):
         self.observation_space = gym.spaces.Box(0, 255, (height, width, 3), dtype=np.uint8)
         self.metadata = {
             **self.metadata,
-            "render_fps": round(1.0 / (self._base.control_timestep() * action_repeat)),
+            "render_fps": round(1.0 / (self._base.control_timestep() * action_repeat), 6),
         }
         self._frame: np.ndarray | None = None
+        self._camera = None  # created at the first render, then reused (a new one per frame costs ~3 ms)
         self._physics_steps = 0
         self._closed = False
 
@@ -357,6 +380,9 @@ class DistractingControlEnv(gym.Env):
         if self._closed:
             return
         self._closed = True
+        if self._camera is not None:
+            self._camera._scene.free()  # dm_control's own physics.render frees its scene the same way
+            self._camera = None
         self.physics.free()
 
     # -- internals ------------------------------------------------------------------------------------------------
@@ -365,7 +391,10 @@ class DistractingControlEnv(gym.Env):
         background = self._distractions.get("background")
         if background is not None:
             background.sync(self.physics)
-        frame = self.physics.render(self.render_height, self.render_width, camera_id=self.camera_id)
+        if self._camera is None:
+            self._camera = mujoco_engine.Camera(self.physics, self.render_height, self.render_width, self.camera_id)
+        # The camera renders into one reused buffer: keep a copy.
+        frame = self._camera.render().copy()
         self._frame = frame
         if frame.shape[:2] == (self.height, self.width):
             return frame.copy()
@@ -376,6 +405,24 @@ class DistractingControlEnv(gym.Env):
         for distraction in self._distractions.values():
             info.update(distraction.state())
         return info
+
+
+#: Skybox side used when a render is at least twice the observation's size in each dimension (see
+#: ``benchmarks/env_throughput.py --fidelity`` for the measurement behind it).
+DOWNSAMPLED_TEXTURE_SIZE = 384
+
+
+def auto_texture_size(render_size: tuple[int, int], observation_size: tuple[int, int], render_quality: str) -> int:
+    """The skybox side ``background_texture_size="auto"`` uses.
+
+    With the default quality, 384 when the render is downsampled at least 2× to the observation (the area resize hides
+    the smaller texture's mipmap differences), else the suite's 800. The fast mode, which already changes pixels by
+    dropping shadows and multisampling, takes a texture about 1.2× the observation's larger side (at least 128).
+    """
+    downsampled = all(r >= 2 * o for r, o in zip(render_size, observation_size))
+    if render_quality == "fast":
+        return int(min(SUITE_TEXTURE_SIZE, max(128, -(-int(1.2 * max(observation_size)) // 64) * 64)))
+    return DOWNSAMPLED_TEXTURE_SIZE if downsampled else SUITE_TEXTURE_SIZE
 
 
 def make_dcs_env(domain: str, task: str, **kwargs: Any) -> DistractingControlEnv:

@@ -1,0 +1,107 @@
+"""Command line: ``python -m distracting_envs {list, preview, check-davis}``.
+
+``list`` prints every registered ID; ``preview ID --out FILE.gif|FILE.png`` writes a short random-action rollout as a
+GIF or a PNG strip; ``check-davis PATH`` reports which DAVIS 2017 train/validation videos a folder has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def _list(_: argparse.Namespace) -> int:
+    from distracting_envs import list_ids
+
+    print("\n".join(list_ids()))
+    return 0
+
+
+def _parse_env_kwargs(pairs: Sequence[str]) -> dict:
+    kwargs = {}
+    for pair in pairs:
+        if "=" not in pair:
+            raise SystemExit(f"error: --env-kwargs expects key=value pairs, got {pair!r}")
+        key, value = pair.split("=", 1)
+        try:
+            kwargs[key] = json.loads(value)
+        except json.JSONDecodeError:
+            kwargs[key] = value  # a bare string, e.g. split=validation
+    return kwargs
+
+
+def _preview(args: argparse.Namespace) -> int:
+    import cv2
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    import distracting_envs
+
+    if args.id not in gym.registry:
+        close = [i for i in distracting_envs.list_ids() if args.id.split("/")[-1].split("-")[0] in i][:5]
+        hint = f" Similar: {', '.join(close)}." if close else ""
+        print(f"error: unknown environment ID {args.id!r} (see `python -m distracting_envs list`).{hint}", file=sys.stderr)
+        return 2
+    if not args.out.lower().endswith((".gif", ".png")):
+        print(f"error: --out must end in .gif or .png, got {args.out!r}", file=sys.stderr)
+        return 2
+    env = gym.make(args.id, **_parse_env_kwargs(args.env_kwargs))
+    rng = np.random.default_rng(args.seed)
+    obs, _ = env.reset(seed=args.seed)
+    frames = [obs]
+    for _ in tqdm(range(args.steps - 1), desc=f"preview {args.id}", unit="step", disable=args.steps < 20):
+        action = rng.uniform(env.action_space.low, env.action_space.high).astype(np.float32)
+        obs, _, terminated, truncated, _ = env.step(action)
+        frames.append(obs["image"] if isinstance(obs, dict) else obs)
+        if terminated or truncated:
+            break
+    env.close()
+    frames = [f["image"] if isinstance(f, dict) else f for f in frames]
+    if args.out.lower().endswith(".gif"):
+        import imageio.v2 as imageio
+
+        imageio.mimsave(args.out, frames, duration=1.0 / env.metadata.get("render_fps", 25), loop=0)
+    else:
+        picked = [frames[i] for i in np.linspace(0, len(frames) - 1, min(8, len(frames))).astype(int)]
+        cv2.imwrite(args.out, cv2.cvtColor(np.concatenate(picked, axis=1), cv2.COLOR_RGB2BGR))
+    print(f"wrote {args.out} ({len(frames)} frames of {frames[0].shape[1]}x{frames[0].shape[0]})")
+    return 0
+
+
+def _check_davis(args: argparse.Namespace) -> int:
+    from distracting_envs.dcs.davis_layout import check_davis
+
+    try:
+        report = check_davis(args.path)
+    except FileNotFoundError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(report.format())
+    return 0 if report.complete else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m distracting_envs", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("list", help="print every registered ID").set_defaults(run=_list)
+    preview = commands.add_parser("preview", help="write a short random-action rollout as a GIF or PNG strip")
+    preview.add_argument("id", help="environment ID, e.g. DCS/cheetah-run-dynamic-medium-v0")
+    preview.add_argument("--out", required=True, help="output file ending in .gif or .png")
+    preview.add_argument("--steps", type=int, default=50, help="agent steps to record (default 50)")
+    preview.add_argument("--seed", type=int, default=0)
+    preview.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
+                         help="constructor kwargs, values in JSON (e.g. height=84 render_quality=\"fast\")")
+    preview.set_defaults(run=_preview)
+    davis = commands.add_parser("check-davis", help="check a DAVIS 2017 JPEGImages/480p folder")
+    davis.add_argument("path")
+    davis.set_defaults(run=_check_davis)
+    args = parser.parse_args(argv)
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

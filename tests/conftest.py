@@ -1,0 +1,23 @@
+"""Shared fixtures: small, fast renders and synthetic DAVIS-layout folders."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+#: Constructor kwargs that keep DCS test renders cheap (no shadows or multisampling, 40 rows).
+SMALL_RENDER = {"height": 40, "width": 40, "render_quality": "fast"}
+
+
+@pytest.fixture(scope="session")
+def davis_folder(tmp_path_factory):
+    """A DAVIS-layout folder with the first 8 train and 8 validation videos, 6 small frames each."""
+    from distracting_envs.dcs.davis_layout import write_synthetic_davis
+    from distracting_envs.dcs.videos import TRAIN_VIDEOS, VALIDATION_VIDEOS
+
+    path = tmp_path_factory.mktemp("davis") / "JPEGImages" / "480p"
+    write_synthetic_davis(path, TRAIN_VIDEOS[:8] + VALIDATION_VIDEOS[:8], num_frames=6, frame_shape=(48, 64))
+    return str(path)
