@@ -221,6 +221,8 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         self._task.close()
         self._task = None
         self._frame = None
+        # The distractions hold the model and copies of its defaults (textures: about 20 MB).
+        self._distractions = StaticDistractions({})
 
     # ------------------------------------------------------------------ introspection
 
