@@ -14,7 +14,7 @@ environments can render in one process.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, SupportsFloat, Union
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import mujoco
@@ -37,7 +37,7 @@ from distracting_envs.robosuite.settings import (
 )
 from distracting_envs.robosuite.task import RENDER_QUALITIES, DoorTask, make_door_task, raw_data, raw_model
 
-DoorObs = Union[dict[str, np.ndarray], np.ndarray]
+DoorObs = dict[str, np.ndarray] | np.ndarray
 
 
 def resolve_robot(robot: str) -> str:
@@ -132,7 +132,7 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         self.horizon = int(horizon)
         self.proprio = proprio
 
-        self._task: DoorTask | None = make_door_task(robot, self.horizon, self.render_size, render_quality, seed=0)
+        self._task: DoorTask | None = make_door_task(robot, self.horizon, render_quality, seed=0)
         model = raw_model(self._task)
         self._camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, DOOR_CAMERA)
         distractions: dict[str, Distraction] = {}

@@ -79,13 +79,7 @@ class DoorTask(Door):
         self.placement_initializer.rng = rng
 
 
-def make_door_task(
-    robot: str,
-    horizon: int,
-    render_size: int,
-    render_quality: str,
-    seed: int | None = None,
-) -> DoorTask:
+def make_door_task(robot: str, horizon: int, render_quality: str, seed: int | None = None) -> DoorTask:
     """Build the Door task of CoRe's setting (section 3 of ``robosuite-door.md``).
 
     Operational-space control of the end-effector pose with delta inputs (``OSC_POSE``, robosuite's default for both
@@ -95,7 +89,6 @@ def make_door_task(
 
     :param robot: robosuite robot name, ``"Panda"`` or ``"Jaco"``.
     :param horizon: steps per episode (the task never ends an episode itself: ``ignore_done=True``).
-    :param render_size: the offscreen buffer is grown to at least this size.
     :param render_quality: a key of :data:`RENDER_QUALITIES`.
     :param seed: seed of the task's generator until :meth:`DoorTask.reseed` replaces it.
     """
@@ -121,11 +114,7 @@ def make_door_task(
         renderer="mujoco",
         seed=seed,
     )
-    model = task.sim.model._model
-    if render_size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
-        task.sim._render_context_offscreen.gl_ctx.make_current()
-        task.sim._render_context_offscreen.update_offscreen_size(max(render_size, model.vis.global_.offwidth),
-                                                                 max(render_size, model.vis.global_.offheight))
+    # Frames larger than the offscreen buffer (640x480) need no setup: robosuite's render grows the buffer on demand.
     return task
 
 
