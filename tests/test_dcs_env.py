@@ -241,3 +241,23 @@ def test_headless_import_with_mujoco_gl_unset():
     out = subprocess.run([sys.executable, "-c", code], env=environ, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().endswith("ok")
+
+
+def _make_small_cartpole():
+    import distracting_envs  # noqa: F401  (fresh worker processes must register the IDs)
+
+    return gym.make("DCS/cartpole-swingup-dynamic-color-easy-v0", **SMALL_RENDER)
+
+
+def test_subprocess_vector_env_steps():
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = SubprocVecEnv([_make_small_cartpole, _make_small_cartpole])
+    venv.seed(0)
+    obs = venv.reset()
+    assert obs.shape == (2, 40, 40, 3)
+    assert not np.array_equal(obs[0], obs[1])  # different seeds per worker, different colors
+    for _ in range(3):
+        obs, rewards, dones, infos = venv.step(np.zeros((2, 1), np.float32))
+    assert obs.shape == (2, 40, 40, 3) and rewards.shape == (2,) and "color_offset" in infos[0]
+    venv.close()

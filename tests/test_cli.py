@@ -1,0 +1,43 @@
+"""The `python -m distracting_envs` command line."""
+
+import subprocess
+import sys
+
+import cv2
+
+from distracting_envs import list_ids
+from distracting_envs.__main__ import main
+
+
+def test_list_prints_every_id(capsys):
+    assert main(["list"]) == 0
+    assert capsys.readouterr().out.split() == list_ids()
+
+
+def test_preview_writes_png_strip_and_gif(tmp_path):
+    png = tmp_path / "strip.png"
+    kwargs = ["height=40", "width=40", 'render_quality="fast"']
+    assert main(["preview", "DCS/walker-walk-dynamic-medium-v0", "--out", str(png), "--steps", "6",
+                 "--env-kwargs", *kwargs]) == 0
+    image = cv2.imread(str(png))
+    assert image.shape == (40, 6 * 40, 3)
+    gif = tmp_path / "roll.gif"
+    assert main(["preview", "DCS/cartpole-swingup-clean-v0", "--out", str(gif), "--steps", "4",
+                 "--env-kwargs", *kwargs]) == 0
+    assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def test_preview_rejects_bad_input(tmp_path, capsys):
+    assert main(["preview", "DCS/cheetah-run-sideways-v0", "--out", str(tmp_path / "x.gif")]) == 2
+    assert "unknown environment ID" in capsys.readouterr().err
+    assert main(["preview", "DCS/cheetah-run-clean-v0", "--out", str(tmp_path / "x.mp3")]) == 2
+    assert ".gif or .png" in capsys.readouterr().err
+
+
+def test_check_davis_exit_codes(davis_folder, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "distracting_envs", "check-davis", davis_folder],
+                         capture_output=True, text=True)
+    assert out.returncode == 1 and "INCOMPLETE" in out.stdout and "missing: classic-car" in out.stdout
+    out = subprocess.run([sys.executable, "-m", "distracting_envs", "check-davis", str(tmp_path / "none")],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "does not exist" in out.stderr
