@@ -11,6 +11,7 @@ whole episode. The pose is written to ``data.cam_xpos``/``cam_xmat`` after the p
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -20,25 +21,34 @@ from distracting_envs.dcs.difficulty import CameraSettings
 from distracting_envs.dcs.wrapper import Distraction
 
 
+# Scalar math uses the `math` module: these run at every physics step, where NumPy's per-call overhead on
+# 3-vectors would dominate the camera's cost.
+
+
 def spherical_to_cartesian(r: float, theta_h: float, theta_v: float) -> np.ndarray:
     """Cartesian point of radius ``r``, azimuth ``theta_h`` and polar angle ``theta_v`` (from +z)."""
-    return np.array(
-        [r * np.sin(theta_v) * np.cos(theta_h), r * np.sin(theta_v) * np.sin(theta_h), r * np.cos(theta_v)]
-    )
+    sin_v = math.sin(theta_v)
+    return np.array([r * sin_v * math.cos(theta_h), r * sin_v * math.sin(theta_h), r * math.cos(theta_v)])
 
 
 def cartesian_to_spherical(p: np.ndarray) -> tuple[float, float, float]:
     """Inverse of :func:`spherical_to_cartesian`: ``(r, theta_h, theta_v)``."""
-    return float(np.linalg.norm(p)), float(np.arctan2(p[1], p[0])), float(np.arctan2(np.linalg.norm(p[:2]), p[2]))
+    x, y, z = float(p[0]), float(p[1]), float(p[2])
+    horizontal = math.hypot(x, y)
+    return math.sqrt(horizontal * horizontal + z * z), math.atan2(y, x), math.atan2(horizontal, z)
+
+
+def _clip(value: float, bounds: tuple[float, float]) -> float:
+    return min(max(float(value), bounds[0]), bounds[1])
 
 
 def _rotation_x(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
+    c, s = math.cos(angle), math.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _rotation_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
+    c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
@@ -49,10 +59,10 @@ def look_at_rotation(direction: np.ndarray, upper_quadrant: bool) -> np.ndarray:
     notes this is unstable near the poles); reacher, whose camera looks straight down, rotates -z onto the direction
     about their common normal instead.
     """
-    d = direction / np.linalg.norm(direction)
+    d = direction / math.sqrt(float(direction @ direction))
     if upper_quadrant:
-        yaw = np.arctan2(d[0], d[1])
-        pitch = np.arctan2(d[2], np.linalg.norm(d[:2])) + np.pi / 2
+        yaw = math.atan2(d[0], d[1])
+        pitch = math.atan2(d[2], math.hypot(d[0], d[1])) + math.pi / 2
         return _rotation_z(-yaw) @ _rotation_x(pitch)
     a = np.array([0.0, 0.0, -1.0])
     axis = np.cross(a, d)
@@ -122,19 +132,19 @@ class CameraDistraction(Distraction):
         self.velocity = self.velocity + rnd.randn(3) * s.vel_std * self._vel_scaling
         self.roll_velocity = self.roll_velocity + rnd.randn() * s.roll_std
         max_speed = s.max_vel * self._vel_scaling
-        speed = np.linalg.norm(self.velocity)
+        speed = math.sqrt(float(self.velocity @ self.velocity))
         if speed > max_speed:
             self.velocity = self.velocity * (max_speed / speed) if max_speed > 0 else np.zeros(3)
-        self.roll_velocity = float(np.clip(self.roll_velocity, -s.max_roll_vel, s.max_roll_vel))
+        self.roll_velocity = _clip(self.roll_velocity, (-s.max_roll_vel, s.max_roll_vel))
         # Move, put the position back into the ranges, and keep only the displacement actually made.
         old = spherical_to_cartesian(*self.pose[:3])
         r, theta_h, theta_v = cartesian_to_spherical(old + self.velocity)
-        r = float(np.clip(r, *self.ranges["r"]))
-        theta_h = float(np.clip(theta_h, *self.ranges["theta_h"]))
-        theta_v = float(np.clip(theta_v, *self.ranges["theta_v"]))
+        r = _clip(r, self.ranges["r"])
+        theta_h = _clip(theta_h, self.ranges["theta_h"])
+        theta_v = _clip(theta_v, self.ranges["theta_v"])
         new = spherical_to_cartesian(r, theta_h, theta_v)
         self.velocity = new - old
-        roll = float(np.clip(self.pose[3] + self.roll_velocity, *self.ranges["roll"]))
+        roll = _clip(self.pose[3] + self.roll_velocity, self.ranges["roll"])
         self.roll_velocity = roll - self.pose[3]
         self.pose = np.array([r, theta_h, theta_v, roll])
         self._write(physics, new)
@@ -146,7 +156,8 @@ class CameraDistraction(Distraction):
             com = data.subtree_com[1]
             position = data.cam_xpos[cam]
             forward = -data.cam_xmat[cam].reshape(3, 3)[:, 2]
-            target = position + forward * np.linalg.norm(com - position)
+            offset = com - position
+            target = position + forward * math.sqrt(float(offset @ offset))
             world_position = relative_position + com
         else:
             target = self._target
