@@ -202,6 +202,7 @@ def test_short_panda_episode_truncates_and_never_terminates():
     try:
         assert env.action_space.shape == (7,)
         assert env.observation_space[PROPRIO_KEY].shape == (32,)  # robosuite <= 1.4's proprio-state, as CoRe
+        global_state = np.random.get_state()[1].copy()
         obs, info = env.reset(seed=0)
         assert obs in env.observation_space and info["success"] is False
         assert obs[PIXELS_KEY].shape == (128, 128, 3) and obs[PIXELS_KEY].dtype == np.uint8
@@ -212,6 +213,7 @@ def test_short_panda_episode_truncates_and_never_terminates():
             assert obs in env.observation_space and 0.0 <= reward <= 1.0 and info["success"] is False
             flags.append((terminated, truncated))
         assert flags == [(False, False), (False, False), (False, True)]
+        np.testing.assert_array_equal(np.random.get_state()[1], global_state)  # nothing draws from global NumPy
         with pytest.raises(RuntimeError, match="reset"):
             env.step(np.zeros(7))
         sim = env.task.sim
@@ -289,10 +291,13 @@ def test_distractions_are_static_and_already_in_the_first_frame(distracted_env):
 def test_gymnasium_check_env(env_id):
     from gymnasium.utils.env_checker import check_env
 
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
     env = gym.make(env_id, render_mode="rgb_array", render_quality="fast")
     try:
         assert env.unwrapped.horizon == 500
         check_env(env.unwrapped)
+        sb3_check_env(env.unwrapped)
     finally:
         env.close()
 
