@@ -106,11 +106,15 @@ class ColorDistraction:
         b = self.material_interpolation
         for field, default in self._default_mat_scalars.items():
             getattr(m, field)[self.material_ids] = (1 - b) * default + b * rng.uniform(size=default.shape)
+        c = self.texture_interpolation
         for tex_id, default in self._default_textures.items():
             pattern = _random_pattern(rng, default.shape[0], default.shape[1])
-            c = self.texture_interpolation
-            blended = (1 - c) * default.astype(np.float32) + c * pattern
-            self._texture_view(tex_id)[...] = np.rint(blended).astype(np.uint8)
+            # In place on one float32 buffer: the Door textures hold about 7 M texels.
+            blended = default.astype(np.float32)
+            blended *= 1 - c
+            blended += c * pattern
+            np.rint(blended, out=blended)
+            self._texture_view(tex_id)[...] = blended
 
     def restore(self) -> None:
         """Write the default colors back."""
