@@ -60,7 +60,9 @@ class TimingCallback(BaseCallback):
     * ``time/callbacks_s``: inside the ``timed_callbacks`` (evaluation, checkpoints), which run during collection;
     * ``time/sample_s``: inside the replay buffer's ``sample``/``sample_sequences`` during ``train()``;
     * ``time/update_s``: the rest of ``train()`` (forward, losses, backward, optimizer steps);
-    * ``time/env_ms_per_step`` and ``time/update_ms_per_grad_step``: per-unit costs.
+    * ``time/env_ms_per_step`` and ``time/update_ms_per_grad_step``: per-unit costs;
+    * for models with CoReSAC's ``phase_times`` (per-phase timers inside ``train()``), also
+      ``time/world_model_s``, ``time/critic_s``, ``time/actor_s``; ``sample`` then comes from the same timers.
 
     The hooks wrap the env's ``step`` and the buffer's sampling methods on the instances, and only while they are
     needed (the sampling hooks only during ``train()``), so saved models and pickled buffers never contain them.
@@ -80,6 +82,7 @@ class TimingCallback(BaseCallback):
         self._in_train = False
         self._depth = dict.fromkeys(self.totals, 0)
         self._patched_buffer: Any = None
+        self._own_phases = False
         self._env_at_phase = self._callbacks_at_phase = self._sample_at_phase = 0.0
 
     # ---------------------------------------------------------------------------------------------- hooks
@@ -106,12 +109,17 @@ class TimingCallback(BaseCallback):
                 callback.on_step = self._timed("callbacks", callback.on_step)  # type: ignore[method-assign]
         self._updates_at_start = getattr(self.model, "_n_updates", 0)
         self._phase_start = time.perf_counter()
+        # CoReSAC times its own update phases when phase_times is a dict (it is None, i.e. off, by default).
+        self._own_phases = hasattr(self.model, "phase_times")
+        if self._own_phases and self.model.phase_times is None:  # type: ignore[attr-defined]
+            self.model.phase_times = {}  # type: ignore[attr-defined]
 
     def _on_rollout_start(self) -> None:
         now = time.perf_counter()
         if self._in_train:
             # The time between the end of a rollout and the start of the next one is train().
             self._unpatch_buffer()
+            self._collect_phases()
             self.totals["update"] += now - self._phase_start - self._sample_in_phase
             self._in_train = False
             self._record()
@@ -135,7 +143,10 @@ class TimingCallback(BaseCallback):
 
     def _on_training_end(self) -> None:
         self._unpatch_buffer()
-        env = self.model.get_env()
+        if self._own_phases and self.model is not None:
+            self.model.phase_times = None  # type: ignore[attr-defined]
+            self._own_phases = False
+        env = self.model.get_env() if self.model is not None else None
         if env is not None and "step" in vars(env):
             del env.step
         for callback in self.timed_callbacks:
@@ -147,9 +158,17 @@ class TimingCallback(BaseCallback):
     def _sample_in_phase(self) -> float:
         return self.totals["sample"] - self._sample_at_phase
 
+    def _collect_phases(self) -> None:
+        phases = getattr(self.model, "phase_times", None)
+        if not phases:
+            return
+        for name, values in phases.items():
+            self.totals[name] = self.totals.get(name, 0.0) + float(sum(values))
+            values.clear()  # keep the model's lists short over a long run
+
     def _patch_buffer(self) -> None:
         buffer = getattr(self.model, "replay_buffer", None)
-        if buffer is None or self._patched_buffer is not None:
+        if buffer is None or self._patched_buffer is not None or self._own_phases:
             return
         for name in self._SAMPLE_METHODS:
             if hasattr(buffer, name):

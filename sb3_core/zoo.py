@@ -45,6 +45,21 @@ def register_algorithms() -> dict[str, type]:
     return registered
 
 
+class KeyValues(argparse.Action):
+    """``k1:v1 k2:v2`` -> ``{"k1": v1, "k2": v2}``, each value read as YAML (numbers, booleans, lists, text)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        import yaml
+
+        mapping = {}
+        for item in values:
+            key, sep, value = item.partition(":")
+            if not sep:
+                parser.error(f"{option_string} {item}: expected key:value")
+            mapping[key] = yaml.safe_load(value)
+        setattr(namespace, self.dest, mapping)
+
+
 def fail(prog: str, message: str) -> None:
     """Exit with one error line, the way argparse reports a bad argument."""
     print(f"{prog}: error: {message}", file=sys.stderr)
@@ -89,7 +104,7 @@ def check_env_id(prog: str, env_id: str | None, gym_packages: list[str]) -> None
         return
     close = difflib.get_close_matches(env_id, list(gym.registry), n=1)
     hint = f"; did you mean {close[0]}?" if close else ""
-    fail(prog, f"unknown env ID {env_id!r} (not registered; `python -m distracting_envs list` shows the IDs){hint}")
+    fail(prog, f"unknown env ID {env_id!r} (not registered; distracting_envs.list_ids() lists this project's IDs){hint}")
 
 
 def replace_option(argv: list[str], names: tuple[str, ...], value: str) -> list[str]:

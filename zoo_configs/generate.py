@@ -32,28 +32,47 @@ DCS_ENV_KWARGS: dict[str, Any] = {"height": 100, "width": 100, "render_height": 
 #: Evaluation on held-out backgrounds (merged over env_kwargs by sb3_core.train).
 DCS_EVAL_ENV_KWARGS: dict[str, Any] = {"split": protocol.EVAL_SPLIT}
 
-#: CoReSAC, CoRe paper appendix A (table of hyperparameters, architecture table, "Model updates").
+#: CoReSAC, CoRe paper appendix A (hyperparameter and architecture tables, "Model updates"). Most equal CoReSAC's
+#: defaults; they are written out so the YAML is the protocol's record.
 CORESAC_PAPER: dict[str, Any] = {
     "policy": "CnnPolicy",
     "buffer_size": 100_000,
-    "learning_starts": 1000,  # "initial steps": uniform random actions, counted in agent steps as the reference does
-    "batch_size": 32,  # sequences per mini-batch (N = 32)
+    "learning_starts": 1000,  # "initial steps" of uniform actions, in agent steps as in the authors' code
+    "batch_size": 32,  # N = 32 sequences per mini-batch
     "sequence_length": 32,  # T = 32
+    "train_freq": [1, "episode"],  # each iteration collects one whole episode ...
+    "gradient_steps": -1,  # ... then takes update_ratio updates per agent step collected
+    "update_ratio": 0.5,
+    "learning_rate": 3.0e-4,  # model (encoder + RSSM + heads)
+    "critic_learning_rate": 1.0e-3,
+    "actor_learning_rate": 1.0e-3,
     "tau": 0.005,
+    "target_update_interval": 1,
     "gamma": 0.99,
-    "train_freq": [1, "episode"],  # collect one whole episode per iteration, then update
-    "ent_coef": "auto",
+    "ent_coef": "auto_0.1",
     "target_entropy": "auto",  # -a_dims
-    "learning_rate": 1.0e-3,  # actor and critic
-    "model_learning_rate": 3.0e-4,
-    "kl_weight": 0.01,
-    "reward_weight": 1.0,
-    "inverse_dynamics_weight": 1.0,
+    "kl_coef": 0.01,  # beta
+    "reward_coef": 1.0,  # alpha_r
+    "inverse_dynamics_coef": 1.0,  # alpha_a
+    "model_max_grad_norm": 10.0,
     "critic_max_grad_norm": 100.0,
     "actor_max_grad_norm": 10.0,
-    "model_max_grad_norm": 10.0,
-    "policy_kwargs": {"features_extractor_kwargs": {"crop_size": 84}},
 }
+
+#: The DCS encoder sees random 84x84 crops of the 100x100 frames.
+CORESAC_DCS_POLICY_KWARGS: dict[str, Any] = {
+    "net_arch": [1024, 1024, 1024],
+    "log_std_min": -10.0,
+    "log_std_max": 2.0,
+    "features_extractor_kwargs": {"crop_size": 84},
+}
+#: Robosuite: random 128x128 crops of a 144x144 box of the 256x256 frontview frame; two stride-2 convs.
+CORESAC_DOOR_POLICY_KWARGS: dict[str, Any] = {
+    **CORESAC_DCS_POLICY_KWARGS,
+    "features_extractor_kwargs": {"crop_size": 128, "cnn_strides": [2, 2, 1, 1, 1]},
+}
+#: CoRe's Robosuite crop box (top, left, height, width) of the upright 256x256 frame (robosuite-door.md, section 3).
+DOOR_ENV_KWARGS: dict[str, Any] = {"render_size": 256, "crop_box": [40, 32, 144, 144]}
 
 #: SB3 SAC baseline: SB3 defaults, plus the protocol values CoReSAC uses (buffer, warm-up, 0.5 updates per step).
 SAC_BASELINE: dict[str, Any] = {
@@ -78,10 +97,15 @@ def episode_agent_steps(entry: RegisteredEnv) -> int:
 
 
 def group_name(entry: RegisteredEnv) -> str:
-    """The group an ID shares its entry with: its DCS task, or the Robosuite door task."""
+    """The group an ID shares its entry with: its DCS task, or the door task with or without proprioception."""
     if entry.family == "dcs":
         return f"{entry.kwargs['domain']}-{entry.kwargs['task']}"
-    return "door"
+    return "door-pixels" if entry.kwargs["pixels_only"] else "door"
+
+
+def door_policy(entry: RegisteredEnv) -> str:
+    """Door IDs observe a Dict of pixels and proprioception unless ``-pixels``."""
+    return "CnnPolicy" if entry.kwargs["pixels_only"] else "MultiInputPolicy"
 
 
 def schedule(entry: RegisteredEnv, env_steps: int = protocol.PAPER_ENV_STEPS) -> dict[str, Any]:
@@ -101,7 +125,8 @@ def family_common(entry: RegisteredEnv) -> dict[str, Any]:
             "eval_env_kwargs": dict(DCS_EVAL_ENV_KWARGS),
             "n_eval_episodes": protocol.TRAIN_EVAL_EPISODES,
         }
-    return {"n_eval_episodes": protocol.TRAIN_EVAL_EPISODES}
+    # No video split: evaluation episodes draw fresh distractions from the evaluation seed.
+    return {"env_kwargs": dict(DOOR_ENV_KWARGS), "n_eval_episodes": protocol.TRAIN_EVAL_EPISODES}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,7 +148,7 @@ class ConfigSpec:
 
     def entries(self) -> dict[str, dict[str, Any]]:
         """Every entry, expanded (what ``yaml.safe_load`` of the rendered file gives for each ID)."""
-        return {e.id: {**self.common(e), **family_common(e), **self.per_group(e)} for e in self.ids()}
+        return {e.id: {**_merge(self.common(e), family_common(e)), **self.per_group(e)} for e in self.ids()}
 
     def render(self) -> str:
         """The YAML text: header, one anchor per family, one per group, one alias line per ID."""
@@ -134,7 +159,7 @@ class ConfigSpec:
             family_anchor = f"{self.name}-{entry.family}"
             if entry.family not in done_families:
                 done_families.add(entry.family)
-                lines += _block(f"x-{family_anchor}", family_anchor, {**self.common(entry), **family_common(entry)})
+                lines += _block(f"x-{family_anchor}", family_anchor, _merge(self.common(entry), family_common(entry)))
             group = group_name(entry)
             if group not in done_groups:
                 done_groups.add(group)
@@ -142,6 +167,14 @@ class ConfigSpec:
                 lines.insert(len(lines) - len(self.per_group(entry)), _comment_schedule(entry))
             lines.append(f"{entry.id}: *{self.name}-{group}")
         return "\n".join(lines) + "\n"
+
+
+def _merge(common: dict[str, Any], family: dict[str, Any]) -> dict[str, Any]:
+    """``common`` plus the family keys it does not set (a config may override the family's observation pipeline)."""
+    out = dict(common)
+    for key, value in family.items():
+        out.setdefault(key, value)
+    return out
 
 
 def _block(key: str, anchor: str, mapping: dict[str, Any], merge: str | None = None) -> list[str]:
@@ -158,7 +191,7 @@ def _block(key: str, anchor: str, mapping: dict[str, Any], merge: str | None = N
 
 def _comment_schedule(entry: RegisteredEnv) -> str:
     repeat = protocol.action_repeat(entry.id)
-    return f"  # agent steps (what rl_zoo3 counts) = 500K / 10K / 50K environment steps / action repeat {repeat}:"
+    return f"  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / {repeat}"
 
 
 _HEADER = """\
@@ -171,31 +204,91 @@ _HEADER = """\
 # finger/walker 2; the Robosuite door task has no action repeat).
 # Keys only sb3_core.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
-# Train: python -m sb3_core.train --algo {algo} --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
+# Train: python -m sb3_core.train --algo {algo} --env {env} --seed 0 -f logs
 """
 
 
-def _coresac_group(entry: RegisteredEnv) -> dict[str, Any]:
-    # CoRe: one iteration collects an episode, then takes 0.5 updates per agent step of that episode.
-    return {**schedule(entry), "gradient_steps": episode_agent_steps(entry) // 2}
+_EXAMPLE_ID = "DCS/cheetah-run-dynamic-medium-v0"
+
+
+def _coresac_common(entry: RegisteredEnv) -> dict[str, Any]:
+    policy_kwargs = CORESAC_DCS_POLICY_KWARGS if entry.family == "dcs" else CORESAC_DOOR_POLICY_KWARGS
+    return {**CORESAC_PAPER, "policy_kwargs": policy_kwargs}
+
+
+def _group(entry: RegisteredEnv) -> dict[str, Any]:
+    keys = {} if entry.family == "dcs" else {"policy": door_policy(entry)}
+    return {**keys, **schedule(entry)}
 
 
 CORESAC = ConfigSpec(
     name="coresac",
-    header=_HEADER.format(title="CoReSAC on every registered ID: the paper's protocol and hyperparameters.", algo="coresac"),
-    common=lambda entry: dict(CORESAC_PAPER),
-    per_group=_coresac_group,
+    header=_HEADER.format(title="CoReSAC on every registered ID: the paper's protocol and hyperparameters.", algo="coresac", env=_EXAMPLE_ID),
+    common=_coresac_common,
+    per_group=_group,
 )
 
 SAC = ConfigSpec(
     name="sac",
-    header=_HEADER.format(title="SB3 SAC (CnnPolicy) baseline on every registered ID, same protocol as coresac.yml.", algo="sac"),
+    header=_HEADER.format(title="SB3 SAC baseline on every registered ID, same protocol as coresac.yml.", algo="sac", env=_EXAMPLE_ID),
     common=lambda entry: dict(SAC_BASELINE),
-    per_group=schedule,
+    per_group=_group,
+)
+
+#: IDs of the CPU-sized configuration.
+CPU_IDS = ("DCS/cartpole-swingup-clean-v0", "DCS/cartpole-swingup-dynamic-medium-v0")
+#: Training budget of the CPU configuration, in environment steps (a fifth of the paper's).
+CPU_ENV_STEPS = 100_000
+
+#: CPU-sized CoReSAC: learns cartpole swingup within about an hour on 2 cores. Against the paper: 64x64 renders
+#: cropped to 56x56, 16 sequences of 16 steps, half-width RSSM and 256-wide heads, 100K environment steps.
+CORESAC_CPU: dict[str, Any] = {
+    **CORESAC_PAPER,
+    "env_kwargs": {"height": 64, "width": 64, "render_height": 64, "render_width": 64, "render_quality": "fast"},
+    "n_eval_episodes": 5,
+    "buffer_size": CPU_ENV_STEPS // 8,  # the whole run fits: nothing is evicted
+    "batch_size": 16,
+    "sequence_length": 16,
+    "policy_kwargs": {
+        "net_arch": [256, 256],
+        "log_std_min": -10.0,
+        "log_std_max": 2.0,
+        "decoder_sizes": [128, 128],
+        "features_extractor_kwargs": {
+            "crop_size": 56,
+            "deterministic_dim": 128,
+            "stochastic_dim": 32,
+            "obs_mlp_sizes": [128, 128],
+            "gru_mlp_sizes": [200, 200],
+            "prior_sizes": [200, 200],
+            "posterior_sizes": [200, 200],
+        },
+    },
+}
+
+
+def _cpu_group(entry: RegisteredEnv) -> dict[str, Any]:
+    return {
+        **schedule(entry, CPU_ENV_STEPS),
+        "eval_freq": protocol.env_steps_to_agent_steps(protocol.EVAL_EVERY_ENV_STEPS, entry.id),
+        "save_freq": protocol.env_steps_to_agent_steps(20_000, entry.id),
+    }
+
+
+CORESAC_CPU_SPEC = ConfigSpec(
+    name="coresac-cpu",
+    header=_HEADER.format(
+        title="CoReSAC sized for a 2-core CPU (about an hour): cartpole swingup, clean and dynamic-medium.",
+        algo="coresac -conf coresac-cpu",
+        env=CPU_IDS[0],
+    ).replace("so n_timesteps = 500000 // action_repeat", "here n_timesteps = 100000 // action_repeat (paper: 500000)"),
+    common=lambda entry: dict(CORESAC_CPU),
+    per_group=_cpu_group,
+    ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
 )
 
 #: Every generated file.
-SPECS: dict[str, ConfigSpec] = {spec.name: spec for spec in (CORESAC, SAC)}
+SPECS: dict[str, ConfigSpec] = {spec.name: spec for spec in (CORESAC, CORESAC_CPU_SPEC, SAC)}
 
 
 def main(argv: list[str] | None = None) -> int:

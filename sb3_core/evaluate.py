@@ -1,0 +1,154 @@
+"""Evaluate a saved model on any registered ID and video split: mean ± standard error, then one JSON line.
+
+    python -m sb3_core.evaluate --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1
+    python -m sb3_core.evaluate --algo coresac --env DCS/cheetah-run-dynamic-hard-v0 \\
+        --train-env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1 --split train -n 20
+    python -m sb3_core.evaluate --algo sac --env DCS/cartpole-swingup-clean-v0 --model path/to/model.zip
+
+The paper's protocol: deterministic actions, the validation split (held-out backgrounds; the default for every env
+that has splits), 100 episodes per checkpoint, mean ± standard error. The env kwargs (image size, render size, ...)
+are the ones the run was trained with, so the model sees the same observations; ``--env-kwargs`` overrides them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_core import zoo_protocol as protocol
+from sb3_core.hyperparams import ConfigError
+from sb3_core.zoo import KeyValues, check_env_id, fail
+from sb3_core.zoo_runs import accepts_kwarg, find_model, find_run, load_model, run_settings
+
+PROG = "sb3_core.evaluate"
+
+
+def make_env(env_id: str, env_kwargs: dict[str, Any], seed: int) -> Any:
+    """A one-env VecEnv wrapped like rl_zoo3's training env (Monitor, channel-first images)."""
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
+    from stable_baselines3.common.vec_env import VecTransposeImage
+
+    spec = gym.spec(env_id)
+    env = make_vec_env(lambda **kw: spec.make(**kw), n_envs=1, seed=seed, env_kwargs=env_kwargs)
+    space = env.observation_space
+    if is_image_space(space) and not is_image_space_channels_first(space):  # type: ignore[arg-type]
+        env = VecTransposeImage(env)
+    return env
+
+
+def evaluate(
+    model: Any,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    n_episodes: int = protocol.PAPER_EVAL_EPISODES,
+    seed: int = 0,
+    deterministic: bool = True,
+) -> dict[str, Any]:
+    """Run ``n_episodes`` episodes and summarise their returns.
+
+    :param model: a loaded SB3 model (recurrent state is threaded by ``evaluate_policy``).
+    :param env_id: the ID to evaluate on.
+    :param env_kwargs: its constructor kwargs (including ``split``).
+    :param n_episodes: number of episodes.
+    :param seed: seed of the evaluation env.
+    :param deterministic: deterministic actions (the paper's protocol).
+    :return: ``mean``, ``stderr``, ``std``, ``n_episodes``, ``returns`` and ``lengths``.
+    """
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    env = make_env(env_id, env_kwargs, seed)
+    try:
+        returns, lengths = evaluate_policy(
+            model, env, n_eval_episodes=n_episodes, deterministic=deterministic, return_episode_rewards=True
+        )
+    finally:
+        env.close()
+    returns = np.asarray(returns, dtype=float)
+    std = float(returns.std(ddof=1)) if len(returns) > 1 else 0.0
+    return {
+        "mean": float(returns.mean()),
+        "stderr": std / math.sqrt(len(returns)),
+        "std": std,
+        "n_episodes": len(returns),
+        "returns": [round(float(r), 4) for r in returns],
+        "lengths": [int(n) for n in lengths],
+    }
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("--algo", default="coresac", help="algorithm of the run (coresac, sac, ...)")
+    parser.add_argument("--env", required=True, help="ID to evaluate on")
+    parser.add_argument("--train-env", default=None, help="ID the run was trained on, if not --env")
+    parser.add_argument("-f", "--folder", default="logs", help="log folder (as for train -f)")
+    parser.add_argument("--exp-id", type=int, default=0, help="run number (0: newest)")
+    parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
+    parser.add_argument("--load-best", action="store_true", help="the run's best_model.zip")
+    parser.add_argument("--load-checkpoint", type=int, default=None, help="the checkpoint at N agent steps")
+    parser.add_argument("--split", default=None, help=f"video split (default: {protocol.EVAL_SPLIT} when the env has splits)")
+    parser.add_argument("-n", "--n-episodes", type=int, default=protocol.PAPER_EVAL_EPISODES)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the evaluation env")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions (default: deterministic)")
+    parser.add_argument("--device", default="auto")
+    parser.add_argument("--env-kwargs", type=str, nargs="+", action=KeyValues, help="override env kwargs (k:v)")
+    parser.add_argument("--gym-packages", nargs="+", default=[], help="extra modules that register envs")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """Console entry point (``coresac-evaluate``); returns the summary it printed."""
+    args = parse_args(argv)
+    check_env_id(PROG, args.env, args.gym_packages)
+    try:
+        train_env = args.train_env or args.env
+        if args.model:
+            model_path = Path(args.model)
+            if not model_path.is_file():
+                raise ConfigError(f"model {model_path} not found")
+            run = model_path.parent
+        else:
+            run = find_run(args.folder, args.algo, train_env, args.exp_id)
+            model_path = find_model(run, train_env, args.load_best, args.load_checkpoint)
+        env_kwargs = dict(run_settings(run)["env_kwargs"] or {})
+        env_kwargs.update(args.env_kwargs or {})
+        has_split = accepts_kwarg(args.env, "split")
+        if args.split is not None and not has_split:
+            raise ConfigError(f"--split {args.split}: {args.env} has no video splits")
+        if has_split:
+            env_kwargs["split"] = args.split or protocol.EVAL_SPLIT
+        model = load_model(args.algo, model_path, args.device)
+    except ConfigError as e:
+        fail(PROG, str(e))
+    summary = evaluate(model, args.env, env_kwargs, args.n_episodes, args.seed, deterministic=not args.stochastic)
+    split = env_kwargs.get("split", "-")
+    print(
+        f"{args.env} ({split} split), {summary['n_episodes']} episodes: "
+        f"{summary['mean']:.1f} ± {summary['stderr']:.1f} (mean ± s.e.; std {summary['std']:.1f})"
+    )
+    record = {
+        "env_id": args.env,
+        "train_env_id": train_env,
+        "algo": args.algo,
+        "model": str(model_path),
+        "num_timesteps": int(model.num_timesteps),
+        "env_steps": int(model.num_timesteps) * protocol.action_repeat(train_env, env_kwargs),
+        "split": split,
+        "deterministic": not args.stochastic,
+        "seed": args.seed,
+        **summary,
+    }
+    print(json.dumps(record))
+    sys.stdout.flush()
+    return record
+
+
+if __name__ == "__main__":
+    main()

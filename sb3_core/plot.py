@@ -1,0 +1,164 @@
+"""Learning curves from runs' ``evaluations.npz``: mean ± standard error across seeds, x in environment steps.
+
+    python -m sb3_core.plot logs/coresac/DCS-cartpole-swingup-clean-v0_* --out cartpole.png
+    python -m sb3_core.plot logs/coresac/DCS-cheetah-run-dynamic-medium-v0_* logs/sac/DCS-cheetah-run-dynamic-medium-v0_* \\
+        --out cheetah.png --csv cheetah.csv
+
+Each argument is a run folder (or its ``evaluations.npz``). Runs of the same algorithm and env ID are one curve
+(one seed each): at every evaluation step the curve is the mean over seeds of each seed's mean episode return, the
+band its standard error across seeds (with a single seed, the standard error over that evaluation's episodes).
+The x axis converts rl_zoo3's agent steps to environment (physics) steps with the task's action repeat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import math
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sb3_core import zoo_protocol as protocol
+from sb3_core.zoo_runs import run_settings
+
+PROG = "sb3_core.plot"
+
+
+@dataclasses.dataclass
+class Run:
+    """One run's evaluations, x already in environment steps."""
+
+    folder: Path
+    label: str
+    env_id: str
+    env_steps: np.ndarray  # (E,)
+    returns: np.ndarray  # (E, episodes)
+
+
+@dataclasses.dataclass
+class Curve:
+    """Mean ± standard error across the runs of one label."""
+
+    label: str
+    env_steps: np.ndarray
+    mean: np.ndarray
+    stderr: np.ndarray
+    n_runs: int
+
+
+def load_run(path: str | Path) -> Run:
+    """Read a run folder (or its ``evaluations.npz``), its env ID and action repeat.
+
+    :raises FileNotFoundError: no ``evaluations.npz``.
+    """
+    path = Path(path)
+    folder = path.parent if path.suffix == ".npz" else path
+    npz = folder / "evaluations.npz"
+    if not npz.is_file():
+        raise FileNotFoundError(f"{npz} not found (train with --eval-freq > 0)")
+    data = np.load(npz)
+    settings = run_settings(folder)
+    # rl_zoo3 folders are {EnvName}_{k} with EnvName = the ID with "/" -> "-"; args.yml has the real ID.
+    name = re.sub(r"_\d+$", "", folder.name)
+    env_id = settings.get("env") or name.replace("-", "/", 1)
+    algo = settings.get("algo") or folder.parent.name
+    repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))
+    returns = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
+    return Run(folder, f"{algo} {env_id}", env_id, np.asarray(data["timesteps"]) * repeat, returns)
+
+
+def aggregate(runs: list[Run], label: str) -> Curve:
+    """Mean ± standard error across runs, on the evaluation steps every run reached.
+
+    Runs evaluated at different steps are linearly interpolated onto the union of their steps, up to the shortest
+    run's last evaluation (no extrapolation).
+    """
+    if len(runs) == 1:
+        run = runs[0]
+        n = run.returns.shape[1]
+        stderr = run.returns.std(axis=1, ddof=1) / math.sqrt(n) if n > 1 else np.zeros(len(run.env_steps))
+        return Curve(label, run.env_steps, run.returns.mean(axis=1), stderr, 1)
+    end = min(run.env_steps[-1] for run in runs)
+    grid = np.unique(np.concatenate([run.env_steps[run.env_steps <= end] for run in runs]))
+    per_run = np.stack([np.interp(grid, run.env_steps, run.returns.mean(axis=1)) for run in runs])
+    stderr = per_run.std(axis=0, ddof=1) / math.sqrt(len(runs))
+    return Curve(label, grid, per_run.mean(axis=0), stderr, len(runs))
+
+
+def plot(curves: list[Curve], out: str | Path, title: str | None = None) -> Path:
+    """Draw the curves (line = mean, band = ± standard error) and save the figure.
+
+    :param curves: the curves to draw.
+    :param out: output path (``.png``, ``.pdf``, ``.svg``).
+    :param title: figure title (default: none).
+    :return: the path written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    for curve in curves:
+        (line,) = ax.plot(curve.env_steps, curve.mean, label=f"{curve.label} ({curve.n_runs} seed{'s' * (curve.n_runs > 1)})")
+        ax.fill_between(curve.env_steps, curve.mean - curve.stderr, curve.mean + curve.stderr, color=line.get_color(), alpha=0.25)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("evaluation return (mean ± s.e.)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def write_csv(curves: list[Curve], path: str | Path) -> None:
+    """Write the curves as CSV rows ``label,env_steps,mean,stderr,n_runs`` (reference curves to ship)."""
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["label", "env_steps", "mean", "stderr", "n_runs"])
+        for c in curves:
+            for x, m, s in zip(c.env_steps, c.mean, c.stderr):
+                writer.writerow([c.label, int(x), f"{m:.2f}", f"{s:.2f}", c.n_runs])
+
+
+def main(argv: list[str] | None = None) -> Path:
+    """Console entry point (``coresac-plot``); returns the figure's path."""
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", help="run folders or evaluations.npz files")
+    parser.add_argument("-o", "--out", default="learning_curve.png", help="figure path (.png/.pdf/.svg)")
+    parser.add_argument("--labels", nargs="+", default=None, help="one label per curve, in order of appearance")
+    parser.add_argument("--title", default=None)
+    parser.add_argument("--csv", default=None, help="also write the aggregated curves to this CSV file")
+    args = parser.parse_args(argv)
+    groups: dict[str, list[Run]] = {}
+    for path in args.runs:
+        try:
+            run = load_run(path)
+        except FileNotFoundError as e:
+            print(f"{PROG}: error: {e}", file=sys.stderr)
+            raise SystemExit(2) from None
+        groups.setdefault(run.label, []).append(run)
+    if args.labels and len(args.labels) != len(groups):
+        parser.error(f"--labels: {len(args.labels)} given for {len(groups)} curves ({', '.join(groups)})")
+    labels = args.labels or list(groups)
+    curves = [aggregate(runs, label) for label, runs in zip(labels, groups.values())]
+    out = plot(curves, args.out, args.title)
+    if args.csv:
+        write_csv(curves, args.csv)
+    for c in curves:
+        print(f"{c.label}: {c.n_runs} run(s), last at {int(c.env_steps[-1])} env steps: {c.mean[-1]:.1f} ± {c.stderr[-1]:.1f}")
+    print(f"wrote {out}")
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+"""Find runs, models and the env kwargs they were trained with, in rl_zoo3's log layout (no rl_zoo3 needed).
+
+A run folder is ``{log_folder}/{algo}/{EnvName}_{k}/`` (``EnvName`` is the ID with ``/`` replaced by ``-``), with
+the final ``{EnvName}.zip``, ``best_model.zip``, ``rl_model_{N}_steps.zip`` checkpoints, ``evaluations.npz`` and
+``{EnvName}/args.yml``/``config.yml`` (``sb3_core.train`` records the merged env kwargs in both).
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_core.hyperparams import ConfigError, algorithm_class
+
+#: Replay capacity when a model is loaded only to act.
+INFERENCE_BUFFER_SIZE = 64
+
+
+def env_name(env_id: str) -> str:
+    """rl_zoo3's folder name for an ID (``DCS/x-v0`` -> ``DCS-x-v0``)."""
+    return env_id.replace("/", "-")
+
+
+def find_run(folder: str | os.PathLike, algo: str, env_id: str, exp_id: int = 0) -> Path:
+    """The run folder ``{folder}/{algo}/{EnvName}_{exp_id}``; ``exp_id=0`` picks the newest.
+
+    :raises ConfigError: no such run.
+    """
+    base = Path(folder) / algo
+    name = env_name(env_id)
+    if exp_id == 0:
+        ids = [int(m[1]) for p in base.glob(f"{name}_*") if (m := re.fullmatch(rf"{re.escape(name)}_(\d+)", p.name))]
+        if not ids:
+            raise ConfigError(f"no run of {algo} on {env_id} under {base}")
+        exp_id = max(ids)
+    run = base / f"{name}_{exp_id}"
+    if not run.is_dir():
+        raise ConfigError(f"run folder {run} not found")
+    return run
+
+
+def find_model(run: Path, env_id: str, load_best: bool = False, load_checkpoint: int | None = None) -> Path:
+    """The model zip of a run: final (default), ``best_model.zip``, or the checkpoint at ``load_checkpoint`` steps."""
+    if load_best:
+        path = run / "best_model.zip"
+    elif load_checkpoint is not None:
+        path = run / f"rl_model_{load_checkpoint}_steps.zip"
+    else:
+        path = run / f"{env_name(env_id)}.zip"
+    if not path.is_file():
+        raise ConfigError(f"model {path} not found")
+    return path
+
+
+def run_settings(run: Path) -> dict[str, Any]:
+    """The run's recorded command-line args (``{EnvName}/args.yml``) merged with its config (``config.yml``).
+
+    :return: a mapping with at least ``env`` (the ID, if recorded), ``env_kwargs`` and ``eval_env_kwargs``.
+    """
+    settings: dict[str, Any] = {"env_kwargs": {}, "eval_env_kwargs": None}
+    for sub in run.iterdir() if run.is_dir() else []:
+        if not sub.is_dir():
+            continue
+        for name in ("config.yml", "args.yml"):
+            path = sub / name
+            if path.is_file():
+                with open(path) as f:
+                    # Written by rl_zoo3 with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
+                    data = dict(yaml.load(f, Loader=yaml.UnsafeLoader) or {})
+                for key in ("env", "algo", "env_kwargs", "eval_env_kwargs"):
+                    if data.get(key) is not None:
+                        settings[key] = data[key]
+    return settings
+
+
+def accepts_kwarg(env_id: str, name: str) -> bool:
+    """Whether the env behind ``env_id`` takes the constructor argument ``name``."""
+    import gymnasium as gym
+
+    creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+    params = inspect.signature(creator).parameters
+    return name in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
+def load_model(algo: str, path: str | os.PathLike, device: str = "auto") -> Any:
+    """Load a model to act with: a tiny replay buffer and no learning-rate schedule (neither is needed)."""
+    cls = algorithm_class(algo)
+    kwargs: dict[str, Any] = {}
+    if "buffer_size" in inspect.signature(cls.__init__).parameters:
+        kwargs["buffer_size"] = INFERENCE_BUFFER_SIZE
+    custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0}
+    return cls.load(path, device=device, custom_objects=custom_objects, **kwargs)
