@@ -90,7 +90,7 @@ def accepts_kwarg(env_id: str, name: str) -> bool:
 def load_model(algo: str, path: str | os.PathLike, device: str = "auto") -> Any:
     """Load a model to act with: a tiny replay buffer and no learning-rate schedule (neither is needed)."""
     cls = algorithm_class(algo)
-    kwargs: dict[str, Any] = {}
+    kwargs: dict[str, Any] = {"verbose": 0}
     if "buffer_size" in inspect.signature(cls.__init__).parameters:
         kwargs["buffer_size"] = INFERENCE_BUFFER_SIZE
     custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0}
