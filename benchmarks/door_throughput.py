@@ -2,7 +2,8 @@
 
 One fresh environment per row; each row times ``--resets`` seeded resets, then ``--warmup`` untimed and ``--steps``
 timed steps of uniform random actions (every step includes the 256x256 front-view render). The machine's load
-average is printed with each row: other processes on the same cores slow every figure down.
+average is printed with each row: other processes on the same cores slow every wall-clock figure down; the CPU time
+per step (this process, all threads) is the steadier number on a shared machine.
 
     python benchmarks/door_throughput.py                      # Panda, every setting, both render qualities
     python benchmarks/door_throughput.py --robot Jaco --quality fast --steps 100
@@ -69,10 +70,12 @@ def time_row(args: Args, setting_name: str, quality: str) -> dict[str, float]:
         for _ in range(args.warmup):
             env.step(env.action_space.sample())
         actions = [env.action_space.sample() for _ in range(args.steps)]
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         for action in actions:
             env.step(action)
         steps_per_s = args.steps / (time.perf_counter() - start)
+        # This process's CPU time (all its threads, llvmpipe's included): less sensitive to other processes.
+        cpu_ms_per_step = 1000 * (time.process_time() - cpu_start) / args.steps
     finally:
         env.close()
     return {
@@ -80,6 +83,7 @@ def time_row(args: Args, setting_name: str, quality: str) -> dict[str, float]:
         "reset_mean_s": statistics.mean(reset_s),
         "reset_median_s": statistics.median(reset_s),
         "steps_per_s": steps_per_s,
+        "cpu_ms_per_step": cpu_ms_per_step,
     }
 
 
@@ -87,14 +91,15 @@ def main() -> None:
     args = parse_args()
     print(f"robot={args.robot} steps={args.steps} resets={args.resets} recolor_textures={args.recolor_textures} "
           f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} cpus={os.cpu_count()}")  # fmt: skip
-    header = f"{'setting':<24}{'quality':<9}{'steps/s':>9}{'reset mean':>12}{'reset median':>14}{'build':>8}{'load (1 min)':>14}"
+    header = f"{'setting':<24}{'quality':<9}{'steps/s':>9}{'cpu ms/step':>13}{'reset mean':>12}{'reset median':>14}{'build':>8}{'load (1 min)':>14}"
     print(header)
     print("-" * len(header))
     for setting_name in args.settings:
         for quality in args.qualities:
             row = time_row(args, setting_name, quality)
             print(
-                f"{setting_name:<24}{quality:<9}{row['steps_per_s']:>9.1f}{row['reset_mean_s']:>11.3f}s"
+                f"{setting_name:<24}{quality:<9}{row['steps_per_s']:>9.1f}{row['cpu_ms_per_step']:>13.1f}"
+                f"{row['reset_mean_s']:>11.3f}s"
                 f"{row['reset_median_s']:>13.3f}s{row['build_s']:>7.1f}s{os.getloadavg()[0]:>14.2f}",
                 flush=True,
             )
