@@ -133,19 +133,25 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         self.proprio = proprio
 
         self._task: DoorTask | None = make_door_task(robot, self.horizon, render_quality, seed=0)
-        model = raw_model(self._task)
-        self._camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, DOOR_CAMERA)
-        distractions: dict[str, Distraction] = {}
-        if self.randomize_color_lighting:
-            distractions["color"] = ColorDistraction(model, recolor_textures=recolor_textures)
-            distractions["lighting"] = LightingDistraction(model)
-        if self.randomize_camera:
-            distractions["camera"] = CameraDistraction(model, camera_names=[DOOR_CAMERA])
-        self._distractions = StaticDistractions(distractions)
+        self._distractions = StaticDistractions({})
+        try:
+            model = raw_model(self._task)
+            self._camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, DOOR_CAMERA)
+            distractions: dict[str, Distraction] = {}
+            if self.randomize_color_lighting:
+                distractions["color"] = ColorDistraction(model, recolor_textures=recolor_textures)
+                distractions["lighting"] = LightingDistraction(model)
+            if self.randomize_camera:
+                distractions["camera"] = CameraDistraction(model, camera_names=[DOOR_CAMERA])
+            self._distractions = StaticDistractions(distractions)
+            proprio_parts = self._proprio_parts(self._task._get_observations(force_update=True))
+        except BaseException:
+            self.close()  # do not leave a render context behind
+            raise
 
         _, _, crop_height, crop_width = self.crop_box
         pixels_space = spaces.Box(0, 255, (crop_height, crop_width, 3), np.uint8)
-        proprio_dim = int(sum(np.size(v) for v in self._proprio_parts(self._task._get_observations(force_update=True))))
+        proprio_dim = int(sum(np.size(v) for v in proprio_parts))
         proprio_space = spaces.Box(-np.inf, np.inf, (proprio_dim,), np.float32)
         self.observation_space = (
             pixels_space if self.pixels_only else spaces.Dict({PIXELS_KEY: pixels_space, PROPRIO_KEY: proprio_space})
