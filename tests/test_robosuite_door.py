@@ -21,7 +21,7 @@ from distracting_envs.robosuite.camera import CameraDistraction
 from distracting_envs.robosuite.color import ColorDistraction
 from distracting_envs.robosuite.distractions import StaticDistractions
 from distracting_envs.robosuite.lighting import LightingDistraction
-from distracting_envs.robosuite.settings import DOOR_CROP_BOX, DOOR_HORIZON, PIXELS_KEY, PROPRIO_KEY
+from distracting_envs.robosuite.settings import DOOR_CROP_BOX, DOOR_HORIZON, IMAGE_KEY, PROPRIO_KEY
 
 if importlib.util.find_spec("robosuite") is None:
     pytest.skip("robosuite is not installed (pip install -e '.[robosuite]')", allow_module_level=True)
@@ -205,7 +205,7 @@ def test_short_panda_episode_truncates_and_never_terminates():
         global_state = np.random.get_state()[1].copy()
         obs, info = env.reset(seed=0)
         assert obs in env.observation_space and info["success"] is False
-        assert obs[PIXELS_KEY].shape == (128, 128, 3) and obs[PIXELS_KEY].dtype == np.uint8
+        assert obs[IMAGE_KEY].shape == (128, 128, 3) and obs[IMAGE_KEY].dtype == np.uint8
         assert obs[PROPRIO_KEY].dtype == np.float32
         flags = []
         for _ in range(3):
@@ -246,9 +246,9 @@ def test_seeding_gives_the_same_first_frame_and_different_seeds_differ(distracte
     door_pose = env.task.sim.model.body_pos.copy()
     env.reset(seed=12)
     other, _ = env.reset(seed=13)
-    assert _mean_abs_diff(first[PIXELS_KEY], other[PIXELS_KEY]) > 1.0
+    assert _mean_abs_diff(first[IMAGE_KEY], other[IMAGE_KEY]) > 1.0
     again, _ = env.reset(seed=11)
-    np.testing.assert_array_equal(first[PIXELS_KEY], again[PIXELS_KEY])
+    np.testing.assert_array_equal(first[IMAGE_KEY], again[IMAGE_KEY])
     np.testing.assert_array_equal(first[PROPRIO_KEY], again[PROPRIO_KEY])
     np.testing.assert_array_equal(door_pose, env.task.sim.model.body_pos)  # the door placement is seeded too
 
@@ -265,12 +265,12 @@ def test_distractions_are_static_and_already_in_the_first_frame(distracted_env):
     obs, _ = env.reset(seed=5)
     # Same seed, same task stream: the same arm state, but a distracted picture from a moved camera.
     np.testing.assert_array_equal(obs[PROPRIO_KEY], clean_obs[PROPRIO_KEY])
-    assert _mean_abs_diff(obs[PIXELS_KEY], clean_obs[PIXELS_KEY]) > 2.0
+    assert _mean_abs_diff(obs[IMAGE_KEY], clean_obs[IMAGE_KEY]) > 2.0
     camera = env.camera_pose()
     assert not np.allclose(camera[0], clean_camera[0])
     # The first observation shows the current distraction (not the previous episode's): rendering again agrees.
     top, left, height, width = env.crop_box
-    np.testing.assert_array_equal(obs[PIXELS_KEY], env._render_frame()[top : top + height, left : left + width])
+    np.testing.assert_array_equal(obs[IMAGE_KEY], env._render_frame()[top : top + height, left : left + width])
     np.testing.assert_array_equal(env.render(), env._render_frame())
 
     model = env.task.sim.model._model

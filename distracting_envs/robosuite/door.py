@@ -30,7 +30,7 @@ from distracting_envs.robosuite.settings import (
     DOOR_CROP_BOX,
     DOOR_HORIZON,
     DOOR_RENDER_SIZE,
-    PIXELS_KEY,
+    IMAGE_KEY,
     PROPRIO_KEY,
     PROPRIO_KEYS,
     ROBOTS,
@@ -68,8 +68,8 @@ def resolve_crop_box(crop_box: Sequence[int] | None, render_size: int) -> tuple[
 class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     """Open a door with a Panda or Jaco arm from the front-view camera, under optional static distractions.
 
-    Observation: with ``pixels_only=False`` a Dict of ``"pixels"`` (the crop of the upright frame, uint8 HWC) and
-    ``"proprio"`` (float32); with ``pixels_only=True`` the pixels Box alone. Action: the 6-D end-effector pose delta of
+    Observation: with ``pixels_only=False`` a Dict of ``"image"`` (the crop of the upright frame, uint8 HWC) and
+    ``"proprio"`` (float32); with ``pixels_only=True`` the image Box alone. Action: the 6-D end-effector pose delta of
     ``OSC_POSE`` (x, y, z, axis-angle) and the gripper (+1 closes), all in [-1, 1]. Reward: robosuite's shaped door
     reward (1 when open, else reaching plus handle-turning terms, at most 0.5). ``info["success"]`` (and
     ``info["is_success"]``, which SB3 reads) is True while the door hinge is open more than 0.3 rad.
@@ -154,7 +154,7 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         proprio_dim = int(sum(np.size(v) for v in proprio_parts))
         proprio_space = spaces.Box(-np.inf, np.inf, (proprio_dim,), np.float32)
         self.observation_space = (
-            pixels_space if self.pixels_only else spaces.Dict({PIXELS_KEY: pixels_space, PROPRIO_KEY: proprio_space})
+            pixels_space if self.pixels_only else spaces.Dict({IMAGE_KEY: pixels_space, PROPRIO_KEY: proprio_space})
         )
         low, high = self._task.action_spec
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
@@ -263,7 +263,7 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         if self.pixels_only:
             return pixels
         proprio = np.concatenate(self._proprio_parts(robosuite_obs)).astype(np.float32)
-        return {PIXELS_KEY: pixels, PROPRIO_KEY: proprio}
+        return {IMAGE_KEY: pixels, PROPRIO_KEY: proprio}
 
     def _render_frame(self) -> np.ndarray:
         context = self._require_open().sim._render_context_offscreen

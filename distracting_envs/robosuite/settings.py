@@ -47,7 +47,7 @@ DOOR_RENDER_SIZE = 256
 DOOR_CROP_BOX = (48, 40, 128, 128)
 
 #: Observation keys of the Dict variant.
-PIXELS_KEY = "pixels"
+IMAGE_KEY = "image"
 PROPRIO_KEY = "proprio"
 
 #: robosuite observation keys concatenated, in this order, into the proprioceptive vector.
