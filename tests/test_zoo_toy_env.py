@@ -10,6 +10,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium import spaces
 
 TOY_ID = "ZooToy/pixel-target-v0"
@@ -72,6 +73,18 @@ class ToyPixelEnv(gym.Env):
         if self.render_mode == "rgb_array":
             return np.repeat(np.repeat(self._obs(), 2, axis=0), 2, axis=1)
         return None
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """One torch thread for a test module (import it there): on a busy 2-core machine two intra-op threads
+    spin-wait on each other and make tiny convolutions 100x slower."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 if TOY_ID not in gym.registry:

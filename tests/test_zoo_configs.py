@@ -1,0 +1,119 @@
+"""The packaged rl_zoo3 configs: generated from the registry, one entry per ID, the paper's protocol, and they build."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import pytest
+import yaml
+
+import distracting_envs  # noqa: F401  (registers the IDs)
+from distracting_envs.registry import all_envs
+from sb3_core import zoo_protocol as protocol
+from sb3_core.hyperparams import (
+    ConfigError,
+    algorithm_class,
+    check_hyperparams,
+    config_dir,
+    load_hyperparams,
+    resolve_conf_file,
+    split_hyperparams,
+)
+from test_zoo_toy_env import one_torch_thread  # noqa: F401  (fixture)
+from zoo_configs.generate import CPU_IDS, SPECS, group_name
+
+
+
+def _entries(name: str) -> dict:
+    config = yaml.safe_load((config_dir() / f"{name}.yml").read_text())
+    return {key: value for key, value in config.items() if not key.startswith("x-")}
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_shipped_yaml_equals_the_generator(name):
+    spec = SPECS[name]
+    assert (config_dir() / f"{name}.yml").read_text() == spec.render(), "run python -m zoo_configs.generate"
+    assert _entries(name) == spec.entries()
+
+
+@pytest.mark.parametrize("algo", ["coresac", "sac"])
+def test_every_registered_id_has_an_entry_with_the_paper_protocol(algo):
+    entries = _entries(algo)
+    registered = [e for e in all_envs()]
+    assert set(entries) == {e.id for e in registered}
+    assert all(e.id in gym.registry for e in registered)
+    for env in registered:
+        entry = entries[env.id]
+        # 500K environment (physics) steps, counted by rl_zoo3 in agent steps.
+        assert entry["n_timesteps"] * protocol.action_repeat(env.id) == protocol.PAPER_ENV_STEPS
+        assert entry["eval_freq"] * protocol.action_repeat(env.id) == protocol.EVAL_EVERY_ENV_STEPS
+        if env.family == "dcs":
+            assert entry["eval_env_kwargs"] == {"split": "validation"}
+            assert entry["env_kwargs"] == {"height": 100, "width": 100, "render_height": 240, "render_width": 320}
+    assert entries["DCS/cartpole-swingup-dynamic-medium-v0"]["n_timesteps"] == 62_500  # action repeat 8
+    assert entries["DCS/walker-walk-clean-v0"]["n_timesteps"] == 250_000  # action repeat 2
+    assert entries["Robosuite/door-jaco-color-lighting-camera-pixels-v0"]["policy"] == "CnnPolicy"
+    assert entries["Robosuite/door-jaco-color-lighting-camera-v0"]["policy"] == "MultiInputPolicy"
+
+
+def test_coresac_entries_carry_the_paper_hyperparameters():
+    entry = load_hyperparams("DCS/cheetah-run-dynamic-medium-v0")
+    assert (entry["batch_size"], entry["sequence_length"], entry["buffer_size"]) == (32, 32, 100_000)
+    assert (entry["learning_rate"], entry["critic_learning_rate"], entry["actor_learning_rate"]) == (3e-4, 1e-3, 1e-3)
+    assert (entry["kl_coef"], entry["reward_coef"], entry["inverse_dynamics_coef"]) == (0.01, 1.0, 1.0)
+    assert entry["policy_kwargs"]["features_extractor_kwargs"]["crop_size"] == 84
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_every_entry_passes_the_constructor_checks(name):
+    algo = "sac" if name == "sac" else "coresac"
+    cls = algorithm_class(algo)
+    for env_id, entry in _entries(name).items():
+        check_hyperparams(entry, cls, where=f"{env_id} in {name}.yml")
+
+
+def _one_id_per_group(name: str) -> list[str]:
+    seen, ids = set(), []
+    for env in all_envs():
+        if env.id in _entries(name) and group_name(env) not in seen:
+            seen.add(group_name(env))
+            ids.append(env.id)
+    return ids
+
+
+_CONSTRUCT = [("coresac", i) for i in _one_id_per_group("coresac")] + [
+    ("coresac-cpu", CPU_IDS[1]),
+    ("sac", "DCS/cartpole-swingup-clean-v0"),
+]
+
+
+@pytest.mark.parametrize("name,env_id", _CONSTRUCT)
+def test_entries_construct_a_model(name, env_id, monkeypatch):
+    """Build the model exactly as configured (no reset, no training): shapes, sizes and kwargs all fit."""
+    import torch
+
+    # Orthogonal init of the 1024-wide layers (a QR each) is most of the construction time; values do not matter here.
+    def cheap_init(tensor, gain=1.0, generator=None):
+        with torch.no_grad():
+            return tensor.normal_()
+
+    monkeypatch.setattr(torch.nn.init, "orthogonal_", cheap_init)
+    algo = "sac" if name == "sac" else "coresac"
+    model_kwargs, run = split_hyperparams(load_hyperparams(env_id, algo, conf_file=name))
+    env = gym.make(env_id, **run["env_kwargs"])
+    try:
+        model = algorithm_class(algo)(env=env, device="cpu", **model_kwargs)
+        assert model.batch_size == model_kwargs["batch_size"]
+        if algo == "coresac":
+            extractor = model.policy.features_extractor
+            assert extractor.crop_size == model_kwargs["policy_kwargs"]["features_extractor_kwargs"]["crop_size"]
+            assert model.sequence_length == model_kwargs["sequence_length"]
+    finally:
+        env.close()
+
+
+def test_load_hyperparams_errors_name_the_problem():
+    with pytest.raises(ConfigError, match=r"no entry for env ID 'DCS/cartpole-swingup-clen-v0'.*did you mean"):
+        load_hyperparams("DCS/cartpole-swingup-clen-v0", check=False)
+    with pytest.raises(ConfigError, match="no packaged config"):
+        resolve_conf_file(None, "ppo")
+    assert resolve_conf_file("coresac-cpu").endswith("coresac-cpu.yml")

@@ -1,0 +1,78 @@
+"""A mistake in the config or on the command line ends ``sb3_core.train`` with one error line that names it."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from sb3_core import train
+from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
+
+GOOD = {
+    "n_timesteps": 50,
+    "policy": "MlpPolicy",
+    "buffer_size": 100,
+    "learning_starts": 10,
+    "batch_size": 8,
+    "policy_kwargs": {"net_arch": [8]},
+    "env_kwargs": {"height": 8, "width": 8},
+}
+
+
+
+def _error_line(tmp_path, capsys, entry: dict | None = None, extra: list[str] | None = None, env_id: str = TOY_ID) -> str:
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: entry if entry is not None else GOOD}))
+    argv = ["--algo", "sac", "--env", env_id, "-conf", str(conf), "-f", str(tmp_path / "logs"), "--eval-freq", "-1"]
+    with pytest.raises(SystemExit) as exit_info:
+        train.main(argv + (extra or []))
+    assert exit_info.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("sb3_core.train: error: ")
+    return lines[0]
+
+
+def test_unknown_hyperparameter_key(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, {**GOOD, "batch_sizee": 8})
+    assert "unknown hyperparameter 'batch_sizee'" in line and "did you mean 'batch_size'" in line
+
+
+def test_wrong_typed_hyperparameter(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, {**GOOD, "batch_size": "big"})
+    assert "'batch_size'" in line and "wrong type" in line and "'big'" in line
+
+
+def test_learning_rate_written_as_yaml_text(tmp_path, capsys):
+    conf_value = {**GOOD, "learning_rate": "3e-4"}  # how YAML reads an unquoted 3e-4
+    line = _error_line(tmp_path, capsys, conf_value)
+    assert "'learning_rate'" in line and "3.0e-4" in line
+
+
+def test_wrong_type_from_the_command_line(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, extra=["-params", "gamma:'0.99'"])
+    assert "'gamma'" in line and "wrong type" in line
+
+
+def test_unknown_policy_kwarg(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, {**GOOD, "policy_kwargs": {"net_arc": [8]}})
+    assert "policy_kwargs key 'net_arc'" in line and "'net_arch'" in line
+
+
+def test_unknown_env_kwarg(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, extra=["--env-kwargs", "heigth:8"])
+    assert "unknown env kwarg 'heigth'" in line and "'height'" in line
+
+
+def test_unknown_env_id(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, env_id="DCS/cartpole-swingup-clen-v0")
+    assert "unknown env ID 'DCS/cartpole-swingup-clen-v0'" in line and "DCS/cartpole-swingup-clean-v0" in line
+
+
+def test_env_id_missing_from_the_config(tmp_path, capsys):
+    conf = tmp_path / "other.yml"
+    conf.write_text(yaml.safe_dump({"Pendulum-v1": GOOD}))
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path)])
+    assert f"no entry for env ID '{TOY_ID}'" in capsys.readouterr().err

@@ -1,0 +1,194 @@
+"""``sb3_core.train`` end to end on tiny overrides; ``enjoy``, ``evaluate``, ``plot`` and ``video`` on what it wrote."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from sb3_core import enjoy, evaluate, plot, train, video
+from test_zoo_toy_env import TOY_ID, VALIDATION_EXTRA_STEPS, one_torch_thread  # noqa: F401  (fixture)
+
+EPISODE = 20
+STEPS = 300
+
+TINY_SAC = {
+    "n_timesteps": STEPS,
+    "policy": "MlpPolicy",
+    "buffer_size": 1000,
+    "learning_starts": 100,
+    "batch_size": 16,
+    "train_freq": 4,
+    "policy_kwargs": {"net_arch": [16]},
+    "env_kwargs": {"height": 8, "width": 8, "episode_length": EPISODE},
+    "eval_env_kwargs": {"split": "validation"},
+    "eval_freq": 100,
+    "n_eval_episodes": 2,
+}
+
+TINY_CORESAC = {
+    "n_timesteps": STEPS,
+    "policy": "CnnPolicy",
+    "buffer_size": 1000,
+    "learning_starts": 200,
+    "batch_size": 4,
+    "sequence_length": 4,
+    "train_freq": [1, "episode"],
+    "update_ratio": 0.1,
+    "policy_kwargs": {
+        "net_arch": [16],
+        "decoder_sizes": [16],
+        "reward_sizes": [16],
+        "inverse_dynamics_sizes": [16],
+        "features_extractor_kwargs": {
+            "crop_size": 20,
+            "feature_dim": 8,
+            "cnn_channels": 4,
+            "gating": True,
+            "deterministic_dim": 8,
+            "stochastic_dim": 4,
+            "obs_mlp_sizes": [8],
+            "gru_mlp_sizes": [8],
+            "prior_sizes": [8],
+            "posterior_sizes": [8],
+        },
+    },
+    "env_kwargs": {"height": 24, "width": 24, "episode_length": EPISODE},
+    "eval_env_kwargs": {"split": "validation"},
+    "eval_freq": 150,
+    "n_eval_episodes": 2,
+}
+
+
+
+def _train(tmp_path_factory, algo: str, entry: dict, extra: list[str] = ()) -> Path:
+    root = tmp_path_factory.mktemp(algo)
+    conf = root / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
+    train.main(["--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(root / "logs"), "--seed", "1", *extra])
+    return root / "logs"
+
+
+@pytest.fixture(scope="module")
+def sac_logs(tmp_path_factory) -> Path:
+    return _train(tmp_path_factory, "sac", TINY_SAC, ["--save-freq", "150"])
+
+
+@pytest.fixture(scope="module")
+def coresac_logs(tmp_path_factory) -> Path:
+    pytest.importorskip("sb3_core.core_sac")
+    return _train(tmp_path_factory, "coresac", TINY_CORESAC, ["-tb", str(tmp_path_factory.getbasetemp() / "tb")])
+
+
+def _run(logs: Path, algo: str) -> Path:
+    return logs / algo / "ZooToy-pixel-target-v0_1"
+
+
+def _csv_columns(path: Path) -> set[str]:
+    with open(path) as f:
+        return set(next(csv.reader(f)))
+
+
+@pytest.mark.parametrize("algo", ["sac", "coresac"])
+def test_train_writes_model_evaluations_and_csv_logs(algo, request):
+    run = _run(request.getfixturevalue(f"{algo}_logs"), algo)
+    assert (run / "ZooToy-pixel-target-v0.zip").is_file()
+    data = np.load(run / "evaluations.npz")
+    freq = (TINY_SAC if algo == "sac" else TINY_CORESAC)["eval_freq"]
+    assert list(data["timesteps"]) == list(range(freq, STEPS + 1, freq))
+    # Evaluation ran on the validation split (longer episodes), training on the train split.
+    assert (data["ep_lengths"] == EPISODE + VALIDATION_EXTRA_STEPS).all()
+    monitor = (run / "0.monitor.csv").read_text().splitlines()[2:]
+    assert monitor and all(int(row.split(",")[1]) == EPISODE for row in monitor)
+    columns = _csv_columns(run / "progress.csv")
+    assert {"train/critic_loss", "train/actor_loss", "time/fps", "time/env_s", "time/sample_s", "time/update_s"} <= columns
+    if algo == "coresac":
+        losses = {"model_loss", "contrastive_loss", "kl_loss", "reward_loss", "inverse_dynamics_loss", "ent_coef_loss"}
+        assert {f"train/{name}" for name in losses} <= columns
+        assert {"time/world_model_s", "time/critic_s", "time/actor_s"} <= columns
+    settings = yaml.load((run / "ZooToy-pixel-target-v0" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
+    assert dict(settings)["eval_env_kwargs"]["split"] == "validation"
+
+
+def test_coresac_losses_reach_tensorboard(coresac_logs, tmp_path_factory):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = list((tmp_path_factory.getbasetemp() / "tb").rglob("events.out.tfevents.*"))
+    assert events
+    tags = set()
+    for path in events:
+        accumulator = EventAccumulator(str(path))
+        accumulator.Reload()
+        tags |= set(accumulator.Tags()["scalars"])
+    assert {"train/contrastive_loss", "train/critic_loss", "train/actor_loss", "time/fps", "time/update_s"} <= tags
+
+
+def test_sac_checkpoints_are_resumable_files(sac_logs):
+    run = _run(sac_logs, "sac")
+    assert (run / "rl_model_150_steps.zip").is_file() and (run / "rl_model_300_steps.zip").is_file()
+    # Only the newest checkpoint keeps its (large) replay buffer and its RNG states.
+    assert (run / "rl_model_replay_buffer_300_steps.pkl").is_file() and (run / "rl_model_rng_state_300_steps.pkl").is_file()
+    assert not (run / "rl_model_replay_buffer_150_steps.pkl").exists()
+
+
+@pytest.mark.parametrize("algo", ["sac", "coresac"])
+def test_enjoy_loads_the_model(algo, request, capsys):
+    logs = request.getfixturevalue(f"{algo}_logs")
+    enjoy.main(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "--exp-id", "1", "--no-render", "-n", str(2 * EPISODE)])
+    out = capsys.readouterr().out
+    assert out.count(f"Episode Length {EPISODE}") == 2
+
+
+@pytest.mark.parametrize("algo", ["sac", "coresac"])
+def test_evaluate_prints_mean_stderr_and_a_json_line(algo, request, capsys):
+    logs = request.getfixturevalue(f"{algo}_logs")
+    evaluate.main(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "-n", "3"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "(validation split), 3 episodes:" in lines[-2] and "±" in lines[-2]
+    record = json.loads(lines[-1])
+    assert record["n_episodes"] == 3 and record["split"] == "validation" and record["num_timesteps"] == STEPS
+    assert record["lengths"] == [EPISODE + VALIDATION_EXTRA_STEPS] * 3
+    returns = np.array(record["returns"])
+    assert record["mean"] == pytest.approx(returns.mean(), abs=1e-3)
+    assert record["stderr"] == pytest.approx(returns.std(ddof=1) / np.sqrt(3), abs=1e-3)
+    evaluate.main(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "-n", "1", "--split", "train"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["lengths"] == [EPISODE]
+
+
+def test_plot_writes_a_png_of_mean_and_stderr_across_runs(sac_logs, coresac_logs, tmp_path):
+    import matplotlib.image
+
+    out = plot.main([str(_run(sac_logs, "sac")), str(_run(coresac_logs, "coresac")), "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
+    image = matplotlib.image.imread(out)
+    assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+    rows = list(csv.DictReader(open(tmp_path / "c.csv")))
+    assert {row["label"] for row in rows} == {f"sac {TOY_ID}", f"coresac {TOY_ID}"}
+
+
+def test_plot_aggregates_seeds_in_environment_steps(tmp_path):
+    """Two fake seeds of a DCS run (action repeat 8): x is agent steps x 8, the band is the s.e. across seeds."""
+    runs = []
+    for k, offset in ((1, 0.0), (2, 10.0)):
+        run = tmp_path / "coresac" / f"DCS-cartpole-swingup-clean-v0_{k}"
+        run.mkdir(parents=True)
+        np.savez(run / "evaluations.npz", timesteps=np.array([100, 200]), results=np.array([[1.0, 3.0], [5.0, 7.0]]) + offset, ep_lengths=np.ones((2, 2)))
+        runs.append(plot.load_run(run))
+    curve = plot.aggregate(runs, "x")
+    assert list(curve.env_steps) == [800, 1600]
+    assert list(curve.mean) == [7.0, 11.0]
+    assert curve.stderr[0] == pytest.approx(np.std([2.0, 12.0], ddof=1) / np.sqrt(2))
+
+
+def test_video_shows_the_agents_input_and_gating_mask(coresac_logs, tmp_path):
+    import imageio.v2 as imageio
+
+    out = video.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(coresac_logs), "-o", str(tmp_path / "ep.gif"), "-n", "5"])
+    frames = imageio.mimread(out)
+    assert frames[0].shape[0] == video.MIN_HEIGHT
+    # three square panels at 240 rows: camera, observation, gating mask
+    assert frames[0].shape[1] == 3 * video.MIN_HEIGHT
