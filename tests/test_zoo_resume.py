@@ -1,0 +1,123 @@
+"""A training run killed with SIGKILL between checkpoints resumes with ``-i`` and ends at the same step count."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from test_zoo_toy_env import TOY_ID
+
+TESTS = Path(__file__).parent
+STEPS, SAVE_EVERY, EPISODE = 600, 200, 20
+
+TINY = {
+    "sac": {
+        "policy": "MlpPolicy",
+        "buffer_size": 2000,
+        "learning_starts": 100,
+        "batch_size": 16,
+        "train_freq": 4,
+        "policy_kwargs": {"net_arch": [16]},
+        "env_kwargs": {"height": 8, "width": 8},
+    },
+    "coresac": {
+        "policy": "CnnPolicy",
+        "buffer_size": 2000,
+        "learning_starts": 100,
+        "batch_size": 4,
+        "sequence_length": 4,
+        "update_ratio": 0.1,
+        "policy_kwargs": {
+            "net_arch": [16],
+            "decoder_sizes": [16],
+            "reward_sizes": [16],
+            "inverse_dynamics_sizes": [16],
+            "features_extractor_kwargs": {
+                "crop_size": 20,
+                "feature_dim": 8,
+                "cnn_channels": 4,
+                "deterministic_dim": 8,
+                "stochastic_dim": 4,
+                "obs_mlp_sizes": [8],
+                "gru_mlp_sizes": [8],
+                "prior_sizes": [8],
+                "posterior_sizes": [8],
+            },
+        },
+        "env_kwargs": {"height": 24, "width": 24},
+    },
+}
+
+
+def _command(algo: str, conf: Path, logs: Path, *extra: str) -> list[str]:
+    return [
+        sys.executable, "-m", "sb3_core.train", "--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(logs),
+        "--gym-packages", "test_zoo_toy_env", "--seed", "3", "--num-threads", "1", "--eval-episodes", "1", *extra,
+    ]  # fmt: skip
+
+
+def _environ() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
+
+
+def _episodes_logged(monitor: Path) -> int:
+    return max(len(monitor.read_text().splitlines()) - 2, 0) if monitor.is_file() else 0
+
+
+@pytest.mark.parametrize("algo", ["sac", "coresac"])
+def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(algo, tmp_path):
+    if algo == "coresac":
+        pytest.importorskip("sb3_core.core_sac")
+    entry = {
+        **TINY[algo],
+        "n_timesteps": STEPS,
+        # 5 ms per step: slow enough to kill between two checkpoints, whatever the machine's load.
+        "env_kwargs": {**TINY[algo]["env_kwargs"], "episode_length": EPISODE, "step_sleep": 0.005},
+        "save_freq": SAVE_EVERY,
+        "eval_freq": SAVE_EVERY,
+    }
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
+    logs = tmp_path / "logs"
+    first = logs / algo / "ZooToy-pixel-target-v0_1"
+
+    process = subprocess.Popen(_command(algo, conf, logs), env=_environ(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # Kill once the run is past the 400-step checkpoint (22 episodes = 440 steps) and before it ends (600).
+    deadline = time.monotonic() + 240
+    while _episodes_logged(first / "0.monitor.csv") < 22:
+        assert process.poll() is None, process.stderr.read().decode()[-3000:]
+        assert time.monotonic() < deadline, "the run did not reach step 440 in time"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert process.returncode == -signal.SIGKILL
+    assert not (first / "ZooToy-pixel-target-v0.zip").exists(), "killed too late: the run had finished"
+    assert (first / "rl_model_400_steps.zip").is_file() and not (first / "rl_model_600_steps.zip").exists()
+
+    # Resume from the run folder (its newest complete checkpoint: 400 steps).
+    resumed = subprocess.run(
+        _command(algo, conf, logs, "-i", str(first)), env=_environ(), capture_output=True, text=True, timeout=240
+    )
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert "Resuming at step 400: 200 steps left to 600" in resumed.stdout
+    assert "Restored RNG states" in resumed.stdout
+    second = logs / algo / "ZooToy-pixel-target-v0_2"
+
+    from sb3_core.hyperparams import algorithm_class
+
+    cls = algorithm_class(algo)
+    model = cls.load(second / "ZooToy-pixel-target-v0.zip", device="cpu")
+    assert model.num_timesteps == STEPS
+    # The replay buffer came back: the 600-step checkpoint holds the 400 steps before the kill plus 200 after.
+    model.load_replay_buffer(second / "rl_model_replay_buffer_600_steps.pkl")
+    assert model.replay_buffer.size() >= STEPS - 5
+    # evaluations.npz continues the interrupted run's (200, 400) with the resumed run's 600.
+    assert list(np.load(second / "evaluations.npz")["timesteps"]) == [200, 400, 600]
