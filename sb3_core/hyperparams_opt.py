@@ -24,12 +24,16 @@ def sample_coresac_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
     del n_actions, n_envs, additional_args
     params = {
         "one_minus_gamma": trial.suggest_float("one_minus_gamma", 0.001, 0.05, log=True),
-        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
-        "model_learning_rate": trial.suggest_float("model_learning_rate", 1e-4, 1e-3, log=True),
+        # learning_rate is the world model's (encoder, RSSM, heads); the SAC heads have their own.
+        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 1e-3, log=True),
+        "critic_learning_rate": trial.suggest_float("critic_learning_rate", 3e-4, 3e-3, log=True),
+        "actor_learning_rate": trial.suggest_float("actor_learning_rate", 3e-4, 3e-3, log=True),
         "tau": trial.suggest_float("tau", 0.001, 0.02, log=True),
         "batch_size": trial.suggest_categorical("batch_size", [8, 16, 32, 64]),
         "sequence_length": trial.suggest_categorical("sequence_length", [8, 16, 32]),
-        "kl_weight": trial.suggest_float("kl_weight", 1e-3, 1e-1, log=True),
+        "update_ratio": trial.suggest_categorical("update_ratio", [0.25, 0.5, 1.0]),
+        "kl_coef": trial.suggest_float("kl_coef", 1e-3, 1e-1, log=True),
+        "free_nats": trial.suggest_categorical("free_nats", [0.0, 1.0]),
     }
     return convert_coresac_params(params)
 

@@ -148,6 +148,15 @@ class CoreExperimentManager(ExperimentManager):
             if model.env is not None:
                 model.env.close()
 
+    def hyperparameters_optimization(self) -> None:
+        try:
+            super().hyperparameters_optimization()
+        except ImportError as e:
+            # rl_zoo3 writes the trials report with pandas, after the study has run and printed its best trial.
+            if "pandas" not in str(e):
+                raise
+            raise ConfigError("-optimize finished, but writing its report needs pandas: pip install pandas") from None
+
     def save_trained_model(self, model: BaseAlgorithm) -> None:
         # After an interrupted learn() the timing hooks may still sit on the buffer: take them off before pickling.
         for callback in self.callbacks:

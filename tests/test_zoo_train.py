@@ -192,3 +192,24 @@ def test_video_shows_the_agents_input_and_gating_mask(coresac_logs, tmp_path):
     assert frames[0].shape[0] == video.MIN_HEIGHT
     # three square panels at 240 rows: camera, observation, gating mask
     assert frames[0].shape[1] == 3 * video.MIN_HEIGHT
+
+
+def test_train_coresac_on_a_dcs_id(tmp_path):
+    """The real thing, tiny: a DCS ID through the packaged coresac-cpu entry with small overrides."""
+    pytest.importorskip("sb3_core.core_sac")
+    logs = tmp_path / "logs"
+    overrides = ["learning_starts:150", "batch_size:2", "sequence_length:4", "update_ratio:0.05"]
+    env_kwargs = ["height:40", "width:40", "render_height:40", "render_width:40"]
+    train.main([
+        "--algo", "coresac", "-conf", "coresac-cpu", "--env", "DCS/cartpole-swingup-dynamic-medium-v0", "-f", str(logs),
+        "-n", "250", "--eval-freq", "250", "--eval-episodes", "1", "--save-freq", "250", "--seed", "0",
+        "-params", *overrides, "policy_kwargs:dict(net_arch=[16],features_extractor_kwargs=dict(crop_size=32))",
+        "--env-kwargs", *env_kwargs,
+    ])  # fmt: skip
+    run = logs / "coresac" / "DCS-cartpole-swingup-dynamic-medium-v0_1"
+    assert list(np.load(run / "evaluations.npz")["timesteps"]) == [250]
+    assert (run / "rl_model_replay_buffer_250_steps.pkl").is_file()
+    settings = yaml.load((run / "DCS-cartpole-swingup-dynamic-medium-v0" / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
+    # --env-kwargs updated the YAML's mapping key by key: render_quality "fast" from the config survived.
+    assert settings["env_kwargs"] == {"height": 40, "width": 40, "render_height": 40, "render_width": 40, "render_quality": "fast"}
+    assert settings["eval_env_kwargs"] == {**settings["env_kwargs"], "split": "validation"}
