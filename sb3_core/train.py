@@ -20,7 +20,7 @@ from __future__ import annotations
 import sys
 
 from sb3_core import zoo
-from sb3_core.hyperparams import ConfigError, resolve_conf_file
+from sb3_core.hyperparams import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo_checkpoint import latest_checkpoint
 
 PROG = "sb3_core.train"
@@ -39,11 +39,13 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str]]:
         return argv, frozenset()
     zoo.check_algo(PROG, args.algo)
     zoo.check_env_id(PROG, args.env, args.gym_packages)
-    try:
-        conf = resolve_conf_file(args.conf_file, args.algo)
-    except ConfigError as e:
-        zoo.fail(PROG, str(e))
-    argv = zoo.replace_option(argv, ("-conf", "--conf-file"), conf)
+    if args.conf_file is not None or (config_dir() / f"{args.algo}.yml").is_file():
+        # Our packaged config by default; any other algorithm keeps rl_zoo3's own default file.
+        try:
+            conf = resolve_conf_file(args.conf_file, args.algo)
+        except ConfigError as e:
+            zoo.fail(PROG, str(e))
+        argv = zoo.replace_option(argv, ("-conf", "--conf-file"), conf)
     if args.trained_agent and os.path.isdir(args.trained_agent):
         checkpoint = latest_checkpoint(args.trained_agent)
         if checkpoint is None:
