@@ -94,7 +94,8 @@ class CoreExperimentManager(ExperimentManager):
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         seed = self.seed
         offset = protocol.EVAL_SEED_OFFSET if eval_env else self.resume_step
-        self.seed = None if seed is None else seed + offset
+        # Modulo 2**32: rl_zoo3 draws random seeds up to 2**32 - 1, and dm_control's RandomState takes no more.
+        self.seed = None if seed is None else (seed + offset) % 2**32
         try:
             return super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
         finally:
