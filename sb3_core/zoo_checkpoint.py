@@ -150,7 +150,9 @@ def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, ver
     """
     files = files_of_model(model_path)
     buffer = getattr(model, "replay_buffer", None)
-    if buffer is not None and buffer.size() == 0 and files["replay_buffer"].is_file():
+    # A checkpoint's own buffer wins over a finished run's replay_buffer.pkl that rl_zoo3 may have loaded already.
+    own_buffer = files["replay_buffer"].name != "replay_buffer.pkl"
+    if buffer is not None and (buffer.size() == 0 or own_buffer) and files["replay_buffer"].is_file():
         if verbose:
             print(f"Loading replay buffer {files['replay_buffer']}")
         model.load_replay_buffer(files["replay_buffer"])  # type: ignore[attr-defined]
