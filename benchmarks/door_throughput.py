@@ -39,7 +39,9 @@ def parse_args() -> Args:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robot", default=Args.robot)
     parser.add_argument("--settings", nargs="+", default=list(Args.settings), choices=list(DOOR_SETTINGS))
-    parser.add_argument("--quality", dest="qualities", nargs="+", default=list(Args.qualities), choices=["default", "fast"])
+    parser.add_argument(
+        "--quality", dest="qualities", nargs="+", default=list(Args.qualities), choices=["default", "fast"]
+    )
     parser.add_argument("--steps", type=int, default=Args.steps)
     parser.add_argument("--warmup", type=int, default=Args.warmup)
     parser.add_argument("--resets", type=int, default=Args.resets)
@@ -91,7 +93,10 @@ def main() -> None:
     args = parse_args()
     print(f"robot={args.robot} steps={args.steps} resets={args.resets} recolor_textures={args.recolor_textures} "
           f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} cpus={os.cpu_count()}")  # fmt: skip
-    header = f"{'setting':<24}{'quality':<9}{'steps/s':>9}{'cpu ms/step':>13}{'reset mean':>12}{'reset median':>14}{'build':>8}{'load (1 min)':>14}"
+    header = (
+        f"{'setting':<24}{'quality':<9}{'steps/s':>9}{'cpu ms/step':>13}{'reset mean':>12}{'reset median':>14}"
+        f"{'build':>8}{'load (1 min)':>14}"
+    )
     print(header)
     print("-" * len(header))
     for setting_name in args.settings:

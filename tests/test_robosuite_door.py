@@ -162,7 +162,9 @@ def test_lighting_distraction_switches_the_light_off_about_half_the_time(tiny_mo
 
 
 def test_color_distraction_respects_material_colors(tiny_model):
-    floor, box, ball = (mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("floor", "plain_box", "red_ball"))
+    floor, box, ball = (
+        mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_GEOM, name) for name in ("floor", "plain_box", "red_ball")
+    )
     rgba = tiny_model.geom_rgba.copy()
     distraction = ColorDistraction(tiny_model)
     assert distraction.changed_textures == (0,)
@@ -287,7 +289,9 @@ def test_distractions_are_static_and_already_in_the_first_frame(distracted_env):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["Robosuite/door-panda-color-lighting-camera-v0", "Robosuite/door-jaco-color-lighting-pixels-v0"])
+@pytest.mark.parametrize(
+    "env_id", ["Robosuite/door-panda-color-lighting-camera-v0", "Robosuite/door-jaco-color-lighting-pixels-v0"]
+)
 def test_gymnasium_check_env(env_id):
     from gymnasium.utils.env_checker import check_env
 

@@ -36,7 +36,8 @@ class CameraDistraction:
         rotation_angle: float = 0.087,
         fovy_range: float = 5.0,
     ) -> None:
-        for name, value in (("position_range", position_range), ("rotation_angle", rotation_angle), ("fovy_range", fovy_range)):
+        ranges = {"position_range": position_range, "rotation_angle": rotation_angle, "fovy_range": fovy_range}
+        for name, value in ranges.items():
             if value < 0:
                 raise ValueError(f"{name} must be >= 0, got {value}.")
         self.model = model
@@ -59,7 +60,8 @@ class CameraDistraction:
         """
         quat = np.empty(4)
         for i, cam_id in enumerate(self.camera_ids):
-            self.model.cam_pos[cam_id] = self._default_pos[i] + rng.uniform(-self.position_range, self.position_range, 3)
+            offset = rng.uniform(-self.position_range, self.position_range, 3)
+            self.model.cam_pos[cam_id] = self._default_pos[i] + offset
             # Right-multiplying rotates about an axis of the camera's own frame, so the size of the tilt does not
             # depend on where the camera points.
             mujoco.mju_mulQuat(quat, self._default_quat[i], random_rotation_quat(rng, self.rotation_angle))

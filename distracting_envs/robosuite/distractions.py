@@ -53,9 +53,10 @@ class StaticDistractions:
         :param seed_sequence: the root of the distraction streams.
         """
         # Keyed by name, not by position, so adding a distraction to a setting does not shift the others' streams.
+        root = seed_sequence
         self._rngs = {
             name: np.random.default_rng(
-                np.random.SeedSequence(seed_sequence.entropy, spawn_key=(*seed_sequence.spawn_key, zlib.crc32(name.encode())))
+                np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, zlib.crc32(name.encode())))
             )
             for name in self.distractions
         }

@@ -111,11 +111,11 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         # Check every argument before the simulation (seconds to build) exists.
         robot = resolve_robot(robot)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"Unknown render_mode {render_mode!r}; expected None or one of {self.metadata['render_modes']}.")
+            raise ValueError(f"Unknown render_mode {render_mode!r}; expected None or {self.metadata['render_modes']}.")
         if not isinstance(render_size, (int, np.integer)) or isinstance(render_size, bool) or render_size < 1:
             raise ValueError(f"render_size must be a positive int, got {render_size!r}.")
         if render_quality not in RENDER_QUALITIES:
-            raise ValueError(f"Unknown render_quality {render_quality!r}; expected one of {', '.join(RENDER_QUALITIES)}.")
+            raise ValueError(f"Unknown render_quality {render_quality!r}; expected {', '.join(RENDER_QUALITIES)}.")
         if not isinstance(horizon, (int, np.integer)) or isinstance(horizon, bool) or horizon < 1:
             raise ValueError(f"horizon must be a positive int, got {horizon!r}.")
         if proprio not in PROPRIO_KEYS:
@@ -165,7 +165,9 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
 
     # ------------------------------------------------------------------ Gymnasium API
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[DoorObs, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[DoorObs, dict[str, Any]]:
         """Start an episode: re-place the door, re-draw the joint noise and every distraction, render the first frame.
 
         :param seed: seeds the door placement, the joint noise and every distraction (each from its own stream); with

@@ -40,7 +40,8 @@ class LightingDistraction:
     ) -> None:
         if not 0.0 <= active_probability <= 1.0:
             raise ValueError(f"active_probability must be in [0, 1], got {active_probability}.")
-        for name, value in (("position_range", position_range), ("direction_angle", direction_angle), ("color_range", color_range)):
+        ranges = {"position_range": position_range, "direction_angle": direction_angle, "color_range": color_range}
+        for name, value in ranges.items():
             if value < 0:
                 raise ValueError(f"{name} must be >= 0, got {value}.")
         self.model = model

@@ -57,7 +57,7 @@ class DoorTask(Door):
 
     def __init__(self, render_quality: str = "default", **kwargs) -> None:
         if render_quality not in RENDER_QUALITIES:
-            raise ValueError(f"Unknown render_quality {render_quality!r}; expected one of {', '.join(RENDER_QUALITIES)}.")
+            raise ValueError(f"Unknown render_quality {render_quality!r}; expected {', '.join(RENDER_QUALITIES)}.")
         self.render_quality = render_quality
         super().__init__(**kwargs)
 
