@@ -258,22 +258,25 @@ def test_seeding_gives_the_same_first_frame_and_different_seeds_differ(distracte
 @pytest.mark.slow
 def test_distractions_are_static_and_already_in_the_first_frame(distracted_env):
     env = distracted_env
+    top, left, height, width = env.crop_box
+    # A second live env, built after the first: robosuite would send every render to the newest GL context.
     clean = RobosuiteDoorEnv("Panda", render_mode="rgb_array")
     try:
         clean_obs, _ = clean.reset(seed=5)
         clean_camera = clean.camera_pose()
+        obs, _ = env.reset(seed=5)
+        # Same seed, same task stream: the same arm state, but a distracted picture from a moved camera.
+        np.testing.assert_array_equal(obs[PROPRIO_KEY], clean_obs[PROPRIO_KEY])
+        assert _mean_abs_diff(obs[IMAGE_KEY], clean_obs[IMAGE_KEY]) > 2.0
+        camera = env.camera_pose()
+        assert not np.allclose(camera[0], clean_camera[0])
+        # The first observation shows this episode's distraction (not one step late): rendering again agrees, and
+        # each env renders its own scene.
+        np.testing.assert_array_equal(obs[IMAGE_KEY], env._render_frame()[top : top + height, left : left + width])
+        np.testing.assert_array_equal(env.render(), env._render_frame())
+        np.testing.assert_array_equal(clean.render(), clean._render_frame())
     finally:
         clean.close()
-    obs, _ = env.reset(seed=5)
-    # Same seed, same task stream: the same arm state, but a distracted picture from a moved camera.
-    np.testing.assert_array_equal(obs[PROPRIO_KEY], clean_obs[PROPRIO_KEY])
-    assert _mean_abs_diff(obs[IMAGE_KEY], clean_obs[IMAGE_KEY]) > 2.0
-    camera = env.camera_pose()
-    assert not np.allclose(camera[0], clean_camera[0])
-    # The first observation shows the current distraction (not the previous episode's): rendering again agrees.
-    top, left, height, width = env.crop_box
-    np.testing.assert_array_equal(obs[IMAGE_KEY], env._render_frame()[top : top + height, left : left + width])
-    np.testing.assert_array_equal(env.render(), env._render_frame())
 
     model = env.task.sim.model._model
     colors, lights = model.geom_rgba.copy(), model.light_pos.copy()
