@@ -26,7 +26,9 @@ from distracting_envs.robosuite.settings import DOOR_CROP_BOX, DOOR_HORIZON, IMA
 if importlib.util.find_spec("robosuite") is None:
     pytest.skip("robosuite is not installed (pip install -e '.[robosuite]')", allow_module_level=True)
 
-from distracting_envs.robosuite.door import RobosuiteDoorEnv, resolve_crop_box, resolve_robot  # noqa: E402
+# The door module first: it quiets robosuite's import-time log before robosuite is imported.
+from distracting_envs.robosuite.door import RobosuiteDoorEnv, resolve_crop_box, resolve_robot  # noqa: E402, I001
+from robosuite.utils.mjcf_utils import IMAGE_CONVENTION_MAPPING  # noqa: E402
 
 # ---------------------------------------------------------------------------------------------- the ID table
 
@@ -200,7 +202,7 @@ def test_static_distractions_draw_each_from_its_own_stream(tiny_model):
 
 
 def test_short_panda_episode_truncates_and_never_terminates():
-    env = RobosuiteDoorEnv("Panda", render_quality="fast", horizon=3)
+    env = RobosuiteDoorEnv("Panda", render_quality="fast", horizon=3, render_mode="rgb_array")
     try:
         assert env.action_space.shape == (7,)
         assert env.observation_space[PROPRIO_KEY].shape == (32,)  # robosuite <= 1.4's proprio-state, as CoRe
@@ -209,6 +211,10 @@ def test_short_panda_episode_truncates_and_never_terminates():
         assert obs in env.observation_space and info["success"] is False
         assert obs[IMAGE_KEY].shape == (128, 128, 3) and obs[IMAGE_KEY].dtype == np.uint8
         assert obs[PROPRIO_KEY].dtype == np.float32
+        # Upright, as robosuite's own camera observable under IMAGE_CONVENTION = "opencv" (which flips OpenGL's rows).
+        env.task.sim._render_context_offscreen.gl_ctx.make_current()
+        robosuite_frame = env.task.sim.render(width=256, height=256, camera_name="frontview")
+        np.testing.assert_array_equal(env.render(), robosuite_frame[:: IMAGE_CONVENTION_MAPPING["opencv"]])
         flags = []
         for _ in range(3):
             obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
