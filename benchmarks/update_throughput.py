@@ -7,7 +7,9 @@ is needed. The authors' code takes 8.6 s per update on the 2-core reference mach
     python benchmarks/update_throughput.py                       # default configuration (joint update, fp32)
     python benchmarks/update_throughput.py --mode sequential     # the authors' two-pass update, for comparison
     python benchmarks/update_throughput.py --mixed-precision bf16
-    python benchmarks/update_throughput.py --all                 # the three above in one run
+    python benchmarks/update_throughput.py --nchw                # NCHW convolutions instead of channels-last
+    python benchmarks/update_throughput.py --all --threads 1     # joint, sequential, and sequential+NCHW (the
+                                                                 # authors' scheme and layout) in one run
 
 Phases: ``sample`` (sequence sampling, host-to-device copy, crop), ``world_model`` (encoder + RSSM forward and the
 world-model losses; in sequential mode also their backward, the model step and the second forward), ``critic``
@@ -31,7 +33,8 @@ from gymnasium import spaces
 
 from sb3_core import CoReSAC
 
-AUTHORS_SECONDS_PER_UPDATE = 8.6
+AUTHORS_SECONDS_PER_UPDATE = 8.6  # wall seconds, idle machine, 2 threads
+AUTHORS_CPU_SECONDS_PER_UPDATE = 14.6  # CPU seconds (user + sys) of the same measurement
 
 
 @dataclass
@@ -40,13 +43,14 @@ class Args:
 
     mode: str = "joint"  # "joint" (CoReSAC default) or "sequential" (the authors' two-pass update)
     mixed_precision: str = "no"  # "no" or "bf16"
+    nchw: bool = False  # NCHW convolutions (the authors' layout) instead of channels-last
     updates: int = 5  # timed updates (after the warm-up ones)
     warmup: int = 2  # untimed updates first (allocator and oneDNN caches)
     frame_size: int = 100  # rendered frame side; 84x84 crops are taken from it
     episodes: int = 8  # synthetic episodes of 250 steps in the buffer
     device: str = "auto"
     threads: int = 0  # torch threads; 0 keeps torch's default
-    all: bool = False  # run joint/fp32, sequential/fp32 and joint/bf16
+    all: bool = False  # joint, sequential and sequential+NCHW rows (with --mixed-precision bf16 also joint+bf16)
 
 
 class FrameSpecEnv(gym.Env):
@@ -81,11 +85,12 @@ def fill_buffer(model: CoReSAC, episodes: int, episode_length: int = 250) -> Non
             )
 
 
-def run(mode: str, mixed_precision: str, args: Args) -> dict[str, float]:
+def run(mode: str, mixed_precision: str, channels_last: bool, args: Args) -> dict[str, float]:
     th.manual_seed(0)
     model = CoReSAC(
         "CnnPolicy",
         FrameSpecEnv(args.frame_size),
+        policy_kwargs=dict(features_extractor_kwargs=dict(channels_last=channels_last)),
         buffer_size=args.episodes * 250,
         gradient_steps=1,
         critic_model_update=mode,
@@ -120,21 +125,27 @@ def main() -> None:
     args = Args(**vars(parser.parse_args()))
     if args.threads:
         th.set_num_threads(args.threads)
-    configs = [("joint", "no"), ("sequential", "no"), ("joint", "bf16")] if args.all else [(args.mode, args.mixed_precision)]
+    configs = [(args.mode, args.mixed_precision, not args.nchw)]
+    if args.all:
+        configs = [("joint", "no", True), ("sequential", "no", True), ("sequential", "no", False)]
+        configs += [("joint", "bf16", True)] if args.mixed_precision == "bf16" else []
     print(f"torch {th.__version__}, {th.get_num_threads()} threads, CPU capability {th.backends.cpu.get_cpu_capability()}, "
           f"{os.cpu_count()} CPUs, load average before: {os.getloadavg()[0]:.2f}")  # fmt: skip
     print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size}x{args.frame_size} frames, paper model sizes\n")
-    header = f"{'mode':>10} {'precision':>9} | {'s/update':>8} {'min':>6} | {'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'speed-up vs 8.6 s':>17}"
+    header = f"{'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | {'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'vs 8.6 s':>8}"
     print(header)
     print("-" * len(header))
-    for mode, precision in configs:
-        r = run(mode, precision, args)
+    for mode, precision, channels_last in configs:
+        r = run(mode, precision, channels_last, args)
+        layout = "NHWC" if channels_last else "NCHW"
         print(
-            f"{mode:>10} {precision:>9} | {r['total']:8.2f} {r['total_min']:6.2f} | {r['sample']:6.3f} "
-            f"{r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {AUTHORS_SECONDS_PER_UPDATE / r['total']:16.1f}x"
+            f"{mode:>10} {layout:>6} {precision:>9} | {r['total']:8.2f} {r['total_min']:6.2f} {r['cpu_s']:6.2f} | {r['sample']:6.3f} "
+            f"{r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {AUTHORS_SECONDS_PER_UPDATE / r['total']:7.1f}x"
         )
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-    print(f"\nmedian of {args.updates} updates after {args.warmup} warm-up; device {r['device']}; peak RSS {peak:.1f} GiB; "
+    print(f"\nCPU-s: this process's CPU seconds per update (the authors' update: {AUTHORS_CPU_SECONDS_PER_UPDATE} CPU-s); "
+          "unlike wall time it barely changes when other processes share the cores, at least with --threads 1.")
+    print(f"median of {args.updates} updates after {args.warmup} warm-up; device {r['device']}; peak RSS {peak:.1f} GiB; "
           f"load average after: {os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")  # fmt: skip
 
 

@@ -45,9 +45,10 @@ def crop_at(frames: th.Tensor, top: th.Tensor, left: th.Tensor, size: int) -> th
     rows = (top[:, None] + steps)[:, :, None]  # (N, size, 1)
     cols = (left[:, None] + steps)[:, None, :]  # (N, 1, size)
     seq = th.arange(frames.shape[0], device=frames.device)[:, None, None]
-    # Advanced indices separated by slices move to the front: (N, size, size, T, C).
+    # Advanced indices separated by slices move to the front: (N, size, size, T, C). Made contiguous as
+    # (N, T, size, size, C), the returned (N, T, C, size, size) view is channels-last per frame, the encoder's layout.
     crops = frames[seq, :, :, rows, cols]
-    return crops.permute(0, 3, 4, 1, 2)
+    return crops.permute(0, 3, 1, 2, 4).contiguous().permute(0, 1, 4, 2, 3)
 
 
 def center_crop(images: th.Tensor, size: int) -> th.Tensor:

@@ -53,8 +53,8 @@ class GatingNetwork(nn.Module):
 class PixelEncoder(nn.Module):
     """CNN [32, 3x3, 2], [32, 3x3, 1] x 3, fully connected 50, LayerNorm (no affine), ReLU inside (paper table 4).
 
-    Runs channels-last: on CPU the oneDNN convolutions are markedly faster in NHWC, and flattening the NHWC
-    activations is a view, so the image never goes back to NCHW.
+    Runs channels-last (NHWC) by default: on the 2-core CPU the oneDNN 32-channel convolutions are 15-25 % faster
+    forward and backward than in NCHW, and flattening the NHWC activations for the linear layer is a view.
 
     :param in_channels: image channels.
     :param crop_size: side of the (square) input.
@@ -63,6 +63,7 @@ class PixelEncoder(nn.Module):
         paper's 128x128 Robosuite crops.
     :param feature_dim: output width (50).
     :param gating: prepend a :class:`GatingNetwork`.
+    :param channels_last: run the convolutions in NHWC (default) rather than NCHW (kept for comparison).
     """
 
     def __init__(
@@ -73,6 +74,7 @@ class PixelEncoder(nn.Module):
         strides: list[int] | None = None,
         feature_dim: int = 50,
         gating: bool = False,
+        channels_last: bool = True,
     ):
         super().__init__()
         strides = [2, 1, 1, 1] if strides is None else list(strides)
@@ -80,7 +82,9 @@ class PixelEncoder(nn.Module):
         layers: list[nn.Module] = []
         width, side = in_channels, crop_size
         for stride in strides:
-            layers += [nn.Conv2d(width, channels, 3, stride=stride), nn.ReLU()]
+            # In-place ReLU: a conv's backward needs its input, not its output, so this saves one large activation
+            # buffer per layer (on CPU, fewer page faults from fresh allocations).
+            layers += [nn.Conv2d(width, channels, 3, stride=stride), nn.ReLU(inplace=True)]
             width, side = channels, (side - 3) // stride + 1
             if side < 1:
                 raise ValueError(f"crop_size={crop_size} is too small for {len(strides)} conv layers {strides}")
@@ -88,15 +92,16 @@ class PixelEncoder(nn.Module):
         self.conv_output_shape = (channels, side, side)
         self.head = nn.Sequential(nn.Linear(channels * side * side, feature_dim), nn.LayerNorm(feature_dim, elementwise_affine=False))
         self.apply(orthogonal_init)
-        self.to(memory_format=th.channels_last)  # type: ignore[call-overload]
+        self.memory_format = th.channels_last if channels_last else th.contiguous_format
+        self.to(memory_format=self.memory_format)  # type: ignore[call-overload]
 
     def forward(self, images: th.Tensor) -> th.Tensor:
         """:param images: ``(B, C, S, S)`` floats in [0, 1]. :return: ``(B, feature_dim)``."""
-        images = images.contiguous(memory_format=th.channels_last)
+        images = images.contiguous(memory_format=self.memory_format)
         if self.gate is not None:
             images = images * self.gate(images)
         hidden = self.convs(images)
-        # NHWC view of channels-last activations: flattening it is free (the linear layer's input order is H, W, C).
+        # The linear layer reads (H, W, C) order: a free view of channels-last activations.
         hidden = hidden.permute(0, 2, 3, 1).flatten(1)
         return self.head(hidden)
 
@@ -126,6 +131,7 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     :param gaussian_head: ``"layernorm"`` (authors' code, default) or ``"softplus"``; see :class:`sb3_core.rssm.GaussianHead`.
     :param min_std: minimum std of the softplus head.
     :param layer_norm_gru: LayerNorm GRU cell (authors' code, default) or ``torch.nn.GRUCell``.
+    :param channels_last: NHWC convolutions (default; faster on CPU) or NCHW.
     """
 
     def __init__(
@@ -146,6 +152,7 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         gaussian_head: str = "layernorm",
         min_std: float = 0.1,
         layer_norm_gru: bool = True,
+        channels_last: bool = True,
     ):
         super().__init__(observation_space, features_dim=stochastic_dim + deterministic_dim)
         self.image_key, self.vector_keys = _split_observation_space(observation_space)
@@ -158,7 +165,7 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
             )
         self.crop_size = crop_size
         vector_dim = sum(int(np.prod(observation_space[key].shape)) for key in self.vector_keys)  # type: ignore[index]
-        self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating)
+        self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating, channels_last)
         self.feature_dim = feature_dim
         self.rssm = RSSM(
             feature_dim + vector_dim,

@@ -290,6 +290,8 @@ class CoReSACPolicy(BasePolicy):
                 inverse_temperature_init=self.inverse_temperature_init,
                 features_extractor_class=self.features_extractor_class,
                 features_extractor_kwargs=self.features_extractor_kwargs,
+                optimizer_class=self.optimizer_class,
+                optimizer_kwargs=self.optimizer_kwargs,
                 lr_schedule=self._dummy_schedule,
             )
         )

@@ -191,6 +191,14 @@ def test_save_load_restores_actions_and_every_optimizer(tmp_path) -> None:
     assert loaded.replay_buffer.truncated[(model.replay_buffer.pos - 1) % loaded.replay_buffer.buffer_size, 0]
 
 
+def test_policy_saves_and_loads_on_its_own(tmp_path) -> None:
+    model = make_model()
+    model.policy.save(str(tmp_path / "policy.pt"))
+    policy = CoReSACPolicy.load(str(tmp_path / "policy.pt"), device="cpu")
+    obs, _ = CuePixelEnv().reset(seed=1)
+    assert np.array_equal(policy.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
 def test_resumed_learn_continues_exactly() -> None:
     straight = make_model()
     straight.learn(96)
