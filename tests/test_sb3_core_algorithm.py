@@ -191,6 +191,19 @@ def test_save_load_restores_actions_and_every_optimizer(tmp_path) -> None:
     assert loaded.replay_buffer.truncated[(model.replay_buffer.pos - 1) % loaded.replay_buffer.buffer_size, 0]
 
 
+def test_parallel_envs_keep_one_latent_each() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    env = make_vec_env(lambda: CuePixelEnv(episode_length=16), n_envs=2, seed=0)
+    model = CoReSAC("CnnPolicy", env, **tiny_kwargs(train_freq=8, learning_starts=32))
+    model.learn(96)
+    assert model._last_latent[0].shape == (2, 16) and model._last_latent[2].shape == (2, 1)
+    assert model._n_updates == 0.5 * (96 - 32)
+    assert model.replay_buffer.observations.shape[1] == 2
+    actions, state = model.predict(env.reset(), deterministic=True)
+    assert actions.shape == (2, 1) and state[0].shape == (2, 16)
+
+
 def test_policy_saves_and_loads_on_its_own(tmp_path) -> None:
     model = make_model()
     model.policy.save(str(tmp_path / "policy.pt"))
