@@ -13,7 +13,7 @@ def _check_size(height: int, width: int, size: int) -> None:
     if size > height or size > width:
         raise ValueError(
             f"crop_size={size} is larger than the {height}x{width} observation. Render larger frames (the paper "
-            f"renders 100x100 and crops 84x84) or pass policy_kwargs=dict(features_extractor_kwargs=dict(crop_size=...))."
+            "renders 100x100, crops 84x84) or pass policy_kwargs=dict(features_extractor_kwargs=dict(crop_size=...))."
         )
 
 

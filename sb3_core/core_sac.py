@@ -27,6 +27,7 @@ from sb3_core import losses
 from sb3_core.augmentation import random_sequence_crop
 from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
 from sb3_core.policies import CoReSACPolicy, RolloutState
+from sb3_core.rssm import RSSMSequence
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
 
@@ -181,7 +182,10 @@ class CoReSAC(SAC):
         _init_setup_model: bool = True,
     ):
         if replay_buffer_class is not None and not issubclass(replay_buffer_class, SequenceReplayBuffer):
-            raise TypeError(f"CoReSAC samples sequences: replay_buffer_class must subclass SequenceReplayBuffer, got {replay_buffer_class}")
+            raise TypeError(
+                "CoReSAC samples sequences: replay_buffer_class must subclass SequenceReplayBuffer, "
+                f"got {replay_buffer_class}"
+            )
         super().__init__(
             policy,
             env,  # type: ignore[arg-type]
@@ -336,7 +340,15 @@ class CoReSAC(SAC):
         self._last_latent = (deter, stoch, th.as_tensor(scaled_action, device=self.device))
         return self.policy.unscale_action(scaled_action), scaled_action
 
-    def _store_transition(self, replay_buffer: ReplayBuffer, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]) -> None:  # fmt: skip
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         # new_obs of a done env is already the next episode's first observation (VecEnv autoreset).
         self._last_episode_starts = np.asarray(dones, dtype=bool).copy()
@@ -345,7 +357,9 @@ class CoReSAC(SAC):
     def train(self, gradient_steps: int, batch_size: int = 32) -> None:
         """Run the updates of one training phase; ``batch_size`` is the number of sequences."""
         self.policy.set_training_mode(True)
-        optimizers = self.policy.optimizers() + ([self.ent_coef_optimizer] if self.ent_coef_optimizer is not None else [])
+        optimizers = self.policy.optimizers()
+        if self.ent_coef_optimizer is not None:
+            optimizers.append(self.ent_coef_optimizer)
         self._update_learning_rate(optimizers)
         if self.gradient_steps < 0:
             # learn() passes the steps collected; CoRe takes update_ratio updates per step.
@@ -379,7 +393,7 @@ class CoReSAC(SAC):
             return th.autocast(device_type=self.device.type, dtype=th.bfloat16)
         return contextlib.nullcontext()
 
-    def _encode_sequences(self, batch: SequenceSamples, crops: th.Tensor) -> tuple[th.Tensor, th.Tensor, Any]:
+    def _encode_sequences(self, batch: SequenceSamples, crops: th.Tensor) -> tuple[th.Tensor, th.Tensor, RSSMSequence]:
         """Encoder and RSSM over the batch. Returns time-major features x, actions and the RSSM outputs."""
         extractor = self.policy.features_extractor
         n_seq, n_steps = crops.shape[:2]
@@ -391,7 +405,9 @@ class CoReSAC(SAC):
         actions = batch.actions.transpose(0, 1)
         return features, actions, extractor.observe_sequence(embeds, actions)
 
-    def _world_model_losses(self, features: th.Tensor, actions: th.Tensor, rewards: th.Tensor, crops: th.Tensor, seq: Any) -> dict[str, th.Tensor]:  # fmt: skip
+    def _world_model_losses(
+        self, features: th.Tensor, actions: th.Tensor, rewards: th.Tensor, crops: th.Tensor, seq: RSSMSequence
+    ) -> dict[str, th.Tensor]:
         """The weighted terms of J_M (paper section 2.2). Step 0 has no informed prior, so the KL, the predicted
         encoding and the reward start at step 1, as in the authors' code."""
         policy = self.policy
@@ -404,7 +420,8 @@ class CoReSAC(SAC):
             self.kl_balance,
         )
         if self.representation_loss == "contrastive":
-            source = th.cat([seq.prior.sample, seq.deter], dim=-1) if self.contrastive_from == "prior" else posterior_state
+            prior_state = th.cat([seq.prior.sample, seq.deter], dim=-1)
+            source = prior_state if self.contrastive_from == "prior" else posterior_state
             terms["contrastive_loss"] = losses.contrastive_loss(
                 features[1:],
                 policy.observation_decoder(source[1:]),
@@ -435,7 +452,9 @@ class CoReSAC(SAC):
         }
         return sum(weights[name] * value for name, value in terms.items())  # type: ignore[return-value]
 
-    def _critic_loss(self, latent: th.Tensor, batch: SequenceSamples, actions: th.Tensor, ent_coef: th.Tensor) -> th.Tensor:
+    def _critic_loss(
+        self, latent: th.Tensor, batch: SequenceSamples, actions: th.Tensor, ent_coef: th.Tensor
+    ) -> th.Tensor:
         """Masked double-Q Bellman error on all ``T x N`` transitions; targets use the detached online latent."""
         n_steps, n_seq = latent.shape[:2]
         rewards = batch.rewards.transpose(0, 1)

@@ -90,7 +90,9 @@ class PixelEncoder(nn.Module):
                 raise ValueError(f"crop_size={crop_size} is too small for {len(strides)} conv layers {strides}")
         self.convs = nn.Sequential(*layers)
         self.conv_output_shape = (channels, side, side)
-        self.head = nn.Sequential(nn.Linear(channels * side * side, feature_dim), nn.LayerNorm(feature_dim, elementwise_affine=False))
+        self.head = nn.Sequential(
+            nn.Linear(channels * side * side, feature_dim), nn.LayerNorm(feature_dim, elementwise_affine=False)
+        )
         self.apply(orthogonal_init)
         self.memory_format = th.channels_last if channels_last else th.contiguous_format
         self.to(memory_format=self.memory_format)  # type: ignore[call-overload]
@@ -128,7 +130,8 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     :param gru_mlp_sizes: GRU_MLP ([400, 400]).
     :param prior_sizes: PriorMLP ([400, 400, 400]).
     :param posterior_sizes: PosteriorMLP ([400, 400]).
-    :param gaussian_head: ``"layernorm"`` (authors' code, default) or ``"softplus"``; see :class:`sb3_core.rssm.GaussianHead`.
+    :param gaussian_head: ``"layernorm"`` (authors' code, default) or ``"softplus"``, see
+        :class:`sb3_core.rssm.GaussianHead`.
     :param min_std: minimum std of the softplus head.
     :param layer_norm_gru: LayerNorm GRU cell (authors' code, default) or ``torch.nn.GRUCell``.
     :param channels_last: NHWC convolutions (default; faster on CPU) or NCHW.

@@ -76,7 +76,12 @@ class CoReCritic(nn.Module):
     """``n_critics`` independent Q networks on ``[latent, action]``, MLP [1024] x 3 -> 1 each."""
 
     def __init__(
-        self, latent_dim: int, action_dim: int, net_arch: list[int], n_critics: int = 2, activation_fn: type[nn.Module] = nn.ReLU
+        self,
+        latent_dim: int,
+        action_dim: int,
+        net_arch: list[int],
+        n_critics: int = 2,
+        activation_fn: type[nn.Module] = nn.ReLU,
     ):
         super().__init__()
         self.q_networks = nn.ModuleList(
@@ -106,7 +111,8 @@ class PixelDecoder(nn.Module):
             stride = convs[index].stride[0]
             padding = sides[index] - ((sides[index + 1] - 1) * stride + 3)
             last = index == 0
-            layers.append(nn.ConvTranspose2d(channels, out_channels if last else channels, 3, stride, output_padding=padding))
+            width = out_channels if last else channels
+            layers.append(nn.ConvTranspose2d(channels, width, 3, stride, output_padding=padding))
             if not last:
                 layers.append(nn.ReLU())
         self.deconvs = nn.Sequential(*layers)
@@ -166,9 +172,9 @@ class CoReSACPolicy(BasePolicy):
         if not isinstance(action_space, spaces.Box):
             raise ValueError(f"CoReSAC needs a continuous Box action space, got {action_space}")
         if not share_features_extractor:
-            raise ValueError("CoReSACPolicy computes the latent once for actor and critics: share_features_extractor must be True")
+            raise ValueError("CoReSACPolicy computes one latent for actor and critics: share_features_extractor=True")
         if not issubclass(features_extractor_class, CoReFeaturesExtractor):
-            raise TypeError(f"features_extractor_class must subclass CoReFeaturesExtractor, got {features_extractor_class}")
+            raise TypeError(f"features_extractor_class must subclass CoReFeaturesExtractor: {features_extractor_class}")
         super().__init__(
             observation_space,
             action_space,
@@ -181,7 +187,10 @@ class CoReSACPolicy(BasePolicy):
         )
         if net_arch is None:
             net_arch = [1024, 1024, 1024]
-        actor_arch, critic_arch = (net_arch["pi"], net_arch["qf"]) if isinstance(net_arch, dict) else (net_arch, net_arch)
+        if isinstance(net_arch, dict):
+            actor_arch, critic_arch = net_arch["pi"], net_arch["qf"]
+        else:
+            actor_arch = critic_arch = net_arch
         self.net_arch = net_arch
         self.activation_fn = activation_fn
         self.n_critics = n_critics
@@ -202,7 +211,9 @@ class CoReSACPolicy(BasePolicy):
         state_dim = extractor.features_dim
         self.observation_decoder = mlp(state_dim, self.decoder_sizes, extractor.feature_dim, output_layer_norm=True)
         self.reward_head = mlp(state_dim, self.reward_sizes, 1)
-        self.inverse_dynamics_head = mlp(2 * state_dim, self.inverse_dynamics_sizes, action_dim, output_activation=nn.Tanh)
+        self.inverse_dynamics_head = mlp(
+            2 * state_dim, self.inverse_dynamics_sizes, action_dim, output_activation=nn.Tanh
+        )
         image_channels = _image_channels(observation_space, extractor)
         self.pixel_decoder = PixelDecoder(state_dim, extractor, image_channels) if pixel_decoder else None
         self.raw_inverse_temperature = nn.Parameter(th.tensor(float(inverse_temperature_init)))
@@ -230,7 +241,8 @@ class CoReSACPolicy(BasePolicy):
 
     def model_modules(self) -> list[nn.Module]:
         """The networks of Theta (without the inverse temperature)."""
-        modules: list[nn.Module] = [self.features_extractor, self.observation_decoder, self.reward_head, self.inverse_dynamics_head]
+        modules: list[nn.Module] = [self.features_extractor, self.observation_decoder, self.reward_head]
+        modules.append(self.inverse_dynamics_head)
         return modules + ([self.pixel_decoder] if self.pixel_decoder is not None else [])
 
     def model_parameters(self) -> list[nn.Parameter]:
@@ -345,11 +357,17 @@ class CoReSACPolicy(BasePolicy):
         else:
             if len(state) != 3:
                 raise ValueError("state must be the (h, s, previous action) tuple returned by predict, or None")
-            torch_state = tuple(th.as_tensor(np.asarray(part), dtype=th.float32, device=self.device).reshape(n_envs, -1) for part in state)  # type: ignore[assignment]
-        starts = np.zeros(n_envs) if episode_start is None else np.asarray(episode_start, dtype=np.float32).reshape(n_envs)
+            torch_state = tuple(  # type: ignore[assignment]
+                th.as_tensor(np.asarray(part), dtype=th.float32, device=self.device).reshape(n_envs, -1)
+                for part in state
+            )
+        starts = np.zeros(n_envs, dtype=np.float32)
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=np.float32).reshape(n_envs)
         with th.no_grad():
-            actions, new_state = self.step(obs_tensor, torch_state, th.as_tensor(starts, device=self.device), deterministic)
-        actions_np = self.unscale_action(actions.cpu().numpy().reshape((-1, *self.action_space.shape)))  # type: ignore[misc]
+            starts_tensor = th.as_tensor(starts, device=self.device)
+            actions, new_state = self.step(obs_tensor, torch_state, starts_tensor, deterministic)
+        actions_np = self.unscale_action(actions.cpu().numpy().reshape((-1, *self.action_space.shape)))  # type: ignore
         if not vectorized:
             actions_np = actions_np.squeeze(axis=0)
         return actions_np, tuple(part.cpu().numpy() for part in new_state)
@@ -363,7 +381,7 @@ class CoReSACPolicy(BasePolicy):
 
 
 def _image_channels(observation_space: spaces.Space, extractor: CoReFeaturesExtractor) -> int:
-    space = observation_space[extractor.image_key] if extractor.image_key is not None else observation_space  # type: ignore[index]
+    space = observation_space if extractor.image_key is None else observation_space[extractor.image_key]  # type: ignore
     return int(space.shape[0])  # type: ignore[index]
 
 

@@ -121,9 +121,12 @@ class RSSM(nn.Module):
         self.obs_mlp = mlp(obs_feature_dim, obs_mlp_sizes[:-1], obs_mlp_sizes[-1], output_layer_norm=True)
         self.gru_mlp = mlp(stochastic_dim + action_dim, gru_mlp_sizes[:-1], gru_mlp_sizes[-1], output_activation=nn.ELU)
         gru_input = gru_mlp_sizes[-1]
-        self.gru = LayerNormGRUCell(gru_input, deterministic_dim) if layer_norm_gru else nn.GRUCell(gru_input, deterministic_dim)
+        gru_class = LayerNormGRUCell if layer_norm_gru else nn.GRUCell
+        self.gru = gru_class(gru_input, deterministic_dim)
         self.prior = GaussianHead(deterministic_dim, prior_sizes, stochastic_dim, gaussian_head, min_std)
-        self.posterior = GaussianHead(deterministic_dim + self.embed_dim, posterior_sizes, stochastic_dim, gaussian_head, min_std)
+        self.posterior = GaussianHead(
+            deterministic_dim + self.embed_dim, posterior_sizes, stochastic_dim, gaussian_head, min_std
+        )
 
     @property
     def state_dim(self) -> int:
