@@ -88,8 +88,8 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     :param horizon: steps per episode.
     :param proprio: ``"core"`` (robosuite <= 1.4's proprio-state, as CoRe: 32-D Panda, 40-D Jaco) or ``"full"``
         (robosuite 1.5's: 50-D / 58-D).
-    :param recolor_textures: the color distraction draws patterns into the textures (CoRe's behaviour; about 0.2 s
-        per reset for the uploads); ``False`` tints textured materials instead, for cheaper resets.
+    :param recolor_textures: the color distraction draws patterns into the textures (CoRe's behaviour; about 0.3 s
+        per reset to draw and upload them); ``False`` tints textured materials instead, for cheaper resets.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
