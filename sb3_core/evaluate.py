@@ -93,7 +93,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
     parser.add_argument("--load-best", action="store_true", help="the run's best_model.zip")
     parser.add_argument("--load-checkpoint", type=int, default=None, help="the checkpoint at N agent steps")
-    parser.add_argument("--split", default=None, help=f"video split (default: {protocol.EVAL_SPLIT} when the env has splits)")
+    parser.add_argument(
+        "--split", default=None, help=f"video split (default: {protocol.EVAL_SPLIT} when the env has splits)"
+    )
     parser.add_argument("-n", "--n-episodes", type=int, default=protocol.PAPER_EVAL_EPISODES)
     parser.add_argument("--seed", type=int, default=0, help="seed of the evaluation env")
     parser.add_argument("--stochastic", action="store_true", help="sample actions (default: deterministic)")

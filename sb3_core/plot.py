@@ -1,8 +1,8 @@
 """Learning curves from runs' ``evaluations.npz``: mean ± standard error across seeds, x in environment steps.
 
     python -m sb3_core.plot logs/coresac/DCS-cartpole-swingup-clean-v0_* --out cartpole.png
-    python -m sb3_core.plot logs/coresac/DCS-cheetah-run-dynamic-medium-v0_* logs/sac/DCS-cheetah-run-dynamic-medium-v0_* \\
-        --out cheetah.png --csv cheetah.csv
+    python -m sb3_core.plot logs/coresac/DCS-cheetah-run-dynamic-medium-v0_* \\
+        logs/sac/DCS-cheetah-run-dynamic-medium-v0_* --out cheetah.png --csv cheetah.csv
 
 Each argument is a run folder (or its ``evaluations.npz``). Runs of the same algorithm and env ID are one curve
 (one seed each): at every evaluation step the curve is the mean over seeds of each seed's mean episode return, the
@@ -104,8 +104,10 @@ def plot(curves: list[Curve], out: str | Path, title: str | None = None) -> Path
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     for curve in curves:
-        (line,) = ax.plot(curve.env_steps, curve.mean, label=f"{curve.label} ({curve.n_runs} seed{'s' * (curve.n_runs > 1)})")
-        ax.fill_between(curve.env_steps, curve.mean - curve.stderr, curve.mean + curve.stderr, color=line.get_color(), alpha=0.25)
+        label = f"{curve.label} ({curve.n_runs} seed{'s' * (curve.n_runs > 1)})"
+        (line,) = ax.plot(curve.env_steps, curve.mean, label=label)
+        low, high = curve.mean - curve.stderr, curve.mean + curve.stderr
+        ax.fill_between(curve.env_steps, low, high, color=line.get_color(), alpha=0.25)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("evaluation return (mean ± s.e.)")
     ax.grid(alpha=0.3)
@@ -155,7 +157,8 @@ def main(argv: list[str] | None = None) -> Path:
     if args.csv:
         write_csv(curves, args.csv)
     for c in curves:
-        print(f"{c.label}: {c.n_runs} run(s), last at {int(c.env_steps[-1])} env steps: {c.mean[-1]:.1f} ± {c.stderr[-1]:.1f}")
+        last = f"{c.mean[-1]:.1f} ± {c.stderr[-1]:.1f}"
+        print(f"{c.label}: {c.n_runs} run(s), last at {int(c.env_steps[-1])} env steps: {last}")
     print(f"wrote {out}")
     return out
 

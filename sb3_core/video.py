@@ -79,7 +79,12 @@ def compose(frame: np.ndarray | None, observation: np.ndarray, crop: int | None,
 
 
 def record_episode(
-    model: Any, env_id: str, env_kwargs: dict[str, Any], seed: int = 0, max_steps: int | None = None, deterministic: bool = True
+    model: Any,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    seed: int = 0,
+    max_steps: int | None = None,
+    deterministic: bool = True,
 ) -> tuple[list[np.ndarray], float, int]:
     """Play one episode and return its composed frames, its return and the env's ``render_fps``.
 
@@ -132,7 +137,8 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: int) -> Path:
         try:
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise ConfigError("writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); or use --out x.gif") from None
+            message = "writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); or use --out x.gif"
+            raise ConfigError(message) from None
         # Even sides for H.264; macro_block_size=1 keeps imageio from resizing.
         frames = [np.pad(f, ((0, f.shape[0] % 2), (0, f.shape[1] % 2), (0, 0))) for f in frames]
         imageio.mimsave(path, frames, fps=fps, macro_block_size=1)
@@ -152,7 +158,9 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
     parser.add_argument("--load-best", action="store_true")
     parser.add_argument("--load-checkpoint", type=int, default=None)
-    parser.add_argument("--split", default=None, help=f"video split (default: {protocol.EVAL_SPLIT} when the env has splits)")
+    parser.add_argument(
+        "--split", default=None, help=f"video split (default: {protocol.EVAL_SPLIT} when the env has splits)"
+    )
     parser.add_argument("-o", "--out", default="episode.mp4", help=".mp4 or .gif")
     parser.add_argument("-n", "--max-steps", type=int, default=None, help="stop after this many agent steps")
     parser.add_argument("--fps", type=int, default=None, help="default: the env's render_fps")

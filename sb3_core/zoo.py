@@ -104,7 +104,8 @@ def check_env_id(prog: str, env_id: str | None, gym_packages: list[str]) -> None
         return
     close = difflib.get_close_matches(env_id, list(gym.registry), n=1)
     hint = f"; did you mean {close[0]}?" if close else ""
-    fail(prog, f"unknown env ID {env_id!r} (not registered; distracting_envs.list_ids() lists this project's IDs){hint}")
+    where = "not registered; distracting_envs.list_ids() lists this project's IDs"
+    fail(prog, f"unknown env ID {env_id!r} ({where}){hint}")
 
 
 def replace_option(argv: list[str], names: tuple[str, ...], value: str) -> list[str]:

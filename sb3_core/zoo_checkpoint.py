@@ -56,7 +56,8 @@ def files_of_model(model_path: str | os.PathLike) -> dict[str, Path]:
     match = _ZIP_PATTERN.match(path.name)
     if match and not match["prefix"].endswith(("_replay_buffer", "_rng_state")):
         return checkpoint_files(path.parent, int(match["steps"]), match["prefix"])
-    return {"model": path, "replay_buffer": path.parent / "replay_buffer.pkl", "rng_state": path.parent / "rng_state.pkl"}
+    folder = path.parent
+    return {"model": path, "replay_buffer": folder / "replay_buffer.pkl", "rng_state": folder / "rng_state.pkl"}
 
 
 def checkpoint_step(model_path: str | os.PathLike) -> int | None:

@@ -21,7 +21,7 @@ GOOD = {
 
 
 
-def _error_line(tmp_path, capsys, entry: dict | None = None, extra: list[str] | None = None, env_id: str = TOY_ID) -> str:
+def _error_line(tmp_path, capsys, entry: dict | None = None, extra: list | None = None, env_id: str = TOY_ID) -> str:
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: entry if entry is not None else GOOD}))
     argv = ["--algo", "sac", "--env", env_id, "-conf", str(conf), "-f", str(tmp_path / "logs"), "--eval-freq", "-1"]

@@ -89,7 +89,8 @@ def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(alg
     logs = tmp_path / "logs"
     first = logs / algo / "ZooToy-pixel-target-v0_1"
 
-    process = subprocess.Popen(_command(algo, conf, logs), env=_environ(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    command = _command(algo, conf, logs)
+    process = subprocess.Popen(command, env=_environ(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     # Kill once the run is past the 400-step checkpoint (22 episodes = 440 steps) and before it ends (600).
     deadline = time.monotonic() + 240
     while _episodes_logged(first / "0.monitor.csv") < 22:

@@ -106,7 +106,8 @@ def test_train_writes_model_evaluations_and_csv_logs(algo, request):
     monitor = (run / "0.monitor.csv").read_text().splitlines()[2:]
     assert monitor and all(int(row.split(",")[1]) == EPISODE for row in monitor)
     columns = _csv_columns(run / "progress.csv")
-    assert {"train/critic_loss", "train/actor_loss", "time/fps", "time/env_s", "time/sample_s", "time/update_s"} <= columns
+    expected = {"train/critic_loss", "train/actor_loss", "time/fps", "time/env_s", "time/sample_s", "time/update_s"}
+    assert expected <= columns
     if algo == "coresac":
         losses = {"model_loss", "contrastive_loss", "kl_loss", "reward_loss", "inverse_dynamics_loss", "ent_coef_loss"}
         assert {f"train/{name}" for name in losses} <= columns
@@ -132,14 +133,16 @@ def test_sac_checkpoints_are_resumable_files(sac_logs):
     run = _run(sac_logs, "sac")
     assert (run / "rl_model_150_steps.zip").is_file() and (run / "rl_model_300_steps.zip").is_file()
     # Only the newest checkpoint keeps its (large) replay buffer and its RNG states.
-    assert (run / "rl_model_replay_buffer_300_steps.pkl").is_file() and (run / "rl_model_rng_state_300_steps.pkl").is_file()
+    assert (run / "rl_model_replay_buffer_300_steps.pkl").is_file()
+    assert (run / "rl_model_rng_state_300_steps.pkl").is_file()
     assert not (run / "rl_model_replay_buffer_150_steps.pkl").exists()
 
 
 @pytest.mark.parametrize("algo", ["sac", "coresac"])
 def test_enjoy_loads_the_model(algo, request, capsys):
     logs = request.getfixturevalue(f"{algo}_logs")
-    enjoy.main(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "--exp-id", "1", "--no-render", "-n", str(2 * EPISODE)])
+    steps = str(2 * EPISODE)
+    enjoy.main(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "--exp-id", "1", "--no-render", "-n", steps])
     out = capsys.readouterr().out
     assert out.count(f"Episode Length {EPISODE}") == 2
 
@@ -163,7 +166,8 @@ def test_evaluate_prints_mean_stderr_and_a_json_line(algo, request, capsys):
 def test_plot_writes_a_png_of_mean_and_stderr_across_runs(sac_logs, coresac_logs, tmp_path):
     import matplotlib.image
 
-    out = plot.main([str(_run(sac_logs, "sac")), str(_run(coresac_logs, "coresac")), "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
+    runs = [str(_run(sac_logs, "sac")), str(_run(coresac_logs, "coresac"))]
+    out = plot.main([*runs, "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
     image = matplotlib.image.imread(out)
     assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
     rows = list(csv.DictReader(open(tmp_path / "c.csv")))
@@ -176,7 +180,8 @@ def test_plot_aggregates_seeds_in_environment_steps(tmp_path):
     for k, offset in ((1, 0.0), (2, 10.0)):
         run = tmp_path / "coresac" / f"DCS-cartpole-swingup-clean-v0_{k}"
         run.mkdir(parents=True)
-        np.savez(run / "evaluations.npz", timesteps=np.array([100, 200]), results=np.array([[1.0, 3.0], [5.0, 7.0]]) + offset, ep_lengths=np.ones((2, 2)))
+        results = np.array([[1.0, 3.0], [5.0, 7.0]]) + offset
+        np.savez(run / "evaluations.npz", timesteps=np.array([100, 200]), results=results, ep_lengths=np.ones((2, 2)))
         runs.append(plot.load_run(run))
     curve = plot.aggregate(runs, "x")
     assert list(curve.env_steps) == [800, 1600]
@@ -187,7 +192,8 @@ def test_plot_aggregates_seeds_in_environment_steps(tmp_path):
 def test_video_shows_the_agents_input_and_gating_mask(coresac_logs, tmp_path):
     import imageio.v2 as imageio
 
-    out = video.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(coresac_logs), "-o", str(tmp_path / "ep.gif"), "-n", "5"])
+    gif = str(tmp_path / "ep.gif")
+    out = video.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(coresac_logs), "-o", gif, "-n", "5"])
     frames = imageio.mimread(out)
     assert frames[0].shape[0] == video.MIN_HEIGHT
     # three square panels at 240 rows: camera, observation, gating mask
@@ -209,7 +215,9 @@ def test_train_coresac_on_a_dcs_id(tmp_path):
     run = logs / "coresac" / "DCS-cartpole-swingup-dynamic-medium-v0_1"
     assert list(np.load(run / "evaluations.npz")["timesteps"]) == [250]
     assert (run / "rl_model_replay_buffer_250_steps.pkl").is_file()
-    settings = yaml.load((run / "DCS-cartpole-swingup-dynamic-medium-v0" / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
+    args_yml = run / "DCS-cartpole-swingup-dynamic-medium-v0" / "args.yml"
+    settings = yaml.load(args_yml.read_text(), Loader=yaml.UnsafeLoader)
     # --env-kwargs updated the YAML's mapping key by key: render_quality "fast" from the config survived.
-    assert settings["env_kwargs"] == {"height": 40, "width": 40, "render_height": 40, "render_width": 40, "render_quality": "fast"}
+    sizes = {"height": 40, "width": 40, "render_height": 40, "render_width": 40}
+    assert settings["env_kwargs"] == {**sizes, "render_quality": "fast"}
     assert settings["eval_env_kwargs"] == {**settings["env_kwargs"], "split": "validation"}

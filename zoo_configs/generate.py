@@ -3,10 +3,12 @@
     python -m zoo_configs.generate           # rewrite coresac.yml, coresac-cpu.yml and sac.yml next to this file
     python -m zoo_configs.generate --check   # exit 1 if a shipped file differs from the generated text
 
-Every entry comes from ``distracting_envs.registry.all_envs()`` (the IDs), ``distracting_envs.dcs.tasks.TASKS``
-(action repeats), ``distracting_envs.robosuite.settings.DOOR_HORIZON`` and ``sb3_core.zoo_protocol`` (budgets,
-evaluation), so the configs cannot drift from the registry. The YAML uses one anchor per algorithm and family and one
-per task; each env ID is an alias of its task's anchor.
+Every entry comes from ``distracting_envs.registry.all_envs()`` (the IDs and their families),
+``distracting_envs.dcs.tasks.TASKS`` (action repeats, through ``sb3_core.zoo_protocol.action_repeat``) and
+``sb3_core.zoo_protocol`` (budgets, evaluation), so the configs cannot drift from the registry. Updates are per agent
+step (``gradient_steps: -1`` with ``update_ratio``), so no episode length is needed.
+
+The YAML uses one anchor per algorithm and family and one per task; each env ID is an alias of its task's anchor.
 """
 
 from __future__ import annotations
@@ -20,9 +22,7 @@ from typing import Any
 
 import yaml
 
-from distracting_envs.dcs.tasks import EPISODE_PHYSICS_STEPS, TASKS
 from distracting_envs.registry import RegisteredEnv, all_envs
-from distracting_envs.robosuite.settings import DOOR_HORIZON
 from sb3_core import zoo_protocol as protocol
 
 HERE = Path(__file__).parent
@@ -87,13 +87,6 @@ SAC_BASELINE: dict[str, Any] = {
     "gradient_steps": 1,
     "ent_coef": "auto",
 }
-
-
-def episode_agent_steps(entry: RegisteredEnv) -> int:
-    """Agent steps in one episode of an ID (1000 physics steps / action repeat for DCS, the door horizon otherwise)."""
-    if entry.family == "dcs":
-        return EPISODE_PHYSICS_STEPS // protocol.action_repeat(entry.id)
-    return DOOR_HORIZON
 
 
 def group_name(entry: RegisteredEnv) -> str:
@@ -223,14 +216,20 @@ def _group(entry: RegisteredEnv) -> dict[str, Any]:
 
 CORESAC = ConfigSpec(
     name="coresac",
-    header=_HEADER.format(title="CoReSAC on every registered ID: the paper's protocol and hyperparameters.", algo="coresac", env=_EXAMPLE_ID),
+    header=_HEADER.format(
+        title="CoReSAC on every registered ID: the paper's protocol and hyperparameters.",
+        algo="coresac",
+        env=_EXAMPLE_ID,
+    ),
     common=_coresac_common,
     per_group=_group,
 )
 
 SAC = ConfigSpec(
     name="sac",
-    header=_HEADER.format(title="SB3 SAC baseline on every registered ID, same protocol as coresac.yml.", algo="sac", env=_EXAMPLE_ID),
+    header=_HEADER.format(
+        title="SB3 SAC baseline on every registered ID, same protocol as coresac.yml.", algo="sac", env=_EXAMPLE_ID
+    ),
     common=lambda entry: dict(SAC_BASELINE),
     per_group=_group,
 )
