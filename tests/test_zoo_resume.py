@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,11 @@ from test_zoo_toy_env import TOY_ID
 
 TESTS = Path(__file__).parent
 STEPS, SAVE_EVERY, EPISODE = 600, 200, 20
+
+OPTIMIZERS = {
+    "sac": ["actor.optimizer.pth", "critic.optimizer.pth"],
+    "coresac": ["policy.model_optimizer.pth", "policy.critic_optimizer.pth", "policy.actor_optimizer.pth"],
+}
 
 TINY = {
     "sac": {
@@ -102,6 +108,9 @@ def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(alg
     assert process.returncode == -signal.SIGKILL
     assert not (first / "ZooToy-pixel-target-v0.zip").exists(), "killed too late: the run had finished"
     assert (first / "rl_model_400_steps.zip").is_file() and not (first / "rl_model_600_steps.zip").exists()
+    # The checkpoint holds every optimizer next to the policy.
+    with zipfile.ZipFile(first / "rl_model_400_steps.zip") as archive:
+        assert {"policy.pth", "ent_coef_optimizer.pth", *OPTIMIZERS[algo]} <= set(archive.namelist())
 
     # Resume from the run folder (its newest complete checkpoint: 400 steps).
     resumed = subprocess.run(
