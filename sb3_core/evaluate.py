@@ -105,8 +105,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
-    """Console entry point (``coresac-evaluate``); returns the summary it printed."""
+def run(argv: list[str] | None = None) -> dict[str, Any]:
+    """Evaluate as the command line says; print and return the summary."""
     args = parse_args(argv)
     check_env_id(PROG, args.env, args.gym_packages)
     try:
@@ -150,6 +150,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(json.dumps(record))
     sys.stdout.flush()
     return record
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point (``coresac-evaluate``)."""
+    run(argv)
 
 
 if __name__ == "__main__":

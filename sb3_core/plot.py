@@ -132,8 +132,8 @@ def write_csv(curves: list[Curve], path: str | Path) -> None:
                 writer.writerow([c.label, int(x), f"{m:.2f}", f"{s:.2f}", c.n_runs])
 
 
-def main(argv: list[str] | None = None) -> Path:
-    """Console entry point (``coresac-plot``); returns the figure's path."""
+def run(argv: list[str] | None = None) -> Path:
+    """Plot as the command line says; return the figure's path."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="run folders or evaluations.npz files")
     parser.add_argument("-o", "--out", default="learning_curve.png", help="figure path (.png/.pdf/.svg)")
@@ -161,6 +161,11 @@ def main(argv: list[str] | None = None) -> Path:
         print(f"{c.label}: {c.n_runs} run(s), last at {int(c.env_steps[-1])} env steps: {last}")
     print(f"wrote {out}")
     return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point (``coresac-plot``)."""
+    run(argv)
 
 
 if __name__ == "__main__":

@@ -147,8 +147,8 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: int) -> Path:
     return path
 
 
-def main(argv: list[str] | None = None) -> Path:
-    """Console entry point (``coresac-video``); returns the video's path."""
+def run(argv: list[str] | None = None) -> Path:
+    """Record as the command line says; return the video's path."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--algo", default="coresac")
     parser.add_argument("--env", required=True, help="ID to play")
@@ -193,6 +193,11 @@ def main(argv: list[str] | None = None) -> Path:
         fail(PROG, str(e))
     print(f"wrote {out}: {len(frames)} frames, episode return {total:.1f}")
     return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point (``coresac-video``)."""
+    run(argv)
 
 
 if __name__ == "__main__":

@@ -150,7 +150,7 @@ def test_enjoy_loads_the_model(algo, request, capsys):
 @pytest.mark.parametrize("algo", ["sac", "coresac"])
 def test_evaluate_prints_mean_stderr_and_a_json_line(algo, request, capsys):
     logs = request.getfixturevalue(f"{algo}_logs")
-    evaluate.main(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "-n", "3"])
+    evaluate.run(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "-n", "3"])
     lines = capsys.readouterr().out.strip().splitlines()
     assert "(validation split), 3 episodes:" in lines[-2] and "±" in lines[-2]
     record = json.loads(lines[-1])
@@ -159,7 +159,7 @@ def test_evaluate_prints_mean_stderr_and_a_json_line(algo, request, capsys):
     returns = np.array(record["returns"])
     assert record["mean"] == pytest.approx(returns.mean(), abs=1e-3)
     assert record["stderr"] == pytest.approx(returns.std(ddof=1) / np.sqrt(3), abs=1e-3)
-    evaluate.main(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "-n", "1", "--split", "train"])
+    evaluate.run(["--algo", algo, "--env", TOY_ID, "-f", str(logs), "-n", "1", "--split", "train"])
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["lengths"] == [EPISODE]
 
 
@@ -167,7 +167,7 @@ def test_plot_writes_a_png_of_mean_and_stderr_across_runs(sac_logs, coresac_logs
     import matplotlib.image
 
     runs = [str(_run(sac_logs, "sac")), str(_run(coresac_logs, "coresac"))]
-    out = plot.main([*runs, "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
+    out = plot.run([*runs, "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
     image = matplotlib.image.imread(out)
     assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
     rows = list(csv.DictReader(open(tmp_path / "c.csv")))
@@ -193,7 +193,7 @@ def test_video_shows_the_agents_input_and_gating_mask(coresac_logs, tmp_path):
     import imageio.v2 as imageio
 
     gif = str(tmp_path / "ep.gif")
-    out = video.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(coresac_logs), "-o", gif, "-n", "5"])
+    out = video.run(["--algo", "coresac", "--env", TOY_ID, "-f", str(coresac_logs), "-o", gif, "-n", "5"])
     frames = imageio.mimread(out)
     assert frames[0].shape[0] == video.MIN_HEIGHT
     # three square panels at 240 rows: camera, observation, gating mask
