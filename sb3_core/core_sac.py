@@ -59,9 +59,11 @@ class CoReSAC(SAC):
     * **Critic gradients into Theta**: the authors run encoder + RSSM a second time after the world-model step and
       step Theta with a *second* Adam (separate moments, unclipped). By default CoReSAC adds the critic loss to the
       world-model loss on one forward pass and takes one Adam step on Theta, clipped at ``model_max_grad_norm``
-      (``critic_model_update="joint"``): the same losses and gradient directions for half the encoder work, the
-      main reason one update costs well under half the authors' time. ``"sequential"`` reproduces the authors'
-      two-pass scheme (the benchmark compares both).
+      (``critic_model_update="joint"``): the same losses for one encoder/RSSM forward and backward instead of two
+      (on the 2-core CPU 11.4 instead of 19.7 CPU-seconds per update, ``benchmarks/update_throughput.py``).
+      The differences: Theta takes one Adam step on the sum of both gradients (one set of moments, clipped
+      together) and the critic sees the latent from before the world-model step. ``"sequential"`` reproduces
+      the authors' two-pass scheme.
     * **Crop**: the paper renders 100x100 and crops 84x84; the authors crop 84x84 out of a 256x256 resize (a
       strong zoom-in). Cropping takes whatever the env renders, so the authors' pipeline is ``height=width=256``.
     * **Losses**: squared errors for reward and inverse dynamics as in the paper (``reward_loss="huber"`` for the
@@ -112,9 +114,10 @@ class CoReSAC(SAC):
     :param critic_grads_into_model: let the critic loss train Theta (paper's default); ``False`` detaches the latent.
     :param critic_model_update: ``"joint"`` (one pass, default) or ``"sequential"`` (authors), see above.
     :param mixed_precision: ``"no"`` (default, fp32 everywhere) or ``"bf16"``: autocast the pixel encoder (the
-        convolutions, >80 % of the FLOPs) to bfloat16 during training; the RSSM, the losses, the contrastive
-        logits and every optimizer stay fp32. Worth it on CPUs with AVX-512-BF16/AMX and on GPUs; see the
-        benchmark for the machine at hand.
+        convolutions, about two thirds of an update's FLOPs) to bfloat16 during training; the RSSM, the losses,
+        the contrastive logits and every optimizer stay fp32. Worth it on GPUs and on CPUs with AVX-512-BF16 or
+        AMX; on an AVX2-only CPU (like the 2-core test machine) bf16 is emulated and about 8x slower, which is
+        one reason fp32 is the default; the other is that fp32 is the numerically safe choice.
     :param stats_window_size: episodes averaged for rollout logging.
     :param tensorboard_log: tensorboard log folder.
     :param policy_kwargs: policy keyword arguments (sizes, ``features_extractor_class``/``features_extractor_kwargs``).
