@@ -140,16 +140,21 @@ class RSSM(nn.Module):
             th.zeros(batch_size, self.stochastic_dim, device=device),
         )
 
-    def transition(self, deter: th.Tensor, stoch: th.Tensor, prev_action: th.Tensor) -> tuple[th.Tensor, Gaussian]:
+    @staticmethod
+    def _gaussian(mean: th.Tensor, log_std: th.Tensor, sample: bool) -> Gaussian:
+        # Without sampling the "sample" is the mean, and torch's RNG is left untouched (pure deterministic acting).
+        return Gaussian(mean, log_std, mean + th.exp(log_std) * th.randn_like(mean) if sample else mean)
+
+    def transition(
+        self, deter: th.Tensor, stoch: th.Tensor, prev_action: th.Tensor, sample: bool = True
+    ) -> tuple[th.Tensor, Gaussian]:
         """Advance the GRU with ``(s_{t-1}, a_{t-1})`` and return ``h_t`` and the prior over ``s_t``."""
         deter = self.gru(self.gru_mlp(th.cat([stoch, prev_action], dim=-1)), deter)
-        mean, log_std = self.prior(deter)
-        return deter, Gaussian(mean, log_std, mean + th.exp(log_std) * th.randn_like(mean))
+        return deter, self._gaussian(*self.prior(deter), sample)
 
-    def correct(self, deter: th.Tensor, embed: th.Tensor) -> Gaussian:
+    def correct(self, deter: th.Tensor, embed: th.Tensor, sample: bool = True) -> Gaussian:
         """The posterior over ``s_t`` given ``h_t`` and the embedded observation."""
-        mean, log_std = self.posterior(th.cat([deter, embed], dim=-1))
-        return Gaussian(mean, log_std, mean + th.exp(log_std) * th.randn_like(mean))
+        return self._gaussian(*self.posterior(th.cat([deter, embed], dim=-1)), sample)
 
     def step(
         self,
@@ -160,9 +165,9 @@ class RSSM(nn.Module):
         deterministic: bool = False,
     ) -> tuple[th.Tensor, th.Tensor, Gaussian]:
         """One filtering step. Returns ``(h_t, s_t, posterior)``; ``s_t`` is the posterior mean if ``deterministic``."""
-        deter, _ = self.transition(deter, stoch, prev_action)
-        posterior = self.correct(deter, embed)
-        return deter, (posterior.mean if deterministic else posterior.sample), posterior
+        deter, _ = self.transition(deter, stoch, prev_action, sample=False)  # acting needs no prior sample
+        posterior = self.correct(deter, embed, sample=not deterministic)
+        return deter, posterior.sample, posterior
 
     def observe(self, embeds: th.Tensor, actions: th.Tensor) -> RSSMSequence:
         """Filter a batch of sequences from the zero state, propagating posterior samples.

@@ -151,6 +151,9 @@ def test_predict_is_pure_and_matches_a_manual_filter() -> None:
             prev = th.tanh(mean)
             assert np.allclose(actions[t], prev.numpy()[0], atol=1e-5), t
     assert all(th.equal(a, b) for a, b in zip(training_latent, model._last_latent))
+    rng = th.get_rng_state()
+    model.predict(frames[0], state=state, deterministic=True)
+    assert th.equal(rng, th.get_rng_state())  # deterministic acting draws no random numbers
     # state=None is the zero state; the returned state has a batch dimension.
     first, _ = model.predict(frames[0], deterministic=True)
     zero_state = (np.zeros((1, 16)), np.zeros((1, 8)), np.zeros((1, 1)))
