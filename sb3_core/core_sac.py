@@ -125,6 +125,9 @@ class CoReSAC(SAC):
     :param seed: random seed.
     :param device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
     :param _init_setup_model: build the networks now (``load()`` passes False).
+
+    Set ``model.phase_times = {}`` to collect the wall time of each update phase (``sample``, ``world_model``,
+    ``critic``, ``actor``) as lists of seconds; ``None`` (the default) turns the timers off.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {

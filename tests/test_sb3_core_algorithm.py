@@ -94,6 +94,15 @@ def test_learn_logs_every_loss_and_keeps_the_update_ratio() -> None:
     assert all(np.isfinite(v).all() for v in output.values.values())
 
 
+def test_fractional_update_ratio_carries_over() -> None:
+    model = make_model(learning_starts=32, update_ratio=0.3)
+    model.learn(96)
+    assert model._n_updates == int(0.3 * (96 - 32))  # 4.8 per 16-step episode: the fractions add up
+    model.gradient_steps = 3  # an explicit count is used as given
+    model.train(gradient_steps=3, batch_size=4)
+    assert model._n_updates == 19 + 3
+
+
 def test_rollout_latent_resets_at_episode_starts_also_during_warm_up(monkeypatch: pytest.MonkeyPatch) -> None:
     model = make_model(learning_starts=1_000)  # the whole run is random warm-up
     calls: list[tuple[np.ndarray, float]] = []
