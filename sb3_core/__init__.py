@@ -16,6 +16,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "CoReSAC": "sb3_core.core_sac",
     "CoReSACPolicy": "sb3_core.policies",
+    "CoReFeaturesExtractor": "sb3_core.extractor",
     "SequenceReplayBuffer": "sb3_core.buffers",
     "load_hyperparams": "sb3_core.hyperparams",
 }
