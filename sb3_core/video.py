@@ -21,7 +21,7 @@ import numpy as np
 from sb3_core import zoo_protocol as protocol
 from sb3_core.hyperparams import ConfigError
 from sb3_core.zoo import KeyValues, check_env_id, fail
-from sb3_core.zoo_runs import accepts_kwarg, find_model, find_run, load_model, run_settings
+from sb3_core.zoo_runs import accepts_kwarg, load_model, resolve_model, run_settings
 
 PROG = "sb3_core.video"
 #: Smallest panel height of the video.
@@ -172,15 +172,7 @@ def run(argv: list[str] | None = None) -> Path:
     args = parser.parse_args(argv)
     check_env_id(PROG, args.env, args.gym_packages)
     try:
-        train_env = args.train_env or args.env
-        if args.model:
-            model_path = Path(args.model)
-            if not model_path.is_file():
-                raise ConfigError(f"model {model_path} not found")
-            run = model_path.parent
-        else:
-            run = find_run(args.folder, args.algo, train_env, args.exp_id)
-            model_path = find_model(run, train_env, args.load_best, args.load_checkpoint)
+        run, model_path = resolve_model(args)
         env_kwargs = {**(run_settings(run)["env_kwargs"] or {}), **(args.env_kwargs or {})}
         if args.split is not None and not accepts_kwarg(args.env, "split"):
             raise ConfigError(f"--split {args.split}: {args.env} has no video splits")

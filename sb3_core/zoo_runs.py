@@ -57,6 +57,19 @@ def find_model(run: Path, env_id: str, load_best: bool = False, load_checkpoint:
     return path
 
 
+def resolve_model(args: Any) -> tuple[Path, Path]:
+    """The run folder and model file a command line names: ``--model PATH``, or the run found from ``-f``,
+    ``--algo``, ``--env`` (or ``--train-env``) and ``--exp-id`` with ``--load-best`` / ``--load-checkpoint``."""
+    train_env = args.train_env or args.env
+    if args.model:
+        model_path = Path(args.model)
+        if not model_path.is_file():
+            raise ConfigError(f"model {model_path} not found")
+        return model_path.parent, model_path
+    run = find_run(args.folder, args.algo, train_env, args.exp_id)
+    return run, find_model(run, train_env, args.load_best, args.load_checkpoint)
+
+
 def run_settings(run: Path) -> dict[str, Any]:
     """The run's recorded command-line args (``{EnvName}/args.yml``) merged with its config (``config.yml``).
 

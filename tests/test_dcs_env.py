@@ -244,8 +244,7 @@ def test_headless_import_with_mujoco_gl_unset():
 
 
 def _make_small_cartpole():
-    import distracting_envs  # noqa: F401  (fresh worker processes must register the IDs)
-
+    # Worker processes unpickle this function by importing this module, which imports distracting_envs.
     return gym.make("DCS/cartpole-swingup-dynamic-color-easy-v0", **SMALL_RENDER)
 
 
