@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from distracting_envs.robosuite.distractions import random_rotation_quat, resolve_ids
+from distracting_envs.robosuite.distractions import check_non_negative, random_rotation_quat, resolve_ids
 
 
 class CameraDistraction:
@@ -36,10 +36,7 @@ class CameraDistraction:
         rotation_angle: float = 0.087,
         fovy_range: float = 5.0,
     ) -> None:
-        ranges = {"position_range": position_range, "rotation_angle": rotation_angle, "fovy_range": fovy_range}
-        for name, value in ranges.items():
-            if value < 0:
-                raise ValueError(f"{name} must be >= 0, got {value}.")
+        check_non_negative(position_range=position_range, rotation_angle=rotation_angle, fovy_range=fovy_range)
         self.model = model
         self.camera_ids = resolve_ids(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_names, model.ncam)
         self.position_range = float(position_range)

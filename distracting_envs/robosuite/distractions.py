@@ -93,6 +93,13 @@ def random_rotation_quat(rng: np.random.Generator, max_angle: float) -> np.ndarr
     return quat
 
 
+def check_non_negative(**ranges: float) -> None:
+    """Raise a ValueError naming the first range that is negative."""
+    for name, value in ranges.items():
+        if value < 0:
+            raise ValueError(f"{name} must be >= 0, got {value}.")
+
+
 def resolve_ids(model: mujoco.MjModel, obj: mujoco.mjtObj, names: Sequence[str] | None, count: int) -> np.ndarray:
     """Ids of the named objects of one type (all ``count`` of them for ``None``), with a clear error on a bad name."""
     if names is None:

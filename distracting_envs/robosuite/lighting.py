@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from distracting_envs.robosuite.distractions import random_rotation_quat, resolve_ids
+from distracting_envs.robosuite.distractions import check_non_negative, random_rotation_quat, resolve_ids
 
 _COLOR_FIELDS = ("light_diffuse", "light_specular", "light_ambient")
 
@@ -40,10 +40,7 @@ class LightingDistraction:
     ) -> None:
         if not 0.0 <= active_probability <= 1.0:
             raise ValueError(f"active_probability must be in [0, 1], got {active_probability}.")
-        ranges = {"position_range": position_range, "direction_angle": direction_angle, "color_range": color_range}
-        for name, value in ranges.items():
-            if value < 0:
-                raise ValueError(f"{name} must be >= 0, got {value}.")
+        check_non_negative(position_range=position_range, direction_angle=direction_angle, color_range=color_range)
         self.model = model
         self.light_ids = resolve_ids(model, mujoco.mjtObj.mjOBJ_LIGHT, light_names, model.nlight)
         self.position_range = float(position_range)
