@@ -7,7 +7,6 @@ episode in the fast render mode) runs in the default suite, the others are marke
 
 from __future__ import annotations
 
-import importlib.util
 import inspect
 
 import gymnasium as gym
@@ -22,9 +21,6 @@ from distracting_envs.robosuite.color import ColorDistraction
 from distracting_envs.robosuite.distractions import StaticDistractions
 from distracting_envs.robosuite.lighting import LightingDistraction
 from distracting_envs.robosuite.settings import DOOR_CROP_BOX, DOOR_HORIZON, IMAGE_KEY, PROPRIO_KEY
-
-if importlib.util.find_spec("robosuite") is None:
-    pytest.skip("robosuite is not installed (pip install -e '.[robosuite]')", allow_module_level=True)
 
 # The door module first: it quiets robosuite's import-time log before robosuite is imported.
 from distracting_envs.robosuite.door import RobosuiteDoorEnv, resolve_crop_box, resolve_robot  # noqa: E402, I001

@@ -39,8 +39,6 @@ class Keys(KVWriter):
 
 
 def test_short_learn_on_dcs_logs_every_loss(tmp_path) -> None:
-    if ENV_ID not in gym.registry:
-        pytest.skip(f"{ENV_ID} is not registered")
     env = gym.make(ENV_ID, **ENV_KWARGS)
     policy_kwargs = dict(TINY_POLICY, features_extractor_kwargs=dict(TINY_EXTRACTOR, crop_size=56))
     model = CoReSAC(

@@ -6,6 +6,7 @@ size, and cache them, so a video is decoded and resized once per process, not at
 
 from __future__ import annotations
 
+import abc
 import collections
 import os
 import warnings
@@ -26,7 +27,7 @@ DEFAULT_CACHE_BYTES = 2 * 1024**3
 _FRAME_SUFFIXES = (".jpg", ".jpeg")
 
 
-class VideoSource:
+class VideoSource(abc.ABC):
     """Base class: named videos, loaded once at a given square size and cached (LRU, bounded in bytes).
 
     :param cache_bytes: how many bytes of decoded videos to keep.
@@ -37,9 +38,9 @@ class VideoSource:
         self._cache_bytes = cache_bytes
         self.decode_count = 0  # videos decoded so far; lets tests check that caching works
 
+    @abc.abstractmethod
     def names(self, split: str) -> tuple[str, ...]:
         """The ordered video list of a split."""
-        raise NotImplementedError  # abstract: each source defines its own lists
 
     def load(self, name: str, size: int) -> np.ndarray:
         """All frames of video ``name`` as a read-only ``(frames, size, size, 3)`` uint8 array."""
@@ -55,8 +56,9 @@ class VideoSource:
             self._cache.popitem(last=False)
         return frames
 
+    @abc.abstractmethod
     def _decode(self, name: str, size: int) -> np.ndarray:
-        raise NotImplementedError  # abstract
+        """Read or generate all frames of one video at ``size``×``size``."""
 
 
 class DavisVideoSource(VideoSource):

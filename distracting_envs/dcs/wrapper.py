@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import abc
 from typing import Any
 
 import dm_env
 import numpy as np
 
 
-class Distraction:
+class Distraction(abc.ABC):
     """What a distraction does to a dm_control ``Physics``; :class:`DistractionWrapper` decides when.
 
     Subclasses keep their own state and draw all randomness from the ``random`` argument of :meth:`reset` and the
@@ -21,13 +22,13 @@ class Distraction:
     def __init__(self) -> None:
         self.random = np.random.RandomState()
 
+    @abc.abstractmethod
     def reset(self, physics: Any) -> None:
         """Draw a new distraction for an episode that just started and apply it."""
-        raise NotImplementedError  # abstract
 
+    @abc.abstractmethod
     def step(self, physics: Any) -> None:
         """Advance the distraction by one control step (a no-op for static ones) and apply it."""
-        raise NotImplementedError  # abstract
 
     def state(self) -> dict[str, Any]:
         """The current distraction, for ``info`` (copies, safe to keep)."""
