@@ -21,3 +21,17 @@ def davis_folder(tmp_path_factory):
     path = tmp_path_factory.mktemp("davis") / "JPEGImages" / "480p"
     write_synthetic_davis(path, TRAIN_VIDEOS[:8] + VALIDATION_VIDEOS[:8], num_frames=6, frame_shape=(48, 64))
     return str(path)
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Run a test with one torch thread, restoring the setting afterwards.
+
+    Tiny networks on a shared 2-core machine: with two intra-op threads they wait on each other (up to 20x slower).
+    """
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch as th
 from pixel_toy_envs import TINY_EXTRACTOR, TINY_POLICY
 from stable_baselines3.common.logger import KVWriter, Logger
 
@@ -19,12 +17,7 @@ ENV_ID = "DCS/cartpole-swingup-clean-v0"
 ENV_KWARGS = dict(height=64, width=64, render_height=64, render_width=64, render_quality="fast", episode_length=200)
 
 
-@pytest.fixture(autouse=True)
-def one_thread() -> Iterator[None]:
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 class Keys(KVWriter):
