@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -247,6 +247,8 @@ class CoReSAC(SAC):
         self._last_latent: RolloutState | None = None
         # Set to a dict to collect per-phase wall times of train() (benchmarks/update_throughput.py does).
         self.phase_times: dict[str, list[float]] | None = None
+        # Called as ``update_listener(done, total)`` after each update of a training phase (progress bars use it).
+        self.update_listener: Callable[[int, int], None] | None = None
         if _init_setup_model:
             self._setup_model()
 
@@ -290,7 +292,7 @@ class CoReSAC(SAC):
         return state_dicts, ["ent_coef_tensor"]
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_last_latent", "phase_times"]
+        return [*super()._excluded_save_params(), "_last_latent", "phase_times", "update_listener"]
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """Scale every param group's own lr by the schedule's progress (SB3's version would set them all equal)."""
@@ -373,10 +375,12 @@ class CoReSAC(SAC):
             gradient_steps = int(total)
             self._update_carry = total - gradient_steps
         metrics: dict[str, list[float]] = defaultdict(list)
-        for _ in range(gradient_steps):
+        for done in range(1, gradient_steps + 1):
             for key, value in self._update(batch_size).items():
                 metrics[key].append(value)
             self._n_updates += 1
+            if self.update_listener is not None:
+                self.update_listener(done, gradient_steps)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, values in metrics.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))
