@@ -19,6 +19,7 @@ import numpy as np
 from dm_control import suite
 from dm_control.mujoco import engine as mujoco_engine
 
+from distracting_envs.actions import check_action
 from distracting_envs.dcs import difficulty as difficulty_table
 from distracting_envs.dcs.background import SUITE_TEXTURE_SIZE, BackgroundDistraction
 from distracting_envs.dcs.background_sources import ProceduralVideoSource, VideoSource, default_video_source
@@ -356,7 +357,7 @@ class DistractingControlEnv(gym.Env):
         return self._observe(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict]:
-        action = np.asarray(action, dtype=np.float64)
+        action = check_action(action, self.action_space)
         reward = 0.0
         time_step = None
         for _ in range(self.action_repeat):

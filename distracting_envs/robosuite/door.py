@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from distracting_envs.actions import check_action
 from distracting_envs.robosuite.camera import CameraDistraction
 from distracting_envs.robosuite.color import ColorDistraction
 from distracting_envs.robosuite.distractions import Distraction, StaticDistractions
@@ -193,16 +194,14 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[DoorObs, SupportsFloat, bool, bool, dict[str, Any]]:
         """Apply one 20 Hz control step and render the next frame.
 
-        :param action: the 7-D action in [-1, 1] (clipped).
+        :param action: the 7-D action in [-1, 1] (clipped); NaN, inf or another shape raise ``ValueError``.
         """
         task = self._require_open()
         if self._steps is None:
             raise RuntimeError("Call reset() before step().")
         if self._steps >= self.horizon:
             raise RuntimeError(f"The episode was truncated after {self.horizon} steps; call reset() before step().")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"Expected an action of shape {self.action_space.shape}, got {action.shape}.")
+        action = check_action(action, self.action_space)
         robosuite_obs, reward, _, _ = task.step(np.clip(action, self.action_space.low, self.action_space.high))
         self._steps += 1
         success = bool(task._check_success())
