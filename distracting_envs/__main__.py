@@ -64,7 +64,8 @@ def _preview(args: argparse.Namespace) -> int:
     if args.out.lower().endswith(".gif"):
         import imageio.v2 as imageio
 
-        imageio.mimsave(args.out, frames, duration=1.0 / env.metadata.get("render_fps", 25), loop=0)
+        # imageio's GIF writer (pillow) takes the per-frame duration in milliseconds.
+        imageio.mimsave(args.out, frames, duration=1000.0 / env.metadata.get("render_fps", 25), loop=0)
     else:
         picked = [frames[i] for i in np.linspace(0, len(frames) - 1, min(8, len(frames))).astype(int)]
         cv2.imwrite(args.out, cv2.cvtColor(np.concatenate(picked, axis=1), cv2.COLOR_RGB2BGR))

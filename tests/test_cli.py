@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import cv2
+from PIL import Image, ImageSequence
 
 from distracting_envs import list_ids
 from distracting_envs.__main__ import main
@@ -25,6 +26,16 @@ def test_preview_writes_png_strip_and_gif(tmp_path):
     assert main(["preview", "DCS/cartpole-swingup-clean-v0", "--out", str(gif), "--steps", "4",
                  "--env-kwargs", *kwargs]) == 0
     assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def test_preview_gif_plays_at_the_env_frame_rate(tmp_path):
+    gif = tmp_path / "roll.gif"
+    assert main(["preview", "DCS/cheetah-run-clean-v0", "--out", str(gif), "--steps", "5",
+                 "--env-kwargs", "height=40", "width=40", 'render_quality="fast"']) == 0
+    with Image.open(gif) as image:
+        durations = [frame.info.get("duration") for frame in ImageSequence.Iterator(image)]
+    # cheetah: 0.01 s control step x action repeat 4 = 25 frames/s, i.e. 40 ms per frame (GIF delays are in 1/100 s).
+    assert durations == [40] * 5
 
 
 def test_preview_rejects_bad_input(tmp_path, capsys):
