@@ -55,6 +55,10 @@ class SequenceReplayBuffer(ReplayBuffer):
     :param handle_timeout_termination: read ``info["TimeLimit.truncated"]`` to tell time-limit ends (masked) from
         true terminations (not bootstrapped). With ``False`` every episode end counts as a termination.
     :param sequence_length: default window length of :meth:`sample_sequences`.
+    :param distinct_episodes: draw the windows of a batch from distinct episodes whenever at least that many
+        episodes hold a window (the authors' ``SequenceReplayBuffer.sample``: episode first, then a uniform start),
+        so no frame appears twice in a batch, where equation 1 would make it a negative of itself. Fewer episodes
+        are drawn with replacement. ``False`` samples uniformly (with replacement) among all valid windows.
     """
 
     observations: np.ndarray | dict[str, np.ndarray]  # type: ignore[assignment]
@@ -69,6 +73,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
         sequence_length: int = 32,
+        distinct_episodes: bool = True,
     ):
         # Deliberately skip ReplayBuffer.__init__: it would allocate next_observations as well.
         super(ReplayBuffer, self).__init__(buffer_size, observation_space, action_space, device, n_envs=n_envs)
@@ -78,6 +83,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         self.optimize_memory_usage = False
         self.handle_timeout_termination = handle_timeout_termination
         self.sequence_length = sequence_length
+        self.distinct_episodes = distinct_episodes
 
         rows = (self.buffer_size, self.n_envs)
         if isinstance(observation_space, spaces.Dict):
@@ -95,7 +101,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         self.truncated = np.zeros(rows, dtype=bool)
         # Whether the next add() for each env opens an episode (true at the very start).
         self._next_is_first = np.ones(n_envs, dtype=bool)
-        self._valid_cache: tuple[tuple[int, bool, int], np.ndarray] | None = None
+        self._valid_cache: tuple[tuple[int, bool, int], np.ndarray, np.ndarray] | None = None
 
     # ----------------------------------------------------------------------------------------------- memory
     @property
@@ -196,14 +202,17 @@ class SequenceReplayBuffer(ReplayBuffer):
         A window is valid when its steps were written contiguously (it does not wrap over the write pointer) and
         no episode boundary lies between two of its steps.
         """
-        length = sequence_length or self.sequence_length
+        return self._valid_windows(sequence_length or self.sequence_length)[0]
+
+    def _valid_windows(self, length: int) -> tuple[np.ndarray, np.ndarray]:
+        """The valid starts and, for each, an id of the episode it lies in (unique over envs)."""
         key = (self.pos, self.full, length)
         if self._valid_cache is not None and self._valid_cache[0] == key:
-            return self._valid_cache[1]
+            return self._valid_cache[1], self._valid_cache[2]
         n_stored = self.size()
         oldest = self.pos if self.full else 0
         if n_stored < length:
-            starts = np.zeros((0, 2), dtype=np.int64)
+            starts, episodes = np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
         else:
             order = (oldest + np.arange(n_stored)) % self.buffer_size  # storage rows, oldest first
             ended = self.terminated[order] | self.truncated[order]
@@ -214,13 +223,16 @@ class SequenceReplayBuffer(ReplayBuffer):
             inside = crossings[length - 1 : length - 1 + n_windows] - crossings[:n_windows]
             offset, env = np.nonzero(inside == 0)
             starts = np.stack([order[offset], env], axis=1).astype(np.int64)
-        self._valid_cache = (key, starts)
-        return starts
+            # The k-th episode of column env has id env + n_envs * k: distinct over the whole buffer.
+            episodes = (env + self.n_envs * crossings[offset, env]).astype(np.int64)
+        self._valid_cache = (key, starts, episodes)
+        return starts, episodes
 
     def sample_sequences(
         self, n_sequences: int, sequence_length: int | None = None, env: VecNormalize | None = None
     ) -> SequenceSamples:
-        """Sample ``n_sequences`` windows uniformly (with replacement) among all valid ones.
+        """Sample ``n_sequences`` windows: from distinct episodes (``distinct_episodes``, the default) or uniformly
+        with replacement among all valid ones.
 
         :param n_sequences: number of sequences ``N``.
         :param sequence_length: window length ``T`` (default: the buffer's ``sequence_length``).
@@ -228,13 +240,16 @@ class SequenceReplayBuffer(ReplayBuffer):
         """
         del env
         length = sequence_length or self.sequence_length
-        starts = self.valid_starts(length)
+        starts, episodes = self._valid_windows(length)
         if len(starts) == 0:
             raise RuntimeError(
                 f"No window of {length} consecutive steps inside one episode is stored yet ({self.size()} steps). "
                 "Collect more data first (learning_starts), or use a shorter sequence_length than the episodes."
             )
-        chosen = starts[np.random.randint(0, len(starts), size=n_sequences)]
+        if self.distinct_episodes:
+            chosen = starts[_sample_by_episode(episodes, n_sequences)]
+        else:
+            chosen = starts[np.random.randint(0, len(starts), size=n_sequences)]
         rows = (chosen[:, :1] + np.arange(length)) % self.buffer_size  # (N, T)
         envs = chosen[:, 1:]  # (N, 1), broadcast over time
         if isinstance(self.observations, dict):
@@ -260,6 +275,16 @@ class SequenceReplayBuffer(ReplayBuffer):
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None):  # type: ignore[override]
         raise NotImplementedError("SequenceReplayBuffer samples sequences: use sample_sequences(n_sequences, length)")
+
+
+def _sample_by_episode(episodes: np.ndarray, n_sequences: int) -> np.ndarray:
+    """Indices into ``episodes`` (one episode id per window): episodes drawn uniformly, without replacement when
+    there are at least ``n_sequences`` of them, then one window uniformly within each."""
+    order = np.argsort(episodes, kind="stable")
+    _, first, counts = np.unique(episodes[order], return_index=True, return_counts=True)
+    picked = np.random.choice(len(first), size=n_sequences, replace=n_sequences > len(first))
+    within = (np.random.random(n_sequences) * counts[picked]).astype(np.int64)
+    return order[first[picked] + within]
 
 
 def _available_memory() -> int | None:

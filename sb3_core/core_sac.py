@@ -17,10 +17,19 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import (
+    GymEnv,
+    MaybeCallback,
+    RolloutReturn,
+    Schedule,
+    TrainFreq,
+    TrainFrequencyUnit,
+)
 from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac import SAC
 
 from sb3_core import losses
@@ -35,42 +44,81 @@ _CHOICES = {
     "representation_loss": ("contrastive", "reconstruction"),
     "contrastive_from": ("prior", "posterior"),
     "contrastive_negatives": ("all", "same_sequence"),
-    "reward_loss": ("mse", "huber"),
-    "critic_model_update": ("joint", "sequential"),
+    "reward_loss": losses.REWARD_LOSSES,
+    "inverse_dynamics_loss": losses.INVERSE_DYNAMICS_LOSSES,
+    "critic_model_update": ("sequential", "joint"),
+    "ent_coef_update": ("authors", "sb3"),
     "mixed_precision": ("no", "bf16"),
 }
+
+#: The options that turn CoReSAC's world-model losses into the paper's literal equations (section 2.2): the plain
+#: KL of equation 2 with beta = 0.01 and no free nats, squared-error reward, no 0.5 on inverse dynamics. The
+#: defaults are the authors' code, which produced the paper's numbers. ``CoReSAC("CnnPolicy", env, **PAPER_EQUATIONS)``.
+PAPER_EQUATIONS: dict[str, Any] = dict(
+    kl_balance=None, free_nats=0.0, reward_loss="mse", inverse_dynamics_loss="squared"
+)
+
+#: The authors' entropy-coefficient step (``train.py``, ``configs/dcs/core.yaml``): Adam betas, gradient clip, cap.
+AUTHORS_ENT_COEF_BETAS = (0.5, 0.999)
+AUTHORS_ENT_COEF_MAX_GRAD_NORM = 1.0
+AUTHORS_MAX_LOG_ENT_COEF = 3.0
 
 
 class CoReSAC(SAC):
     """CoRe: SAC on the posterior latent of a contrastively trained recurrent state-space model.
 
-    Defaults are the paper's (appendix A, tables 4 and 5); where the paper is silent they follow the authors' code
-    (``core-reference.md``). Per update: sample ``batch_size`` sequences of ``sequence_length`` steps, crop them
-    (one random 84x84 window per sequence), run the encoder and RSSM **once**, then take the world-model + critic
-    step, the actor step, the entropy step and the Polyak update.
+    The defaults compute what the authors' code (apple/ml-core, ``configs/dcs/core.yaml``) computes, update for
+    update: the paper's numbers came from it. Per update: sample ``batch_size`` sequences of ``sequence_length``
+    steps (from distinct episodes once the buffer holds that many), crop them (one random 84x84 window per sequence),
+    run encoder and RSSM, take the world-model step; run encoder and RSSM again with the new weights and take the
+    critic step (into Theta too, through the critic's own Adam); then the actor step, the entropy step and the
+    Polyak update. Where the paper's equations differ, they are options (``PAPER_EQUATIONS`` sets them all).
 
-    Choices where the paper and the authors' code differ (each reachable by an option):
+    ===========================  =========================  ==============================  ==========================
+    what                         paper (section 2.2, app.)  authors' code = default          option
+    ===========================  =========================  ==============================  ==========================
+    KL term (eq. 2)              plain KL(q||p), beta 0.01  balanced 0.5/0.5 (half the       ``kl_balance=None``
+                                                            plain gradient), beta 0.01
+    free nats                    none                       1 nat per (t, b) sample, each    ``free_nats=0``
+                                                            side of the balance
+    reward loss                  squared error              Huber (smooth L1, beta 1)        ``reward_loss="mse"``
+    inverse dynamics             sum (a - a_hat)^2          0.5 sum (a - a_hat)^2            ``inverse_dynamics_loss=
+                                                                                             "squared"``
+    first step of a window       not stated                 h_0 = 0, prior N(0, I), no GRU   (always)
+                                                            step; KL, reward, prediction
+                                                            start at t = 1
+    critic gradient into Theta   yes (one objective)        second encoder/RSSM pass after   ``critic_model_update=
+                                                            the model step, Theta stepped    "joint"``
+                                                            by the critic's Adam (lr 1e-3),
+                                                            unclipped
+    actor distribution           tanh-Gaussian              mean 5 tanh(mu/5), sample        ``policy_kwargs=dict(
+                                                            clamped to +-(1-1e-7), exact     actor_distribution=
+                                                            tanh log-determinant             "sb3")``
+    actor and alpha losses       not stated                 mean over the T-1 transitions    (always)
+    entropy coefficient          alpha_0 = 0.1              log alpha_0 = -2.3; loss         ``ent_coef_update="sb3"``,
+                                                            -alpha (H_target + mean log pi), ``initial_log_ent_coef``
+                                                            Adam (0.5, 0.999), clip 1,
+                                                            log alpha <= 3
+    deterministic evaluation     not stated                 tanh(mean) action; filter keeps  ``features_extractor_
+                                                            propagating posterior samples    kwargs=dict(propagate_
+                                                                                             mean_when_deterministic=
+                                                                                             True)``
+    proprioception (door)        concatenated               MLP [200]x3, ELU, concatenated   ``features_extractor_
+                                                            to the image features: part of   kwargs=dict(vector_
+                                                            the contrastive target           encoder_sizes=[])``
+    sequence sampling            not stated                 distinct episodes per batch      ``replay_buffer_kwargs=
+                                                            once enough are stored           dict(distinct_episodes=
+                                                                                             False)``
+    crop                         100x100 render, 84 crop    256x256 render, 84 crop          render size of the env
+    ===========================  =========================  ==============================  ==========================
 
-    * **Free nats / KL balancing**: the paper's equation 2 is a plain KL with beta = 0.01, so ``free_nats=0`` and
-      ``kl_balance=0.5`` (which is exactly the plain KL). The authors clamp each step's KL at 1 nat:
-      ``free_nats=1.0``.
-    * **Gaussian parameters**: the paper does not say; the authors' LayerNorm over ``[mean, log_std]`` with a
-      [-10, 10] clamp is the default (``features_extractor_kwargs=dict(gaussian_head="softplus")`` for Dreamer's).
-    * **Critic gradients into Theta**: the authors run encoder + RSSM a second time after the world-model step and
-      step Theta with a *second* Adam (separate moments, unclipped). By default CoReSAC adds the critic loss to the
-      world-model loss on one forward pass and takes one Adam step on Theta, clipped at ``model_max_grad_norm``
-      (``critic_model_update="joint"``): the same losses for one encoder/RSSM forward and backward instead of two
-      (on the 2-core CPU 11.4 instead of 19.7 CPU-seconds per update, ``benchmarks/update_throughput.py``).
-      The differences: Theta takes one Adam step on the sum of both gradients (one set of moments, clipped
-      together) and the critic sees the latent from before the world-model step. ``"sequential"`` reproduces
-      the authors' two-pass scheme.
-    * **Crop**: the paper renders 100x100 and crops 84x84; the authors crop 84x84 out of a 256x256 resize (a
-      strong zoom-in). Cropping takes whatever the env renders, so the authors' pipeline is ``height=width=256``.
-    * **Losses**: squared errors for reward and inverse dynamics as in the paper (``reward_loss="huber"`` for the
-      authors'); the contrastive loss is equation 1 averaged over its ``2 N (T-1)`` terms, as the authors do.
-    * **Entropy**: ``ent_coef="auto_0.1"`` (the authors' initial alpha of 0.1), SB3's log-alpha loss, own lr 1e-3.
-    * **Acting**: filter from the zero state at each episode start, propagating posterior samples (the posterior
-      mean when ``deterministic=True``); SAC sees ``[posterior mean, h]``.
+    Not from the authors: the joint update (``critic_model_update="joint"``) adds the critic loss to the
+    world-model loss on **one** encoder/RSSM pass and takes one Adam step on Theta, clipped at
+    ``model_max_grad_norm``: Theta's two gradients share one set of Adam moments and one clip, the critic sees the
+    latent from before the world-model step, and Theta's critic share moves at the model lr. It saves one
+    encoder/RSSM forward and backward per update (``benchmarks/update_throughput.py --mode joint``); on the slow
+    memory-cue learning test (``tests/test_sb3_core_learning.py``) both schemes reach the same return (figures in
+    the README).
 
     :param policy: ``"CnnPolicy"`` (image observations) or ``"MultiInputPolicy"`` (Dict of one image + vectors).
     :param env: the environment (``None`` only when loading).
@@ -80,22 +128,24 @@ class CoReSAC(SAC):
     :param batch_size: number of **sequences** per update (32). Each has ``sequence_length`` steps.
     :param tau: Polyak coefficient of the target critics (0.005).
     :param gamma: discount (0.99).
-    :param train_freq: collect this much between training phases (one episode, as in the paper).
+    :param train_freq: collect this much between training phases: one episode, as in the paper (with ``n`` vectorised
+        envs, ``(k, "episode")`` collects until ``k * n`` episodes have ended, one each in lock-step envs).
     :param gradient_steps: updates per training phase; ``-1`` means ``update_ratio`` times the steps collected.
     :param action_noise: optional exploration noise added to the policy's actions.
     :param replay_buffer_class: defaults to :class:`SequenceReplayBuffer` (required: sequences are sampled).
     :param replay_buffer_kwargs: extra buffer kwargs (``sequence_length`` is filled in).
     :param optimize_memory_usage: accepted for SB3 compatibility; the sequence buffer stores frames once anyway.
-    :param ent_coef: ``"auto"``, ``"auto_<init>"`` or a fixed float.
+    :param ent_coef: ``"auto"`` (learned, starting at ``exp(initial_log_ent_coef)``), ``"auto_<init>"`` (SB3's
+        form: learned from ``init``) or a fixed float.
     :param target_update_interval: Polyak update every this many updates (1).
     :param target_entropy: ``"auto"`` (``-|A|``) or a float.
     :param sequence_length: steps per sampled sequence ``T`` (32).
     :param update_ratio: gradient updates per collected step when ``gradient_steps=-1`` (0.5; fractions carry over).
-    :param critic_learning_rate: lr of the Q heads (1e-3).
+    :param critic_learning_rate: lr of the Q heads (1e-3), and of Theta's critic step in the sequential update.
     :param actor_learning_rate: lr of the actor (1e-3).
     :param ent_coef_learning_rate: lr of log alpha (1e-3, the authors').
     :param inverse_temperature_learning_rate: lr of the contrastive inverse temperature (2e-3, the authors').
-    :param model_max_grad_norm: global grad-norm clip of Theta (10).
+    :param model_max_grad_norm: global grad-norm clip of Theta's world-model step (10).
     :param critic_max_grad_norm: grad-norm clip of the Q heads (100).
     :param actor_max_grad_norm: grad-norm clip of the actor (10).
     :param representation_loss: ``"contrastive"`` (CoRe) or ``"reconstruction"`` (the paper's "Recon" ablation:
@@ -106,21 +156,27 @@ class CoReSAC(SAC):
     :param contrastive_negatives: ``"all"`` (N x (T-1) candidates) or ``"same_sequence"`` (other steps of the same
         sequence only).
     :param kl_coef: beta (0.01).
-    :param free_nats: per-step lower clamp of the KL (0: off; the authors use 1.0).
-    :param kl_balance: KL-balancing weight of the posterior side (0.5: the plain KL).
+    :param free_nats: per-sample lower clamp of the KL (1.0, the authors'; 0 turns it off).
+    :param kl_balance: share of the KL gradient that moves the posterior (0.5, the authors' ``eta_q``); ``None`` is
+        the paper's plain KL (twice the gradient at the same value).
     :param reward_coef: alpha_r (1; 0 removes reward prediction).
-    :param reward_loss: ``"mse"`` (paper) or ``"huber"`` (authors).
+    :param reward_loss: ``"huber"`` (authors) or ``"mse"`` (paper).
     :param inverse_dynamics_coef: alpha_a (1; 0 removes inverse dynamics).
-    :param critic_grads_into_model: let the critic loss train Theta (paper's default); ``False`` detaches the latent.
-    :param critic_model_update: ``"joint"`` (one pass, default) or ``"sequential"`` (authors), see above.
+    :param inverse_dynamics_loss: ``"half_squared"`` (authors: ``0.5 sum (a - a_hat)^2``) or ``"squared"`` (paper).
+    :param critic_grads_into_model: let the critic loss train Theta (paper and authors); ``False`` detaches the
+        latent.
+    :param critic_model_update: ``"sequential"`` (authors, default) or ``"joint"``, see above.
+    :param ent_coef_update: ``"authors"``: loss ``-alpha (H_target + mean log pi)``, Adam betas (0.5, 0.999),
+        gradient clip 1, ``log alpha <= 3``; ``"sb3"``: SB3's ``-(log alpha (log pi + H_target)).mean()`` with
+        plain Adam.
+    :param initial_log_ent_coef: initial log alpha for ``ent_coef="auto"`` (-2.3, the authors').
     :param mixed_precision: ``"no"`` (default, fp32 everywhere) or ``"bf16"``: autocast the pixel encoder (the
         convolutions, about two thirds of an update's FLOPs) to bfloat16 during training; the RSSM, the losses,
         the contrastive logits and every optimizer stay fp32. Worth it on GPUs and on CPUs with AVX-512-BF16 or
-        AMX; on an AVX2-only CPU (like the 2-core test machine) bf16 is emulated and about 8x slower, which is
-        one reason fp32 is the default; the other is that fp32 is the numerically safe choice.
+        AMX; on an AVX2-only CPU (like the 2-core test machine) bf16 is emulated and about 8x slower.
     :param stats_window_size: episodes averaged for rollout logging.
     :param tensorboard_log: tensorboard log folder.
-    :param policy_kwargs: policy keyword arguments (sizes, ``features_extractor_class``/``features_extractor_kwargs``).
+    :param policy_kwargs: policy keyword arguments (sizes, ``actor_distribution``, ``features_extractor_kwargs``).
     :param verbose: 0 silent, 1 info (including the replay memory estimate), 2 debug.
     :param seed: random seed.
     :param device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
@@ -153,7 +209,7 @@ class CoReSAC(SAC):
         replay_buffer_class: type[ReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
-        ent_coef: str | float = "auto_0.1",
+        ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
         sequence_length: int = 32,
@@ -171,13 +227,16 @@ class CoReSAC(SAC):
         contrastive_from: str = "prior",
         contrastive_negatives: str = "all",
         kl_coef: float = 0.01,
-        free_nats: float = 0.0,
-        kl_balance: float = 0.5,
+        free_nats: float = 1.0,
+        kl_balance: float | None = 0.5,
         reward_coef: float = 1.0,
-        reward_loss: str = "mse",
+        reward_loss: str = "huber",
         inverse_dynamics_coef: float = 1.0,
+        inverse_dynamics_loss: str = "half_squared",
         critic_grads_into_model: bool = True,
-        critic_model_update: str = "joint",
+        critic_model_update: str = "sequential",
+        ent_coef_update: str = "authors",
+        initial_log_ent_coef: float = -2.3,
         mixed_precision: str = "no",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -238,8 +297,11 @@ class CoReSAC(SAC):
         self.reward_coef = reward_coef
         self.reward_loss = reward_loss
         self.inverse_dynamics_coef = inverse_dynamics_coef
+        self.inverse_dynamics_loss = inverse_dynamics_loss
         self.critic_grads_into_model = critic_grads_into_model
         self.critic_model_update = critic_model_update
+        self.ent_coef_update = ent_coef_update
+        self.initial_log_ent_coef = initial_log_ent_coef
         self.mixed_precision = mixed_precision
         self._check_options()
         # Fraction of an update carried between training phases when update_ratio * steps is not an integer.
@@ -252,6 +314,15 @@ class CoReSAC(SAC):
         if _init_setup_model:
             self._setup_model()
 
+    def _get_policy_from_name(self, policy_name: str) -> type[BasePolicy]:
+        if policy_name not in self.policy_aliases:
+            raise ValueError(
+                f"CoReSAC has no policy {policy_name!r}: valid policies are {sorted(self.policy_aliases)}. CoRe learns "
+                "from pixels: use 'CnnPolicy' for image observations, 'MultiInputPolicy' for a Dict of one image and "
+                "vectors (for state-only observations use SB3's SAC)."
+            )
+        return self.policy_aliases[policy_name]
+
     def _check_options(self) -> None:
         for name, allowed in _CHOICES.items():
             if getattr(self, name) not in allowed:
@@ -262,6 +333,8 @@ class CoReSAC(SAC):
             raise ValueError(f"update_ratio must be positive, got {self.update_ratio}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size (number of sequences) must be positive, got {self.batch_size}")
+        if self.kl_balance is not None and not 0.0 <= self.kl_balance <= 1.0:
+            raise ValueError(f"kl_balance must be in [0, 1], or None for the paper's plain KL; got {self.kl_balance}")
 
     # ------------------------------------------------------------------------------------------ setup
     def _setup_model(self) -> None:
@@ -271,16 +344,23 @@ class CoReSAC(SAC):
         if self.policy_kwargs.pop("use_sde", False):
             raise ValueError("CoReSAC does not support gSDE (use_sde=True)")
         super()._setup_model()
-        if self.ent_coef_optimizer is not None:
+        if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+            if self.ent_coef == "auto":
+                with th.no_grad():
+                    self.log_ent_coef.fill_(self.initial_log_ent_coef)
             lr = self.ent_coef_learning_rate
-            self.ent_coef_optimizer = th.optim.Adam([{"params": [self.log_ent_coef], "lr": lr, "base_lr": lr}])
+            betas = AUTHORS_ENT_COEF_BETAS if self.ent_coef_update == "authors" else (0.9, 0.999)
+            self.ent_coef_optimizer = th.optim.Adam(
+                [{"params": [self.log_ent_coef], "lr": lr, "base_lr": lr}], betas=betas
+            )
         sequential = self.critic_grads_into_model and self.critic_model_update == "sequential"
         self.policy.build_optimizers(
             model_lr=self.lr_schedule(1.0),
             critic_lr=self.critic_learning_rate,
             actor_lr=self.actor_learning_rate,
             inverse_temperature_lr=self.inverse_temperature_learning_rate,
-            critic_model_lr=self.lr_schedule(1.0) if sequential else None,
+            # The authors' critic Adam holds Theta in groups without an lr of their own: it steps them at lr_critic.
+            critic_model_lr=self.critic_learning_rate if sequential else None,
         )
         if self.verbose >= 1:
             print(self.replay_buffer.memory_summary())
@@ -348,6 +428,37 @@ class CoReSAC(SAC):
         self._last_latent = (deter, stoch, th.as_tensor(scaled_action, device=self.device))
         return self.policy.unscale_action(scaled_action), scaled_action
 
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        train_freq: TrainFreq,
+        replay_buffer: ReplayBuffer,
+        action_noise: ActionNoise | None = None,
+        learning_starts: int = 0,
+        log_interval: int | None = None,
+    ) -> RolloutReturn:
+        """SB3's rollout collection, plus episodic ``train_freq`` with several envs (SB3 asserts a single env there).
+
+        With ``n`` envs and ``(k, "episode")``, steps are collected one vectorised step at a time until ``k * n``
+        episodes have ended: one episode per env per training phase when the envs run in lock-step (DCS, door).
+        """
+        if env.num_envs == 1 or train_freq.unit != TrainFrequencyUnit.EPISODE:
+            return super().collect_rollouts(
+                env, callback, train_freq, replay_buffer, action_noise, learning_starts, log_interval
+            )
+        one_step = TrainFreq(1, TrainFrequencyUnit.STEP)
+        steps = episodes = 0
+        while episodes < train_freq.frequency * env.num_envs:
+            rollout = super().collect_rollouts(
+                env, callback, one_step, replay_buffer, action_noise, learning_starts, log_interval
+            )
+            steps += rollout.episode_timesteps
+            episodes += rollout.n_episodes
+            if not rollout.continue_training:
+                return RolloutReturn(steps, episodes, continue_training=False)
+        return RolloutReturn(steps, episodes, continue_training=True)
+
     def _store_transition(
         self,
         replay_buffer: ReplayBuffer,
@@ -404,14 +515,17 @@ class CoReSAC(SAC):
         return contextlib.nullcontext()
 
     def _encode_sequences(self, batch: SequenceSamples, crops: th.Tensor) -> tuple[th.Tensor, th.Tensor, RSSMSequence]:
-        """Encoder and RSSM over the batch. Returns time-major features x, actions and the RSSM outputs."""
+        """Encoder and RSSM over the batch. Returns time-major observation features x, actions and the RSSM
+        outputs."""
         extractor = self.policy.features_extractor
         n_seq, n_steps = crops.shape[:2]
         with self._encoder_autocast():
-            features = extractor.encoder(crops.flatten(0, 1).float().div_(255.0))
-        features = features.float().view(n_seq, n_steps, -1).transpose(0, 1)  # (T, N, F)
+            image_features = extractor.encoder(crops.flatten(0, 1).float().div_(255.0))
+        image_features = image_features.float().view(n_seq, n_steps, -1).transpose(0, 1)  # (T, N, F)
         vectors = extractor.vectors(batch.observations, (n_seq, n_steps))
-        embeds = extractor.embed(features, None if vectors is None else vectors.transpose(0, 1))
+        vectors = None if vectors is None else vectors.transpose(0, 1)
+        features = extractor.observation_features(image_features, vectors)  # x_t, the contrastive target
+        embeds = extractor.embed(features, vectors)
         actions = batch.actions.transpose(0, 1)
         return features, actions, extractor.observe_sequence(embeds, actions)
 
@@ -449,7 +563,9 @@ class CoReSAC(SAC):
             terms["reward_loss"] = losses.reward_loss(predicted, rewards[:-1], self.reward_loss)
         if self.inverse_dynamics_coef > 0:
             predicted = policy.inverse_dynamics_head(th.cat([posterior_state[:-1], posterior_state[1:]], dim=-1))
-            terms["inverse_dynamics_loss"] = losses.inverse_dynamics_loss(predicted, actions[:-1])
+            terms["inverse_dynamics_loss"] = losses.inverse_dynamics_loss(
+                predicted, actions[:-1], self.inverse_dynamics_loss
+            )
         return terms
 
     def _model_loss(self, terms: dict[str, th.Tensor]) -> th.Tensor:
@@ -521,7 +637,8 @@ class CoReSAC(SAC):
             critic_opt.step()
 
         with self._phase("actor"):
-            detached = latent.detach().flatten(0, 1)
+            # The actor and alpha see the T-1 steps that have a transition, as in the authors' code.
+            detached = latent[:-1].detach().flatten(0, 1)
             self.critic.requires_grad_(False)  # the actor loss needs dQ/da, not the critic's weight gradients
             actions_pi, log_prob = self.actor.action_log_prob(detached)
             q_pi = th.min(th.stack(self.critic(detached, actions_pi)), dim=0).values
@@ -534,11 +651,7 @@ class CoReSAC(SAC):
 
             metrics = {name: value.item() for name, value in terms.items()}
             if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                ent_coef_loss = -(self.log_ent_coef * (log_prob.detach() + self.target_entropy)).mean()
-                self.ent_coef_optimizer.zero_grad()
-                ent_coef_loss.backward()
-                self.ent_coef_optimizer.step()
-                metrics["ent_coef_loss"] = ent_coef_loss.item()
+                metrics["ent_coef_loss"] = self._ent_coef_step(log_prob.detach())
             if (self._n_updates + 1) % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
 
@@ -550,6 +663,23 @@ class CoReSAC(SAC):
             inverse_temperature=policy.inverse_temperature.item(),
         )
         return metrics
+
+    def _ent_coef_step(self, log_prob: th.Tensor) -> float:
+        """One step of log alpha from the actor phase's (detached) log-probabilities; returns the loss."""
+        assert self.ent_coef_optimizer is not None and self.log_ent_coef is not None
+        if self.ent_coef_update == "authors":
+            loss = -(th.exp(self.log_ent_coef) * (self.target_entropy + log_prob.mean())).sum()
+        else:
+            loss = -(self.log_ent_coef * (log_prob + self.target_entropy)).mean()
+        self.ent_coef_optimizer.zero_grad()
+        loss.backward()
+        if self.ent_coef_update == "authors":
+            th.nn.utils.clip_grad_norm_([self.log_ent_coef], AUTHORS_ENT_COEF_MAX_GRAD_NORM)
+        self.ent_coef_optimizer.step()
+        if self.ent_coef_update == "authors":
+            with th.no_grad():
+                self.log_ent_coef.clamp_(max=AUTHORS_MAX_LOG_ENT_COEF)
+        return loss.item()
 
     def learn(
         self: SelfCoReSAC,

@@ -19,7 +19,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from sb3_core.augmentation import center_crop
-from sb3_core.layers import orthogonal_init
+from sb3_core.layers import mlp, orthogonal_init
 from sb3_core.rssm import RSSM, RSSMSequence
 
 
@@ -112,8 +112,11 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     """Encoder + RSSM; ``features_dim`` is the latent ``[s, h]`` width (64 + 200).
 
     Observations are an image ``Box`` (channels first, as SB3's ``VecTransposeImage`` delivers them) or a ``Dict``
-    with exactly one image and any number of vectors, which are concatenated (in key order) to the image features
-    before the RSSM's ObsMLP.
+    with exactly one image and any number of vectors. The vectors (concatenated in key order) go through their own
+    MLP ([200, 200, 200], ELU, as the authors' ``other_obs_model``), whose output is concatenated to the image
+    features: the observation features ``x_t`` that ObsMLP embeds, that the contrastive loss targets and that the
+    decoder predicts. ``vector_encoder_sizes=[]`` instead appends the raw vectors to ObsMLP's input only (not part
+    of ``x_t``).
 
     :param observation_space: the (channels-first) observation space.
     :param action_dim: action dimension (set by the policy).
@@ -135,6 +138,11 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     :param min_std: minimum std of the softplus head.
     :param layer_norm_gru: LayerNorm GRU cell (authors' code, default) or ``torch.nn.GRUCell``.
     :param channels_last: NHWC convolutions (default; faster on CPU) or NCHW.
+    :param vector_encoder_sizes: widths of the vector MLP (``None``: the authors' [200, 200, 200]; ``[]``: no MLP,
+        raw vectors into ObsMLP only).
+    :param propagate_mean_when_deterministic: with ``deterministic=True`` acting, feed the GRU the posterior mean
+        instead of a sample. Off by default: the authors' evaluation (``propagate_deterministic: false``) only makes
+        the action deterministic and keeps filtering with posterior samples, the inputs the GRU saw in training.
     """
 
     def __init__(
@@ -156,6 +164,8 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         min_std: float = 0.1,
         layer_norm_gru: bool = True,
         channels_last: bool = True,
+        vector_encoder_sizes: list[int] | None = None,
+        propagate_mean_when_deterministic: bool = False,
     ):
         super().__init__(observation_space, features_dim=stochastic_dim + deterministic_dim)
         self.image_key, self.vector_keys = _split_observation_space(observation_space)
@@ -169,9 +179,16 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         self.crop_size = crop_size
         vector_dim = sum(int(np.prod(observation_space[key].shape)) for key in self.vector_keys)  # type: ignore[index]
         self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating, channels_last)
-        self.feature_dim = feature_dim
+        self.propagate_mean_when_deterministic = propagate_mean_when_deterministic
+        sizes = [200, 200, 200] if vector_encoder_sizes is None else list(vector_encoder_sizes)
+        # The authors' other_obs_model: ELU after every layer, the last included.
+        self.vector_encoder = mlp(vector_dim, sizes, output_activation=nn.ELU) if sizes and vector_dim else None
+        encoded_vector_dim = sizes[-1] if self.vector_encoder is not None else 0
+        #: Width of the observation features x_t (the contrastive target): image features plus encoded vectors.
+        self.feature_dim = feature_dim + encoded_vector_dim
+        raw_vector_dim = vector_dim if self.vector_encoder is None else 0
         self.rssm = RSSM(
-            feature_dim + vector_dim,
+            self.feature_dim + raw_vector_dim,
             action_dim,
             deterministic_dim,
             stochastic_dim,
@@ -184,6 +201,8 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
             layer_norm_gru,
         )
         self.rssm.apply(orthogonal_init)
+        if self.vector_encoder is not None:
+            self.vector_encoder.apply(orthogonal_init)
 
     # ------------------------------------------------------------------------------------------ inputs
     def images(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
@@ -205,12 +224,18 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         :param vectors: ``(B, D)`` proprioceptive vectors, or ``None``.
         """
         pixels = images.float() / 255.0 if images.dtype == th.uint8 else images.float()
-        features = self.encoder(pixels).float()
+        features = self.observation_features(self.encoder(pixels).float(), vectors)
         return Encoded(features, self.embed(features, vectors))
 
+    def observation_features(self, image_features: th.Tensor, vectors: th.Tensor | None) -> th.Tensor:
+        """``x_t``: the image features, with the encoded vectors appended when there is a vector encoder."""
+        if self.vector_encoder is None or vectors is None:
+            return image_features
+        return th.cat([image_features, self.vector_encoder(vectors)], dim=-1)
+
     def embed(self, features: th.Tensor, vectors: th.Tensor | None) -> th.Tensor:
-        """ObsMLP on the encoder features (with the vectors appended)."""
-        inputs = features if vectors is None else th.cat([features, vectors], dim=-1)
+        """ObsMLP on the observation features (raw vectors appended when there is no vector encoder)."""
+        inputs = features if self.vector_encoder is not None or vectors is None else th.cat([features, vectors], -1)
         return self.rssm.obs_mlp(inputs)
 
     def gating_masks(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
@@ -233,19 +258,21 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         episode_start: th.Tensor,
         deterministic: bool = False,
     ) -> tuple[th.Tensor, tuple[th.Tensor, th.Tensor]]:
-        """One acting step: centre crop, encode, reset the envs that start an episode, filter.
+        """One acting step: centre crop, encode, filter; envs that start an episode take the first-step rule
+        (``h = 0``, no GRU step).
 
         :param observations: a batch of ``B`` channels-first observations.
         :param state: ``(h, s, previous scaled action)``, each ``(B, ·)``.
         :param episode_start: ``(B,)`` 1 where the observation is the first of an episode.
-        :param deterministic: propagate the posterior mean instead of a sample (deterministic acting).
+        :param deterministic: deterministic acting; propagates the posterior mean only with
+            ``propagate_mean_when_deterministic`` (otherwise a posterior sample, as in training).
         :return: the SAC latent ``(B, features_dim)`` and the new ``(h, s)``.
         """
-        keep = (1.0 - episode_start.float()).unsqueeze(-1)
-        deter, stoch, prev_action = (part * keep for part in state)
+        deter, stoch, prev_action = state
         images = center_crop(self.images(observations), self.crop_size)
         encoded = self.encode(images, self.vectors(observations, (images.shape[0],)))
-        deter, stoch, posterior = self.rssm.step(deter, stoch, prev_action, encoded.embed, deterministic)
+        sample = not (deterministic and self.propagate_mean_when_deterministic)
+        deter, stoch, posterior = self.rssm.step(deter, stoch, prev_action, encoded.embed, episode_start, sample)
         return self.latent(deter, posterior.mean), (deter, stoch)
 
     def observe_sequence(self, embeds: th.Tensor, actions: th.Tensor) -> RSSMSequence:
@@ -253,12 +280,17 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         return self.rssm.observe(embeds, actions)
 
     def forward(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
-        """SB3's stateless call: the latent after one filtering step from the zero state (an episode's first step)."""
+        """SB3's stateless call: the latent of an episode's first step (no previous state)."""
         batch = self.images(observations).shape[0]
-        deter, stoch = self.rssm.initial_state(batch, self.images(observations).device)
-        state = (deter, stoch, th.zeros(batch, self.rssm.action_dim, device=deter.device))
-        latent, _ = self.filter_step(observations, state, th.ones(batch, device=deter.device), deterministic=True)
-        return latent
+        device = self.images(observations).device
+        deter, stoch = self.rssm.initial_state(batch, device)
+        images = center_crop(self.images(observations), self.crop_size)
+        encoded = self.encode(images, self.vectors(observations, (batch,)))
+        first = th.ones(batch, device=device)
+        # The latent holds the posterior mean, so no sample needs drawing (torch's RNG stays untouched).
+        deter, _, posterior = self.rssm.step(deter, stoch, th.zeros(batch, self.rssm.action_dim, device=device),
+                                             encoded.embed, first, sample=False)
+        return self.latent(deter, posterior.mean)
 
 
 def _split_observation_space(observation_space: gym.Space) -> tuple[str | None, list[str]]:

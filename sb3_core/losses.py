@@ -55,25 +55,27 @@ def gaussian_kl(mean_q: th.Tensor, log_std_q: th.Tensor, mean_p: th.Tensor, log_
 def kl_loss(
     posterior: tuple[th.Tensor, th.Tensor],
     prior: tuple[th.Tensor, th.Tensor],
-    free_nats: float = 0.0,
-    balance: float = 0.5,
+    free_nats: float = 1.0,
+    balance: float | None = 0.5,
 ) -> th.Tensor:
-    """``KL(posterior || prior)`` averaged over steps, with optional free nats and KL balancing.
+    """``KL(posterior || prior)`` averaged over steps, KL-balanced (the authors') or plain (the paper's equation 2).
 
-    ``balance`` is the share of the gradient that moves the posterior: the loss is
-    ``(1 - balance) * KL(sg(q) || p) + balance * KL(q || sg(p))``. Its value is the plain KL for any balance;
-    with ``balance=0.5`` the gradient is too (the paper's equation 2), so balancing only matters away from 0.5.
-    ``free_nats`` clamps each step's KL from below (per sample, as the authors' code does with 1.0); 0 disables it.
+    With a ``balance`` the loss is ``(1 - balance) * KL(sg(q) || p) + balance * KL(q || sg(p))`` (the authors'
+    ``eta_q``, ``train.py``): its value is the KL, but each side only gets its share of the gradient, so at 0.5 the
+    gradient is half the plain KL's. ``balance=None`` is the plain ``KL(q || p)`` with the full gradient on both.
+    ``free_nats`` clamps each step's KL from below, per sample and on each side separately, as the authors do
+    (``free_kl: 1.0``); 0 disables it.
 
     :param posterior: ``(mean, log_std)`` of q, each ``(..., Z)``.
     :param prior: ``(mean, log_std)`` of p.
     :param free_nats: lower bound of each per-step KL term.
-    :param balance: weight of the posterior-side term.
+    :param balance: share of the gradient that moves the posterior, in [0, 1]; ``None`` for the plain KL.
     """
     (mean_q, log_std_q), (mean_p, log_std_p) = posterior, prior
-    if balance == 0.5:
-        kl = gaussian_kl(mean_q, log_std_q, mean_p, log_std_p)
-        return th.clamp(kl, min=free_nats).mean()
+    if balance is None:
+        return th.clamp(gaussian_kl(mean_q, log_std_q, mean_p, log_std_p), min=free_nats).mean()
+    if not 0.0 <= balance <= 1.0:
+        raise ValueError(f"kl_balance must be in [0, 1] or None (plain KL), got {balance}")
     kl_prior_side = gaussian_kl(mean_q.detach(), log_std_q.detach(), mean_p, log_std_p)
     kl_post_side = gaussian_kl(mean_q, log_std_q, mean_p.detach(), log_std_p.detach())
     return (
@@ -82,15 +84,29 @@ def kl_loss(
     )
 
 
-def reward_loss(predicted: th.Tensor, rewards: th.Tensor, kind: str = "mse") -> th.Tensor:
-    """Reward regression: the paper's squared error (``"mse"``) or the authors' Huber loss (``"huber"``)."""
-    if kind == "mse":
-        return F.mse_loss(predicted, rewards)
+#: Reward losses: the authors' Huber loss (smooth L1, beta = 1; ``train.py``) and the paper's squared error.
+REWARD_LOSSES = ("huber", "mse")
+
+#: Inverse-dynamics losses: the authors' ``0.5 * sum (a - a_hat)^2`` and the paper's ``sum (a - a_hat)^2``.
+INVERSE_DYNAMICS_LOSSES = ("half_squared", "squared")
+
+
+def reward_loss(predicted: th.Tensor, rewards: th.Tensor, kind: str = "huber") -> th.Tensor:
+    """Reward regression: the authors' Huber loss (``"huber"``, smooth L1 with beta 1) or the paper's squared
+    error (``"mse"``), averaged over steps."""
     if kind == "huber":
         return F.smooth_l1_loss(predicted, rewards)
-    raise ValueError(f"reward loss must be 'mse' or 'huber', got {kind!r}")
+    if kind == "mse":
+        return F.mse_loss(predicted, rewards)
+    raise ValueError(f"reward loss must be one of {REWARD_LOSSES}, got {kind!r}")
 
 
-def inverse_dynamics_loss(predicted: th.Tensor, actions: th.Tensor) -> th.Tensor:
-    """``||a_t - a_hat_t||^2`` summed over action dimensions, averaged over steps (paper, section 2.2)."""
-    return (predicted - actions).pow(2).sum(-1).mean()
+def inverse_dynamics_loss(predicted: th.Tensor, actions: th.Tensor, kind: str = "half_squared") -> th.Tensor:
+    """Squared action error summed over action dimensions and averaged over steps: ``0.5 * ||a - a_hat||^2`` as the
+    authors compute it (``"half_squared"``), or the paper's ``||a - a_hat||^2`` (``"squared"``)."""
+    error = (predicted - actions).pow(2).sum(-1).mean()
+    if kind == "half_squared":
+        return 0.5 * error
+    if kind == "squared":
+        return error
+    raise ValueError(f"inverse dynamics loss must be one of {INVERSE_DYNAMICS_LOSSES}, got {kind!r}")

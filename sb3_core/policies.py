@@ -14,6 +14,7 @@ Everything trainable lives in the policy, so the ``"policy"`` state dict of ``Co
 from __future__ import annotations
 
 import copy
+import math
 from typing import Any
 
 import numpy as np
@@ -32,11 +33,24 @@ RolloutState = tuple[th.Tensor, th.Tensor, th.Tensor]
 """Recurrent state while acting: ``(h, s, previous action scaled to [-1, 1])``, each ``(n_envs, ·)``."""
 
 
+#: Actor distributions: the authors' bounded tanh-Gaussian (``modules.py``, ``TanhGaussianPolicy``) and SB3's.
+ACTOR_DISTRIBUTIONS = ("authors", "sb3")
+
+
 class CoReActor(nn.Module):
     """Tanh-squashed Gaussian policy on the latent: MLP [1024] x 3 -> (mean, log_std), log_std in [-10, 2].
 
     ``log_std = min + (max - min) * sigmoid(raw)`` (the authors' smooth bound; SB3 clamps instead).
+
+    ``distribution="authors"`` (default) is the authors' ``TanhGaussianPolicy``: the mean is bounded as
+    ``5 * tanh(mu / 5)``, the squashed sample is clamped to ``+-(1 - 1e-7)`` and its log-probability uses the exact
+    tanh log-determinant ``2 (log 2 - x - softplus(-2x))`` at ``x = atanh(action)``. ``"sb3"`` is SB3's
+    ``SquashedDiagGaussianDistribution`` (unbounded mean, ``log(1 - tanh^2 + 1e-6)`` correction).
     """
+
+    #: Bound of the authors' pre-squash mean, and how far the authors keep a squashed sample from +-1.
+    MEAN_BOUND = 5.0
+    SAMPLE_MARGIN = 1e-7
 
     def __init__(
         self,
@@ -46,30 +60,48 @@ class CoReActor(nn.Module):
         activation_fn: type[nn.Module] = nn.ReLU,
         log_std_min: float = -10.0,
         log_std_max: float = 2.0,
+        distribution: str = "authors",
     ):
         super().__init__()
+        if distribution not in ACTOR_DISTRIBUTIONS:
+            raise ValueError(f"actor_distribution must be one of {ACTOR_DISTRIBUTIONS}, got {distribution!r}")
         self.net = mlp(latent_dim, net_arch, 2 * action_dim, activation=activation_fn)
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
+        self.distribution_kind = distribution
         self.distribution = SquashedDiagGaussianDistribution(action_dim)
 
     def params(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         mean, raw = self.net(latent).chunk(2, dim=-1)
+        if self.distribution_kind == "authors":
+            mean = self.MEAN_BOUND * th.tanh(mean / self.MEAN_BOUND)
         return mean, self.log_std_min + (self.log_std_max - self.log_std_min) * th.sigmoid(raw)
 
     def forward(self, latent: th.Tensor, deterministic: bool = False) -> th.Tensor:
-        """Actions in [-1, 1] for flat ``(B, latent_dim)`` latents."""
+        """Actions in [-1, 1] for flat ``(B, latent_dim)`` latents (``tanh(mean)`` when deterministic)."""
         mean, log_std = self.params(latent)
-        return self.distribution.actions_from_params(mean, log_std, deterministic=deterministic)
+        if self.distribution_kind == "sb3":
+            return self.distribution.actions_from_params(mean, log_std, deterministic=deterministic)
+        if deterministic:
+            return th.tanh(mean)
+        return self._squashed_sample(mean, log_std)[0]
 
     def action_log_prob(self, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Reparameterised actions and their log-probabilities, for flat ``(B, latent_dim)`` latents.
-
-        SB3's distributions sum log-probs over dim 1, so callers must flatten ``(T, N, ·)`` first.
-        """
+        """Reparameterised actions and their log-probabilities (summed over action dimensions), for flat
+        ``(B, latent_dim)`` latents; callers flatten ``(T, N, ·)`` first."""
         if latent.dim() != 2:
             raise ValueError(f"action_log_prob expects flat (B, D) latents, got shape {tuple(latent.shape)}")
         mean, log_std = self.params(latent)
-        return self.distribution.log_prob_from_params(mean, log_std)
+        if self.distribution_kind == "sb3":
+            return self.distribution.log_prob_from_params(mean, log_std)
+        actions, gaussian = self._squashed_sample(mean, log_std)
+        pre_squash = 0.5 * (th.log1p(actions) - th.log1p(-actions))  # atanh of the clamped action
+        log_det = 2.0 * (math.log(2.0) - pre_squash - F.softplus(-2.0 * pre_squash))
+        return actions, (gaussian.log_prob(pre_squash) - log_det).sum(dim=-1)
+
+    def _squashed_sample(self, mean: th.Tensor, log_std: th.Tensor) -> tuple[th.Tensor, th.distributions.Normal]:
+        gaussian = th.distributions.Normal(mean, th.exp(log_std))
+        limit = 1.0 - self.SAMPLE_MARGIN
+        return th.tanh(gaussian.rsample()).clamp(-limit, limit), gaussian
 
 
 class CoReCritic(nn.Module):
@@ -132,6 +164,8 @@ class CoReSACPolicy(BasePolicy):
     :param n_critics: number of Q networks (2).
     :param log_std_min: lower bound of the actor's log std (-10).
     :param log_std_max: upper bound of the actor's log std (2).
+    :param actor_distribution: ``"authors"`` (bounded mean, clamped sample, exact log-determinant) or ``"sb3"``,
+        see :class:`CoReActor`.
     :param decoder_sizes: observation-representation decoder hidden widths ([256, 256], output LayerNorm).
     :param reward_sizes: reward head hidden widths ([128, 128]).
     :param inverse_dynamics_sizes: inverse-dynamics head hidden widths ([128, 128], tanh output).
@@ -157,6 +191,7 @@ class CoReSACPolicy(BasePolicy):
         n_critics: int = 2,
         log_std_min: float = -10.0,
         log_std_max: float = 2.0,
+        actor_distribution: str = "authors",
         decoder_sizes: list[int] | None = None,
         reward_sizes: list[int] | None = None,
         inverse_dynamics_sizes: list[int] | None = None,
@@ -195,6 +230,7 @@ class CoReSACPolicy(BasePolicy):
         self.activation_fn = activation_fn
         self.n_critics = n_critics
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
+        self.actor_distribution = actor_distribution
         self.decoder_sizes = [256, 256] if decoder_sizes is None else list(decoder_sizes)
         self.reward_sizes = [128, 128] if reward_sizes is None else list(reward_sizes)
         self.inverse_dynamics_sizes = [128, 128] if inverse_dynamics_sizes is None else list(inverse_dynamics_sizes)
@@ -222,7 +258,9 @@ class CoReSACPolicy(BasePolicy):
                 head.apply(orthogonal_init)
 
         # --- SAC heads
-        self.actor = CoReActor(state_dim, action_dim, list(actor_arch), activation_fn, log_std_min, log_std_max)
+        self.actor = CoReActor(
+            state_dim, action_dim, list(actor_arch), activation_fn, log_std_min, log_std_max, actor_distribution
+        )
         self.critic = CoReCritic(state_dim, action_dim, list(critic_arch), n_critics, activation_fn)
         for head in (self.actor, self.critic):
             head.apply(orthogonal_init)
@@ -263,8 +301,9 @@ class CoReSACPolicy(BasePolicy):
         :param critic_lr: lr of the Q heads.
         :param actor_lr: lr of the actor.
         :param inverse_temperature_lr: lr of the contrastive inverse temperature (in the model optimizer).
-        :param critic_model_lr: if given, the critic optimizer also holds Theta's networks at this lr, with its own
-            Adam moments (the authors' sequential update, where the critic loss steps Theta separately).
+        :param critic_model_lr: if given, the critic optimizer also holds the encoder and RSSM at this lr, with its
+            own Adam moments (the authors' sequential update, where the critic loss steps Theta separately; their
+            critic Adam steps Theta at the critic's lr, ``lr_critic``).
         """
         kwargs = self.optimizer_kwargs
 
@@ -295,6 +334,7 @@ class CoReSACPolicy(BasePolicy):
                 n_critics=self.n_critics,
                 log_std_min=self.log_std_min,
                 log_std_max=self.log_std_max,
+                actor_distribution=self.actor_distribution,
                 decoder_sizes=self.decoder_sizes,
                 reward_sizes=self.reward_sizes,
                 inverse_dynamics_sizes=self.inverse_dynamics_sizes,
@@ -344,9 +384,13 @@ class CoReSACPolicy(BasePolicy):
         """Action and next recurrent state; pure (the training rollout latent is untouched).
 
         :param observation: one observation or a batch (HWC or CHW images).
-        :param state: ``(h, s, previous scaled action)`` as returned by the last call; ``None`` starts from zeros.
-        :param episode_start: per-env flags; where true the state is reset before filtering.
-        :param deterministic: deterministic actions and posterior-mean propagation.
+        :param state: ``(h, s, previous scaled action)`` as returned by the last call; ``None`` starts an episode
+            in every env.
+        :param episode_start: per-env flags; where true the observation is an episode's first and the state is
+            not used (``h = 0``, no GRU step).
+        :param deterministic: deterministic actions (``tanh`` of the mean). The filter still propagates posterior
+            samples, as in the authors' evaluation, unless the extractor has
+            ``propagate_mean_when_deterministic=True``.
         :return: actions in the env's bounds and the new state (numpy arrays, with a batch dimension).
         """
         self.set_training_mode(False)
@@ -361,8 +405,8 @@ class CoReSACPolicy(BasePolicy):
                 th.as_tensor(np.asarray(part), dtype=th.float32, device=self.device).reshape(n_envs, -1)
                 for part in state
             )
-        starts = np.zeros(n_envs, dtype=np.float32)
-        if episode_start is not None:
+        starts = np.full(n_envs, 1.0 if state is None else 0.0, dtype=np.float32)
+        if episode_start is not None and state is not None:
             starts = np.asarray(episode_start, dtype=np.float32).reshape(n_envs)
         with th.no_grad():
             starts_tensor = th.as_tensor(starts, device=self.device)

@@ -5,9 +5,11 @@
     posterior    = PosteriorMLP(h_t, ObsMLP(x_t))     -> mean, std of s_t
     s_t          = mean + std * eps                   (reparameterised sample, fed to the next step)
 
-The latent state is ``[s, h]`` (stochastic first, as in the authors' code). A sequence (or an episode) starts from
-the zero state ``h = 0, s = 0`` with a zero previous action, so the first step is an ordinary GRU step: training
-windows, rollouts and ``predict(state=None)`` all use one rule.
+The latent state is ``[s, h]`` (stochastic first, as in the authors' code). The first step of a sequence (or of an
+episode) takes **no** GRU step, as in the authors' code (``world_model.py``, ``Dynamics.imagine_step`` with no
+previous action): ``h_0 = 0`` and the prior is the initial ``N(0, I)``; only the posterior reads the observation.
+Training windows, rollouts and ``predict(state=None)`` all use this one rule. (A GRU step from the zero state would
+put a LayerNorm on an all-zero input, whose Jacobian ``gamma / sqrt(eps)`` of about 316 inflates the gradients.)
 """
 
 from __future__ import annotations
@@ -140,6 +142,11 @@ class RSSM(nn.Module):
             th.zeros(batch_size, self.stochastic_dim, device=device),
         )
 
+    def initial_prior(self, batch_size: int, device: th.device, dtype: th.dtype, sample: bool = True) -> Gaussian:
+        """The prior of a first step: ``N(0, I)`` over ``s_0`` (mean 0, log std 0)."""
+        zeros = th.zeros(batch_size, self.stochastic_dim, device=device, dtype=dtype)
+        return self._gaussian(zeros, zeros, sample)
+
     @staticmethod
     def _gaussian(mean: th.Tensor, log_std: th.Tensor, sample: bool) -> Gaussian:
         # Without sampling the "sample" is the mean, and torch's RNG is left untouched (pure deterministic acting).
@@ -162,29 +169,36 @@ class RSSM(nn.Module):
         stoch: th.Tensor,
         prev_action: th.Tensor,
         embed: th.Tensor,
-        deterministic: bool = False,
+        first: th.Tensor,
+        sample: bool = True,
     ) -> tuple[th.Tensor, th.Tensor, Gaussian]:
-        """One filtering step. Returns ``(h_t, s_t, posterior)``; ``s_t`` is the posterior mean if ``deterministic``."""
-        deter, _ = self.transition(deter, stoch, prev_action, sample=False)  # acting needs no prior sample
-        posterior = self.correct(deter, embed, sample=not deterministic)
+        """One filtering step. Returns ``(h_t, s_t, posterior)``; ``s_t`` is the posterior mean unless ``sample``.
+
+        :param first: ``(B,)`` 1 where ``embed`` is the first observation of an episode: there ``h_t = 0`` with no
+            GRU step, whatever the state passed in.
+        """
+        advanced, _ = self.transition(deter, stoch, prev_action, sample=False)  # acting needs no prior sample
+        deter = th.where(first.bool().unsqueeze(-1), th.zeros_like(advanced), advanced)
+        posterior = self.correct(deter, embed, sample=sample)
         return deter, posterior.sample, posterior
 
     def observe(self, embeds: th.Tensor, actions: th.Tensor) -> RSSMSequence:
-        """Filter a batch of sequences from the zero state, propagating posterior samples.
+        """Filter a batch of sequences, each starting an episode-like filter at ``t = 0``, propagating posterior
+        samples. Step 0 takes no GRU step (``h_0 = 0``, prior ``N(0, I)``); step ``t > 0`` advances the GRU with
+        ``(s_{t-1}, actions[t-1])``.
 
         :param embeds: ``(T, N, E)`` ObsMLP outputs.
-        :param actions: ``(T, N, A)``; ``actions[t]`` is taken after observation ``t``, so step ``t`` uses
-            ``actions[t-1]`` (zero at ``t = 0``).
+        :param actions: ``(T, N, A)``; ``actions[t]`` is taken after observation ``t``.
         """
         n_steps, batch = embeds.shape[:2]
-        deter, stoch = self.initial_state(batch, embeds.device)
-        deter, stoch = deter.to(embeds.dtype), stoch.to(embeds.dtype)
-        prev_action = th.zeros_like(actions[0])
+        deter = th.zeros(batch, self.deterministic_dim, device=embeds.device, dtype=embeds.dtype)
+        # The initial prior's sample is drawn (and unused) so that the noise is drawn in the authors' order.
+        prior = self.initial_prior(batch, embeds.device, embeds.dtype)
         outputs: dict[str, list[th.Tensor]] = {key: [] for key in ("deter", "pm", "ps", "pz", "qm", "qs", "qz")}
         for t in range(n_steps):
-            deter, prior = self.transition(deter, stoch, prev_action)
+            if t > 0:
+                deter, prior = self.transition(deter, posterior.sample, actions[t - 1])
             posterior = self.correct(deter, embeds[t])
-            stoch, prev_action = posterior.sample, actions[t]
             for key, value in zip(outputs, (deter, *prior, *posterior)):
                 outputs[key].append(value)
         stacked = {key: th.stack(values) for key, values in outputs.items()}

@@ -50,7 +50,7 @@ class LoggedKeys(KVWriter):
         pass
 
 
-def test_defaults_follow_the_paper() -> None:
+def test_defaults_are_the_authors_configuration() -> None:
     model = CoReSAC("CnnPolicy", CuePixelEnv(size=100), device="cpu")
     policy = model.policy
     extractor = policy.features_extractor
@@ -59,7 +59,15 @@ def test_defaults_follow_the_paper() -> None:
     assert (model.kl_coef, model.reward_coef, model.inverse_dynamics_coef, model.tau) == (0.01, 1.0, 1.0, 0.005)
     assert model.update_ratio == 0.5 and model.train_freq.frequency == 1 and model.train_freq.unit.value == "episode"
     lrs = [group["lr"] for opt in policy.optimizers() for group in opt.param_groups]
-    assert lrs == [3e-4, 2e-3, 1e-3, 1e-3]
+    # Theta, inverse temperature | Q heads, Theta's critic step (the authors' critic Adam, at lr_critic) | actor.
+    assert lrs == [3e-4, 2e-3, 1e-3, 1e-3, 1e-3]
+    assert (model.free_nats, model.kl_balance, model.reward_loss, model.inverse_dynamics_loss) == (
+        1.0, 0.5, "huber", "half_squared"
+    )
+    assert (model.critic_model_update, model.ent_coef_update, model.mixed_precision) == ("sequential", "authors", "no")
+    assert model.log_ent_coef.item() == np.float32(-2.3) and model.ent_coef_optimizer.defaults["betas"] == (0.5, 0.999)
+    assert policy.actor.distribution_kind == "authors" and model.replay_buffer.distinct_episodes
+    assert not extractor.propagate_mean_when_deterministic
     assert model.target_entropy == -1.0
     convs = [m for m in extractor.encoder.convs if isinstance(m, th.nn.Conv2d)]
     assert [(c.out_channels, c.kernel_size, c.stride) for c in convs] == [(32, (3, 3), (2, 2))] + [(32, (3, 3), (1, 1))] * 3
@@ -123,43 +131,58 @@ def test_rollout_latent_resets_at_episode_starts_also_during_warm_up(monkeypatch
     assert calls[16][1] > 0  # the state handed over at an episode start is non-zero, and is masked
 
 
-def test_predict_is_pure_and_matches_a_manual_filter() -> None:
+def _manual_filter(model: CoReSAC, frames: list[np.ndarray], restart: int, propagate_mean: bool) -> list[np.ndarray]:
+    """The filter written out: the first step (and the restart) takes no GRU step, deterministic tanh actions."""
+    policy, extractor = model.policy, model.policy.features_extractor
+    actions = []
+    with th.no_grad():
+        deter, stoch = extractor.rssm.initial_state(1, policy.device)
+        prev = th.zeros(1, 1)
+        for t, frame in enumerate(frames):
+            image = center_crop(th.as_tensor(frame).permute(2, 0, 1)[None], extractor.crop_size)
+            embed = extractor.encode(image).embed
+            if t in (0, restart):
+                deter = th.zeros_like(deter)
+            else:
+                deter, _ = extractor.rssm.transition(deter, stoch, prev, sample=False)
+            posterior = extractor.rssm.correct(deter, embed, sample=not propagate_mean)
+            stoch = posterior.sample
+            mean, _ = policy.actor.params(th.cat([posterior.mean, deter], -1))
+            prev = th.tanh(mean)
+            actions.append(prev.numpy()[0])
+    return actions
+
+
+@pytest.mark.parametrize("propagate_mean", [False, True], ids=["samples", "mean"])
+def test_predict_is_pure_and_matches_a_manual_filter(propagate_mean: bool) -> None:
     model = make_model()
     model.learn(48)  # some training so the weights are not at initialisation
+    model.policy.features_extractor.propagate_mean_when_deterministic = propagate_mean
     training_latent = tuple(part.clone() for part in model._last_latent)
     env = CuePixelEnv(episode_length=16)
     obs, _ = env.reset(seed=3)
     frames = [obs]
     for _ in range(5):
         frames.append(env.step(env.action_space.sample())[0])
-    policy, extractor = model.policy, model.policy.features_extractor
+    th.manual_seed(11)
     state, actions = None, []
     for t, frame in enumerate(frames):
         action, state = model.predict(frame, state=state, episode_start=np.array([t == 3]), deterministic=True)
         actions.append(action)
-    # Manual filter: restart at step 3, posterior means propagated, deterministic tanh actions.
-    with th.no_grad():
-        deter, stoch = extractor.rssm.initial_state(1, policy.device)
-        prev = th.zeros(1, 1)
-        for t, frame in enumerate(frames):
-            if t == 3:
-                deter, stoch, prev = th.zeros_like(deter), th.zeros_like(stoch), th.zeros_like(prev)
-            image = center_crop(th.as_tensor(frame).permute(2, 0, 1)[None], extractor.crop_size)
-            embed = extractor.encode(image).embed
-            deter, _ = extractor.rssm.transition(deter, stoch, prev)
-            posterior = extractor.rssm.correct(deter, embed)
-            stoch = posterior.mean
-            mean, _ = policy.actor.params(th.cat([posterior.mean, deter], -1))
-            prev = th.tanh(mean)
-            assert np.allclose(actions[t], prev.numpy()[0], atol=1e-5), t
+    th.manual_seed(11)  # the same posterior noise, drawn in the same order
+    expected = _manual_filter(model, frames, restart=3, propagate_mean=propagate_mean)
+    for t, (got, want) in enumerate(zip(actions, expected)):
+        assert np.allclose(got, want, atol=1e-5), t
     assert all(th.equal(a, b) for a, b in zip(training_latent, model._last_latent))
     rng = th.get_rng_state()
     model.predict(frames[0], state=state, deterministic=True)
-    assert th.equal(rng, th.get_rng_state())  # deterministic acting draws no random numbers
-    # state=None is the zero state; the returned state has a batch dimension.
+    # Deterministic acting draws random numbers only to propagate posterior samples (the authors' evaluation).
+    assert th.equal(rng, th.get_rng_state()) == propagate_mean
+    # state=None starts an episode: whatever state is passed with episode_start, the result is the same.
     first, _ = model.predict(frames[0], deterministic=True)
-    zero_state = (np.zeros((1, 16)), np.zeros((1, 8)), np.zeros((1, 1)))
-    assert np.allclose(first, model.predict(frames[0], state=zero_state, deterministic=True)[0])
+    other_state = (np.ones((1, 16)), np.ones((1, 8)), np.ones((1, 1)))
+    restarted = model.predict(frames[0], state=other_state, episode_start=np.array([True]), deterministic=True)[0]
+    assert np.allclose(first, restarted)
     assert [part.shape for part in state] == [(1, 16), (1, 8), (1, 1)]
     with pytest.raises(ValueError, match="state must be"):
         model.predict(frames[0], state=(np.zeros((1, 16)),))
@@ -174,8 +197,10 @@ def test_save_load_restores_actions_and_every_optimizer(tmp_path) -> None:
     env = CuePixelEnv(episode_length=16)
     obs, _ = env.reset(seed=0)
     state_a = state_b = None
-    for _ in range(4):
+    for t in range(4):
+        th.manual_seed(t)  # the same posterior noise for both filters
         action_a, state_a = model.predict(obs, state=state_a, deterministic=True)
+        th.manual_seed(t)
         action_b, state_b = loaded.predict(obs, state=state_b, deterministic=True)
         assert np.array_equal(action_a, action_b)
         obs = env.step(action_a)[0]
@@ -256,7 +281,10 @@ def test_multi_input_policy_concatenates_the_vector() -> None:
     model = CoReSAC("MultiInputPolicy", CueDictEnv(episode_length=16), **tiny_kwargs())
     extractor = model.policy.features_extractor
     assert extractor.image_key == "image" and extractor.vector_keys == ["proprio"]
-    assert extractor.rssm.obs_mlp[0].in_features == 16 + 3
+    # The vector goes through its own MLP (the authors' [200, 200, 200], ELU) into the observation features.
+    assert extractor.vector_encoder[0].in_features == 3 and extractor.feature_dim == 16 + 200
+    assert extractor.rssm.obs_mlp[0].in_features == 16 + 200
+    assert model.policy.observation_decoder[-2].out_features == 16 + 200
     model.learn(64)
     assert model._n_updates > 0
     obs, _ = CueDictEnv(episode_length=16).reset(seed=0)
@@ -273,11 +301,13 @@ def test_multi_input_policy_concatenates_the_vector() -> None:
         dict(contrastive_negatives="same_sequence"),
         dict(reward_coef=0.0, inverse_dynamics_coef=0.0),
         dict(critic_grads_into_model=False),
-        dict(critic_model_update="sequential"),
+        dict(critic_model_update="joint"),
         dict(representation_loss="reconstruction"),
-        dict(free_nats=1.0, kl_balance=0.8, reward_loss="huber"),
+        dict(free_nats=0.0, kl_balance=0.8, reward_loss="mse", inverse_dynamics_loss="squared"),
+        dict(kl_balance=None),
         dict(mixed_precision="bf16"),
         dict(ent_coef=0.05),
+        dict(ent_coef="auto_0.1", ent_coef_update="sb3"),
     ],
     ids=lambda options: ",".join(options),
 )
@@ -333,3 +363,7 @@ def test_bad_inputs_raise_clear_errors() -> None:
 
         CoReSAC("CnnPolicy", gym.make("Pendulum-v1"), device="cpu")
     assert CoReSAC.policy_aliases["CnnPolicy"] is CoReSACPolicy
+    with pytest.raises(ValueError, match="(?s)MlpPolicy.*CnnPolicy.*MultiInputPolicy.*pixels"):
+        CoReSAC("MlpPolicy", CuePixelEnv(), device="cpu")
+    with pytest.raises(ValueError, match="kl_balance"):
+        make_model(kl_balance=2.0)

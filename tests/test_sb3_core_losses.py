@@ -72,29 +72,71 @@ def test_gaussian_kl_matches_torch_distributions() -> None:
     assert th.allclose(losses.gaussian_kl(mq, sq, mp, sp), expected, atol=1e-5)
 
 
+def _gaussians(seed: int) -> tuple[tuple[th.Tensor, th.Tensor], tuple[th.Tensor, th.Tensor]]:
+    gen = th.Generator().manual_seed(seed)
+    q = (th.randn(8, 4, generator=gen, dtype=th.float64), 0.1 * th.randn(8, 4, generator=gen, dtype=th.float64))
+    p = (th.randn(8, 4, generator=gen, dtype=th.float64), 0.1 * th.randn(8, 4, generator=gen, dtype=th.float64))
+    return q, p
+
+
 def test_kl_loss_free_nats_and_balance() -> None:
-    gen = th.Generator().manual_seed(3)
-    q = (th.randn(8, 4, generator=gen), 0.1 * th.randn(8, 4, generator=gen))
-    p = (th.randn(8, 4, generator=gen), 0.1 * th.randn(8, 4, generator=gen))
+    q, p = _gaussians(3)
     per_step = losses.gaussian_kl(*q, *p)
-    assert losses.kl_loss(q, p).item() == pytest.approx(per_step.mean().item(), rel=1e-6)
+    assert losses.kl_loss(q, p, free_nats=0.0).item() == pytest.approx(per_step.mean().item(), rel=1e-9)
     big = float(per_step.max()) + 1.0
     assert losses.kl_loss(q, p, free_nats=big).item() == pytest.approx(big)
     # Balancing changes gradients, not the value.
-    assert losses.kl_loss(q, p, balance=0.8).item() == pytest.approx(per_step.mean().item(), rel=1e-6)
+    assert losses.kl_loss(q, p, 0.0, balance=0.8).item() == pytest.approx(per_step.mean().item(), rel=1e-9)
     mq = q[0].clone().requires_grad_(True)
     losses.kl_loss((mq, q[1]), p, balance=0.0).backward()  # posterior gets no gradient at balance 0
     assert mq.grad is not None and mq.grad.abs().sum() == 0
+    with pytest.raises(ValueError, match="kl_balance"):
+        losses.kl_loss(q, p, balance=1.5)
+
+
+@pytest.mark.parametrize("balance", [0.0, 0.3, 0.5, 0.8, 1.0])
+def test_balanced_kl_gradient_is_each_sides_share_of_the_plain_one(balance: float) -> None:
+    """At every balance, d/d(prior) is (1 - balance) and d/d(posterior) is balance times the plain KL's gradient
+    (so half of it at 0.5, as in the authors' eta_q form); no special case at 0.5."""
+    q, p = _gaussians(4)
+
+    def grads(kl_balance: float | None) -> tuple[th.Tensor, th.Tensor]:
+        mean_q, mean_p = q[0].clone().requires_grad_(True), p[0].clone().requires_grad_(True)
+        losses.kl_loss((mean_q, q[1]), (mean_p, p[1]), free_nats=0.0, balance=kl_balance).backward()
+        assert mean_q.grad is not None and mean_p.grad is not None
+        return mean_q.grad, mean_p.grad
+
+    plain_q, plain_p = grads(None)
+    balanced_q, balanced_p = grads(balance)
+    assert th.allclose(balanced_p, (1.0 - balance) * plain_p, rtol=1e-12, atol=1e-15)
+    assert th.allclose(balanced_q, balance * plain_q, rtol=1e-12, atol=1e-15)
+
+
+def test_free_nats_default_to_one_nat_per_sample_on_each_side() -> None:
+    q, p = _gaussians(5)
+    per_step = losses.gaussian_kl(*q, *p)
+    assert (per_step < 1.0).any() and (per_step > 1.0).any()  # the clamp matters for some samples only
+    assert losses.kl_loss(q, p).item() == pytest.approx(per_step.clamp(min=1.0).mean().item(), rel=1e-12)
+    # A sample under the clamp sends no gradient.
+    mean_q = q[0].clone().requires_grad_(True)
+    losses.kl_loss((mean_q, q[1]), p).backward()
+    assert mean_q.grad is not None
+    assert (mean_q.grad[per_step < 1.0] == 0).all() and (mean_q.grad[per_step > 1.0] != 0).any()
 
 
 def test_reward_and_inverse_dynamics_losses() -> None:
     predicted, target = th.tensor([0.0, 2.0]), th.tensor([1.0, 0.0])
-    assert losses.reward_loss(predicted, target).item() == pytest.approx((1 + 4) / 2)
-    assert losses.reward_loss(predicted, target, "huber").item() == pytest.approx((0.5 + 1.5) / 2)
-    with pytest.raises(ValueError, match="mse"):
+    # The authors' Huber loss is the default; the paper's squared error stays reachable.
+    assert losses.reward_loss(predicted, target).item() == pytest.approx((0.5 + 1.5) / 2)
+    assert losses.reward_loss(predicted, target, "mse").item() == pytest.approx((1 + 4) / 2)
+    with pytest.raises(ValueError, match="huber"):
         losses.reward_loss(predicted, target, "l1")
     a_hat, a = th.tensor([[0.0, 1.0], [1.0, 1.0]]), th.tensor([[1.0, 1.0], [0.0, -1.0]])
-    assert losses.inverse_dynamics_loss(a_hat, a).item() == pytest.approx((1 + 5) / 2)
+    # The authors' 0.5 * sum of squares by default, the paper's sum of squares as an option.
+    assert losses.inverse_dynamics_loss(a_hat, a).item() == pytest.approx(0.5 * (1 + 5) / 2)
+    assert losses.inverse_dynamics_loss(a_hat, a, "squared").item() == pytest.approx((1 + 5) / 2)
+    with pytest.raises(ValueError, match="half_squared"):
+        losses.inverse_dynamics_loss(a_hat, a, "l1")
 
 
 def coordinate_frames(n_seq: int, n_steps: int, size: int) -> th.Tensor:
