@@ -17,8 +17,9 @@ from distracting_envs.dcs.difficulty import DIFFICULTIES
 from distracting_envs.dcs.tasks import TASKS
 from distracting_envs.robosuite.settings import DOOR_SETTINGS, ROBOTS
 
-DCS_ENTRY_POINT = "distracting_envs.dcs.env:DistractingControlEnv"
-DOOR_ENTRY_POINT = "distracting_envs.robosuite.door:RobosuiteDoorEnv"
+# Functions rather than the classes, so that render_mode="human" gets a HumanRendering window (distracting_envs.human).
+DCS_ENTRY_POINT = "distracting_envs.dcs.env:make_dcs_env"
+DOOR_ENTRY_POINT = "distracting_envs.robosuite.door:make_door_env"
 
 #: Distraction types, in the suite's wrapper order (inner to outer).
 DISTRACTION_TYPES = ("background", "camera", "color")

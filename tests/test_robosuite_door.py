@@ -40,7 +40,7 @@ def test_twelve_door_ids_with_their_settings():
         "robot": "Panda", "randomize_color_lighting": False, "randomize_camera": False, "pixels_only": False,
     }  # fmt: skip
     for env_id in entries:
-        assert gym.spec(env_id).entry_point == "distracting_envs.robosuite.door:RobosuiteDoorEnv"
+        assert gym.spec(env_id).entry_point == "distracting_envs.robosuite.door:make_door_env"
 
 
 # ---------------------------------------------------------------------------------------------- arguments

@@ -8,6 +8,7 @@ uploads the skybox once and renders once per agent step.
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections.abc import Sequence
 from typing import Any, SupportsFloat
@@ -34,6 +35,7 @@ from distracting_envs.dcs.tasks import (
 )
 from distracting_envs.dcs.videos import canonical_split, select_videos
 from distracting_envs.dcs.wrapper import DistractionWrapper
+from distracting_envs.human import check_render_mode, make_with_human_rendering
 
 DISTRACTION_TYPES = ("background", "camera", "color")
 RENDER_QUALITIES = ("default", "fast")
@@ -234,7 +236,8 @@ class DistractingControlEnv(gym.Env):
         absolute difference to the 800 upload 0.4 intensity levels on the observation, 0.8 on the render), and
         800 otherwise, where a smaller texture changes the mipmapped sky by more than one level; the fast mode
         uses a texture about the observation's size.
-    :param render_mode: ``"rgb_array"`` (``render()`` returns the latest full-size frame) or ``None``.
+    :param render_mode: ``"rgb_array"`` (``render()`` returns the latest full-size frame) or ``None``; ``"human"``
+        through ``gym.make`` or :func:`make_dcs_env`.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -261,8 +264,7 @@ class DistractingControlEnv(gym.Env):
         background_texture_size: int | str = "auto",
         render_mode: str | None = None,
     ) -> None:
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}.")
+        check_render_mode(render_mode, self.metadata["render_modes"])
         if render_quality not in RENDER_QUALITIES:
             raise ValueError(f"render_quality must be one of {RENDER_QUALITIES}, got {render_quality!r}.")
         for name, value in (("height", height), ("width", width), ("episode_length", episode_length)):
@@ -426,11 +428,17 @@ def auto_texture_size(render_size: tuple[int, int], observation_size: tuple[int,
     return DOWNSAMPLED_TEXTURE_SIZE if downsampled else SUITE_TEXTURE_SIZE
 
 
-def make_dcs_env(domain: str, task: str, **kwargs: Any) -> DistractingControlEnv:
+def make_dcs_env(domain: str, task: str, **kwargs: Any) -> gym.Env:
     """The Gymnasium env for any dm_control suite task, e.g. ``make_dcs_env("hopper", "hop", distractions=...)``.
 
-    The background distraction needs the model's texture 0 to be the skybox (true of the standard suite domains
-    built on ``common/skybox.xml``, but not of fish, whose texture 0 is its grid); the camera distraction needs a
-    fixed or trackcom camera. Keyword arguments are those of :class:`DistractingControlEnv`.
+    The entry point of every ``DCS/...`` ID. The background distraction needs the model's texture 0 to be the skybox
+    (true of the standard suite domains built on ``common/skybox.xml``, but not of fish, whose texture 0 is its
+    grid); the camera distraction needs a fixed or trackcom camera. Keyword arguments are those of
+    :class:`DistractingControlEnv`; ``render_mode="human"`` returns it inside Gymnasium's ``HumanRendering`` window
+    (needs pygame and a display, see :mod:`distracting_envs.human`).
     """
-    return DistractingControlEnv(domain, task, **kwargs)
+    return make_with_human_rendering(DistractingControlEnv, domain, task, **kwargs)
+
+
+# Checks of env kwargs (e.g. in configs) read the entry point's signature: show them the class's options.
+make_dcs_env.__signature__ = inspect.signature(DistractingControlEnv)  # type: ignore[attr-defined]

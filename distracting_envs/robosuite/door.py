@@ -13,6 +13,7 @@ environments can render in one process.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 from typing import Any, SupportsFloat
 
@@ -22,6 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 from distracting_envs.actions import check_action
+from distracting_envs.human import check_render_mode, make_with_human_rendering
 from distracting_envs.robosuite.camera import CameraDistraction
 from distracting_envs.robosuite.color import ColorDistraction
 from distracting_envs.robosuite.distractions import Distraction, StaticDistractions
@@ -79,7 +81,8 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     :param randomize_color_lighting: sample geom, material and texture colors and the lighting at each reset.
     :param randomize_camera: also sample the camera pose and field of view at each reset.
     :param pixels_only: observe the image alone (the paper's "only RGB inputs" variant).
-    :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` then returns the full upright frame).
+    :param render_mode: ``None`` or ``"rgb_array"`` (``render()`` then returns the full upright frame); ``"human"``
+        through ``gym.make`` or :func:`make_door_env`.
     :param render_size: side of the square rendered frame (CoRe: 256).
     :param crop_box: (top, left, height, width) of the observed crop in the upright frame; ``None`` for the 128x128
         centre of CoRe's crop box (rows 48:176, cols 40:168 of a 256 frame, scaled for other sizes);
@@ -111,8 +114,7 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     ) -> None:
         # Check every argument before the simulation (seconds to build) exists.
         robot = resolve_robot(robot)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"Unknown render_mode {render_mode!r}; expected None or {self.metadata['render_modes']}.")
+        check_render_mode(render_mode, self.metadata["render_modes"])
         if not isinstance(render_size, (int, np.integer)) or isinstance(render_size, bool) or render_size < 1:
             raise ValueError(f"render_size must be a positive int, got {render_size!r}.")
         if render_quality not in RENDER_QUALITIES:
@@ -283,3 +285,16 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         context.gl_ctx.make_current()
         for tex_id in texture_ids:
             mujoco.mjr_uploadTexture(raw_model(task), context.con, tex_id)
+
+
+def make_door_env(**kwargs: Any) -> gym.Env:
+    """The entry point of every ``Robosuite/door-...`` ID: :class:`RobosuiteDoorEnv`, with ``render_mode="human"``
+    inside Gymnasium's ``HumanRendering`` window (needs pygame and a display, see :mod:`distracting_envs.human`).
+
+    :param kwargs: the arguments of :class:`RobosuiteDoorEnv`.
+    """
+    return make_with_human_rendering(RobosuiteDoorEnv, **kwargs)
+
+
+# Checks of env kwargs (e.g. in configs) read the entry point's signature: show them the class's options.
+make_door_env.__signature__ = inspect.signature(RobosuiteDoorEnv)  # type: ignore[attr-defined]
