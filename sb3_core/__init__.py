@@ -15,6 +15,7 @@ __version__ = "0.1.0"
 # loader) does not import torch-heavy modules it does not need.
 _EXPORTS = {
     "CoReSAC": "sb3_core.core_sac",
+    "PAPER_EQUATIONS": "sb3_core.core_sac",
     "CoReSACPolicy": "sb3_core.policies",
     "CoReFeaturesExtractor": "sb3_core.extractor",
     "SequenceReplayBuffer": "sb3_core.buffers",

@@ -25,11 +25,18 @@ x-coresac-cpu-dcs: &coresac-cpu-dcs
   tau: 0.005
   target_update_interval: 1
   gamma: 0.99
-  ent_coef: auto_0.1
+  ent_coef: auto
+  initial_log_ent_coef: -2.3
+  ent_coef_update: authors
   target_entropy: auto
   kl_coef: 0.01
+  kl_balance: 0.5
+  free_nats: 1.0
   reward_coef: 1.0
+  reward_loss: huber
   inverse_dynamics_coef: 1.0
+  inverse_dynamics_loss: half_squared
+  critic_model_update: sequential
   model_max_grad_norm: 10.0
   critic_max_grad_norm: 100.0
   actor_max_grad_norm: 10.0

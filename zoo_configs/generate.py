@@ -1,6 +1,6 @@
 """Generate the packaged rl_zoo3 configs from the env registry and the CoRe paper's tables.
 
-    python -m zoo_configs.generate           # rewrite coresac.yml, coresac-cpu.yml and sac.yml next to this file
+    python -m zoo_configs.generate           # rewrite coresac.yml, coresac-paper.yml, coresac-cpu.yml and sac.yml
     python -m zoo_configs.generate --check   # exit 1 if a shipped file differs from the generated text
 
 Every entry comes from ``distracting_envs.registry.all_envs()`` (the IDs and their families),
@@ -23,6 +23,7 @@ from typing import Any
 import yaml
 
 from distracting_envs.registry import RegisteredEnv, all_envs
+from sb3_core import PAPER_EQUATIONS
 from sb3_core import zoo_protocol as protocol
 
 HERE = Path(__file__).parent
@@ -32,9 +33,10 @@ DCS_ENV_KWARGS: dict[str, Any] = {"height": 100, "width": 100, "render_height": 
 #: Evaluation on held-out backgrounds (merged over env_kwargs by sb3_core.train).
 DCS_EVAL_ENV_KWARGS: dict[str, Any] = {"split": protocol.EVAL_SPLIT}
 
-#: CoReSAC, CoRe paper appendix A (hyperparameter and architecture tables, "Model updates"). Most equal CoReSAC's
-#: defaults; they are written out so the YAML is the protocol's record.
-CORESAC_PAPER: dict[str, Any] = {
+#: CoReSAC, CoRe paper appendix A (hyperparameter and architecture tables, "Model updates"), with the losses and
+#: update of the authors' code (apple/ml-core, configs/dcs/core.yaml), which produced the paper's numbers. All equal
+#: CoReSAC's defaults; they are written out so the YAML is the protocol's record.
+CORESAC_AUTHORS: dict[str, Any] = {
     "policy": "CnnPolicy",
     "buffer_size": 100_000,
     "learning_starts": 1000,  # "initial steps" of uniform actions, in agent steps as in the authors' code
@@ -49,15 +51,24 @@ CORESAC_PAPER: dict[str, Any] = {
     "tau": 0.005,
     "target_update_interval": 1,
     "gamma": 0.99,
-    "ent_coef": "auto_0.1",
+    "ent_coef": "auto",  # learned from log alpha = initial_log_ent_coef
+    "initial_log_ent_coef": -2.3,
+    "ent_coef_update": "authors",
     "target_entropy": "auto",  # -a_dims
     "kl_coef": 0.01,  # beta
+    "kl_balance": 0.5,  # the authors' eta_q
+    "free_nats": 1.0,
     "reward_coef": 1.0,  # alpha_r
+    "reward_loss": "huber",
     "inverse_dynamics_coef": 1.0,  # alpha_a
+    "inverse_dynamics_loss": "half_squared",
+    "critic_model_update": "sequential",
     "model_max_grad_norm": 10.0,
     "critic_max_grad_norm": 100.0,
     "actor_max_grad_norm": 10.0,
 }
+#: The paper's literal world-model equations (section 2.2) instead of the authors' code: sb3_core.PAPER_EQUATIONS.
+CORESAC_PAPER_EQUATIONS: dict[str, Any] = {**CORESAC_AUTHORS, **PAPER_EQUATIONS}
 
 #: The DCS encoder sees random 84x84 crops of the 100x100 frames.
 CORESAC_DCS_POLICY_KWARGS: dict[str, Any] = {
@@ -206,7 +217,11 @@ _EXAMPLE_ID = "DCS/cheetah-run-dynamic-medium-v0"
 
 def _coresac_common(entry: RegisteredEnv) -> dict[str, Any]:
     policy_kwargs = CORESAC_DCS_POLICY_KWARGS if entry.family == "dcs" else CORESAC_DOOR_POLICY_KWARGS
-    return {**CORESAC_PAPER, "policy_kwargs": policy_kwargs}
+    return {**CORESAC_AUTHORS, "policy_kwargs": policy_kwargs}
+
+
+def _coresac_paper_common(entry: RegisteredEnv) -> dict[str, Any]:
+    return {**_coresac_common(entry), **PAPER_EQUATIONS}
 
 
 def _group(entry: RegisteredEnv) -> dict[str, Any]:
@@ -217,11 +232,23 @@ def _group(entry: RegisteredEnv) -> dict[str, Any]:
 CORESAC = ConfigSpec(
     name="coresac",
     header=_HEADER.format(
-        title="CoReSAC on every registered ID: the paper's protocol and hyperparameters.",
+        title="CoReSAC on every registered ID: the paper's protocol and hyperparameters, the authors' update.",
         algo="coresac",
         env=_EXAMPLE_ID,
     ),
     common=_coresac_common,
+    per_group=_group,
+)
+
+CORESAC_PAPER_SPEC = ConfigSpec(
+    name="coresac-paper",
+    header=_HEADER.format(
+        title="CoReSAC with the paper's literal loss equations (plain KL, no free nats, squared errors); "
+        "coresac.yml is the authors' code.",
+        algo="coresac -conf coresac-paper",
+        env=_EXAMPLE_ID,
+    ),
+    common=_coresac_paper_common,
     per_group=_group,
 )
 
@@ -242,7 +269,7 @@ CPU_ENV_STEPS = 100_000
 #: CPU-sized CoReSAC: learns cartpole swingup within about an hour on 2 cores. Against the paper: 64x64 renders
 #: cropped to 56x56, 16 sequences of 16 steps, half-width RSSM and 256-wide heads, 100K environment steps.
 CORESAC_CPU: dict[str, Any] = {
-    **CORESAC_PAPER,
+    **CORESAC_AUTHORS,
     "env_kwargs": {"height": 64, "width": 64, "render_height": 64, "render_width": 64, "render_quality": "fast"},
     "n_eval_episodes": 5,
     "buffer_size": CPU_ENV_STEPS // 8,  # the whole run fits: nothing is evicted
@@ -287,7 +314,7 @@ CORESAC_CPU_SPEC = ConfigSpec(
 )
 
 #: Every generated file.
-SPECS: dict[str, ConfigSpec] = {spec.name: spec for spec in (CORESAC, CORESAC_CPU_SPEC, SAC)}
+SPECS: dict[str, ConfigSpec] = {spec.name: spec for spec in (CORESAC, CORESAC_PAPER_SPEC, CORESAC_CPU_SPEC, SAC)}
 
 
 def main(argv: list[str] | None = None) -> int:
