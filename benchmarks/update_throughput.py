@@ -4,12 +4,14 @@ The paper's update: 32 sequences x 32 steps, random 84x84 crops (of 100x100 fram
 model sizes of appendix A, a 6-d action (cheetah). The replay buffer is filled with random frames, so no simulator
 is needed. The authors' code takes 8.6 s per update on the 2-core reference machine (core-reference.md, 1.15).
 
-    python benchmarks/update_throughput.py                       # default configuration (joint update, fp32)
-    python benchmarks/update_throughput.py --mode sequential     # the authors' two-pass update, for comparison
+    python benchmarks/update_throughput.py                       # default configuration (the authors' two-pass
+                                                                 # sequential update, fp32, channels-last)
+    python benchmarks/update_throughput.py --mode joint          # the one-pass joint update (the old default)
     python benchmarks/update_throughput.py --mixed-precision bf16
     python benchmarks/update_throughput.py --nchw                # NCHW convolutions instead of channels-last
-    python benchmarks/update_throughput.py --all --threads 1     # joint, sequential, and sequential+NCHW (the
-                                                                 # authors' scheme and layout) in one run
+    python benchmarks/update_throughput.py --all --threads 1     # sequential, joint, and sequential+NCHW (the
+                                                                 # authors' scheme and layout) in one run; the
+                                                                 # last column is the ratio to that in-run row
 
 Phases: ``sample`` (sequence sampling, host-to-device copy, crop), ``world_model`` (encoder + RSSM forward and the
 world-model losses; in sequential mode also their backward, the model step and the second forward), ``critic``
@@ -41,7 +43,7 @@ AUTHORS_CPU_SECONDS_PER_UPDATE = 14.6  # CPU seconds (user + sys) of the same me
 class Args:
     """Command-line options."""
 
-    mode: str = "joint"  # "joint" (CoReSAC default) or "sequential" (the authors' two-pass update)
+    mode: str = "sequential"  # "sequential" (CoReSAC default, the authors' two-pass update) or "joint"
     mixed_precision: str = "no"  # "no" or "bf16"
     nchw: bool = False  # NCHW convolutions (the authors' layout) instead of channels-last
     updates: int = 5  # timed updates (after the warm-up ones)
@@ -50,7 +52,7 @@ class Args:
     episodes: int = 8  # synthetic episodes of 250 steps in the buffer
     device: str = "auto"
     threads: int = 0  # torch threads; 0 keeps torch's default
-    all: bool = False  # joint, sequential and sequential+NCHW rows (with --mixed-precision bf16 also joint+bf16)
+    all: bool = False  # sequential, joint and sequential+NCHW rows (with --mixed-precision bf16 also the bf16 ones)
 
 
 class FrameSpecEnv(gym.Env):
@@ -127,20 +129,23 @@ def main() -> None:
         th.set_num_threads(args.threads)
     configs = [(args.mode, args.mixed_precision, not args.nchw)]
     if args.all:
-        configs = [("joint", "no", True), ("sequential", "no", True), ("sequential", "no", False)]
-        configs += [("joint", "bf16", True)] if args.mixed_precision == "bf16" else []
+        configs = [("sequential", "no", True), ("joint", "no", True), ("sequential", "no", False)]
+        configs += [("sequential", "bf16", True), ("joint", "bf16", True)] if args.mixed_precision == "bf16" else []
     print(f"torch {th.__version__}, {th.get_num_threads()} threads, CPU capability {th.backends.cpu.get_cpu_capability()}, "
           f"{os.cpu_count()} CPUs, load average before: {os.getloadavg()[0]:.2f}")  # fmt: skip
     print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size}x{args.frame_size} frames, paper model sizes\n")
-    header = f"{'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | {'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'vs 8.6 s':>8}"
+    reference = "authors' row" if args.all else "vs 8.6 s"
+    header = f"{'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | {'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {reference:>12}"
     print(header)
     print("-" * len(header))
-    for mode, precision, channels_last in configs:
-        r = run(mode, precision, channels_last, args)
+    results = [(config, run(*config, args)) for config in configs]
+    # With --all, ratios are to the in-run sequential NCHW row (the authors' scheme and layout); else to 8.6 s.
+    baseline = next((r["total"] for c, r in results if c == ("sequential", "no", False)), AUTHORS_SECONDS_PER_UPDATE)
+    for (mode, precision, channels_last), r in results:
         layout = "NHWC" if channels_last else "NCHW"
         print(
             f"{mode:>10} {layout:>6} {precision:>9} | {r['total']:8.2f} {r['total_min']:6.2f} {r['cpu_s']:6.2f} | {r['sample']:6.3f} "
-            f"{r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {AUTHORS_SECONDS_PER_UPDATE / r['total']:7.1f}x"
+            f"{r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {baseline / r['total']:11.2f}x"
         )
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     print(f"\nCPU-s: this process's CPU seconds per update (the authors' update: {AUTHORS_CPU_SECONDS_PER_UPDATE} CPU-s); "

@@ -182,7 +182,9 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         self.propagate_mean_when_deterministic = propagate_mean_when_deterministic
         sizes = [200, 200, 200] if vector_encoder_sizes is None else list(vector_encoder_sizes)
         # The authors' other_obs_model: ELU after every layer, the last included.
-        self.vector_encoder = mlp(vector_dim, sizes, output_activation=nn.ELU) if sizes and vector_dim else None
+        self.vector_encoder = (
+            mlp(vector_dim, sizes[:-1], sizes[-1], output_activation=nn.ELU) if sizes and vector_dim else None
+        )
         encoded_vector_dim = sizes[-1] if self.vector_encoder is not None else 0
         #: Width of the observation features x_t (the contrastive target): image features plus encoded vectors.
         self.feature_dim = feature_dim + encoded_vector_dim

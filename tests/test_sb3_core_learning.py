@@ -30,7 +30,8 @@ def random_return(episodes: int = 50) -> float:
 
 
 @pytest.mark.slow
-def test_coresac_learns_a_memory_cue_task() -> None:
+@pytest.mark.parametrize("critic_model_update", ["sequential", "joint"])
+def test_coresac_learns_a_memory_cue_task(critic_model_update: str) -> None:
     threads = th.get_num_threads()
     th.set_num_threads(1)
     try:
@@ -38,7 +39,13 @@ def test_coresac_learns_a_memory_cue_task() -> None:
         model = CoReSAC(
             "CnnPolicy",
             CuePixelEnv(episode_length=EPISODE_LENGTH, cue_steps=CUE_STEPS),
-            **tiny_kwargs(learning_starts=500, batch_size=8, sequence_length=EPISODE_LENGTH, buffer_size=10_000),
+            **tiny_kwargs(
+                learning_starts=500,
+                batch_size=8,
+                sequence_length=EPISODE_LENGTH,
+                buffer_size=10_000,
+                critic_model_update=critic_model_update,
+            ),
         )
         model.learn(2_000)
         eval_env = Monitor(CuePixelEnv(episode_length=EPISODE_LENGTH, cue_steps=CUE_STEPS))
@@ -46,7 +53,9 @@ def test_coresac_learns_a_memory_cue_task() -> None:
     finally:
         th.set_num_threads(threads)
     baseline = random_return()
-    print(f"CoReSAC after 2000 steps: {mean_return:.1f} / {EPISODE_LENGTH}; uniform random policy: {baseline:.1f}")
-    # Measured on the 2-core CPU: 30.3 / 32 against 0.3 for the random policy, in about 80 s.
+    print(
+        f"CoReSAC ({critic_model_update}) after 2000 steps: {mean_return:.1f} / {EPISODE_LENGTH}; "
+        f"uniform random policy: {baseline:.1f}"
+    )
     assert abs(baseline) < 3.0
     assert mean_return > 16.0  # half the best possible return; the random policy earns about 0
