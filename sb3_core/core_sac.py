@@ -36,6 +36,7 @@ from sb3_core import losses
 from sb3_core.augmentation import random_sequence_crop
 from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
 from sb3_core.policies import CoReSACPolicy, RolloutState
+from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.rssm import RSSMSequence
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
@@ -48,7 +49,7 @@ _CHOICES = {
     "inverse_dynamics_loss": losses.INVERSE_DYNAMICS_LOSSES,
     "critic_model_update": ("sequential", "joint"),
     "ent_coef_update": ("authors", "sb3"),
-    "mixed_precision": ("no", "bf16"),
+    "mixed_precision": MIXED_PRECISION_CHOICES,
 }
 
 #: The options that turn CoReSAC's world-model losses into the paper's literal equations (section 2.2): the plain
@@ -170,10 +171,12 @@ class CoReSAC(SAC):
         gradient clip 1, ``log alpha <= 3``; ``"sb3"``: SB3's ``-(log alpha (log pi + H_target)).mean()`` with
         plain Adam.
     :param initial_log_ent_coef: initial log alpha for ``ent_coef="auto"`` (-2.3, the authors').
-    :param mixed_precision: ``"no"`` (default, fp32 everywhere) or ``"bf16"``: autocast the pixel encoder (the
-        convolutions, about two thirds of an update's FLOPs) to bfloat16 during training; the RSSM, the losses,
-        the contrastive logits and every optimizer stay fp32. Worth it on GPUs and on CPUs with AVX-512-BF16 or
-        AMX; on an AVX2-only CPU (like the 2-core test machine) bf16 is emulated and about 8x slower.
+    :param mixed_precision: ``"auto"`` (default): bf16 autocast of the pixel encoder where the device runs bf16
+        natively (a CUDA device with bf16, a CPU with AMX or AVX-512-BF16, as torch reports them), fp32 elsewhere;
+        ``verbose=1`` prints the choice. ``"no"``: fp32 everywhere; ``"bf16"``: always autocast the encoder (the
+        convolutions, about two thirds of an update's FLOPs); the RSSM, the losses, the contrastive logits and
+        every optimizer stay fp32. Emulated bf16 (AVX2-only CPUs) is about 8x slower, which is why ``"auto"`` avoids
+        it. The authors' update is matched with ``"no"``.
     :param stats_window_size: episodes averaged for rollout logging.
     :param tensorboard_log: tensorboard log folder.
     :param policy_kwargs: policy keyword arguments (sizes, ``actor_distribution``, ``features_extractor_kwargs``).
@@ -237,7 +240,7 @@ class CoReSAC(SAC):
         critic_model_update: str = "sequential",
         ent_coef_update: str = "authors",
         initial_log_ent_coef: float = -2.3,
-        mixed_precision: str = "no",
+        mixed_precision: str = "auto",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -362,8 +365,11 @@ class CoReSAC(SAC):
             # The authors' critic Adam holds Theta in groups without an lr of their own: it steps them at lr_critic.
             critic_model_lr=self.critic_learning_rate if sequential else None,
         )
+        # The precision the encoder trains in here ("auto" depends on this machine, so it is resolved, not saved).
+        self.encoder_precision, reason = resolve_mixed_precision(self.mixed_precision, self.device)
         if self.verbose >= 1:
             print(self.replay_buffer.memory_summary())
+            print(f"CoReSAC: {reason}")
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "policy.model_optimizer", "policy.critic_optimizer", "policy.actor_optimizer"]
@@ -372,7 +378,7 @@ class CoReSAC(SAC):
         return state_dicts, ["ent_coef_tensor"]
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_last_latent", "phase_times", "update_listener"]
+        return [*super()._excluded_save_params(), "_last_latent", "phase_times", "update_listener", "encoder_precision"]
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """Scale every param group's own lr by the schedule's progress (SB3's version would set them all equal)."""
@@ -510,7 +516,7 @@ class CoReSAC(SAC):
         self.phase_times.setdefault(name, []).append(time.perf_counter() - start)
 
     def _encoder_autocast(self) -> contextlib.AbstractContextManager:
-        if self.mixed_precision == "bf16":
+        if self.encoder_precision == "bf16":
             return th.autocast(device_type=self.device.type, dtype=th.bfloat16)
         return contextlib.nullcontext()
 

@@ -64,7 +64,7 @@ def test_defaults_are_the_authors_configuration() -> None:
     assert (model.free_nats, model.kl_balance, model.reward_loss, model.inverse_dynamics_loss) == (
         1.0, 0.5, "huber", "half_squared"
     )
-    assert (model.critic_model_update, model.ent_coef_update, model.mixed_precision) == ("sequential", "authors", "no")
+    assert (model.critic_model_update, model.ent_coef_update, model.mixed_precision) == ("sequential", "authors", "auto")
     assert model.log_ent_coef.item() == np.float32(-2.3) and model.ent_coef_optimizer.defaults["betas"] == (0.5, 0.999)
     assert policy.actor.distribution_kind == "authors" and model.replay_buffer.distinct_episodes
     assert not extractor.propagate_mean_when_deterministic
