@@ -190,7 +190,8 @@ def test_physics_is_the_dm_control_physics():
         ({"render_quality": "ultra"}, "render_quality"),
         ({"action_repeat": 0}, "action_repeat"),
         ({"distractions": ("background",), "difficulty": "easy", "background_videos": 99}, "background_videos"),
-        ({"distractions": ("background",), "difficulty": "easy", "background_videos": ["bear"]}, "procedural"),
+        ({"distractions": ("background",), "difficulty": "easy", "background_videos": ["bear", "boat", "bus", "drone"]},
+         "procedural"),
     ],
 )
 def test_bad_constructor_input_gives_a_clear_error(kwargs, message):

@@ -17,6 +17,7 @@ import gymnasium as gym
 import pytest
 
 import distracting_envs  # noqa: F401
+from conftest import SMALL_RENDER
 
 CHILD = """
 import json, sys
@@ -71,7 +72,7 @@ def _run_human(env_id: str, kwargs: dict, display: str) -> subprocess.CompletedP
 @pytest.mark.parametrize(
     "env_id, kwargs, shape",
     [
-        ("DCS/cartpole-swingup-dynamic-medium-v0", {"height": 40, "width": 40, "render_quality": "fast"}, "(40, 53, 3)"),
+        ("DCS/cartpole-swingup-dynamic-medium-v0", SMALL_RENDER, "(40, 53, 3)"),
         ("Robosuite/door-panda-clean-pixels-v0", {"render_size": 64, "render_quality": "fast"}, "(64, 64, 3)"),
     ],
 )

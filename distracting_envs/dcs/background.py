@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -35,6 +36,8 @@ class BackgroundDistraction(Distraction):
     :param dynamic: play the video (True) or show one frame per episode (False).
     :param ground_plane_alpha: alpha given to the ``grid`` material.
     :param texture_size: side of the square skybox image; the suite uses 800.
+    :param video_alpha: the suite's ``video_alpha``: each frame is ``alpha * video + (1 - alpha) * sky``, where sky is
+        the first face of the task's own skybox (the suite's formula, truncated to uint8).
     """
 
     name = "background"
@@ -46,8 +49,13 @@ class BackgroundDistraction(Distraction):
         dynamic: bool,
         ground_plane_alpha: float,
         texture_size: int = SUITE_TEXTURE_SIZE,
+        video_alpha: float = 1.0,
     ) -> None:
         super().__init__()
+        if not 0.0 <= video_alpha <= 1.0:
+            raise ValueError(f"video_alpha must be in [0, 1], got {video_alpha!r}.")
+        self.video_alpha = float(video_alpha)
+        self._dimmed_sky: np.ndarray | None = None  # (1 - alpha) * the original sky, once known
         if not video_names:
             raise ValueError("The background distraction needs at least one video.")
         if not 1 <= texture_size <= SUITE_TEXTURE_SIZE:
@@ -68,6 +76,10 @@ class BackgroundDistraction(Distraction):
 
     def reset(self, physics: Any) -> None:
         _check_skybox(physics)
+        if self.video_alpha < 1.0 and self._dimmed_sky is None:
+            # Read before the first upload overwrites it (the suite reads the texture at every reset, so from its
+            # second episode on it blends with the previous video frame; here it is always the task's sky).
+            self._dimmed_sky = (1.0 - self.video_alpha) * _original_sky(physics, self.texture_size)
         if "grid" in _material_names(physics):
             physics.named.model.mat_rgba["grid", 3] = self.ground_plane_alpha
         self.video = self.video_names[self.random.randint(len(self.video_names))]
@@ -111,7 +123,10 @@ class BackgroundDistraction(Distraction):
         model.tex_width[0] = size
         model.tex_height[0] = size  # height == width: MuJoCo puts this one image on all six faces
         adr = model.tex_adr[0]
-        model.tex_data[adr : adr + size * size * 3] = self._frames[self.frame_index].reshape(-1)
+        image = self._frames[self.frame_index]
+        if self._dimmed_sky is not None:
+            image = (self._dimmed_sky + self.video_alpha * image).astype(np.uint8)
+        model.tex_data[adr : adr + size * size * 3] = image.reshape(-1)
         contexts = physics.contexts  # creates the render contexts on first use
         with contexts.gl.make_current() as ctx:
             ctx.call(mujoco.mjr_uploadTexture, model.ptr, contexts.mujoco.ptr, 0)
@@ -119,6 +134,14 @@ class BackgroundDistraction(Distraction):
 
     def state(self) -> dict[str, Any]:
         return {"background_video": self.video, "background_frame": int(self.video_frame)}
+
+
+def _original_sky(physics: Any, size: int) -> np.ndarray:
+    """The first face of the skybox as the model built it, resized to ``size`` × ``size`` (float32 RGB)."""
+    model = physics.model
+    width, adr = int(model.tex_width[0]), int(model.tex_adr[0])
+    face = model.tex_data[adr : adr + width * width * 3].reshape(width, width, 3)
+    return cv2.resize(face, (size, size), interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
 def _material_names(physics: Any) -> list[str]:

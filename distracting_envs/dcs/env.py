@@ -1,203 +1,46 @@
-"""``DistractingControlEnv``: a Gymnasium env over dm_control with the suite's distractions, and a dm_env twin.
+"""``DistractingControlEnv``: a Gymnasium env over dm_control with the suite's distractions.
 
 The distractions are the dm_env wrappers of :mod:`background`, :mod:`camera` and :mod:`color`, composed in the suite's
 order (inner to outer: background, camera, color). The Gymnasium env steps that same wrapped dm_env environment
 ``action_repeat`` times per agent step (so the distractions advance once per physics control step, as in the suite),
-uploads the skybox once and renders once per agent step.
+uploads the skybox once and renders once per agent step. Its dm_env twin, :func:`make_dm_env`, is in :mod:`compose`.
 """
 
 from __future__ import annotations
 
 import inspect
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import cv2
-import dm_env
 import gymnasium as gym
 import numpy as np
-from dm_control import suite
 from dm_control.mujoco import engine as mujoco_engine
 
 from distracting_envs.actions import check_action
-from distracting_envs.dcs import difficulty as difficulty_table
-from distracting_envs.dcs.background import SUITE_TEXTURE_SIZE, BackgroundDistraction
-from distracting_envs.dcs.background_sources import ProceduralVideoSource, VideoSource, default_video_source
-from distracting_envs.dcs.camera import CameraDistraction
-from distracting_envs.dcs.color import ColorDistraction
-from distracting_envs.dcs.tasks import (
-    EPISODE_PHYSICS_STEPS,
-    TASKS,
-    UNLIMITED_QUADRANT_DOMAINS,
-    default_action_repeat,
-    ground_plane_alpha,
+from distracting_envs.dcs.background import SUITE_TEXTURE_SIZE
+from distracting_envs.dcs.compose import (  # noqa: F401  (make_dm_env and build_distraction_wrappers: public here)
+    DISTRACTION_TYPES,
+    build_distraction_wrappers,
+    check_distractions,
+    iter_distractions,
+    make_dm_env,
 )
-from distracting_envs.dcs.videos import canonical_split, select_videos
-from distracting_envs.dcs.wrapper import DistractionWrapper
+from distracting_envs.dcs.options import load_suite
+from distracting_envs.dcs.tasks import EPISODE_PHYSICS_STEPS, default_action_repeat, default_camera_id
+from distracting_envs.dcs.videos import canonical_split
 from distracting_envs.human import check_render_mode, make_with_human_rendering
 
-DISTRACTION_TYPES = ("background", "camera", "color")
 RENDER_QUALITIES = ("default", "fast")
 #: dm_control's default render size (rows, columns), which the suite and CoRe render at.
 DEFAULT_RENDER_SIZE = (240, 320)
+#: The frame's key with ``pixels_only=False`` (dm_control's pixel wrapper's default).
+PIXELS_KEY = "pixels"
 
 
-def _check_distractions(distractions: Sequence[str], difficulty: str | None) -> tuple[str, ...]:
-    if isinstance(distractions, str):
-        distractions = (distractions,)
-    unknown = [d for d in distractions if d not in DISTRACTION_TYPES]
-    if unknown:
-        raise ValueError(f"Unknown distraction(s) {unknown}; expected any of {', '.join(DISTRACTION_TYPES)}.")
-    if distractions and difficulty is None:
-        raise ValueError("A difficulty ('easy', 'medium' or 'hard') is needed when distractions are enabled.")
-    # Keep the suite's wrapper order whatever order the caller used.
-    return tuple(d for d in DISTRACTION_TYPES if d in distractions)
-
-
-def _load_suite(domain: str, task: str, time_limit: bool = True) -> dm_env.Environment:
-    if (domain, task) not in suite.ALL_TASKS:
-        known = ", ".join(f"{d}-{t}" for d, t in suite.ALL_TASKS)
-        raise ValueError(f"Unknown dm_control task {domain}-{task}; available: {known}.")
-    if time_limit:
-        return suite.load(domain, task)
-    # No dm_control time limit: the Gymnasium env counts the episode length itself.
-    return suite.load(domain, task, task_kwargs={"time_limit": float("inf")})
-
-
-def _background_videos(
-    source: VideoSource, split: str, background_videos: Sequence[str] | int | None, difficulty: str
-) -> list[str]:
-    names = source.names(split)
-    if background_videos is None:
-        return select_videos(names, difficulty_table.num_videos(difficulty))
-    if isinstance(background_videos, int) and not isinstance(background_videos, bool):
-        return select_videos(names, background_videos)
-    if isinstance(background_videos, str) or not isinstance(background_videos, Sequence) or not background_videos:
-        raise ValueError(
-            f"background_videos must be None, a count, or a non-empty list of video names; got {background_videos!r}."
-        )
-    videos = list(background_videos)
-    if isinstance(source, ProceduralVideoSource):
-        valid = set(source.names("train")) | set(source.names("validation"))
-        unknown = [v for v in videos if v not in valid]
-        if unknown:
-            raise ValueError(
-                f"background_videos {unknown} are not built-in procedural videos (e.g. 'procedural-train-00'); "
-                "to use DAVIS videos by name, set background_dataset_path or $DCS_DAVIS_PATH."
-            )
-    return videos
-
-
-def build_distraction_wrappers(
-    env: dm_env.Environment,
-    domain: str,
-    distractions: Sequence[str],
-    difficulty: str | None,
-    dynamic: bool,
-    camera_id: int = 0,
-    split: str = "train",
-    background_dataset_path: str | os.PathLike | None = None,
-    background_videos: Sequence[str] | int | None = None,
-    background_texture_size: int = SUITE_TEXTURE_SIZE,
-) -> dm_env.Environment:
-    """Wrap a dm_control environment in the requested distraction wrappers, in the suite's order.
-
-    :param env: a dm_control ``Environment``.
-    :param domain: its domain (ground-plane alpha and camera quadrant depend on it).
-    :param distractions: any of ``"background"``, ``"camera"``, ``"color"``.
-    :param difficulty: ``"easy"``, ``"medium"`` or ``"hard"``.
-    :param dynamic: distractions change every control step (True) or once per episode (False).
-    :param camera_id: the rendered camera, moved by the camera distraction.
-    :param split: ``"train"`` or ``"validation"`` video list.
-    :param background_dataset_path: DAVIS ``JPEGImages/480p`` folder (default ``$DCS_DAVIS_PATH``, else built-in).
-    :param background_videos: explicit video names, or how many of the split's first videos (default: difficulty's).
-    :param background_texture_size: side of the skybox image (the suite: 800).
-    :return: the outermost wrapper.
-    """
-    distractions = _check_distractions(distractions, difficulty)
-    split = canonical_split(split)
-    if "background" in distractions:
-        if isinstance(background_videos, (list, tuple)):
-            required = list(background_videos)
-        else:
-            from distracting_envs.dcs.videos import DAVIS_SPLITS
-
-            required = select_videos(
-                DAVIS_SPLITS[split],
-                background_videos if background_videos is not None else difficulty_table.num_videos(difficulty),
-            )
-        source = default_video_source(background_dataset_path, required)
-        videos = _background_videos(source, split, background_videos, difficulty)
-        env = DistractionWrapper(
-            env,
-            BackgroundDistraction(source, videos, dynamic, ground_plane_alpha(domain), background_texture_size),
-        )
-    if "camera" in distractions:
-        settings = difficulty_table.camera_settings(difficulty, dynamic)
-        env = DistractionWrapper(
-            env, CameraDistraction(settings, camera_id, limit_to_upper_quadrant=domain not in UNLIMITED_QUADRANT_DOMAINS)
-        )
-    if "color" in distractions:
-        env = DistractionWrapper(env, ColorDistraction(difficulty_table.color_settings(difficulty, dynamic)))
-    return env
-
-
-def iter_distractions(env: dm_env.Environment) -> list[Any]:
-    """The distractions of a wrapper stack, outermost first."""
-    found = []
-    while isinstance(env, DistractionWrapper):
-        found.append(env.distraction)
-        env = env._env
-    return found
-
-
-def make_dm_env(
-    domain: str,
-    task: str,
-    distractions: Sequence[str] = DISTRACTION_TYPES,
-    difficulty: str | None = "medium",
-    dynamic: bool = False,
-    *,
-    pixels: bool = True,
-    height: int = 84,
-    width: int = 84,
-    camera_id: int | None = None,
-    seed: int | None = None,
-    **distraction_kwargs: Any,
-) -> dm_env.Environment:
-    """A dm_env environment of any dm_control suite task with the suite's distractions, for dm_env-based code.
-
-    Rendering happens at every control step (dm_control's pixel wrapper), as in the original suite; use the
-    Gymnasium :class:`DistractingControlEnv` for the faster path with action repeat.
-
-    :param domain: dm_control domain, e.g. ``"cheetah"``.
-    :param task: dm_control task, e.g. ``"run"``.
-    :param distractions: any of ``"background"``, ``"camera"``, ``"color"``.
-    :param difficulty: ``"easy"``, ``"medium"`` or ``"hard"``.
-    :param dynamic: distractions change every control step.
-    :param pixels: add dm_control's pixel wrapper (observation ``"pixels"`` only).
-    :param height: rendered height.
-    :param width: rendered width.
-    :param camera_id: rendered camera (default: the suite's, 0).
-    :param seed: seeds the task and every distraction.
-    :param distraction_kwargs: ``split``, ``background_dataset_path``, ``background_videos``,
-        ``background_texture_size`` (see :func:`build_distraction_wrappers`).
-    """
-    from dm_control.suite.wrappers import pixels as pixel_wrapper
-
-    camera_id = TASKS[f"{domain}-{task}"].camera_id if camera_id is None and f"{domain}-{task}" in TASKS else camera_id or 0
-    base = _load_suite(domain, task)
-    rng = np.random.default_rng(seed)
-    base.task.random.seed(int(rng.integers(2**31 - 1)))
-    env = build_distraction_wrappers(base, domain, distractions, difficulty, dynamic, camera_id, **distraction_kwargs)
-    for distraction in iter_distractions(env):
-        distraction.random = np.random.RandomState(int(rng.integers(2**31 - 1)))
-    if pixels:
-        env = pixel_wrapper.Wrapper(
-            env, pixels_only=True, render_kwargs={"height": height, "width": width, "camera_id": camera_id}
-        )
-    return env
+def _state_space(spec: Any) -> gym.spaces.Box:
+    return gym.spaces.Box(-np.inf, np.inf, spec.shape, dtype=spec.dtype)
 
 
 class DistractingControlEnv(gym.Env):
@@ -212,8 +55,11 @@ class DistractingControlEnv(gym.Env):
     :param domain: dm_control domain.
     :param task: dm_control task.
     :param distractions: any of ``"background"``, ``"camera"``, ``"color"``; empty for the clean task.
-    :param difficulty: ``"easy"``, ``"medium"`` or ``"hard"`` (needed with distractions).
+    :param difficulty: ``"easy"``, ``"medium"`` or ``"hard"`` (needed with distractions, unless their ``*_kwargs``
+        give every setting).
     :param dynamic: distractions change every control step (True) or are drawn once per episode (False).
+    :param pixels_only: observe the frame alone (a Box); ``False``: a Dict of ``"pixels"`` and the task's state
+        observations (dm_control's keys, e.g. ``"position"``, ``"velocity"``), as the suite's ``pixels_only=False``.
     :param height: observation height.
     :param width: observation width.
     :param render_height: rendered height before resizing (default: 240, or ``height`` in fast mode).
@@ -224,18 +70,31 @@ class DistractingControlEnv(gym.Env):
         several times faster on a software renderer, different pixels). Opt-in.
     :param action_repeat: physics control steps per agent step (default: the paper's value for the task, else 1).
     :param episode_length: physics control steps per episode (the suite: 1000).
-    :param camera_id: rendered camera (default: the task table's, 0).
+    :param camera_id: rendered camera (default: the suite's, 2 for quadruped, else 0).
     :param split: background video list, ``"train"`` or ``"validation"``.
     :param background_dataset_path: DAVIS ``JPEGImages/480p`` folder (default ``$DCS_DAVIS_PATH``; if neither is set,
         the built-in procedural videos are used and a warning says so).
-    :param background_videos: explicit video names, or a count of the split's first videos (default: the
-        difficulty's count: easy 4, medium 8, hard all).
+    :param background_videos: a count of the split's first videos, or an explicit list of names, of which a
+        difficulty keeps its first N as in the suite (default: the difficulty's count: easy 4, medium 8, hard all).
     :param background_texture_size: side of the skybox image uploaded per frame; the suite uploads 800×800, which costs
         ~25 ms per upload on a software renderer. ``"auto"`` (default) picks :func:`auto_texture_size`: 384 when a
         large render is downsampled to the observation (the default 240×320 → 100×100 pipeline; measured mean
         absolute difference to the 800 upload 0.4 intensity levels on the observation, 0.8 on the render), and
         800 otherwise, where a smaller texture changes the mipmapped sky by more than one level; the fast mode
         uses a texture about the observation's size.
+    :param video_alpha: the suite's ``video_alpha``: sky = alpha * video + (1 - alpha) * the task's own sky.
+    :param background_kwargs: the suite's overrides of the background settings: ``dataset_path``,
+        ``dataset_videos`` (``"train"``, ``"val"`` or a list), ``num_videos``, ``video_alpha``,
+        ``ground_plane_alpha``, ``dynamic``.
+    :param camera_kwargs: the suite's overrides of the camera settings (``horizontal_delta``, ``vertical_delta``,
+        ``max_zoom_in_percent``, ``max_zoom_out_percent``, ``roll_delta``, ``max_vel``, ``vel_std``,
+        ``max_roll_vel``, ``roll_std``, ``limit_to_upper_quadrant``).
+    :param color_kwargs: the suite's overrides of the color settings (``max_delta``, ``step_std``).
+    :param task_kwargs: arguments of the dm_control task, e.g. ``{"time_limit": 5}`` (seconds; the episode also
+        ends at ``episode_length``); ``random`` is refused: ``reset(seed=...)`` seeds the task.
+    :param environment_kwargs: arguments of dm_control's ``control.Environment`` (e.g. ``n_sub_steps``,
+        ``flat_observation``).
+    :param visualize_reward: color the agent's materials by the reward, as in dm_control.
     :param render_mode: ``"rgb_array"`` (``render()`` returns the latest full-size frame) or ``None``; ``"human"``
         through ``gym.make`` or :func:`make_dcs_env`.
     """
@@ -250,6 +109,7 @@ class DistractingControlEnv(gym.Env):
         difficulty: str | None = None,
         dynamic: bool = False,
         *,
+        pixels_only: bool = True,
         height: int = 100,
         width: int = 100,
         render_height: int | None = None,
@@ -262,6 +122,13 @@ class DistractingControlEnv(gym.Env):
         background_dataset_path: str | os.PathLike | None = None,
         background_videos: Sequence[str] | int | None = None,
         background_texture_size: int | str = "auto",
+        video_alpha: float = 1.0,
+        background_kwargs: Mapping[str, Any] | None = None,
+        camera_kwargs: Mapping[str, Any] | None = None,
+        color_kwargs: Mapping[str, Any] | None = None,
+        task_kwargs: Mapping[str, Any] | None = None,
+        environment_kwargs: Mapping[str, Any] | None = None,
+        visualize_reward: bool = False,
         render_mode: str | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata["render_modes"])
@@ -275,7 +142,11 @@ class DistractingControlEnv(gym.Env):
         if not isinstance(action_repeat, int) or action_repeat < 1:
             raise ValueError(f"action_repeat must be a positive int, got {action_repeat!r}.")
         self.domain, self.task_name = domain, task
-        self.distractions = _check_distractions(distractions, difficulty)
+        overrides = {"background": background_kwargs, "camera": camera_kwargs, "color": color_kwargs}
+        self.distractions = check_distractions(distractions, difficulty, overrides)
+        if task_kwargs and "random" in task_kwargs:
+            raise ValueError("task_kwargs['random'] is not used: reset(seed=...) seeds the task and every distraction.")
+        self.pixels_only = bool(pixels_only)
         self.difficulty, self.dynamic, self.split = difficulty, bool(dynamic), canonical_split(split)
         self.height, self.width = height, width
         if render_quality == "fast":
@@ -288,8 +159,7 @@ class DistractingControlEnv(gym.Env):
         self.render_quality = render_quality
         self.action_repeat = action_repeat
         self.episode_length = episode_length
-        key = f"{domain}-{task}"
-        self.camera_id = camera_id if camera_id is not None else (TASKS[key].camera_id if key in TASKS else 0)
+        self.camera_id = camera_id if camera_id is not None else default_camera_id(domain, task)
         self.render_mode = render_mode
 
         if background_texture_size == "auto":
@@ -297,7 +167,11 @@ class DistractingControlEnv(gym.Env):
                 (self.render_height, self.render_width), (height, width), render_quality
             )
         self.background_texture_size = background_texture_size
-        self._base = _load_suite(domain, task, time_limit=False)
+        # No dm_control time limit unless asked for: the env counts the episode length itself.
+        self._base = load_suite(
+            domain, task, task_kwargs={"time_limit": float("inf"), **(task_kwargs or {})},
+            environment_kwargs=environment_kwargs, visualize_reward=visualize_reward,
+        )  # fmt: skip
         self.physics = self._base.physics
         self._configure_rendering()
         self._dm_env = build_distraction_wrappers(
@@ -311,6 +185,8 @@ class DistractingControlEnv(gym.Env):
             background_dataset_path=background_dataset_path,
             background_videos=background_videos,
             background_texture_size=background_texture_size,
+            video_alpha=video_alpha,
+            **{f"{kind}_kwargs": value for kind, value in overrides.items()},
         )
         self._distractions = {d.name: d for d in iter_distractions(self._dm_env)}
         background = self._distractions.get("background")
@@ -321,7 +197,11 @@ class DistractingControlEnv(gym.Env):
         self.action_space = gym.spaces.Box(
             low=spec.minimum.astype(np.float32), high=spec.maximum.astype(np.float32), dtype=np.float32
         )
-        self.observation_space = gym.spaces.Box(0, 255, (height, width, 3), dtype=np.uint8)
+        pixels_space = gym.spaces.Box(0, 255, (height, width, 3), dtype=np.uint8)
+        self._state_specs = self._base.observation_spec()
+        self.observation_space = pixels_space if self.pixels_only else gym.spaces.Dict(
+            {**{key: _state_space(spec) for key, spec in self._state_specs.items()}, PIXELS_KEY: pixels_space}
+        )
         self.metadata = {
             **self.metadata,
             "render_fps": round(1.0 / (self._base.control_timestep() * action_repeat), 6),
@@ -345,7 +225,7 @@ class DistractingControlEnv(gym.Env):
 
     # -- Gymnasium API --------------------------------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         super().reset(seed=seed)
         # One seed per random stream, all drawn from the env's generator: the same reset seed fixes physics, task and
         # every distraction; later unseeded resets continue the same generator, so episodes differ but reproduce.
@@ -354,11 +234,11 @@ class DistractingControlEnv(gym.Env):
         for kind, kind_seed in zip(DISTRACTION_TYPES, distraction_seeds):
             if kind in self._distractions:
                 self._distractions[kind].random = np.random.RandomState(int(kind_seed))
-        self._dm_env.reset()
+        time_step = self._dm_env.reset()
         self._physics_steps = 0
-        return self._observe(), self._info()
+        return self._observation(time_step), self._info()
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict]:
+    def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict]:
         action = check_action(action, self.action_space)
         reward = 0.0
         time_step = None
@@ -370,13 +250,13 @@ class DistractingControlEnv(gym.Env):
                 break
         terminated = bool(time_step.last() and time_step.discount == 0.0)
         truncated = not terminated and (time_step.last() or self._physics_steps >= self.episode_length)
-        return self._observe(), reward, terminated, bool(truncated), self._info()
+        return self._observation(time_step), reward, terminated, bool(truncated), self._info()
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         if self._frame is None:
-            self._observe()
+            self._render()
         return self._frame.copy()
 
     def close(self) -> None:
@@ -390,7 +270,15 @@ class DistractingControlEnv(gym.Env):
 
     # -- internals ------------------------------------------------------------------------------------------------
 
-    def _observe(self) -> np.ndarray:
+    def _observation(self, time_step: Any) -> np.ndarray | dict[str, np.ndarray]:
+        pixels = self._render()
+        if self.pixels_only:
+            return pixels
+        # dm_control's pixel wrapper's layout: the state observations, then the frame.
+        state = {key: np.array(time_step.observation[key], dtype=spec.dtype) for key, spec in self._state_specs.items()}
+        return {**state, PIXELS_KEY: pixels}
+
+    def _render(self) -> np.ndarray:
         background = self._distractions.get("background")
         if background is not None:
             background.sync(self.physics)
@@ -428,16 +316,16 @@ def auto_texture_size(render_size: tuple[int, int], observation_size: tuple[int,
     return DOWNSAMPLED_TEXTURE_SIZE if downsampled else SUITE_TEXTURE_SIZE
 
 
-def make_dcs_env(domain: str, task: str, **kwargs: Any) -> gym.Env:
+def make_dcs_env(domain: str, task: str, *args: Any, **kwargs: Any) -> gym.Env:
     """The Gymnasium env for any dm_control suite task, e.g. ``make_dcs_env("hopper", "hop", distractions=...)``.
 
     The entry point of every ``DCS/...`` ID. The background distraction needs the model's texture 0 to be the skybox
     (true of the standard suite domains built on ``common/skybox.xml``, but not of fish, whose texture 0 is its
-    grid); the camera distraction needs a fixed or trackcom camera. Keyword arguments are those of
+    grid); the camera distraction needs a fixed or trackcom camera. Other arguments are those of
     :class:`DistractingControlEnv`; ``render_mode="human"`` returns it inside Gymnasium's ``HumanRendering`` window
     (needs pygame and a display, see :mod:`distracting_envs.human`).
     """
-    return make_with_human_rendering(DistractingControlEnv, domain, task, **kwargs)
+    return make_with_human_rendering(DistractingControlEnv, domain, task, *args, **kwargs)
 
 
 # Checks of env kwargs (e.g. in configs) read the entry point's signature: show them the class's options.

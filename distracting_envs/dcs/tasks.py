@@ -12,7 +12,7 @@ class DCSTask:
     :param domain: dm_control suite domain name.
     :param task: dm_control task name.
     :param action_repeat: physics control steps per agent step (CoRe paper, appendix A).
-    :param camera_id: camera rendered for observations (DCS renders camera 0; quadruped would use 2).
+    :param camera_id: camera rendered for observations (DCS renders camera 0; quadruped 2, see ``DOMAIN_CAMERA_IDS``).
     :param ground_plane_alpha: alpha of the ``grid`` material set by the background distraction
         (DCS: reacher 0, walker and cheetah opaque, every other domain 0.3).
     """
@@ -49,6 +49,9 @@ DEFAULT_GROUND_PLANE_ALPHA = 0.3
 #: Domains whose camera may move below the horizon (DCS ``limit_to_upper_quadrant`` is False only for reacher).
 UNLIMITED_QUADRANT_DOMAINS = frozenset({"reacher"})
 
+#: Rendered camera per domain where the suite does not render camera 0 (its ``load``: quadruped renders camera 2).
+DOMAIN_CAMERA_IDS: dict[str, int] = {"quadruped": 2}
+
 #: Physics control steps in one episode (every DCS task runs 1000 control steps).
 EPISODE_PHYSICS_STEPS = 1000
 
@@ -62,3 +65,9 @@ def default_action_repeat(domain: str, task: str) -> int:
     """The paper's action repeat for a DCS task, or 1 for any other dm_control task."""
     entry = TASKS.get(f"{domain}-{task}")
     return entry.action_repeat if entry else 1
+
+
+def default_camera_id(domain: str, task: str) -> int:
+    """The camera the suite renders for a task: the task table's, else the domain's (quadruped 2), else 0."""
+    entry = TASKS.get(f"{domain}-{task}")
+    return entry.camera_id if entry else DOMAIN_CAMERA_IDS.get(domain, 0)
