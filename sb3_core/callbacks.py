@@ -1,9 +1,10 @@
-"""Callbacks ``sb3_core.train`` adds to every run: CSV logs, a timing breakdown and resumable checkpoints.
+"""Callbacks ``sb3_core.train`` adds to every run: CSV logs, a timing breakdown, resumable checkpoints and (``-P``) a
+progress display that counts updates too.
 
 They are plain SB3 callbacks, usable without rl_zoo3::
 
     model.learn(n, callback=[CSVLoggerCallback("run/progress.csv"), TimingCallback(),
-                             ResumableCheckpointCallback(10_000, "run")])
+                             ResumableCheckpointCallback(10_000, "run"), TrainingProgressCallback()])
 """
 
 from __future__ import annotations
@@ -12,13 +13,16 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.logger import CSVOutputFormat
 
 from sb3_core.zoo_checkpoint import prune_checkpoints, save_checkpoint
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 
 class CSVLoggerCallback(BaseCallback):
@@ -247,3 +251,153 @@ def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike
     if eval_callback.evaluations_results:
         eval_callback.best_mean_reward = float(max(np.mean(r) for r in eval_callback.evaluations_results))
     return int(keep.sum())
+
+
+def estimate_remaining(
+    steps_left: int, seconds_per_step: float, updates_left: int, seconds_per_update: float | None
+) -> float | None:
+    """Seconds left in a run that collects ``steps_left`` agent steps and runs ``updates_left`` updates.
+
+    :param steps_left: agent steps still to collect.
+    :param seconds_per_step: measured wall time per agent step, updates excluded (env, acting, callbacks).
+    :param updates_left: gradient updates still to run.
+    :param seconds_per_update: measured wall time per update; ``None`` before the first one was timed.
+    :return: the estimate, or ``None`` while updates are expected but none has been timed.
+    """
+    if updates_left > 0 and seconds_per_update is None:
+        return None
+    return steps_left * seconds_per_step + updates_left * (seconds_per_update or 0.0)
+
+
+def expected_updates(model: Any, total_timesteps: int) -> int | None:
+    """The gradient updates a run up to ``total_timesteps`` agent steps will have made, or ``None`` if unknown.
+
+    Exact up to one episode for ``gradient_steps=-1`` (CoReSAC takes ``update_ratio`` updates per collected agent
+    step once ``learning_starts`` is passed; SB3's algorithms one per step); ``gradient_steps`` per ``train_freq``
+    steps otherwise.
+    """
+    start = max(int(model.learning_starts), 0)
+    steps = max(total_timesteps - start, 0)
+    if model.gradient_steps < 0:
+        return round(steps * float(getattr(model, "update_ratio", 1.0)))
+    freq = model.train_freq
+    if getattr(freq.unit, "value", freq.unit) != "step":
+        return None  # per episode: depends on episode lengths
+    return steps // max(int(freq.frequency), 1) * int(model.gradient_steps)
+
+
+class TrainingProgressCallback(BaseCallback):
+    """A progress display of agent steps and, for models that report updates (CoReSAC), of updates as well.
+
+    SB3's progress bar counts agent steps only, so with one episode collected per phase it freezes while the
+    phase's updates run (tens of seconds each on a CPU) and its time estimate leaves them out. This display
+    advances on every update (through CoReSAC's ``update_listener``), and its estimate adds both remaining parts,
+    each at its own measured rate: ``steps left x s/step (updates excluded) + updates left x s/update``.
+
+    :param console: where to draw (default: rich's console on stdout).
+    """
+
+    def __init__(self, console: Console | None = None, verbose: int = 0):
+        super().__init__(verbose)
+        self.console = console
+        self.updates_done = 0
+        self.updates_total: int | None = None
+        self.update_seconds = 0.0
+        self._progress: Any = None
+        self._steps_task: Any = None
+        self._updates_task: Any = None
+        self._steps_at_start = 0
+        self._total_steps = 0
+        self._start = 0.0
+        self._phase_start: float | None = None
+        self._listening = False
+
+    # ---------------------------------------------------------------------------------------------- hooks
+    def _on_training_start(self) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self._start = time.perf_counter()
+        self._steps_at_start = self.model.num_timesteps
+        # learn() has turned total_timesteps into the absolute target (it includes the steps of a resumed run).
+        self._total_steps = int(self.locals["total_timesteps"])
+        self._listening = hasattr(self.model, "update_listener")
+        updates_before = int(getattr(self.model, "_n_updates", 0))
+        expected = expected_updates(self.model, self._total_steps) if self._listening else None
+        self.updates_total = None if expected is None else max(expected - updates_before, 0)
+        self._progress = Progress(
+            TextColumn("{task.description:>12}"),
+            BarColumn(bar_width=30),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.fields[info]}"),
+            console=self.console,
+        )
+        self._steps_task = self._progress.add_task(
+            "agent steps", total=self._total_steps - self._steps_at_start, info=""
+        )
+        if self._listening:
+            self._updates_task = self._progress.add_task("updates", total=self.updates_total, info="")
+            self.model.update_listener = self._on_update  # type: ignore[attr-defined]
+        self._progress.start()
+
+    def _on_step(self) -> bool:
+        self._progress.update(self._steps_task, completed=self.model.num_timesteps - self._steps_at_start)
+        self._refresh_estimate()
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self._phase_start = time.perf_counter()  # train() runs between the end of a rollout and the next start
+
+    def _on_rollout_start(self) -> None:
+        if self._phase_start is not None:
+            self.update_seconds += time.perf_counter() - self._phase_start
+            self._phase_start = None
+
+    def _on_update(self, done: int, total: int) -> None:
+        del total  # the phase's own count; the display shows the run's
+        self.updates_done += 1
+        if self._updates_task is not None:
+            self._progress.update(self._updates_task, completed=self.updates_done)
+        self._refresh_estimate(in_phase=True)
+
+    def _on_training_end(self) -> None:
+        if self._listening and getattr(self.model, "update_listener", None) == self._on_update:
+            self.model.update_listener = None  # type: ignore[attr-defined]
+        if self._progress is not None:
+            self._on_rollout_start()
+            self._refresh_estimate()
+            self._progress.stop()
+            self._progress = None
+        self._listening = False
+
+    # ---------------------------------------------------------------------------------------------- helpers
+    def seconds_left(self, in_phase: bool = False) -> float | None:
+        """The current estimate of the seconds left (see :func:`estimate_remaining`)."""
+        now = time.perf_counter()
+        updating = self.update_seconds
+        if in_phase and self._phase_start is not None:
+            updating += now - self._phase_start
+        steps_done = self.model.num_timesteps - self._steps_at_start
+        if steps_done <= 0:
+            return None
+        per_step = max(now - self._start - updating, 0.0) / steps_done
+        per_update = updating / self.updates_done if self.updates_done else None
+        updates_left = max((self.updates_total or 0) - self.updates_done, 0)
+        return estimate_remaining(self._total_steps - self.model.num_timesteps, per_step, updates_left, per_update)
+
+    def _refresh_estimate(self, in_phase: bool = False) -> None:
+        left = self.seconds_left(in_phase)
+        text = "ETA -" if left is None else f"ETA {_clock(left)}"
+        if self._listening:
+            text += " (steps + updates)"
+        self._progress.update(self._steps_task, info=text)
+        if self._updates_task is not None and self.updates_done:
+            seconds = self.update_seconds
+            if in_phase and self._phase_start is not None:
+                seconds += time.perf_counter() - self._phase_start
+            self._progress.update(self._updates_task, info=f"{seconds / self.updates_done:.2f} s/update")
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"

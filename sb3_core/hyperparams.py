@@ -178,36 +178,50 @@ def algorithm_class(algo: str) -> type:
     raise ConfigError(f"unknown algorithm {algo!r}; expected one of {', '.join(ALGORITHMS)}")
 
 
-def check_hyperparams(hyperparams: dict[str, Any], algo_class: type, where: str) -> None:
+def check_hyperparams(
+    hyperparams: dict[str, Any],
+    algo_class: type,
+    where: str,
+    cli_keys: collections.abc.Collection[str] = (),
+    cli_where: str = "from -params",
+) -> None:
     """Check every key of an entry and the type of every value against the algorithm's constructor.
 
     :param hyperparams: an entry (rl_zoo3 format).
     :param algo_class: the algorithm class, e.g. ``CoReSAC``.
     :param where: what to name in the error ("ID in file").
+    :param cli_keys: keys whose value came from the command line (``-params``): their errors name ``cli_where``.
+    :param cli_where: what to name in the error for those keys.
     :raises ConfigError: naming the first wrong key or value.
     """
     params = _init_parameters(algo_class)
     accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     valid = {name for name in params if name not in _MANAGED_ARGS} | ZOO_KEYS | RUN_KEYS
+
+    def source(key: str) -> str:
+        return cli_where if key in cli_keys else where
+
     for key, value in hyperparams.items():
         if key in _MANAGED_ARGS:
-            raise ConfigError(f"hyperparameter {key!r} ({where}) is set by the command line, not the config")
+            raise ConfigError(f"hyperparameter {key!r} ({source(key)}) is set by the command line, not the config")
         if key not in valid:
             if accepts_any:
                 continue
             close = difflib.get_close_matches(key, sorted(valid), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(f"unknown hyperparameter {key!r} for {algo_class.__name__} ({where}){hint}")
+            raise ConfigError(f"unknown hyperparameter {key!r} for {algo_class.__name__} ({source(key)}){hint}")
         if key in params:
-            _check_value(key, value, params[key].annotation, where)
+            _check_value(key, value, params[key].annotation, source(key))
     for key in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "save_freq", "frame_stack"):
         if key in hyperparams and not _is_int(hyperparams[key]):
-            raise ConfigError(f"hyperparameter {key!r} ({where}) must be an integer, got {hyperparams[key]!r}")
+            raise ConfigError(
+                f"hyperparameter {key!r} ({source(key)}) must be an integer, got {hyperparams[key]!r}"
+            )
     for key in ("env_kwargs", "eval_env_kwargs"):
         if key in hyperparams and not isinstance(hyperparams[key], (dict, type(None))):
-            raise ConfigError(f"hyperparameter {key!r} ({where}) must be a mapping, got {hyperparams[key]!r}")
+            raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be a mapping, got {hyperparams[key]!r}")
     if isinstance(hyperparams.get("policy_kwargs"), dict) and isinstance(hyperparams.get("policy"), str):
-        _check_policy_kwargs(hyperparams["policy_kwargs"], algo_class, hyperparams["policy"], where)
+        _check_policy_kwargs(hyperparams["policy_kwargs"], algo_class, hyperparams["policy"], source("policy_kwargs"))
 
 
 def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None, where: str) -> None:
@@ -246,13 +260,30 @@ def _init_parameters(cls: type) -> dict[str, inspect.Parameter]:
     signature = inspect.signature(cls.__init__)
     try:
         hints = typing.get_type_hints(cls.__init__)
-    except Exception:  # unresolvable forward references: fall back to the raw annotations
-        hints = {}
+    except Exception:
+        # One unresolvable name (e.g. a type imported only for checkers) fails get_type_hints for the whole
+        # signature, which would leave every annotation a string and skip every check: resolve them one by one.
+        hints = _annotations_one_by_one(cls.__init__)
     return {
         name: p.replace(annotation=hints.get(name, p.annotation))
         for name, p in signature.parameters.items()
         if name != "self"
     }
+
+
+def _annotations_one_by_one(function: Any) -> dict[str, Any]:
+    """The annotations of ``function`` that resolve in its module; the others are left out (unchecked)."""
+    namespace = dict(getattr(function, "__globals__", {}))
+    hints = {}
+    for name, annotation in getattr(function, "__annotations__", {}).items():
+        if not isinstance(annotation, str):
+            hints[name] = annotation
+            continue
+        try:
+            hints[name] = eval(annotation, namespace)  # the annotation text of our own signature, as typing does
+        except Exception:
+            continue
+    return hints
 
 
 def _check_policy_kwargs(policy_kwargs: dict[str, Any], algo_class: type, policy: str, where: str) -> None:

@@ -10,51 +10,108 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 
 * ``-conf`` defaults to the packaged ``zoo_configs/{algo}.yml``; ``-conf coresac-cpu`` names a packaged file;
 * ``distracting_envs`` is imported, so ``DCS/*`` and ``Robosuite/*`` IDs are registered;
-* ``-i`` also takes a run folder (its newest checkpoint);
+* ``-i`` also takes a run folder (its newest checkpoint, or its final model when it has none); without ``-conf``
+  the resumed run's own ``config.yml`` is the config, so a run made with ``-conf coresac-cpu`` resumes as it was;
+* ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
+* a start that fails or is interrupted before its first episode leaves no empty run folder behind;
 * the protocol of :mod:`sb3_core.zoo_experiment` (validation-split evaluation, CSV and timing logs, resumable
-  checkpoints, checks that fail with one line).
+  checkpoints, also on Ctrl-C, checks that fail with one line).
 """
 
 from __future__ import annotations
 
+import os
+import shutil
 import sys
+from pathlib import Path
 
 from sb3_core import zoo
 from sb3_core.hyperparams import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo_checkpoint import latest_checkpoint
+from sb3_core.zoo_runs import env_name, is_empty_run
 
 PROG = "sb3_core.train"
 
 
-def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str]]:
-    """Check the algorithm and env ID, fill in the default ``-conf`` and resolve ``-i RUN_FOLDER``.
+def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None]:
+    """Check the algorithm, env ID and ``-params``, fill in the default ``-conf`` and resolve ``-i RUN_FOLDER``.
 
     :param argv: the command line without the program name.
-    :return: the command line for rl_zoo3, and the protocol flags given explicitly.
+    :return: the command line for rl_zoo3, the protocol flags given explicitly, and the resumed run's
+        ``config.yml`` when it serves as the config (``-i`` without ``-conf``).
     """
-    import os
-
     args = zoo.pre_parse(argv)
     if args.help:
-        return argv, frozenset()
+        return argv, frozenset(), None
     zoo.check_algo(PROG, args.algo)
     zoo.check_env_id(PROG, args.env, args.gym_packages)
-    if args.conf_file is not None or (config_dir() / f"{args.algo}.yml").is_file():
+    check_params(zoo.option_values(argv, ("-params", "--hyperparams")))
+    run_config = None
+    if args.trained_agent:
+        trained_agent, run_config = resolve_trained_agent(args.trained_agent, args.env, args.conf_file is None)
+        argv = zoo.replace_option(argv, ("-i", "--trained-agent"), trained_agent)
+    if run_config is not None:
+        argv = zoo.replace_option(argv, ("-conf", "--conf-file"), run_config)
+    elif args.conf_file is not None or (config_dir() / f"{args.algo}.yml").is_file():
         # Our packaged config by default; any other algorithm keeps rl_zoo3's own default file.
         try:
             conf = resolve_conf_file(args.conf_file, args.algo)
         except ConfigError as e:
             zoo.fail(PROG, str(e))
         argv = zoo.replace_option(argv, ("-conf", "--conf-file"), conf)
-    if args.trained_agent and os.path.isdir(args.trained_agent):
-        checkpoint = latest_checkpoint(args.trained_agent)
-        if checkpoint is None:
-            zoo.fail(PROG, f"no checkpoint (rl_model_*_steps.zip) in {args.trained_agent}")
-        argv = zoo.replace_option(argv, ("-i", "--trained-agent"), str(checkpoint))
-    elif args.trained_agent and not (args.trained_agent.endswith(".zip") and os.path.isfile(args.trained_agent)):
-        zoo.fail(PROG, f"-i {args.trained_agent}: not a model .zip file or a run folder")
     explicit = frozenset(k for k in ("eval_freq", "eval_episodes", "save_freq") if getattr(args, k) is not None)
-    return argv, explicit
+    return argv, explicit, run_config
+
+
+def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config: bool) -> tuple[str, str | None]:
+    """The model zip ``-i`` resumes from, and the run's ``config.yml`` to use as the config.
+
+    :param trained_agent: the ``-i`` value: a run folder, a checkpoint zip or a final model zip.
+    :param env_id: the ``--env`` ID (names the run's parameter folder).
+    :param use_run_config: whether the run's own config should be returned (no ``-conf`` was given).
+    :return: the zip path, and the config path (``None`` when not wanted or the run has none).
+    """
+    if os.path.isdir(trained_agent):
+        run = Path(trained_agent)
+        model = latest_checkpoint(run)
+        final = run / f"{env_name(env_id or '')}.zip"
+        if model is None and final.is_file():
+            # A run stopped before its first checkpoint by an older version: no replay buffer to restore.
+            print(f"{PROG}: no checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}")
+            model = final
+        if model is None:
+            zoo.fail(PROG, f"-i {trained_agent}: no checkpoint (rl_model_*_steps.zip) or final model in this folder")
+    elif trained_agent.endswith(".zip") and os.path.isfile(trained_agent):
+        model, run = Path(trained_agent), Path(trained_agent).parent
+        checkpoint = latest_checkpoint(run)
+        if model.name == f"{env_name(env_id or '')}.zip" and checkpoint is not None:
+            # A stopped run's final model: the checkpoint written with it (Ctrl-C) also holds the replay buffer.
+            if checkpoint.stat().st_mtime >= model.stat().st_mtime:
+                print(f"{PROG}: resuming from {checkpoint}, the checkpoint saved with {model.name}")
+                model = checkpoint
+    else:
+        zoo.fail(PROG, f"-i {trained_agent}: not a model .zip file or a run folder")
+    config = run / env_name(env_id or "") / "config.yml"
+    return str(model), (str(config) if use_run_config and config.is_file() else None)
+
+
+def check_params(items: list[str]) -> None:
+    """One error line for a ``-params key:value`` whose value rl_zoo3 could not read (it ``eval``s each value).
+
+    :param items: the ``key:value`` words after ``-params``.
+    """
+    for item in items:
+        key, sep, value = item.partition(":")
+        if not sep or not key:
+            zoo.fail(PROG, f"-params {item}: expected key:value")
+        try:
+            eval(value, {})  # what rl_zoo3's StoreDict does with it, so the same values pass
+        except Exception as e:
+            zoo.fail(
+                PROG,
+                f"-params {item}: the value {value!r} is not a Python expression ({type(e).__name__}: {e}); "
+                f"numbers, True/False, lists and dict(...) are read as such, text needs quotes: {key}:\"'text'\"",
+            )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -65,15 +122,32 @@ def main(argv: list[str] | None = None) -> None:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     zoo.register_algorithms()
-    argv, CoreExperimentManager.explicit_cli = prepare_argv(argv)
+    argv, CoreExperimentManager.explicit_cli, CoreExperimentManager.run_config = prepare_argv(argv)
+    CoreExperimentManager.last_save_path = None
     rl_zoo3.train.ExperimentManager = CoreExperimentManager  # type: ignore[misc]
     saved_argv, sys.argv = sys.argv, [PROG, *argv]
     try:
         rl_zoo3.train.train()
     except ConfigError as e:
+        _remove_if_empty(CoreExperimentManager.last_save_path)
         zoo.fail(PROG, str(e))
+    except KeyboardInterrupt:
+        # Ctrl-C before training started (while envs or the model were built): nothing to resume.
+        _remove_if_empty(CoreExperimentManager.last_save_path)
+        print(f"{PROG}: interrupted before training started", file=sys.stderr)
+        raise SystemExit(130) from None
+    except BaseException:
+        _remove_if_empty(CoreExperimentManager.last_save_path)
+        raise
     finally:
         sys.argv = saved_argv
+
+
+def _remove_if_empty(save_path: str | None) -> None:
+    # A failed or interrupted start would leave a numbered folder with no results, which breaks `plot RUN_*`
+    # globs and shifts the next run's number.
+    if save_path and os.path.isdir(save_path) and is_empty_run(save_path):
+        shutil.rmtree(save_path, ignore_errors=True)
 
 
 if __name__ == "__main__":

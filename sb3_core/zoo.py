@@ -108,6 +108,27 @@ def check_env_id(prog: str, env_id: str | None, gym_packages: list[str]) -> None
     fail(prog, f"unknown env ID {env_id!r} ({where}){hint}")
 
 
+def option_values(argv: list[str], names: tuple[str, ...]) -> list[str]:
+    """The words after the last of ``names`` in ``argv``, up to the next option (``nargs="+"`` values)."""
+    values: list[str] = []
+    for i, arg in enumerate(argv):
+        if arg in names:
+            values = []
+            for word in argv[i + 1 :]:
+                if word.startswith("-") and not _is_number(word):
+                    break
+                values.append(word)
+    return values
+
+
+def _is_number(word: str) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
+
+
 def replace_option(argv: list[str], names: tuple[str, ...], value: str) -> list[str]:
     """``argv`` with the value of the first of ``names`` replaced by ``value`` (or the option appended)."""
     out = list(argv)

@@ -12,25 +12,46 @@ What it changes, and why:
 * ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo_checkpoint`) instead of model-only ones, and
   every run writes ``progress.csv`` and the ``time/*`` breakdown.
 * ``-i CHECKPOINT.zip`` restores model, optimizers, replay buffer and RNG states, keeps the step counter and trains
-  up to the same ``n_timesteps`` total; ``evaluations.npz`` of the new run folder continues the old one.
+  up to the same ``n_timesteps`` total; ``evaluations.npz`` of the new run folder continues the old one. Without
+  ``-conf``, the hyperparameters are the resumed run's own ``config.yml`` (:attr:`CoreExperimentManager.run_config`).
+* Ctrl-C (``KeyboardInterrupt``) during training writes a resumable checkpoint besides rl_zoo3's final model.
+* ``config.yml``/``args.yml`` record the ``n_timesteps``, ``eval_freq``, ``n_eval_episodes`` and ``save_freq`` the
+  run used (rl_zoo3 records its CLI defaults, e.g. ``eval_freq: 25000`` where the YAML said 1250).
+* ``-P`` shows :class:`~sb3_core.callbacks.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
 """
 
 from __future__ import annotations
 
+import collections
 import os
 import pickle
+import tempfile
 from typing import Any
+
+import yaml
 
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback, ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core import zoo_protocol as protocol
-from sb3_core.callbacks import CSVLoggerCallback, ResumableCheckpointCallback, TimingCallback, preload_evaluations
+from sb3_core.callbacks import (
+    CSVLoggerCallback,
+    ResumableCheckpointCallback,
+    TimingCallback,
+    TrainingProgressCallback,
+    preload_evaluations,
+)
 from sb3_core.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
-from sb3_core.zoo_checkpoint import checkpoint_step, files_of_model, load_training_state
+from sb3_core.zoo_checkpoint import (
+    checkpoint_step,
+    files_of_model,
+    load_training_state,
+    prune_checkpoints,
+    save_checkpoint,
+)
 
 #: CLI flag (as an argparse dest) -> the YAML key that gives its default (also the ExperimentManager attribute).
 _CLI_DEFAULTS = {"eval_freq": "eval_freq", "eval_episodes": "n_eval_episodes", "save_freq": "save_freq"}
@@ -41,9 +62,18 @@ class CoreExperimentManager(ExperimentManager):
 
     #: CLI flags given explicitly (``eval_freq``, ``eval_episodes``, ``save_freq``); set by ``sb3_core.train``.
     explicit_cli: frozenset[str] = frozenset()
+    #: The ``config.yml`` of the run being resumed, used as the config (``-i`` without ``-conf``); set by
+    #: ``sb3_core.train``.
+    run_config: str | None = None
+    #: The run folder of the newest manager (``sb3_core.train`` removes it when the start failed).
+    last_save_path: str | None = None
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        CoreExperimentManager.last_save_path = self.save_path
+        #: Whether training was stopped with Ctrl-C (a resumable checkpoint is then written).
+        self.interrupted = False
+        self._used: dict[str, int] = {}
         self._resume_state: dict[str, Any] | None = None
         if self.continue_training:
             rng_path = files_of_model(self.trained_agent)["rng_state"]
@@ -60,14 +90,42 @@ class CoreExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------------------------------------ config
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        if self.run_config is not None and os.path.abspath(self.config) == os.path.abspath(self.run_config):
+            return self._read_run_config()
         where = f"{self.env_name.gym_id} in {self.config}"
         config_ids = read_config(self.config) if self.config.endswith((".yml", ".yaml")) else None
         if config_ids is not None and self.env_name.gym_id not in config_ids and "default" not in config_ids:
             raise ConfigError(f"no entry for env ID {self.env_name.gym_id!r} in {self.config}")
+        return self._read_entry(where)
+
+    def _read_run_config(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Read a run's ``config.yml`` (one entry, with rl_zoo3's OrderedDict tags) as a one-ID config file."""
+        run_config = self.config
+        try:
+            with open(run_config) as f:
+                # Written by rl_zoo3 with yaml.dump for a run of ours: the full loader reads its OrderedDict tags.
+                entry = _plain(yaml.load(f, Loader=yaml.UnsafeLoader))
+        except (OSError, yaml.YAMLError) as e:
+            raise ConfigError(f"cannot read the resumed run's config {run_config}: {e}") from None
+        if not isinstance(entry, dict):
+            raise ConfigError(f"the resumed run's config {run_config} is not a mapping of hyperparameters")
+        print(f"Resuming with the hyperparameters of the run: {run_config}")
+        with tempfile.TemporaryDirectory() as folder:
+            converted = os.path.join(folder, "config.yml")
+            with open(converted, "w") as f:
+                yaml.safe_dump({self.env_name.gym_id: entry}, f)
+            self.config = converted
+            try:
+                return self._read_entry(f"{self.env_name.gym_id} in {run_config}")
+            finally:
+                self.config = run_config
+
+    def _read_entry(self, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
         # Keep rl_zoo3 from replacing the YAML env_kwargs with the CLI ones: merge them ourselves below.
         cli_env_kwargs, self.env_kwargs = self.env_kwargs, {}
         hyperparams, saved = super().read_hyperparameters()
-        check_hyperparams(hyperparams, ALGOS[self.algo], where)
+        cli_keys = frozenset(self.custom_hyperparams or ())
+        check_hyperparams(hyperparams, ALGOS[self.algo], where, cli_keys=cli_keys)
 
         env_kwargs = {**(hyperparams.get("env_kwargs") or {}), **cli_env_kwargs}
         eval_env_kwargs = {
@@ -75,8 +133,12 @@ class CoreExperimentManager(ExperimentManager):
             **(hyperparams.get("eval_env_kwargs") or {}),
             **(self._eval_env_kwargs_args or {}),
         }
-        check_env_kwargs(self.env_name.gym_id, env_kwargs, f"env_kwargs, {where}")
-        check_env_kwargs(self.env_name.gym_id, eval_env_kwargs, f"eval_env_kwargs, {where}")
+        # Each mapping is checked where it was written, so a typo on the command line is not blamed on the file.
+        env_id = self.env_name.gym_id
+        check_env_kwargs(env_id, hyperparams.get("env_kwargs"), f"env_kwargs, {where}")
+        check_env_kwargs(env_id, cli_env_kwargs, "from --env-kwargs")
+        check_env_kwargs(env_id, hyperparams.get("eval_env_kwargs"), f"eval_env_kwargs, {where}")
+        check_env_kwargs(env_id, self._eval_env_kwargs_args, "from --eval-env-kwargs")
         hyperparams["env_kwargs"] = saved["env_kwargs"] = env_kwargs
         saved["eval_env_kwargs"] = eval_env_kwargs
         self.env_kwargs, self.eval_env_kwargs = env_kwargs, eval_env_kwargs
@@ -86,9 +148,19 @@ class CoreExperimentManager(ExperimentManager):
         for flag, key in _CLI_DEFAULTS.items():
             if key in hyperparams and flag not in self.explicit_cli:
                 setattr(self, key, int(hyperparams[key]))
+        # What the run uses, before create_callbacks divides the frequencies by n_envs (recorded by _save_config).
+        self._used = {key: int(getattr(self, key)) for key in _CLI_DEFAULTS.values()}
         for key in RUN_KEYS:
             hyperparams.pop(key, None)
         return hyperparams, saved
+
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        # Record what the run used, not rl_zoo3's CLI defaults: a resumed run (and a reader) takes them from here.
+        used = {**self._used, "n_timesteps": int(self.n_timesteps)}
+        saved_hyperparams.update(used)
+        for key, value in used.items():
+            setattr(self.args, {"n_eval_episodes": "eval_episodes"}.get(key, key), value)
+        super()._save_config(saved_hyperparams)
 
     # ------------------------------------------------------------------------------------------------ envs
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
@@ -105,7 +177,10 @@ class CoreExperimentManager(ExperimentManager):
     def create_callbacks(self) -> None:
         super().create_callbacks()
         for i, callback in enumerate(self.callbacks):
-            if isinstance(callback, CheckpointCallback):
+            if isinstance(callback, ProgressBarCallback):
+                # Stays first: rl_zoo3's learn() ends callbacks[0] to close the bar.
+                self.callbacks[i] = TrainingProgressCallback()
+            elif isinstance(callback, CheckpointCallback):
                 self.callbacks[i] = ResumableCheckpointCallback(self.save_freq, self.save_path, verbose=self.verbose)
             elif isinstance(callback, EvalCallback) and self.continue_training and self.resume_step:
                 previous = os.path.join(os.path.dirname(self.trained_agent), "evaluations.npz")
@@ -124,15 +199,20 @@ class CoreExperimentManager(ExperimentManager):
         return model
 
     def learn(self, model: BaseAlgorithm) -> None:
-        if not self.continue_training:
+        """rl_zoo3's ``learn`` (Ctrl-C stops training, then the model is saved), plus: a resumed run keeps its step
+        counter and trains up to the same total, and Ctrl-C is remembered so a resumable checkpoint is written."""
+        if self.algo == "ars":
             super().learn(model)
             return
-        remaining = self.n_timesteps - model.num_timesteps
-        print(f"Resuming at step {model.num_timesteps}: {max(remaining, 0)} steps left to {self.n_timesteps}")
-        if remaining <= 0:
-            return
-        # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
-        kwargs: dict[str, Any] = {"reset_num_timesteps": False}
+        steps = self.n_timesteps
+        kwargs: dict[str, Any] = {}
+        if self.continue_training:
+            steps = self.n_timesteps - model.num_timesteps
+            print(f"Resuming at step {model.num_timesteps}: {max(steps, 0)} steps left to {self.n_timesteps}")
+            if steps <= 0:
+                return
+            # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
+            kwargs["reset_num_timesteps"] = False
         if self.log_interval > -1:
             kwargs["log_interval"] = self.log_interval
         elif self.log_interval < -1:
@@ -140,14 +220,17 @@ class CoreExperimentManager(ExperimentManager):
         if self.callbacks:
             kwargs["callback"] = self.callbacks
         try:
-            model.learn(remaining, **kwargs)
+            model.learn(steps, **kwargs)
         except KeyboardInterrupt:
-            pass
+            self.interrupted = True
         finally:
             if self.callbacks:
                 self.callbacks[0].on_training_end()
-            if model.env is not None:
-                model.env.close()
+            try:
+                if model.env is not None:
+                    model.env.close()
+            except EOFError:  # a subprocess env already gone (Ctrl-C reaches the workers too)
+                pass
 
     def hyperparameters_optimization(self) -> None:
         try:
@@ -161,6 +244,22 @@ class CoreExperimentManager(ExperimentManager):
     def save_trained_model(self, model: BaseAlgorithm) -> None:
         # After an interrupted learn() the timing hooks may still sit on the buffer: take them off before pickling.
         for callback in self.callbacks:
-            if isinstance(callback, TimingCallback):
+            if isinstance(callback, (TimingCallback, TrainingProgressCallback)):
                 callback._on_training_end()
         super().save_trained_model(model)
+        if self.interrupted:
+            # Ctrl-C: also write what -i needs to continue (replay buffer, optimizers, RNG states).
+            paths = save_checkpoint(model, self.save_path)
+            prune_checkpoints(self.save_path, keep=1)
+            print(f"Interrupted at step {model.num_timesteps}: wrote resumable checkpoint {paths['model']}")
+            resume = f"python -m sb3_core.train --algo {self.algo} --env {self.env_name.gym_id} -i {self.save_path}"
+            print(f"Resume with: {resume}")
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with OrderedDicts as dicts and tuples as lists, so ``yaml.safe_dump`` can write it."""
+    if isinstance(value, (dict, collections.OrderedDict)):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    return value

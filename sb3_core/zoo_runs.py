@@ -91,6 +91,27 @@ def run_settings(run: Path) -> dict[str, Any]:
     return settings
 
 
+#: Files every started run has, whether or not it trained (rl_zoo3's record of the command and config).
+_SETUP_FILES = frozenset({"config.yml", "args.yml", "command.txt"})
+
+
+def is_empty_run(folder: str | os.PathLike) -> bool:
+    """Whether a run folder holds nothing a user could want: only the setup files, monitor files without an episode
+    and empty files (what a start that failed or was interrupted before its first episode leaves).
+
+    :param folder: a run folder (``logs/{algo}/{EnvName}_{k}``).
+    """
+    for root, _, files in os.walk(folder):
+        for name in files:
+            path = Path(root) / name
+            if name in _SETUP_FILES or path.stat().st_size == 0:
+                continue
+            if name.endswith("monitor.csv") and len(path.read_text(errors="replace").splitlines()) <= 2:
+                continue  # the JSON header and the column names only
+            return False
+    return True
+
+
 def accepts_kwarg(env_id: str, name: str) -> bool:
     """Whether the env behind ``env_id`` takes the constructor argument ``name``."""
     import gymnasium as gym

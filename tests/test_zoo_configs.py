@@ -122,9 +122,12 @@ def test_load_hyperparams_errors_name_the_problem():
 def test_train_defaults_conf_to_the_packaged_file():
     from sb3_core.train import prepare_argv
 
-    argv, explicit = prepare_argv(["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v0", "--eval-freq", "5"])
+    argv, explicit, run_config = prepare_argv(
+        ["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v0", "--eval-freq", "5"]
+    )
     assert argv[-2:] == ["--conf-file", str(config_dir() / "coresac.yml")] and explicit == {"eval_freq"}
-    argv, _ = prepare_argv(["--algo", "sac", "--env", "DCS/cartpole-swingup-clean-v0", "-conf", "coresac-cpu"])
+    assert run_config is None
+    argv, _, _ = prepare_argv(["--algo", "sac", "--env", "DCS/cartpole-swingup-clean-v0", "-conf", "coresac-cpu"])
     assert argv[-1] == str(config_dir() / "coresac-cpu.yml")
     # Algorithms without a packaged file keep rl_zoo3's own default config.
     assert prepare_argv(["--algo", "ppo", "--env", "CartPole-v1"])[0] == ["--algo", "ppo", "--env", "CartPole-v1"]

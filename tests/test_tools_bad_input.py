@@ -1,0 +1,57 @@
+"""Command-line hyperparameters are checked like the YAML ones, and an error names where the value was written."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from sb3_core import train
+from test_zoo_resume import TINY
+from test_zoo_toy_env import TOY_ID
+
+
+def _error_line(tmp_path, capsys, *extra: str) -> str:
+    conf = tmp_path / "coresac-tiny.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["coresac"], "n_timesteps": 10}}))
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs"), *extra]
+    with pytest.raises(SystemExit) as exit_info:
+        train.main(argv)
+    assert exit_info.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("sb3_core.train: error: ")
+    assert not list((tmp_path / "logs").rglob("*.yml")), "a run folder was left behind"
+    return lines[0]
+
+
+def test_wrong_type_in_params_is_caught_before_the_algorithm_sees_it(tmp_path, capsys):
+    # CoReSAC's signature has an annotation typing cannot resolve; the others must still be checked.
+    line = _error_line(tmp_path, capsys, "-params", 'batch_size:"abc"')
+    assert "'batch_size'" in line and "expected int" in line and "'abc'" in line
+    assert "from -params" in line and "coresac-tiny.yml" not in line
+
+
+def test_unknown_key_in_params_is_not_blamed_on_the_config_file(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, "-params", "batch_sise:8")
+    assert "unknown hyperparameter 'batch_sise'" in line and "did you mean 'batch_size'" in line
+    assert "from -params" in line and "coresac-tiny.yml" not in line
+
+
+def test_params_value_that_is_not_python(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, "-params", "policy:CnnPolicyy")
+    assert "-params policy:CnnPolicyy" in line and "not a Python expression" in line and "quotes" in line
+
+
+def test_env_kwarg_typo_on_the_command_line_names_the_flag(tmp_path, capsys):
+    line = _error_line(tmp_path, capsys, "--env-kwargs", "heigth:8")
+    assert "unknown env kwarg 'heigth'" in line and "from --env-kwargs" in line and "coresac-tiny.yml" not in line
+
+
+def test_wrong_type_in_the_yaml_still_names_the_file(tmp_path, capsys):
+    conf = tmp_path / "bad.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["coresac"], "n_timesteps": 10, "sequence_length": "long"}}))
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")])
+    line = capsys.readouterr().err.strip()
+    assert "'sequence_length'" in line and "expected int" in line and "bad.yml" in line

@@ -1,0 +1,65 @@
+"""``-P``'s progress display counts CoReSAC's updates, and its time estimate includes them."""
+
+from __future__ import annotations
+
+import io
+
+import gymnasium as gym
+import pytest
+from rich.console import Console
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from sb3_core.callbacks import TrainingProgressCallback, estimate_remaining, expected_updates
+from test_zoo_resume import TINY
+from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
+
+
+def _model(**overrides):
+    from stable_baselines3.common.monitor import Monitor
+
+    from sb3_core import CoReSAC
+
+    kwargs = {k: v for k, v in TINY["coresac"].items() if k != "env_kwargs"}
+    env = Monitor(gym.make(TOY_ID, **TINY["coresac"]["env_kwargs"], episode_length=10))
+    return CoReSAC(env=env, seed=0, **{**kwargs, "learning_starts": 20, "update_ratio": 0.5, **overrides})
+
+
+def test_estimate_adds_steps_and_updates_at_their_own_rates():
+    # 100 steps at 0.1 s plus 50 updates at 2 s: the updates dominate, as on a CPU.
+    assert estimate_remaining(100, 0.1, 50, 2.0) == pytest.approx(110.0)
+    assert estimate_remaining(100, 0.1, 50, None) is None  # no update timed yet: no made-up figure
+    assert estimate_remaining(100, 0.1, 0, None) == pytest.approx(10.0)
+
+
+def test_expected_updates_follow_the_update_ratio():
+    model = _model()
+    assert expected_updates(model, 100) == 40  # 0.5 x (100 - 20 warm-up steps)
+
+
+def test_progress_counts_every_update_and_shows_an_estimate_with_them():
+    model = _model()
+    out = io.StringIO()
+    callback = TrainingProgressCallback(console=Console(file=out, width=120, force_terminal=False))
+    model.learn(60, callback=callback)
+    assert callback.updates_done == model._n_updates > 0
+    assert callback.updates_total == expected_updates(model, 60)
+    assert model.update_listener is None  # cleared at the end, so the saved model never refers to the display
+    assert callback.update_seconds > 0
+    text = out.getvalue()
+    assert "agent steps" in text and "updates" in text and "s/update" in text and "(steps + updates)" in text
+
+
+def test_progress_estimate_during_updates_grows_with_the_update_time():
+    """Mid-phase, the estimate counts the time spent in the running phase, so it does not freeze."""
+    model = _model()
+    estimates = []
+    callback = TrainingProgressCallback(console=Console(file=io.StringIO(), force_terminal=False))
+    original = callback._on_update
+
+    def spy(done: int, total: int) -> None:
+        original(done, total)
+        estimates.append(callback.seconds_left(in_phase=True))
+
+    callback._on_update = spy  # type: ignore[method-assign]
+    model.learn(40, callback=callback)
+    assert len(estimates) == model._n_updates and all(e is not None and e >= 0 for e in estimates)

@@ -1,0 +1,130 @@
+"""Train, stop with Ctrl-C at any time, resume with the README's command; failed starts leave no empty folder;
+``args.yml``/``config.yml`` record the frequencies the run used."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from test_zoo_resume import TINY, _command, _environ, _episodes_logged
+from test_zoo_toy_env import TOY_ID
+
+EPISODE = 20
+NAME = "ZooToy-pixel-target-v0"
+
+
+def _conf(tmp_path: Path, **extra: object) -> Path:
+    entry = {
+        **TINY["coresac"],
+        "n_timesteps": 2000,
+        # 24x24 frames: the toy env's default is 36x36, so a resume that ignored the run's config would fail.
+        "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": EPISODE, "step_sleep": 0.005},
+        "save_freq": 1000,  # far beyond where the run is stopped
+        "eval_freq": 1000,
+        **extra,
+    }
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
+    return conf
+
+
+def _start_and_interrupt(command: list[str], monitor: Path, episodes: int) -> subprocess.CompletedProcess:
+    """Start a run, press Ctrl-C (SIGINT) after ``episodes`` episodes, wait for it to exit."""
+    # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
+    process = subprocess.Popen(
+        command,
+        env=_environ(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    deadline = time.monotonic() + 240
+    while _episodes_logged(monitor) < episodes:
+        if process.poll() is not None:
+            raise AssertionError(process.stderr.read()[-3000:])
+        assert time.monotonic() < deadline, "the run did not start in time"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    return subprocess.CompletedProcess(command, process.returncode, out, err)
+
+
+def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
+    """The README's resume command, `-i RUN_FOLDER` without -conf, on a run stopped long before its first checkpoint."""
+    conf, logs = _conf(tmp_path), tmp_path / "logs"
+    first = logs / "coresac" / f"{NAME}_1"
+    stopped = _start_and_interrupt(_command("coresac", conf, logs), first / "0.monitor.csv", episodes=3)
+    assert stopped.returncode == 0, stopped.stderr[-3000:]
+    checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
+    assert len(checkpoints) == 1, list(first.iterdir())
+    steps = int(checkpoints[0].name.split("_")[2])
+    assert 3 * EPISODE <= steps < 1000
+    assert (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
+    assert f"Interrupted at step {steps}" in stopped.stdout and f"-i {first}" in stopped.stdout
+
+    # No -conf: the run's own config.yml (24x24 frames, 2000 steps) is used, not the packaged file.
+    command = _resume_command(logs, first)
+    # Stop the resumed run too, once it has collected a few episodes of its own.
+    second = logs / "coresac" / f"{NAME}_2"
+    resumed = _start_and_interrupt(command, second / "0.monitor.csv", episodes=2)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert f"Resuming at step {steps}: {2000 - steps} steps left to 2000" in resumed.stdout
+    assert "Loading replay buffer" in resumed.stdout and "Restored RNG states" in resumed.stdout
+    assert str(first / NAME / "config.yml") in resumed.stdout  # where the hyperparameters came from
+    # ... and the final model zip of a stopped run resumes the same way.
+    again = _resume_command(logs, second / f"{NAME}.zip", "-n", str(steps + 3 * EPISODE + 4 * EPISODE))
+    result = subprocess.run(again, env=_environ(), capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "Resuming at step" in result.stdout and "Loading replay buffer" in result.stdout
+
+
+def _resume_command(logs: Path, trained_agent: Path, *extra: str) -> list[str]:
+    """The README's resume command: the run's folder or model, no -conf."""
+    return [
+        sys.executable, "-m", "sb3_core.train", "--algo", "coresac", "--env", TOY_ID, "-f", str(logs),
+        "-i", str(trained_agent), "--gym-packages", "test_zoo_toy_env", "--num-threads", "1", *extra,
+    ]  # fmt: skip
+
+
+def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):
+    from sb3_core import train
+
+    conf = _conf(tmp_path, n_timesteps=60, eval_freq=40, save_freq=50, n_eval_episodes=1)
+    logs = tmp_path / "logs"
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(logs), "--seed", "1"]
+    train.main([*argv, "--env-kwargs", "step_sleep:0.0", "--gym-packages", "test_zoo_toy_env"])
+    params = logs / "coresac" / f"{NAME}_1" / NAME
+    args = yaml.load((params / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
+    assert (args["eval_freq"], args["save_freq"], args["eval_episodes"], args["n_timesteps"]) == (40, 50, 1, 60)
+    config = dict(yaml.load((params / "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    assert (config["eval_freq"], config["save_freq"], config["n_eval_episodes"], config["n_timesteps"]) == (40, 50, 1, 60)
+
+
+def test_a_failed_start_leaves_no_empty_run_folder(tmp_path):
+    from sb3_core import train
+
+    conf, logs = _conf(tmp_path), tmp_path / "logs"
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(logs), "--gym-packages", "test_zoo_toy_env"]
+    # Fails after rl_zoo3 created the run folder: the policy cannot be built for this observation.
+    with pytest.raises(ValueError, match="NoSuchPolicy"):
+        train.main([*argv, "-params", "policy:'NoSuchPolicy'"])
+    runs = list((logs / "coresac").glob(f"{NAME}_*")) if (logs / "coresac").is_dir() else []
+    assert runs == []
+
+
+def test_resuming_a_folder_without_any_model_says_so(tmp_path, capsys):
+    from sb3_core import train
+
+    empty = tmp_path / "run"
+    empty.mkdir()
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "coresac", "--env", TOY_ID, "-i", str(empty), "--gym-packages", "test_zoo_toy_env"])
+    assert "no checkpoint (rl_model_*_steps.zip) or final model" in capsys.readouterr().err
+
