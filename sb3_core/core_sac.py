@@ -520,20 +520,30 @@ class CoReSAC(SAC):
             return th.autocast(device_type=self.device.type, dtype=th.bfloat16)
         return contextlib.nullcontext()
 
-    def _encode_sequences(self, batch: SequenceSamples, crops: th.Tensor) -> tuple[th.Tensor, th.Tensor, RSSMSequence]:
+    def _encode_sequences(
+        self, batch: SequenceSamples, pixels: th.Tensor, with_prior: bool = True
+    ) -> tuple[th.Tensor, th.Tensor, RSSMSequence]:
         """Encoder and RSSM over the batch. Returns time-major observation features x, actions and the RSSM
-        outputs."""
+        outputs (without the priors unless ``with_prior``).
+
+        :param pixels: ``(N, T, C, S, S)`` crops as floats in [0, 1] (converted once, reused by both passes).
+        """
         extractor = self.policy.features_extractor
-        n_seq, n_steps = crops.shape[:2]
+        n_seq, n_steps = pixels.shape[:2]
         with self._encoder_autocast():
-            image_features = extractor.encoder(crops.flatten(0, 1).float().div_(255.0))
+            image_features = extractor.encoder(pixels.flatten(0, 1))
         image_features = image_features.float().view(n_seq, n_steps, -1).transpose(0, 1)  # (T, N, F)
         vectors = extractor.vectors(batch.observations, (n_seq, n_steps))
         vectors = None if vectors is None else vectors.transpose(0, 1)
         features = extractor.observation_features(image_features, vectors)  # x_t, the contrastive target
         embeds = extractor.embed(features, vectors)
         actions = batch.actions.transpose(0, 1)
-        return features, actions, extractor.observe_sequence(embeds, actions)
+        return features, actions, extractor.observe_sequence(embeds, actions, with_prior)
+
+    @staticmethod
+    def _pixels(crops: th.Tensor) -> th.Tensor:
+        """uint8 crops as floats in [0, 1]."""
+        return crops.float().div_(255.0)
 
     def _world_model_losses(
         self, features: th.Tensor, actions: th.Tensor, rewards: th.Tensor, crops: th.Tensor, seq: RSSMSequence
@@ -616,7 +626,8 @@ class CoReSAC(SAC):
         rewards = batch.rewards.transpose(0, 1)
 
         with self._phase("world_model"):
-            features, actions, seq = self._encode_sequences(batch, crops)
+            pixels = self._pixels(crops)
+            features, actions, seq = self._encode_sequences(batch, pixels)
             terms = self._world_model_losses(features, actions, rewards, crops, seq)
             model_loss = self._model_loss(terms)
             if self.critic_model_update == "sequential":
@@ -626,7 +637,8 @@ class CoReSAC(SAC):
                 model_opt.step()
                 model_opt.zero_grad(set_to_none=True)
                 # Re-run encoder and RSSM with the updated weights for the critic (the authors' second pass).
-                features, actions, seq = self._encode_sequences(batch, crops)
+                # The critic needs only [posterior mean, h]: no prior heads (their noise is still drawn).
+                features, actions, seq = self._encode_sequences(batch, pixels, with_prior=False)
 
         with self._phase("critic"):
             latent = extractor.latent(seq.deter, seq.posterior.mean)  # (T, N, S): [posterior mean, h]

@@ -277,9 +277,9 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         deter, stoch, posterior = self.rssm.step(deter, stoch, prev_action, encoded.embed, episode_start, sample)
         return self.latent(deter, posterior.mean), (deter, stoch)
 
-    def observe_sequence(self, embeds: th.Tensor, actions: th.Tensor) -> RSSMSequence:
-        """Filter ``(T, N, E)`` embeddings with ``(T, N, A)`` actions from the zero state (training)."""
-        return self.rssm.observe(embeds, actions)
+    def observe_sequence(self, embeds: th.Tensor, actions: th.Tensor, with_prior: bool = True) -> RSSMSequence:
+        """Filter ``(T, N, E)`` embeddings with ``(T, N, A)`` actions from the first-step rule (training)."""
+        return self.rssm.observe(embeds, actions, with_prior)
 
     def forward(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
         """SB3's stateless call: the latent of an episode's first step (no previous state)."""

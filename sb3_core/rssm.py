@@ -32,7 +32,7 @@ class Gaussian(NamedTuple):
 
 
 class RSSMSequence(NamedTuple):
-    """Time-major ``(T, N, ...)`` outputs of :meth:`RSSM.observe`."""
+    """Time-major ``(T, N, ...)`` outputs of :meth:`RSSM.observe` (``prior`` is ``None`` when not computed)."""
 
     deter: th.Tensor
     prior: Gaussian
@@ -182,28 +182,51 @@ class RSSM(nn.Module):
         posterior = self.correct(deter, embed, sample=sample)
         return deter, posterior.sample, posterior
 
-    def observe(self, embeds: th.Tensor, actions: th.Tensor) -> RSSMSequence:
+    def observe(self, embeds: th.Tensor, actions: th.Tensor, with_prior: bool = True) -> RSSMSequence:
         """Filter a batch of sequences, each starting an episode-like filter at ``t = 0``, propagating posterior
         samples. Step 0 takes no GRU step (``h_0 = 0``, prior ``N(0, I)``); step ``t > 0`` advances the GRU with
         ``(s_{t-1}, actions[t-1])``.
 
+        Only the GRU and the posterior feed back, so they run step by step; the prior heads of all steps run as one
+        batch after the loop. The noise is drawn first, one call per sample in the order a step-by-step filter
+        draws it (initial prior, then posterior 0, prior 1, posterior 1, ...: the authors' order), so the batching
+        changes no random number.
+
         :param embeds: ``(T, N, E)`` ObsMLP outputs.
         :param actions: ``(T, N, A)``; ``actions[t]`` is taken after observation ``t``.
+        :param with_prior: compute the priors (the world-model losses need them; the critic's second pass does
+            not, and then ``prior`` is ``None``; their noise is drawn all the same).
         """
         n_steps, batch = embeds.shape[:2]
-        deter = th.zeros(batch, self.deterministic_dim, device=embeds.device, dtype=embeds.dtype)
-        # The initial prior's sample is drawn (and unused) so that the noise is drawn in the authors' order.
-        prior = self.initial_prior(batch, embeds.device, embeds.dtype)
-        outputs: dict[str, list[th.Tensor]] = {key: [] for key in ("deter", "pm", "ps", "pz", "qm", "qs", "qz")}
+        like = embeds.new_empty(batch, self.stochastic_dim)
+        initial_noise = th.randn_like(like)
+        posterior_noise, prior_noise = [], []
         for t in range(n_steps):
             if t > 0:
-                deter, prior = self.transition(deter, posterior.sample, actions[t - 1])
-            posterior = self.correct(deter, embeds[t])
-            for key, value in zip(outputs, (deter, *prior, *posterior)):
-                outputs[key].append(value)
-        stacked = {key: th.stack(values) for key, values in outputs.items()}
-        return RSSMSequence(
-            deter=stacked["deter"],
-            prior=Gaussian(stacked["pm"], stacked["ps"], stacked["pz"]),
-            posterior=Gaussian(stacked["qm"], stacked["qs"], stacked["qz"]),
-        )
+                prior_noise.append(th.randn_like(like))
+            posterior_noise.append(th.randn_like(like))
+        deter = th.zeros(batch, self.deterministic_dim, device=embeds.device, dtype=embeds.dtype)
+        deters, means, log_stds, samples = [], [], [], []
+        for t in range(n_steps):
+            if t > 0:
+                deter = self.gru(self.gru_mlp(th.cat([samples[-1], actions[t - 1]], dim=-1)), deter)
+            mean, log_std = self.posterior(th.cat([deter, embeds[t]], dim=-1))
+            deters.append(deter)
+            means.append(mean)
+            log_stds.append(log_std)
+            samples.append(mean + th.exp(log_std) * posterior_noise[t])
+        deter_seq = th.stack(deters)
+        posterior = Gaussian(th.stack(means), th.stack(log_stds), th.stack(samples))
+        prior = None
+        if with_prior:
+            zeros = th.zeros_like(initial_noise)
+            if n_steps > 1:
+                prior_mean, prior_log_std = self.prior(deter_seq[1:])
+                prior_sample = prior_mean + th.exp(prior_log_std) * th.stack(prior_noise)
+                prior = Gaussian(
+                    th.cat([zeros[None], prior_mean]), th.cat([zeros[None], prior_log_std]),
+                    th.cat([initial_noise[None], prior_sample]),
+                )
+            else:
+                prior = Gaussian(zeros[None], zeros[None], initial_noise[None])
+        return RSSMSequence(deter=deter_seq, prior=prior, posterior=posterior)  # type: ignore[arg-type]

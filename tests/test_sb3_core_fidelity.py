@@ -176,7 +176,7 @@ def test_proprioception_is_encoded_into_the_contrastive_target() -> None:
     from sb3_core.augmentation import random_sequence_crop
 
     crops = random_sequence_crop(extractor.images(batch.observations), extractor.crop_size)
-    features, actions, seq = model._encode_sequences(batch, crops)
+    features, actions, seq = model._encode_sequences(batch, model._pixels(crops))
     assert features.shape[-1] == 16 + 200
     terms = model._world_model_losses(features, actions, batch.rewards.transpose(0, 1), crops, seq)
     extractor.zero_grad(set_to_none=True)
