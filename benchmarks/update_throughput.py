@@ -2,16 +2,20 @@
 
 The paper's update: 32 sequences x 32 steps, random 84x84 crops (of 100x100 frames, as the paper renders), the full
 model sizes of appendix A, a 6-d action (cheetah). The replay buffer is filled with random frames, so no simulator
-is needed. The authors' code takes 8.6 s per update on the 2-core reference machine (core-reference.md, 1.15).
+is needed.
 
-    python benchmarks/update_throughput.py                       # default configuration (the authors' two-pass
-                                                                 # sequential update, fp32, channels-last)
-    python benchmarks/update_throughput.py --mode joint          # the one-pass joint update (the old default)
-    python benchmarks/update_throughput.py --mixed-precision bf16
+    python benchmarks/update_throughput.py                       # default configuration: the authors' two-pass
+                                                                 # sequential update, mixed_precision="auto"
+    python benchmarks/update_throughput.py --mode joint          # the one-pass joint update
+    python benchmarks/update_throughput.py --mixed-precision no  # fp32 (or bf16)
     python benchmarks/update_throughput.py --nchw                # NCHW convolutions instead of channels-last
-    python benchmarks/update_throughput.py --all --threads 1     # sequential, joint, and sequential+NCHW (the
-                                                                 # authors' scheme and layout) in one run; the
-                                                                 # last column is the ratio to that in-run row
+    python benchmarks/update_throughput.py --device cuda         # on a GPU
+    python benchmarks/update_throughput.py --all --threads 2     # every row below in one run; the last column is
+                                                                 # the ratio to the in-run authors'-scheme row
+
+``--all`` rows: the default configuration; sequential and joint in fp32 and (where the device has native bf16) bf16;
+and the **authors' scheme**: sequential, fp32, NCHW convolutions and per-tensor Adam, the structure of the authors'
+update. The last line states the default configuration's figure against that row.
 
 Phases: ``sample`` (sequence sampling, host-to-device copy, crop), ``world_model`` (encoder + RSSM forward and the
 world-model losses; in sequential mode also their backward, the model step and the second forward), ``critic``
@@ -33,10 +37,12 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
-from sb3_core import CoReSAC
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.utils import get_device
 
-AUTHORS_SECONDS_PER_UPDATE = 8.6  # wall seconds, idle machine, 2 threads
-AUTHORS_CPU_SECONDS_PER_UPDATE = 14.6  # CPU seconds (user + sys) of the same measurement
+from sb3_core import CoReSAC
+from sb3_core.precision import cpu_bf16_features, has_native_bf16
+
 
 
 @dataclass
@@ -44,7 +50,7 @@ class Args:
     """Command-line options."""
 
     mode: str = "sequential"  # "sequential" (CoReSAC default, the authors' two-pass update) or "joint"
-    mixed_precision: str = "no"  # "no" or "bf16"
+    mixed_precision: str = "auto"  # "auto" (default), "no" or "bf16"
     nchw: bool = False  # NCHW convolutions (the authors' layout) instead of channels-last
     updates: int = 5  # timed updates (after the warm-up ones)
     warmup: int = 2  # untimed updates first (allocator and oneDNN caches)
@@ -52,7 +58,18 @@ class Args:
     episodes: int = 8  # synthetic episodes of 250 steps in the buffer
     device: str = "auto"
     threads: int = 0  # torch threads; 0 keeps torch's default
-    all: bool = False  # sequential, joint and sequential+NCHW rows (with --mixed-precision bf16 also the bf16 ones)
+    all: bool = False  # every row of the module docstring
+
+
+@dataclass(frozen=True)
+class Row:
+    """One configuration to time."""
+
+    label: str
+    mode: str
+    mixed_precision: str
+    channels_last: bool = True
+    authors_adam: bool = False  # per-tensor Adam (the authors' optimizer) instead of the fused one
 
 
 class FrameSpecEnv(gym.Env):
@@ -87,21 +104,24 @@ def fill_buffer(model: CoReSAC, episodes: int, episode_length: int = 250) -> Non
             )
 
 
-def run(mode: str, mixed_precision: str, channels_last: bool, args: Args) -> dict[str, float]:
+def run(row: Row, args: Args) -> dict[str, float | str]:
     th.manual_seed(0)
+    policy_kwargs: dict = dict(features_extractor_kwargs=dict(channels_last=row.channels_last))
+    if row.authors_adam:
+        policy_kwargs["optimizer_kwargs"] = dict(foreach=False)
     model = CoReSAC(
         "CnnPolicy",
         FrameSpecEnv(args.frame_size),
-        policy_kwargs=dict(features_extractor_kwargs=dict(channels_last=channels_last)),
+        policy_kwargs=policy_kwargs,
         buffer_size=args.episodes * 250,
         gradient_steps=1,
-        critic_model_update=mode,
-        mixed_precision=mixed_precision,
+        critic_model_update=row.mode,
+        mixed_precision=row.mixed_precision,
         device=args.device,
         seed=0,
     )
     fill_buffer(model, args.episodes)
-    model.set_logger(__import__("stable_baselines3.common.logger", fromlist=["configure"]).configure(None, []))
+    model.set_logger(configure(None, []))
     for _ in range(args.warmup):
         model.train(gradient_steps=1, batch_size=32)
     model.phase_times = {}
@@ -111,10 +131,26 @@ def run(mode: str, mixed_precision: str, channels_last: bool, args: Args) -> dic
         model.train(gradient_steps=1, batch_size=32)
         wall.append(time.perf_counter() - start_wall)
         cpu.append(time.process_time() - start_cpu)
-    result = {"total": statistics.median(wall), "total_min": min(wall), "cpu_s": statistics.median(cpu)}
+    result: dict[str, float | str] = {"total": statistics.median(wall), "total_min": min(wall)}
+    result["cpu_s"] = statistics.median(cpu)
     result.update({phase: statistics.median(times) for phase, times in model.phase_times.items()})
-    result["device"] = str(model.device)  # type: ignore[assignment]
+    result.update(device=str(model.device), precision=model.encoder_precision)
     return result
+
+
+def rows(args: Args, device: th.device) -> list[Row]:
+    """The configurations to time: the command line's one, or with ``--all`` every row of the docstring."""
+    if not args.all:
+        layout = "NCHW" if args.nchw else "NHWC"
+        return [Row(f"{args.mode}, {args.mixed_precision}, {layout}", args.mode, args.mixed_precision, not args.nchw)]
+    table = [Row("default", "sequential", "auto")]
+    precisions = ["no", "bf16"] if has_native_bf16(device) else ["no"]
+    table += [Row(f"{mode} {precision}", mode, precision) for mode in ("sequential", "joint") for precision in precisions]
+    table.append(Row(AUTHORS_SCHEME, "sequential", "no", channels_last=False, authors_adam=True))
+    return table
+
+
+AUTHORS_SCHEME = "authors' scheme"
 
 
 def main() -> None:
@@ -127,31 +163,39 @@ def main() -> None:
     args = Args(**vars(parser.parse_args()))
     if args.threads:
         th.set_num_threads(args.threads)
-    configs = [(args.mode, args.mixed_precision, not args.nchw)]
-    if args.all:
-        configs = [("sequential", "no", True), ("joint", "no", True), ("sequential", "no", False)]
-        configs += [("sequential", "bf16", True), ("joint", "bf16", True)] if args.mixed_precision == "bf16" else []
-    print(f"torch {th.__version__}, {th.get_num_threads()} threads, CPU capability {th.backends.cpu.get_cpu_capability()}, "
-          f"{os.cpu_count()} CPUs, load average before: {os.getloadavg()[0]:.2f}")  # fmt: skip
+    device = get_device(args.device)
+    features = ", ".join(name for name, present in cpu_bf16_features().items() if present) or "no native bf16"
+    print(f"torch {th.__version__}, {th.get_num_threads()} threads, CPU capability {th.backends.cpu.get_cpu_capability()} "
+          f"({features}), {os.cpu_count()} CPUs, device {device}, load average before: {os.getloadavg()[0]:.2f}")  # fmt: skip
+    if device.type == "cuda":
+        print(f"GPU: {th.cuda.get_device_name(device)}")
     print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size}x{args.frame_size} frames, paper model sizes\n")
-    reference = "authors' row" if args.all else "vs 8.6 s"
-    header = f"{'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | {'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {reference:>12}"
+    table = rows(args, device)
+    results = [(row, run(row, args)) for row in table]
+    baseline = next((r["total"] for row, r in results if row.label == AUTHORS_SCHEME), None)
+    header = (f"{'configuration':>16} {'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | "
+              f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'vs authors':>10}")  # fmt: skip
     print(header)
     print("-" * len(header))
-    results = [(config, run(*config, args)) for config in configs]
-    # With --all, ratios are to the in-run sequential NCHW row (the authors' scheme and layout); else to 8.6 s.
-    baseline = next((r["total"] for c, r in results if c == ("sequential", "no", False)), AUTHORS_SECONDS_PER_UPDATE)
-    for (mode, precision, channels_last), r in results:
-        layout = "NHWC" if channels_last else "NCHW"
+    for row, r in results:
+        layout = "NHWC" if row.channels_last else "NCHW"
+        ratio = f"{baseline / r['total']:9.2f}x" if baseline else f"{'':>10}"
         print(
-            f"{mode:>10} {layout:>6} {precision:>9} | {r['total']:8.2f} {r['total_min']:6.2f} {r['cpu_s']:6.2f} | {r['sample']:6.3f} "
-            f"{r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {baseline / r['total']:11.2f}x"
+            f"{row.label:>16} {row.mode:>10} {layout:>6} {r['precision']:>9} | {r['total']:8.2f} {r['total_min']:6.2f} "
+            f"{r['cpu_s']:6.2f} | {r['sample']:6.3f} {r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {ratio}"
         )
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-    print(f"\nCPU-s: this process's CPU seconds per update (the authors' update: {AUTHORS_CPU_SECONDS_PER_UPDATE} CPU-s); "
-          "unlike wall time it barely changes when other processes share the cores, at least with --threads 1.")
-    print(f"median of {args.updates} updates after {args.warmup} warm-up; device {r['device']}; peak RSS {peak:.1f} GiB; "
-          f"load average after: {os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")  # fmt: skip
+    print(f"\nCPU-s: this process's CPU seconds per update; unlike wall time it barely changes when other processes "
+          "share the cores, at least with --threads 1.")
+    print(f"median of {args.updates} updates after {args.warmup} warm-up; peak RSS {peak:.1f} GiB; load average after: "
+          f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")  # fmt: skip
+    row, first = results[0]
+    layout = "NHWC" if row.channels_last else "NCHW"
+    summary = (f"{row.label}: {first['total']:.2f} s/update ({row.mode}, {first['precision']}, {layout}) on "
+               f"{device} with CPU capability {th.backends.cpu.get_cpu_capability()} ({features})")
+    if baseline:
+        summary += f"; {baseline / first['total']:.2f}x the in-run authors' scheme ({baseline:.2f} s/update)"
+    print(summary)
 
 
 if __name__ == "__main__":

@@ -30,8 +30,11 @@ def random_return(episodes: int = 50) -> float:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("critic_model_update", ["sequential", "joint"])
-def test_coresac_learns_a_memory_cue_task(critic_model_update: str) -> None:
+@pytest.mark.parametrize(
+    "critic_model_update,mixed_precision", [("sequential", "no"), ("sequential", "auto"), ("joint", "no")]
+)
+def test_coresac_learns_a_memory_cue_task(critic_model_update: str, mixed_precision: str) -> None:
+    """``auto`` is bf16 where the CPU has native bf16 (it then measures bf16 learning), else fp32 again."""
     threads = th.get_num_threads()
     th.set_num_threads(1)
     try:
@@ -45,6 +48,7 @@ def test_coresac_learns_a_memory_cue_task(critic_model_update: str) -> None:
                 sequence_length=EPISODE_LENGTH,
                 buffer_size=10_000,
                 critic_model_update=critic_model_update,
+                mixed_precision=mixed_precision,
             ),
         )
         model.learn(2_000)
@@ -54,7 +58,8 @@ def test_coresac_learns_a_memory_cue_task(critic_model_update: str) -> None:
         th.set_num_threads(threads)
     baseline = random_return()
     print(
-        f"CoReSAC ({critic_model_update}) after 2000 steps: {mean_return:.1f} / {EPISODE_LENGTH}; "
+        f"CoReSAC ({critic_model_update}, encoder {model.encoder_precision}) after 2000 steps: "
+        f"{mean_return:.1f} / {EPISODE_LENGTH}; "
         f"uniform random policy: {baseline:.1f}"
     )
     assert abs(baseline) < 3.0
