@@ -1,0 +1,631 @@
+"""Run a grid of training runs, cells ``(algo, env ID, seed)``, as Ray tasks: on this machine or on a Ray cluster.
+
+    python -m sb3_core.sweep -f sweeps/cpu --algo coresac --env DCS/cartpole-swingup-clean-v0 \\
+        DCS/cartpole-swingup-dynamic-medium-v0 --seed 0 1 2 -conf coresac-cpu
+    python -m sb3_core.sweep -f sweeps/cpu --grid grid.yml --cpus-per-run 1   # variants, per-variant configs
+    python -m sb3_core.sweep -f /shared/sweeps/gpu --grid grid.yml --gpus-per-run 1 --address auto  # a cluster
+
+Each cell is one ``sb3_core.train`` run, with ``-f {folder}/{variant}/{EnvName}/seed{S}``, so its run folder
+``.../{algo}/{EnvName}_{k}`` is an ordinary one (logs, checkpoints, ``evaluations.npz``) that ``evaluate``,
+``plot``, ``video`` and ``-i`` read as any other. Each cell is a Ray task holding ``--cpus-per-run`` CPUs and
+``--gpus-per-run`` GPUs; Ray places and runs them, and re-runs a task whose worker process died.
+
+Restartable: a cell whose run reached its ``n_timesteps`` is skipped; any other cell with a checkpoint resumes
+from the newest one (``-i RUN_FOLDER``, into the next numbered run folder, whose ``evaluations.npz`` continues the
+old one), so a killed worker, a lost node or a stopped sweep loses at most the steps since the last checkpoint.
+Rerunning the same command finishes the grid.
+
+Results (after the cells ran, or ``python -m sb3_core.sweep_results FOLDER``): ``{folder}/results.csv`` with a row
+per (cell, evaluation), ``{folder}/summary.csv`` and ``summary.md`` with mean ± standard error across seeds per
+(variant, env) at ``--summary-steps`` environment steps; ``python -m sb3_core.plot {folder}/results.csv`` draws it.
+
+A grid file (``--grid``) names variants, each with its algorithm, config and extra hyperparameters::
+
+    envs: [DCS/cartpole-swingup-clean-v0, DCS/cartpole-swingup-dynamic-medium-v0]
+    seeds: [0, 1, 2]
+    train_args: [--eval-episodes, "10"]          # optional, passed to every run
+    variants:
+      coresac: {algo: coresac, conf: coresac-cpu}
+      coresac-joint:                             # its own folder, so its cells never mix with coresac's
+        algo: coresac
+        conf: coresac-cpu
+        params: {critic_model_update: joint}     # YAML values, passed as -params
+        envs: [DCS/cartpole-swingup-dynamic-medium-v0]   # only these envs for this variant
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+import re
+import socket
+import sys
+import time
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PROG = "sb3_core.sweep"
+
+#: Ray re-runs a cell whose worker died this many times by default (each re-run resumes from the checkpoint).
+DEFAULT_MAX_RETRIES = 3
+
+#: Per-cell files in the cell folder: one JSON line per attempt, and the attempts' training output.
+ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
+
+_GRID_KEYS = frozenset({"envs", "seeds", "variants", "train_args"})
+_VARIANT_KEYS = frozenset({"algo", "conf", "params", "envs"})
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+
+
+class SweepError(ValueError):
+    """A mistake in the grid the user can fix (unknown algorithm, env ID, config, variant key): one line."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """One row of the grid: an algorithm with its config and extra hyperparameters, under its own folder name.
+
+    :param name: the folder name (``coresac``, ``coresac-joint``, ...).
+    :param algo: the ``--algo`` of ``sb3_core.train``.
+    :param conf: the ``-conf`` value (a packaged name or a path); ``None`` for the training entry point's default.
+    :param params: extra hyperparameters, passed as ``-params key:value`` (values are Python objects).
+    :param envs: the env IDs of this variant; ``None`` for all of the grid's.
+    """
+
+    name: str
+    algo: str
+    conf: str | None = None
+    params: tuple[tuple[str, Any], ...] = ()
+    envs: tuple[str, ...] | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One training run of the grid.
+
+    :param variant: the variant it belongs to.
+    :param env_id: the env ID.
+    :param seed: the ``--seed``.
+    :param folder: the sweep folder (absolute).
+    """
+
+    variant: Variant
+    env_id: str
+    seed: int
+    folder: Path
+
+    @property
+    def log_folder(self) -> Path:
+        """The ``-f`` of the cell's training runs: ``{folder}/{variant}/{EnvName}/seed{S}``."""
+        return self.folder / self.variant.name / _env_name(self.env_id) / f"seed{self.seed}"
+
+    @property
+    def label(self) -> str:
+        return f"{self.variant.name} {self.env_id} seed {self.seed}"
+
+    def run_folders(self) -> list[Path]:
+        """The cell's run folders, oldest first (each resume adds one)."""
+        base = self.log_folder / self.variant.algo
+        name = _env_name(self.env_id)
+        found = []
+        for path in base.glob(f"{name}_*") if base.is_dir() else []:
+            match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
+            if match and path.is_dir():
+                found.append((int(match[1]), path))
+        return [path for _, path in sorted(found)]
+
+
+@dataclasses.dataclass(frozen=True)
+class CellState:
+    """Where a cell stands on disk.
+
+    :param finished: the run folder whose final model reached the run's ``n_timesteps``, if any.
+    :param resume_from: otherwise, the run folder holding the newest checkpoint, if any.
+    :param steps: agent steps of that final model or checkpoint (0 for a cell with neither).
+    """
+
+    finished: Path | None
+    resume_from: Path | None
+    steps: int
+
+
+def _env_name(env_id: str) -> str:
+    from sb3_core.zoo_runs import env_name
+
+    return env_name(env_id)
+
+
+# ---------------------------------------------------------------------------------------------------- cell state
+def model_timesteps(model_zip: Path) -> int | None:
+    """``num_timesteps`` stored in an SB3 model zip (its ``data`` JSON), without loading the model."""
+    try:
+        with zipfile.ZipFile(model_zip) as archive:
+            return int(json.loads(archive.read("data"))["num_timesteps"])
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def target_timesteps(run: Path) -> int | None:
+    """The ``n_timesteps`` a run trains to: ``-n`` from its ``args.yml``, else its ``config.yml`` entry."""
+    recorded: dict[str, Any] = {}
+    for name in ("config.yml", "args.yml"):  # args.yml last: a -n given on the command line wins
+        for path in run.glob(f"*/{name}"):
+            with open(path) as f:
+                # rl_zoo3 writes these with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
+                data = yaml.load(f, Loader=yaml.UnsafeLoader) or {}
+            value = data.get("n_timesteps")
+            if value is not None and int(float(value)) > 0:
+                recorded[name] = int(float(value))
+    return recorded.get("args.yml", recorded.get("config.yml"))
+
+
+def cell_state(cell: Cell) -> CellState:
+    """Finished, resumable from a checkpoint, or not started (see :class:`CellState`)."""
+    from sb3_core.zoo_checkpoint import checkpoint_step, latest_checkpoint
+
+    best: tuple[int, int, Path] | None = None
+    for k, run in enumerate(cell.run_folders()):
+        final = run / f"{_env_name(cell.env_id)}.zip"
+        steps, target = model_timesteps(final) if final.is_file() else None, target_timesteps(run)
+        if steps is not None and target is not None and steps >= target:
+            return CellState(run, None, steps)
+        checkpoint = latest_checkpoint(run)
+        if checkpoint is not None:
+            candidate = (checkpoint_step(checkpoint) or 0, k, run)
+            best = candidate if best is None or candidate[:2] > best[:2] else best
+    return CellState(None, best[2], best[0]) if best else CellState(None, None, 0)
+
+
+def train_argv(cell: Cell, train_args: Sequence[str], resume_from: Path | None = None) -> list[str]:
+    """The ``sb3_core.train`` command line of a cell (without the program name).
+
+    :param cell: the cell.
+    :param train_args: extra options for every run (after the cell's own).
+    :param resume_from: a run folder to resume from (``-i``).
+    """
+    argv = ["--algo", cell.variant.algo, "--env", cell.env_id, "--seed", str(cell.seed)]
+    argv += ["-f", str(cell.log_folder)]
+    if cell.variant.conf is not None:
+        # Given on resume as well, so the run continues with the same config whatever -i's default is.
+        argv += ["-conf", cell.variant.conf]
+    if cell.variant.params:
+        # rl_zoo3 eval()s each -params value: repr() writes a Python object so that eval() gives it back.
+        argv += ["-params", *(f"{key}:{value!r}" for key, value in cell.variant.params)]
+    argv += list(train_args)
+    if resume_from is not None:
+        argv += ["-i", str(resume_from)]
+    return argv
+
+
+# ---------------------------------------------------------------------------------------------------- the Ray task
+def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
+    """Train one cell to its full step count, resuming from its newest checkpoint; skip it when finished.
+
+    This is the body of each Ray task: Ray re-runs it when its worker process dies, and it then resumes. Training
+    runs in this process (``sb3_core.train.main``), so killing the worker stops the training with it.
+
+    :param cell: the cell.
+    :param train_args: extra ``sb3_core.train`` options.
+    :return: ``{"cell", "run_dir", "steps", "wall_s", "status"}``.
+    :raises RuntimeError: the training run failed, or ended before its ``n_timesteps``.
+    """
+    state = cell_state(cell)
+    if state.finished is not None:
+        return {"cell": cell.label, "run_dir": str(state.finished), "steps": state.steps, "wall_s": 0.0,
+                "status": "skipped"}  # fmt: skip
+    argv = train_argv(cell, train_args, state.resume_from)
+    cell.log_folder.mkdir(parents=True, exist_ok=True)
+    attempt = {
+        "start": datetime.datetime.now().isoformat(timespec="seconds"),
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "resume_from": str(state.resume_from) if state.resume_from else None,
+        "resume_step": state.steps,
+        "argv": ["python", "-m", "sb3_core.train", *argv],
+    }
+    _append_json(cell.log_folder / ATTEMPTS_FILE, attempt)
+    start = time.monotonic()
+    code = _train_logged(argv, cell.log_folder / LOG_FILE)
+    wall = time.monotonic() - start
+    after = cell_state(cell)
+    status = "finished" if after.finished is not None else "failed"
+    _append_json(cell.log_folder / ATTEMPTS_FILE, {"pid": os.getpid(), "status": status, "exit_code": code,
+                                                   "steps": after.steps, "wall_s": round(wall, 1)})  # fmt: skip
+    if after.finished is None:
+        tail = _tail(cell.log_folder / LOG_FILE)
+        raise RuntimeError(f"{cell.label}: training exited with code {code} at step {after.steps}; "
+                           f"log {cell.log_folder / LOG_FILE}:\n{tail}")  # fmt: skip
+    return {"cell": cell.label, "run_dir": str(after.finished), "steps": after.steps, "wall_s": wall,
+            "status": "finished"}  # fmt: skip
+
+
+def _train_logged(argv: list[str], log: Path) -> int:
+    """Run ``sb3_core.train.main(argv)`` with this process's stdout and stderr appended to ``log``."""
+    from sb3_core import train
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with open(log, "ab", buffering=0) as f:
+        f.write(f"\n===== {datetime.datetime.now().isoformat(timespec='seconds')} pid {os.getpid()}: "
+                f"python -m sb3_core.train {' '.join(argv)}\n".encode())  # fmt: skip
+        # File-descriptor level, so output of C extensions and of rl_zoo3's prints lands in the cell's log too.
+        os.dup2(f.fileno(), 1)
+        os.dup2(f.fileno(), 2)
+        try:
+            train.main(argv)
+            code = 0
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        except Exception:
+            import traceback
+
+            traceback.print_exc()
+            code = 1
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+    return code
+
+
+def _append_json(path: Path, record: dict[str, Any]) -> None:
+    with open(path, "a") as f:
+        f.write(json.dumps(record) + "\n")
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return "(no log)"
+
+
+def attempts(cell: Cell) -> list[dict[str, Any]]:
+    """The attempt records of a cell (one per started attempt, plus one per attempt that ended)."""
+    path = cell.log_folder / ATTEMPTS_FILE
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+
+
+# ---------------------------------------------------------------------------------------------------- the grid
+def load_grid(path: str | os.PathLike) -> dict[str, Any]:
+    """Read and check a grid file (see the module docstring).
+
+    :raises SweepError: unreadable file, unknown key, or a malformed variant.
+    """
+    try:
+        with open(path) as f:
+            grid = yaml.safe_load(f)
+    except OSError as e:
+        raise SweepError(f"--grid {path}: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise SweepError(f"--grid {path} is not valid YAML: {' '.join(str(e).split())}") from None
+    if not isinstance(grid, dict) or not isinstance(grid.get("variants"), dict) or not grid["variants"]:
+        raise SweepError(f"--grid {path}: expected a mapping with a non-empty 'variants' mapping")
+    unknown = set(grid) - _GRID_KEYS
+    if unknown:
+        raise SweepError(f"--grid {path}: unknown key(s) {sorted(unknown)}; known: {sorted(_GRID_KEYS)}")
+    for name, spec in grid["variants"].items():
+        if not isinstance(spec, dict) or "algo" not in spec:
+            raise SweepError(f"--grid {path}: variant {name!r} needs at least 'algo'")
+        unknown = set(spec) - _VARIANT_KEYS
+        if unknown:
+            raise SweepError(f"--grid {path}: variant {name!r}: unknown key(s) {sorted(unknown)}; "
+                             f"known: {sorted(_VARIANT_KEYS)}")  # fmt: skip
+        if spec.get("params") is not None and not isinstance(spec["params"], dict):
+            raise SweepError(f"--grid {path}: variant {name!r}: params must be a mapping of hyperparameters")
+    return grid
+
+
+def make_cells(
+    folder: str | os.PathLike,
+    variants: Sequence[Variant],
+    envs: Sequence[str],
+    seeds: Sequence[int],
+) -> list[Cell]:
+    """Every cell of the grid, variant by variant, env by env, seed by seed.
+
+    :param folder: the sweep folder.
+    :param variants: the grid's rows.
+    :param envs: the env IDs (a variant with its own ``envs`` uses those).
+    :param seeds: the seeds.
+    :raises SweepError: a variant without env IDs, duplicate variant names, or no seeds.
+    """
+    root = Path(folder).resolve()  # absolute: Ray workers do not share the driver's working directory
+    names = [v.name for v in variants]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise SweepError(f"variant names must be distinct (they name the run folders): {duplicates}")
+    if not seeds:
+        raise SweepError("no seeds: give --seed S [S ...] or 'seeds' in the grid file")
+    cells = []
+    for variant in variants:
+        if not _NAME.match(variant.name):
+            raise SweepError(f"variant name {variant.name!r}: use letters, digits and _ . + - (it names a folder)")
+        variant_envs = variant.envs if variant.envs is not None else tuple(envs)
+        if not variant_envs:
+            raise SweepError(f"variant {variant.name!r} has no env IDs: give --env ID [ID ...] or 'envs'")
+        cells += [Cell(variant, env_id, int(seed), root) for env_id in variant_envs for seed in seeds]
+    return cells
+
+
+def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
+    """Check every algorithm, env ID, config and ``-params`` value before any training starts.
+
+    :raises SweepError: the first mistake found, naming the variant.
+    """
+    import gymnasium as gym
+    import rl_zoo3
+
+    from sb3_core import zoo
+    from sb3_core.hyperparams import ConfigError, config_dir, read_config, resolve_conf_file
+
+    zoo.register_algorithms()
+    for module in zoo.pre_parse(list(train_args)).gym_packages:
+        try:
+            __import__(module)
+        except ImportError as e:
+            raise SweepError(f"--gym-packages {module}: {e}") from None
+    import distracting_envs  # noqa: F401  (registers DCS/* and Robosuite/*)
+
+    for variant in {cell.variant for cell in cells}:
+        where = f"variant {variant.name!r}"
+        if variant.algo not in rl_zoo3.ALGOS:
+            raise SweepError(f"{where}: unknown algo {variant.algo!r}; known: {', '.join(sorted(rl_zoo3.ALGOS))}")
+        for key, value in variant.params:
+            try:
+                eval(repr(value), {})  # what rl_zoo3 does with each -params value
+            except Exception:
+                raise SweepError(f"{where}: params {key}: {value!r} cannot be passed as a -params value") from None
+        conf = None
+        if variant.conf is not None or (config_dir() / f"{variant.algo}.yml").is_file():
+            try:
+                conf = resolve_conf_file(variant.conf, variant.algo)
+            except ConfigError as e:
+                raise SweepError(f"{where}: {e}") from None
+            # rl_zoo3 also reads a config from an importable Python module.
+            if not os.path.isfile(conf) and (conf.endswith((".yml", ".yaml")) or not _is_module(conf)):
+                packaged = ", ".join(sorted(p.stem for p in config_dir().glob("*.yml")))
+                raise SweepError(f"{where}: config {variant.conf!r} is not a file; packaged configs: {packaged}")
+        entries = read_config(conf) if conf and conf.endswith((".yml", ".yaml")) else None
+        for env_id in sorted({cell.env_id for cell in cells if cell.variant == variant}):
+            if env_id not in gym.registry:
+                raise SweepError(f"{where}: unknown env ID {env_id!r} (not registered; "
+                                 "distracting_envs.list_ids() lists this project's IDs)")  # fmt: skip
+            if entries is not None and env_id not in entries and "default" not in entries:
+                raise SweepError(f"{where}: no entry for env ID {env_id!r} in {conf}")
+
+
+def _is_module(name: str) -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+# ---------------------------------------------------------------------------------------------------- driver
+def run_sweep(
+    cells: Sequence[Cell],
+    train_args: Sequence[str] = (),
+    cpus_per_run: float = 1,
+    gpus_per_run: float = 0,
+    address: str | None = None,
+    num_cpus: int | None = None,
+    max_retries: int = DEFAULT_MAX_RETRIES,
+) -> list[dict[str, Any]]:
+    """Run every unfinished cell as a Ray task and wait for all of them.
+
+    :param cells: the grid.
+    :param train_args: extra ``sb3_core.train`` options for every run.
+    :param cpus_per_run: CPUs each task holds (also the run's ``--num-threads`` unless ``train_args`` set it).
+    :param gpus_per_run: GPUs each task holds.
+    :param address: an existing Ray cluster (``auto``, ``ray://host:10001``, ``host:6379``); ``None`` starts a local
+        one on this machine.
+    :param num_cpus: CPUs of the local cluster (default: the machine's cores); ignored with ``address``.
+    :param max_retries: times Ray re-runs a cell whose worker process died.
+    :return: one result per cell (see :func:`run_cell`), failed cells with ``status: failed`` and the ``error``.
+    """
+    results: list[dict[str, Any]] = []
+    todo = []
+    for cell in cells:
+        state = cell_state(cell)
+        if state.finished is not None:
+            print(f"{PROG}: {cell.label}: finished ({state.steps} steps in {state.finished}), skipped")
+            results.append({"cell": cell.label, "run_dir": str(state.finished), "steps": state.steps,
+                            "wall_s": 0.0, "status": "skipped"})  # fmt: skip
+        else:
+            todo.append(cell)
+    if not todo:
+        return results
+    train_args = list(train_args)
+    if "--num-threads" not in train_args and cpus_per_run >= 1:
+        # One torch thread per reserved CPU: more would compete with the other cells on the same machine.
+        train_args += ["--num-threads", str(int(cpus_per_run))]
+
+    import ray
+
+    if address is not None:
+        ray.init(address=address)
+    else:
+        ray.init(num_cpus=num_cpus)
+    try:
+        resources = ray.cluster_resources()
+        if cpus_per_run > resources.get("CPU", 0) or gpus_per_run > resources.get("GPU", 0):
+            raise SweepError(f"each run asks for {cpus_per_run} CPU(s) and {gpus_per_run} GPU(s), but the cluster "
+                             f"has {resources.get('CPU', 0)} CPU(s) and {resources.get('GPU', 0)} GPU(s)")  # fmt: skip
+        task = ray.remote(
+            num_cpus=cpus_per_run,
+            num_gpus=gpus_per_run,
+            max_retries=max_retries,  # a dead worker process (SIGKILL, OOM, lost node): run again, resuming
+            retry_exceptions=False,  # a failed run (bad config, crash in training) would fail again
+            max_calls=1,  # a fresh process per cell: nothing of one run's global state leaks into the next
+        )(run_cell)
+        pending = {task.remote(cell, train_args): cell for cell in todo}
+        for cell in todo:
+            state = cell_state(cell)
+            how = f"resuming from step {state.steps} ({state.resume_from})" if state.resume_from else "new"
+            print(f"{PROG}: {cell.label}: submitted, {how}")
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            cell = pending.pop(done[0])
+            try:
+                result = ray.get(done[0])
+                print(f"{PROG}: {cell.label}: {result['status']} at {result['steps']} steps "
+                      f"in {result['wall_s']:.0f} s ({len(results) + 1}/{len(cells)})")  # fmt: skip
+            except Exception as e:  # RayTaskError (the run failed) or WorkerCrashedError (retries used up)
+                message = str(getattr(e, "cause", None) or e)
+                print(f"{PROG}: {cell.label}: FAILED: {message}", file=sys.stderr)
+                result = {"cell": cell.label, "run_dir": None, "steps": cell_state(cell).steps, "wall_s": 0.0,
+                          "status": "failed", "error": message}  # fmt: skip
+            results.append(result)
+    finally:
+        ray.shutdown()
+    return results
+
+
+def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -> list[Variant]:
+    if grid is not None and args.algo:
+        raise SweepError("give either --algo or --grid (the grid file names its variants)")
+    if grid is not None:
+        return [
+            Variant(
+                name=str(name),
+                algo=str(spec["algo"]),
+                conf=None if spec.get("conf") is None else str(spec["conf"]),
+                params=tuple((spec.get("params") or {}).items()),
+                envs=None if spec.get("envs") is None else tuple(spec["envs"]),
+            )
+            for name, spec in grid["variants"].items()
+        ]
+    if not args.algo:
+        raise SweepError("give --algo ALGO [ALGO ...] or --grid FILE")
+    confs = _conf_by_algo(args.conf or [], args.algo)
+    params = tuple(_read_params(args.params or []))
+    return [Variant(name=algo, algo=algo, conf=confs.get(algo), params=params) for algo in args.algo]
+
+
+def _conf_by_algo(items: list[str], algos: list[str]) -> dict[str, str]:
+    """``-conf NAME`` (one algorithm) or ``-conf ALGO=NAME ...``."""
+    if len(items) == 1 and "=" not in items[0]:
+        if len(algos) > 1:
+            raise SweepError(f"-conf {items[0]} for {len(algos)} algorithms: give -conf ALGO=CONF for each")
+        return {algos[0]: items[0]}
+    confs = {}
+    for item in items:
+        algo, sep, conf = item.partition("=")
+        if not sep or algo not in algos:
+            raise SweepError(f"-conf {item}: expected ALGO=CONF with ALGO one of {algos}")
+        confs[algo] = conf
+    return confs
+
+
+def _read_params(items: list[str]) -> list[tuple[str, Any]]:
+    """``key:value`` words, each value a Python expression as rl_zoo3 reads it."""
+    params = []
+    for item in items:
+        key, sep, value = item.partition(":")
+        if not sep or not key:
+            raise SweepError(f"-params {item}: expected key:value")
+        try:
+            params.append((key, eval(value, {})))
+        except Exception as e:
+            raise SweepError(f"-params {item}: {value!r} is not a Python expression ({e}); text needs quotes: "
+                             f"{key}:\"'text'\"") from None  # fmt: skip
+    return params
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (everything after ``--`` goes to every ``sb3_core.train`` run)."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description=__doc__.splitlines()[0],
+        epilog="Options after -- are passed to every sb3_core.train run, e.g. -- --eval-episodes 10 -P.",
+    )
+    parser.add_argument("-f", "--folder", required=True, help="sweep folder (shared storage on a multi-node cluster)")
+    parser.add_argument("--algo", nargs="+", default=None, help="algorithms, one variant each")
+    parser.add_argument("--env", nargs="+", default=None, help="env IDs")
+    parser.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (default: 0, or the grid's)")
+    parser.add_argument("-conf", "--conf-file", dest="conf", nargs="+", default=None,
+                        help="config for one algorithm (packaged name or path), or ALGO=CONF per algorithm")
+    parser.add_argument("-params", "--hyperparams", dest="params", nargs="+", default=None,
+                        help="extra hyperparameters for every cell, key:value as in sb3_core.train")
+    parser.add_argument("--grid", default=None, help="grid YAML file: variants (algo, conf, params, envs), envs, seeds")
+    parser.add_argument("--cpus-per-run", type=float, default=1, help="CPUs each run holds (default 1)")
+    parser.add_argument("--gpus-per-run", type=float, default=0, help="GPUs each run holds (default 0)")
+    parser.add_argument("--address", default=None,
+                        help="an existing Ray cluster: auto, HOST:6379 or ray://HOST:10001 (default: start one here)")
+    parser.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray cluster (default: all)")
+    parser.add_argument("--max-retries", type=int, default=DEFAULT_MAX_RETRIES,
+                        help=f"re-runs of a cell whose worker died (default {DEFAULT_MAX_RETRIES})")
+    parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
+                        help="environment steps of the summary table (default: each row's last common step)")
+    parser.add_argument("--dry-run", action="store_true", help="print each cell's state and command, run nothing")
+    return parser  # fmt: skip
+
+
+def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
+    """Run the sweep the command line describes, then write its results files.
+
+    :return: one result per cell (see :func:`run_sweep`).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    train_args: list[str] = []
+    if "--" in argv:
+        split = argv.index("--")
+        argv, train_args = argv[:split], argv[split + 1 :]
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        grid = load_grid(args.grid) if args.grid else None
+        variants = _variants_from_args(args, grid)
+        envs = args.env if args.env is not None else (grid or {}).get("envs") or []
+        seeds = args.seed if args.seed is not None else (grid or {}).get("seeds", [0])
+        train_args = [str(a) for a in (grid or {}).get("train_args") or []] + train_args
+        cells = make_cells(args.folder, variants, envs, seeds)
+        check_cells(cells, train_args)
+    except SweepError as e:
+        parser.exit(2, f"{PROG}: error: {e}\n")
+    if args.dry_run:
+        for cell in cells:
+            state = cell_state(cell)
+            what = ("finished" if state.finished else f"resume from step {state.steps}" if state.resume_from
+                    else "new")  # fmt: skip
+            command = " ".join(train_argv(cell, train_args, state.resume_from))
+            print(f"{cell.label}: {what}: python -m sb3_core.train {command}")
+        return []
+    try:
+        results = run_sweep(cells, train_args, args.cpus_per_run, args.gpus_per_run, args.address, args.num_cpus,
+                            args.max_retries)  # fmt: skip
+    except SweepError as e:
+        parser.exit(2, f"{PROG}: error: {e}\n")
+    from sb3_core import sweep_results
+
+    written = sweep_results.write_results(args.folder, args.summary_steps)
+    print(f"{PROG}: wrote {', '.join(str(p) for p in written)}")
+    failed = [r for r in results if r["status"] == "failed"]
+    if failed:
+        print(f"{PROG}: {len(failed)} of {len(results)} cells failed; rerun the same command to retry them",
+              file=sys.stderr)  # fmt: skip
+        raise SystemExit(1)
+    return results
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point (``coresac-sweep``)."""
+    run(argv)
+
+
+if __name__ == "__main__":
+    main()

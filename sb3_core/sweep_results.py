@@ -1,0 +1,275 @@
+"""A sweep's results: one CSV row per (cell, evaluation), a summary across seeds, and its learning-curve figure.
+
+    python -m sb3_core.sweep_results sweeps/cpu --summary-steps 50000 100000   # (re)write the files
+    python -m sb3_core.plot sweeps/cpu/results.csv -o sweeps/cpu/curves.png       # draw them
+
+Files written in the sweep folder (:func:`write_results`):
+
+* ``results.csv``: ``algo, variant, env, seed, env_steps, agent_steps, mean_return, std_return, n_episodes,
+  finished, run_dir``, one row per evaluation of each cell's newest run folder (a resumed run's
+  ``evaluations.npz`` holds the whole curve). ``std_return`` is the sample standard deviation over that
+  evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's.
+* ``summary.csv`` and ``summary.md``: per (variant, env) at the chosen environment steps, the mean across seeds of
+  each seed's mean return and its standard error (sample std / sqrt(seeds)), as the paper reports; a seed
+  without an evaluation at that exact step is left out (``n_seeds`` says how many count).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import math
+import re
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+PROG = "sb3_core.sweep_results"
+
+#: Columns of ``results.csv``.
+RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", "mean_return", "std_return",
+                  "n_episodes", "finished", "run_dir")  # fmt: skip
+#: Columns of ``summary.csv``.
+SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "stderr")
+
+RESULTS_FILE, SUMMARY_CSV, SUMMARY_MD = "results.csv", "summary.csv", "summary.md"
+
+
+@dataclasses.dataclass(frozen=True)
+class SummaryRow:
+    """Mean ± standard error across seeds of one (variant, env) at one environment step."""
+
+    algo: str
+    variant: str
+    env: str
+    env_steps: int
+    n_seeds: int
+    mean: float
+    stderr: float  # NaN with a single seed
+
+
+def collect(folder: str | Path) -> list[dict[str, object]]:
+    """One row per evaluation of every cell under a sweep folder (see the module docstring).
+
+    :param folder: the sweep folder (``{folder}/{variant}/{EnvName}/seed{S}/{algo}/{EnvName}_{k}``).
+    :return: rows keyed by :data:`RESULT_COLUMNS`, sorted by variant, env, seed and step.
+    """
+    from sb3_core import zoo_protocol as protocol
+    from sb3_core.sweep import Cell, Variant, cell_state
+    from sb3_core.zoo_runs import run_settings
+
+    root = Path(folder).resolve()
+    rows: list[dict[str, object]] = []
+    for seed_dir in sorted(root.glob("*/*/seed*")):
+        match = re.fullmatch(r"seed(\d+)", seed_dir.name)
+        if not match or not seed_dir.is_dir():
+            continue
+        variant, seed = seed_dir.parent.parent.name, int(match[1])
+        for algo_dir in sorted(p for p in seed_dir.iterdir() if p.is_dir()):
+            runs = _runs_with_evaluations(algo_dir, seed_dir.parent.name)
+            if not runs:
+                continue
+            run = runs[-1]  # the newest: a resumed run continues the evaluations of the one before
+            settings = run_settings(run)
+            env_id = str(settings.get("env") or seed_dir.parent.name.replace("-", "/", 1))
+            cell = Cell(Variant(variant, algo_dir.name), env_id, seed, root)
+            finished = cell_state(cell).finished is not None
+            repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))
+            data = np.load(run / "evaluations.npz")
+            results = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
+            for step, returns in zip(np.asarray(data["timesteps"]), results):
+                rows.append({
+                    "algo": algo_dir.name, "variant": variant, "env": env_id, "seed": seed,
+                    "env_steps": int(step) * repeat, "agent_steps": int(step),
+                    "mean_return": float(returns.mean()),
+                    "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
+                    "n_episodes": len(returns), "finished": finished, "run_dir": str(run),
+                })  # fmt: skip
+    rows.sort(key=lambda r: (str(r["variant"]), str(r["env"]), int(r["seed"]), int(r["env_steps"])))  # type: ignore[call-overload]
+    return rows
+
+
+def _runs_with_evaluations(algo_dir: Path, name: str) -> list[Path]:
+    found = []
+    for path in algo_dir.glob(f"{name}_*"):
+        match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
+        if match and (path / "evaluations.npz").is_file():
+            found.append((int(match[1]), path))
+    return [path for _, path in sorted(found)]
+
+
+def summarize(rows: Sequence[dict[str, object]], steps: Sequence[int] | None = None) -> list[SummaryRow]:
+    """Mean ± standard error across seeds per (variant, env) at the given environment steps.
+
+    :param rows: :func:`collect`'s rows (or ``results.csv`` read back).
+    :param steps: environment steps to report; default: for each (variant, env), its last step at which every
+        seed has an evaluation.
+    :return: one row per (variant, env, step) with at least one seed evaluated at that step.
+    """
+    groups: dict[tuple[str, str, str], dict[int, dict[int, float]]] = {}
+    for row in rows:
+        key = (str(row["variant"]), str(row["env"]), str(row["algo"]))
+        by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
+        by_seed[int(row["env_steps"])] = float(row["mean_return"])  # type: ignore[arg-type]
+    summary = []
+    for (variant, env, algo), by_seed in sorted(groups.items()):
+        wanted = steps
+        if wanted is None:
+            common = set.intersection(*(set(returns) for returns in by_seed.values()))
+            wanted = [max(common)] if common else []
+        for step in wanted:
+            values = [returns[step] for returns in by_seed.values() if step in returns]
+            if not values:
+                continue
+            n = len(values)
+            stderr = float(np.std(values, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+            summary.append(SummaryRow(algo, variant, env, int(step), n, float(np.mean(values)), stderr))
+    return summary
+
+
+def summary_markdown(summary: Sequence[SummaryRow]) -> str:
+    """The summary as a Markdown table: a row per (variant, env), a column per environment step."""
+    steps = sorted({row.env_steps for row in summary})
+    cells: dict[tuple[str, str, str], dict[int, SummaryRow]] = {}
+    for row in summary:
+        cells.setdefault((row.variant, row.algo, row.env), {})[row.env_steps] = row
+    header = "| variant | algo | env | " + " | ".join(f"{_steps_label(s)} env steps" for s in steps) + " |"
+    lines = [header, "|" + "---|" * (3 + len(steps))]
+    for (variant, algo, env), by_step in cells.items():
+        values = []
+        for step in steps:
+            row = by_step.get(step)
+            if row is None:
+                values.append("–")
+            elif math.isnan(row.stderr):
+                values.append(f"{row.mean:.1f} (1 seed)")
+            else:
+                values.append(f"{row.mean:.1f} ± {row.stderr:.1f} ({row.n_seeds} seeds)")
+        lines.append(f"| {variant} | {algo} | `{env}` | " + " | ".join(values) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _steps_label(steps: int) -> str:
+    return f"{steps // 1000}K" if steps % 1000 == 0 and steps >= 1000 else str(steps)
+
+
+def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> list[Path]:
+    """Write ``results.csv``, ``summary.csv`` and ``summary.md`` into the sweep folder.
+
+    :param folder: the sweep folder.
+    :param steps: environment steps of the summary (see :func:`summarize`).
+    :return: the paths written.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = collect(folder)
+    results = folder / RESULTS_FILE
+    with open(results, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({**row, "mean_return": f"{row['mean_return']:.3f}", "std_return": f"{row['std_return']:.3f}"})
+    summary = summarize(rows, steps)
+    summary_csv = folder / SUMMARY_CSV
+    with open(summary_csv, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(SUMMARY_COLUMNS)
+        for s in summary:
+            stderr = "" if math.isnan(s.stderr) else f"{s.stderr:.3f}"
+            writer.writerow([s.algo, s.variant, s.env, s.env_steps, s.n_seeds, f"{s.mean:.3f}", stderr])
+    summary_md = folder / SUMMARY_MD
+    summary_md.write_text(summary_markdown(summary))
+    return [results, summary_csv, summary_md]
+
+
+def read_results(path: str | Path) -> list[dict[str, object]]:
+    """Read a ``results.csv`` back (numbers as numbers).
+
+    :raises ValueError: the file lacks a column of :data:`RESULT_COLUMNS` (not a sweep's results file).
+    """
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = set(RESULT_COLUMNS) - set(reader.fieldnames or ())
+        if missing:
+            raise ValueError(f"{path} is not a sweep results file (missing columns: {', '.join(sorted(missing))})")
+        rows: list[dict[str, object]] = []
+        for row in reader:
+            rows.append({**row, "seed": int(row["seed"]), "env_steps": int(row["env_steps"]),
+                         "agent_steps": int(row["agent_steps"]), "mean_return": float(row["mean_return"]),
+                         "std_return": float(row["std_return"]), "n_episodes": int(row["n_episodes"])})  # fmt: skip
+    return rows
+
+
+def curves(rows: Sequence[dict[str, object]]) -> list[object]:
+    """Learning curves per (variant, env): mean ± standard error across seeds at the steps every seed reached.
+
+    With one seed the band is the standard error over that evaluation's episodes (as ``sb3_core.plot`` draws a
+    single run).
+
+    :return: :class:`sb3_core.plot.Curve` objects.
+    """
+    from sb3_core.plot import Curve
+
+    groups: dict[tuple[str, str], dict[int, dict[int, dict[str, object]]]] = {}
+    for row in rows:
+        key = (str(row["variant"]), str(row["env"]))
+        groups.setdefault(key, {}).setdefault(int(row["seed"]), {})[int(row["env_steps"])] = row  # type: ignore[call-overload]
+    out = []
+    for (variant, env), by_seed in groups.items():
+        steps = sorted(set.intersection(*(set(r) for r in by_seed.values())))
+        if not steps:
+            continue
+        means = np.array([[float(by_seed[s][x]["mean_return"]) for x in steps] for s in by_seed])  # type: ignore[arg-type]
+        if len(by_seed) == 1:
+            (seed,) = by_seed
+            n = np.array([int(by_seed[seed][x]["n_episodes"]) for x in steps])  # type: ignore[call-overload]
+            std = np.array([float(by_seed[seed][x]["std_return"]) for x in steps])  # type: ignore[arg-type]
+            stderr = std / np.sqrt(n)
+        else:
+            stderr = means.std(axis=0, ddof=1) / math.sqrt(len(by_seed))
+        out.append(Curve(f"{variant} {env}", np.array(steps), means.mean(axis=0), stderr, len(by_seed)))
+    return out
+
+
+def plot_results(path: str | Path, out: str | Path, title: str | None = None) -> Path:
+    """Draw a sweep's ``results.csv`` (one curve per variant and env) with ``sb3_core.plot``'s figure style.
+
+    :param path: the ``results.csv``.
+    :param out: the figure path (``.png``, ``.pdf``, ``.svg``).
+    :param title: figure title.
+    :return: the figure's path.
+    :raises ValueError: not a results file, or no evaluations in it.
+    """
+    from sb3_core.plot import plot
+
+    drawn = curves(read_results(path))
+    if not drawn:
+        raise ValueError(f"{path} holds no evaluations to draw")
+    return plot(drawn, out, title)  # type: ignore[arg-type]
+
+
+def main(argv: list[str] | None = None) -> None:
+    """(Re)write a sweep folder's results files (``python -m sb3_core.sweep_results FOLDER``)."""
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("folder", help="the sweep folder (-f of sb3_core.sweep)")
+    parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
+                        help="environment steps of the summary table (default: each row's last common step)")
+    parser.add_argument("-o", "--plot", default=None, help="also draw results.csv to this figure")  # fmt: skip
+    args = parser.parse_args(argv)
+    if not Path(args.folder).is_dir():
+        parser.exit(2, f"{PROG}: error: {args.folder} is not a folder\n")
+    written = write_results(args.folder, args.summary_steps)
+    if args.plot:
+        try:
+            written.append(plot_results(written[0], args.plot))
+        except ValueError as e:
+            parser.exit(2, f"{PROG}: error: {e}\n")
+    print(f"{PROG}: wrote {', '.join(str(p) for p in written)}")
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
