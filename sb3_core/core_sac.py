@@ -9,6 +9,7 @@ losses in :mod:`sb3_core.losses`, sequence sampling in :mod:`sb3_core.buffers`.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator
@@ -32,12 +33,13 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac import SAC
 
-from sb3_core import losses
+from sb3_core import losses, update
 from sb3_core.augmentation import random_sequence_crop
 from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
 from sb3_core.policies import CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.rssm import RSSMSequence
+from sb3_core.update import WorldModelObjective
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
 
@@ -520,105 +522,29 @@ class CoReSAC(SAC):
             return th.autocast(device_type=self.device.type, dtype=th.bfloat16)
         return contextlib.nullcontext()
 
+    def _objective(self) -> WorldModelObjective:
+        """J_M with the current options."""
+        names = [field.name for field in dataclasses.fields(WorldModelObjective)]
+        return WorldModelObjective(**{name: getattr(self, name) for name in names})
+
     def _encode_sequences(
         self, batch: SequenceSamples, pixels: th.Tensor, with_prior: bool = True
     ) -> tuple[th.Tensor, th.Tensor, RSSMSequence]:
-        """Encoder and RSSM over the batch. Returns time-major observation features x, actions and the RSSM
-        outputs (without the priors unless ``with_prior``).
-
-        :param pixels: ``(N, T, C, S, S)`` crops as floats in [0, 1] (converted once, reused by both passes).
-        """
-        extractor = self.policy.features_extractor
-        n_seq, n_steps = pixels.shape[:2]
-        with self._encoder_autocast():
-            image_features = extractor.encoder(pixels.flatten(0, 1))
-        image_features = image_features.float().view(n_seq, n_steps, -1).transpose(0, 1)  # (T, N, F)
-        vectors = extractor.vectors(batch.observations, (n_seq, n_steps))
-        vectors = None if vectors is None else vectors.transpose(0, 1)
-        features = extractor.observation_features(image_features, vectors)  # x_t, the contrastive target
-        embeds = extractor.embed(features, vectors)
-        actions = batch.actions.transpose(0, 1)
-        return features, actions, extractor.observe_sequence(embeds, actions, with_prior)
+        """:func:`sb3_core.update.encode_sequences` with this model's extractor and encoder precision."""
+        return update.encode_sequences(
+            self.policy.features_extractor, batch, pixels, self._encoder_autocast(), with_prior
+        )
 
     @staticmethod
     def _pixels(crops: th.Tensor) -> th.Tensor:
-        """uint8 crops as floats in [0, 1]."""
+        """uint8 crops as floats in [0, 1] (converted once per update, reused by both passes)."""
         return crops.float().div_(255.0)
 
-    def _world_model_losses(
-        self, features: th.Tensor, actions: th.Tensor, rewards: th.Tensor, crops: th.Tensor, seq: RSSMSequence
-    ) -> dict[str, th.Tensor]:
-        """The weighted terms of J_M (paper section 2.2). Step 0 has no informed prior, so the KL, the predicted
-        encoding and the reward start at step 1, as in the authors' code."""
-        policy = self.policy
-        terms: dict[str, th.Tensor] = {}
-        posterior_state = th.cat([seq.posterior.sample, seq.deter], dim=-1)  # (T, N, S)
-        terms["kl_loss"] = losses.kl_loss(
-            (seq.posterior.mean[1:], seq.posterior.log_std[1:]),
-            (seq.prior.mean[1:], seq.prior.log_std[1:]),
-            self.free_nats,
-            self.kl_balance,
-        )
-        if self.representation_loss == "contrastive":
-            prior_state = th.cat([seq.prior.sample, seq.deter], dim=-1)
-            source = prior_state if self.contrastive_from == "prior" else posterior_state
-            terms["contrastive_loss"] = losses.contrastive_loss(
-                features[1:],
-                policy.observation_decoder(source[1:]),
-                policy.inverse_temperature,
-                same_sequence_only=self.contrastive_negatives == "same_sequence",
-            )
-        else:
-            assert policy.pixel_decoder is not None
-            target = crops.transpose(0, 1).flatten(0, 1).float() / 255.0
-            decoded = policy.pixel_decoder(posterior_state.flatten(0, 1))
-            terms["reconstruction_loss"] = (decoded - target).pow(2).flatten(1).sum(-1).mean()
-        if self.reward_coef > 0:
-            # rewards[t] follows action t, so it is predicted from the state after it.
-            predicted = policy.reward_head(posterior_state[1:]).squeeze(-1)
-            terms["reward_loss"] = losses.reward_loss(predicted, rewards[:-1], self.reward_loss)
-        if self.inverse_dynamics_coef > 0:
-            predicted = policy.inverse_dynamics_head(th.cat([posterior_state[:-1], posterior_state[1:]], dim=-1))
-            terms["inverse_dynamics_loss"] = losses.inverse_dynamics_loss(
-                predicted, actions[:-1], self.inverse_dynamics_loss
-            )
-        return terms
-
-    def _model_loss(self, terms: dict[str, th.Tensor]) -> th.Tensor:
-        weights = {
-            "kl_loss": self.kl_coef,
-            "contrastive_loss": self.contrastive_coef,
-            "reconstruction_loss": self.reconstruction_coef,
-            "reward_loss": self.reward_coef,
-            "inverse_dynamics_loss": self.inverse_dynamics_coef,
-        }
-        return sum(weights[name] * value for name, value in terms.items())  # type: ignore[return-value]
-
-    def _critic_loss(
-        self, latent: th.Tensor, batch: SequenceSamples, actions: th.Tensor, ent_coef: th.Tensor
-    ) -> th.Tensor:
-        """Masked double-Q Bellman error on all ``T x N`` transitions; targets use the detached online latent."""
-        n_steps, n_seq = latent.shape[:2]
-        rewards = batch.rewards.transpose(0, 1)
-        not_terminal = 1.0 - batch.terminated.transpose(0, 1)
-        mask = batch.transition_mask.transpose(0, 1).reshape(-1)
-        with th.no_grad():
-            next_latent = latent[1:].detach().flatten(0, 1)
-            next_actions, next_log_prob = self.actor.action_log_prob(next_latent)
-            next_q = th.min(th.stack(self.critic_target(next_latent, next_actions)), dim=0).values
-            next_value = (next_q - ent_coef * next_log_prob).view(n_steps - 1, n_seq)
-            # The last step of a window has no next latent: it only counts when it is terminal (value unused).
-            next_value = th.cat([next_value, th.zeros_like(next_value[:1])])
-            target = (rewards + not_terminal * self.gamma * next_value).reshape(-1)
-        critic_input = latent if self.critic_grads_into_model else latent.detach()
-        q_values = self.critic(critic_input.flatten(0, 1), actions.flatten(0, 1))
-        count = mask.sum().clamp(min=1.0)
-        return sum(((q - target).pow(2) * mask).sum() / count for q in q_values)  # type: ignore[return-value]
-
     def _update(self, n_sequences: int) -> dict[str, float]:
-        """One gradient update: world model + critic, actor, entropy coefficient, target critics."""
+        """One gradient update: world model (+ critic), critic, actor, entropy coefficient, target critics."""
         policy, extractor = self.policy, self.policy.features_extractor
         model_opt, critic_opt, actor_opt = policy.optimizers()
+        objective = self._objective()
         with self._phase("sample"):
             batch = self.replay_buffer.sample_sequences(n_sequences, self.sequence_length)
             crops = random_sequence_crop(extractor.images(batch.observations), extractor.crop_size)
@@ -628,8 +554,8 @@ class CoReSAC(SAC):
         with self._phase("world_model"):
             pixels = self._pixels(crops)
             features, actions, seq = self._encode_sequences(batch, pixels)
-            terms = self._world_model_losses(features, actions, rewards, crops, seq)
-            model_loss = self._model_loss(terms)
+            terms = objective.terms(policy, features, actions, rewards, crops, seq)
+            model_loss = objective.total(terms)
             if self.critic_model_update == "sequential":
                 model_opt.zero_grad(set_to_none=True)
                 model_loss.backward()
@@ -642,7 +568,10 @@ class CoReSAC(SAC):
 
         with self._phase("critic"):
             latent = extractor.latent(seq.deter, seq.posterior.mean)  # (T, N, S): [posterior mean, h]
-            critic_loss = self._critic_loss(latent, batch, actions, ent_coef)
+            target = update.td_target(self.actor, self.critic_target, latent, batch, ent_coef, self.gamma)
+            mask = batch.transition_mask.transpose(0, 1).reshape(-1)
+            critic_input = latent if self.critic_grads_into_model else latent.detach()
+            critic_loss = update.critic_loss(self.critic, critic_input, actions, target, mask)
             critic_opt.zero_grad(set_to_none=True)
             if self.critic_model_update == "joint":
                 model_opt.zero_grad(set_to_none=True)
@@ -655,15 +584,9 @@ class CoReSAC(SAC):
             critic_opt.step()
 
         with self._phase("actor"):
-            # The actor and alpha see the T-1 steps that have a transition, as in the authors' code.
-            detached = latent[:-1].detach().flatten(0, 1)
-            self.critic.requires_grad_(False)  # the actor loss needs dQ/da, not the critic's weight gradients
-            actions_pi, log_prob = self.actor.action_log_prob(detached)
-            q_pi = th.min(th.stack(self.critic(detached, actions_pi)), dim=0).values
-            actor_loss = (ent_coef * log_prob - q_pi).mean()
+            actor_loss, log_prob = update.actor_loss(self.actor, self.critic, latent, ent_coef)
             actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
-            self.critic.requires_grad_(True)
             th.nn.utils.clip_grad_norm_(self.actor.parameters(), self.actor_max_grad_norm)
             actor_opt.step()
 
@@ -685,10 +608,7 @@ class CoReSAC(SAC):
     def _ent_coef_step(self, log_prob: th.Tensor) -> float:
         """One step of log alpha from the actor phase's (detached) log-probabilities; returns the loss."""
         assert self.ent_coef_optimizer is not None and self.log_ent_coef is not None
-        if self.ent_coef_update == "authors":
-            loss = -(th.exp(self.log_ent_coef) * (self.target_entropy + log_prob.mean())).sum()
-        else:
-            loss = -(self.log_ent_coef * (log_prob + self.target_entropy)).mean()
+        loss = update.ent_coef_loss(self.log_ent_coef, log_prob, float(self.target_entropy), self.ent_coef_update)
         self.ent_coef_optimizer.zero_grad()
         loss.backward()
         if self.ent_coef_update == "authors":

@@ -178,7 +178,7 @@ def test_proprioception_is_encoded_into_the_contrastive_target() -> None:
     crops = random_sequence_crop(extractor.images(batch.observations), extractor.crop_size)
     features, actions, seq = model._encode_sequences(batch, model._pixels(crops))
     assert features.shape[-1] == 16 + 200
-    terms = model._world_model_losses(features, actions, batch.rewards.transpose(0, 1), crops, seq)
+    terms = model._objective().terms(model.policy, features, actions, batch.rewards.transpose(0, 1), crops, seq)
     extractor.zero_grad(set_to_none=True)
     terms["contrastive_loss"].backward()
     assert all(p.grad is not None and p.grad.any() for p in extractor.vector_encoder.parameters() if p.dim() > 1)
