@@ -14,11 +14,11 @@ from distracting_envs._headless import set_headless_default
 
 set_headless_default()
 
-from distracting_envs.registry import list_ids, register_all  # noqa: E402
+from distracting_envs.registry import RegisteredEnv, all_envs, env_info, list_ids, register_all  # noqa: E402
 
 register_all()
 
-__all__ = ["list_ids", "register_all", "make_dcs_env", "make_dm_env"]
+__all__ = ["RegisteredEnv", "all_envs", "env_info", "list_ids", "register_all", "make_dcs_env", "make_dm_env"]
 __version__ = "0.1.0"
 
 

@@ -14,8 +14,8 @@ from typing import Any
 import gymnasium as gym
 
 from distracting_envs.dcs.difficulty import DIFFICULTIES
-from distracting_envs.dcs.tasks import TASKS
-from distracting_envs.robosuite.settings import DOOR_SETTINGS, ROBOTS
+from distracting_envs.dcs.tasks import EPISODE_PHYSICS_STEPS, TASKS
+from distracting_envs.robosuite.settings import DOOR_HORIZON, DOOR_SETTINGS, ROBOTS
 
 # Functions rather than the classes, so that render_mode="human" gets a HumanRendering window (distracting_envs.human).
 DCS_ENTRY_POINT = "distracting_envs.dcs.env:make_dcs_env"
@@ -35,6 +35,20 @@ class RegisteredEnv:
     kwargs: dict[str, Any]
     #: The family the ID belongs to ("dcs" or "robosuite"), e.g. for configs.
     family: str
+
+    @property
+    def action_repeat(self) -> int:
+        """Physics (environment) steps per agent step: the DCS task's (CoRe appendix A), 1 for the door task."""
+        if self.family == "dcs":
+            return TASKS[f"{self.kwargs['domain']}-{self.kwargs['task']}"].action_repeat
+        return 1
+
+    @property
+    def episode_agent_steps(self) -> int:
+        """Agent steps (``env.step`` calls) per episode with the ID's defaults."""
+        if self.family == "dcs":
+            return EPISODE_PHYSICS_STEPS // self.action_repeat
+        return DOOR_HORIZON
 
 
 def dcs_envs() -> list[RegisteredEnv]:
@@ -84,6 +98,20 @@ def door_envs() -> list[RegisteredEnv]:
 def all_envs() -> list[RegisteredEnv]:
     """Every ID this package registers."""
     return dcs_envs() + door_envs()
+
+
+def env_info(env_id: str) -> RegisteredEnv:
+    """The registered entry of ``env_id``: its kwargs, family, ``action_repeat`` and ``episode_agent_steps``.
+
+    :raises KeyError: for an ID this package does not register, with the closest IDs.
+    """
+    entries = {entry.id: entry for entry in all_envs()}
+    if env_id not in entries:
+        import difflib
+
+        close = difflib.get_close_matches(env_id, list(entries), n=3)
+        raise KeyError(f"{env_id!r} is not a distracting_envs ID" + (f"; did you mean {close}?" if close else ""))
+    return entries[env_id]
 
 
 def list_ids() -> list[str]:

@@ -61,3 +61,19 @@ def test_every_dcs_id_makes():
 def test_unknown_namespace_id_fails_clearly():
     with pytest.raises(gym.error.Error):
         gym.make("DCS/cheetah-run-dynamic-extreme-v0")
+
+
+def test_env_info_gives_the_protocol_facts_of_every_id() -> None:
+    import distracting_envs
+    from distracting_envs.dcs.tasks import TASKS
+
+    for entry in distracting_envs.all_envs():
+        info = distracting_envs.env_info(entry.id)
+        if entry.family == "dcs":
+            task = TASKS[f"{entry.kwargs['domain']}-{entry.kwargs['task']}"]
+            assert info.action_repeat == task.action_repeat and info.episode_agent_steps * task.action_repeat == 1000
+        else:
+            assert (info.action_repeat, info.episode_agent_steps) == (1, 500)
+    assert distracting_envs.env_info("DCS/cartpole-swingup-dynamic-medium-v0").action_repeat == 8
+    with pytest.raises(KeyError, match="did you mean"):
+        distracting_envs.env_info("DCS/cartpole-swingup-clen-v0")
