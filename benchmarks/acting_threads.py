@@ -65,7 +65,9 @@ def measure(config: str, threads: int, actions: int, updates: int) -> dict:
     act_ms = 1000 * (time.perf_counter() - begin) / actions
     update_s = None
     if updates:
-        model.learn(model.batch_size * model.sequence_length + 10)  # fills the buffer (and trains a little)
+        fill = model.batch_size * model.sequence_length + 10
+        model.learning_starts = fill + 1  # collect without training
+        model.learn(fill)
         model.train(gradient_steps=1, batch_size=model.batch_size)  # warm-up
         model.gradient_steps = updates
         begin = time.perf_counter()
@@ -78,8 +80,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
-    parser.add_argument("--actions", type=int, default=200)
-    parser.add_argument("--updates", type=int, default=3, help="updates timed per row (0: acting only)")
+    parser.add_argument("--actions", type=int, default=100)
+    parser.add_argument("--updates", type=int, default=0, help="updates timed per row (0: acting only)")
     parser.add_argument("--load", type=int, default=0, help="busy-looping processes to run beside it")
     parser.add_argument("--row", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()

@@ -3,10 +3,14 @@
     python -m sb3_core.enjoy --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1 --no-render
 
 Every rl_zoo3 ``enjoy`` option works (``--load-best``, ``--load-checkpoint N``, ``-n``, ``--deterministic``, ...).
+Without ``--no-render`` the episode is shown in a window (``render_mode="human"``, which needs pygame, the ``human``
+extra, and a display; each missing one is one error line). ``--num-threads`` defaults to 1, right for acting.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import os
 import sys
 
 from sb3_core import zoo
@@ -27,6 +31,26 @@ def _inference_class(cls: type) -> type:
     return type(cls.__name__, (cls,), {"load": classmethod(load), "__module__": cls.__module__})
 
 
+def check_can_render(env_id: str) -> None:
+    """One error line when ``env_id`` cannot be shown in a window here: no human or rgb_array render mode (Gymnasium
+    wraps rgb_array in its pygame ``HumanRendering``), no pygame, or (on Linux) no display."""
+    import gymnasium as gym
+
+    creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+    modes = list(getattr(creator, "metadata", {}).get("render_modes") or [])
+    if not {"human", "rgb_array", "rgb_array_list"} & set(modes):
+        zoo.fail(PROG, f"{env_id} cannot be shown in a window (render modes {modes}); pass --no-render")
+    if importlib.util.find_spec("pygame") is None:
+        zoo.fail(PROG, "showing the episode needs pygame: pip install -e \".[human]\" (or pass --no-render)")
+    headless = not any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"))
+    if sys.platform.startswith("linux") and headless:
+        zoo.fail(
+            PROG,
+            "showing the episode needs a display and DISPLAY is not set: run under a desktop or xvfb-run, "
+            "or pass --no-render (python -m sb3_core.video writes the episode to a file)",
+        )
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point (``coresac-enjoy``)."""
     import rl_zoo3
@@ -39,6 +63,11 @@ def main(argv: list[str] | None = None) -> None:
     if not args.help:
         zoo.check_algo(PROG, args.algo)
         zoo.check_env_id(PROG, args.env, args.gym_packages)
+        if not args.no_render:
+            check_can_render(args.env)
+        if args.num_threads is None:
+            # rl_zoo3's default is torch's (one thread per core); acting one observation at a time wants one.
+            argv = [*argv, "--num-threads", str(zoo.ACTING_THREADS)]
     saved_argv, sys.argv = sys.argv, [PROG, *argv]
     try:
         rl_zoo3.enjoy.enjoy()

@@ -8,6 +8,8 @@
 The paper's protocol: deterministic actions, the validation split (held-out backgrounds; the default for every env
 that has splits), 100 episodes per checkpoint, mean ± standard error. The env kwargs (image size, render size, ...)
 are the ones the run was trained with, so the model sees the same observations; ``--env-kwargs`` overrides them.
+A progress bar on stderr shows the episodes done and their running mean (``--no-progress`` turns it off); torch
+uses one thread by default (``--num-threads``), which is fastest for acting one observation at a time.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from sb3_core import zoo_protocol as protocol
 from sb3_core.hyperparams import ConfigError
-from sb3_core.zoo import KeyValues, check_env_id, fail
+from sb3_core.zoo import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
 from sb3_core.zoo_runs import accepts_kwarg, load_model, resolve_model, run_settings
 
 PROG = "sb3_core.evaluate"
@@ -50,6 +52,7 @@ def evaluate(
     n_episodes: int = protocol.PAPER_EVAL_EPISODES,
     seed: int = 0,
     deterministic: bool = True,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Run ``n_episodes`` episodes and summarise their returns.
 
@@ -59,16 +62,35 @@ def evaluate(
     :param n_episodes: number of episodes.
     :param seed: seed of the evaluation env.
     :param deterministic: deterministic actions (the paper's protocol).
+    :param progress: show a progress bar (stderr) of the episodes done and their running mean return.
     :return: ``mean``, ``stderr``, ``std``, ``n_episodes``, ``returns`` and ``lengths``.
     """
     from stable_baselines3.common.evaluation import evaluate_policy
+    from tqdm import tqdm
 
     env = make_env(env_id, env_kwargs, seed)
+    # 100 episodes take many minutes on a CPU: report each finished episode (evaluate_policy calls back every step).
+    bar = tqdm(total=n_episodes, desc="evaluate", unit="episode", disable=not progress, file=sys.stderr)
+    finished: list[float] = []
+
+    def show(episode_returns: list[float]) -> None:
+        if len(episode_returns) > len(finished):
+            finished.extend(float(r) for r in episode_returns[len(finished) :])
+            bar.set_postfix_str(f"mean {np.mean(finished):.1f}, last {finished[-1]:.1f}", refresh=False)
+            bar.update(len(finished) - bar.n)
+
     try:
         returns, lengths = evaluate_policy(
-            model, env, n_eval_episodes=n_episodes, deterministic=deterministic, return_episode_rewards=True
+            model,
+            env,
+            n_eval_episodes=n_episodes,
+            deterministic=deterministic,
+            return_episode_rewards=True,
+            callback=lambda local, _: show(local["episode_rewards"]),
         )
+        show(list(returns))  # evaluate_policy records the last episode after its last callback
     finally:
+        bar.close()
         env.close()
     returns = np.asarray(returns, dtype=float)
     std = float(returns.std(ddof=1)) if len(returns) > 1 else 0.0
@@ -101,12 +123,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--device", default="auto")
     parser.add_argument("--env-kwargs", type=str, nargs="+", action=KeyValues, help="override env kwargs (k:v)")
     parser.add_argument("--gym-packages", nargs="+", default=[], help="extra modules that register envs")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_num_threads_argument(parser)
     return parser.parse_args(argv)
 
 
 def run(argv: list[str] | None = None) -> dict[str, Any]:
     """Evaluate as the command line says; print and return the summary."""
     args = parse_args(argv)
+    set_num_threads(args.num_threads)
     check_env_id(PROG, args.env, args.gym_packages)
     try:
         train_env = args.train_env or args.env
@@ -121,7 +146,15 @@ def run(argv: list[str] | None = None) -> dict[str, Any]:
         model = load_model(args.algo, model_path, args.device)
     except ConfigError as e:
         fail(PROG, str(e))
-    summary = evaluate(model, args.env, env_kwargs, args.n_episodes, args.seed, deterministic=not args.stochastic)
+    summary = evaluate(
+        model,
+        args.env,
+        env_kwargs,
+        args.n_episodes,
+        args.seed,
+        deterministic=not args.stochastic,
+        progress=not args.no_progress,
+    )
     split = env_kwargs.get("split", "-")
     print(
         f"{args.env} ({split} split), {summary['n_episodes']} episodes: "

@@ -4,9 +4,11 @@
     python -m sb3_core.plot logs/coresac/DCS-cheetah-run-dynamic-medium-v0_* \\
         logs/sac/DCS-cheetah-run-dynamic-medium-v0_* --out cheetah.png --csv cheetah.csv
 
-Each argument is a run folder (or its ``evaluations.npz``). Runs of the same algorithm and env ID are one curve
-(one seed each): at every evaluation step the curve is the mean over seeds of each seed's mean episode return, the
-band its standard error across seeds (with a single seed, the standard error over that evaluation's episodes).
+Each argument is a run folder (or its ``evaluations.npz``). Runs of the same algorithm and env ID are one curve: at
+every evaluation step the curve is the mean over runs of each run's mean episode return, the band its standard error
+across runs (with a single run, the standard error over that evaluation's episodes). The legend counts distinct
+seeds (from each run's ``args.yml``), or runs when seeds repeat or are unknown. A folder without
+``evaluations.npz`` (a run stopped before its first evaluation) is skipped with a one-line note.
 The x axis converts rl_zoo3's agent steps to environment (physics) steps with the task's action repeat.
 """
 
@@ -37,6 +39,7 @@ class Run:
     env_id: str
     env_steps: np.ndarray  # (E,)
     returns: np.ndarray  # (E, episodes)
+    seed: int | None = None  # from args.yml
 
 
 @dataclasses.dataclass
@@ -48,6 +51,17 @@ class Curve:
     mean: np.ndarray
     stderr: np.ndarray
     n_runs: int
+    n_seeds: int | None = None  # distinct seeds, None when any run's seed is unknown
+
+    @property
+    def legend(self) -> str:
+        """``label (k seeds)`` when every run has its own seed, ``label (n runs, k seeds)`` otherwise."""
+        plural = "s" * (self.n_runs > 1)
+        if self.n_seeds == self.n_runs:
+            return f"{self.label} ({self.n_runs} seed{plural})"
+        if self.n_seeds is None:
+            return f"{self.label} ({self.n_runs} run{plural})"
+        return f"{self.label} ({self.n_runs} run{plural}, {self.n_seeds} seed{'s' * (self.n_seeds > 1)})"
 
 
 def load_run(path: str | Path) -> Run:
@@ -68,25 +82,34 @@ def load_run(path: str | Path) -> Run:
     algo = settings.get("algo") or folder.parent.name
     repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))
     returns = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
-    return Run(folder, f"{algo} {env_id}", env_id, np.asarray(data["timesteps"]) * repeat, returns)
+    seed = settings.get("seed")
+    steps = np.asarray(data["timesteps"]) * repeat
+    return Run(folder, f"{algo} {env_id}", env_id, steps, returns, None if seed is None else int(seed))
 
 
 def aggregate(runs: list[Run], label: str) -> Curve:
-    """Mean ± standard error across runs, on the evaluation steps every run reached.
+    """Mean ± standard error across runs, on the evaluation steps every run covers.
 
-    Runs evaluated at different steps are linearly interpolated onto the union of their steps, up to the shortest
-    run's last evaluation (no extrapolation).
+    Runs evaluated at different steps are linearly interpolated onto the union of their steps between the latest
+    first evaluation and the earliest last one: no run is extrapolated (held flat) beyond its own evaluations.
     """
+    seeds = [run.seed for run in runs]
+    n_seeds = None if any(seed is None for seed in seeds) else len(set(seeds))
     if len(runs) == 1:
         run = runs[0]
         n = run.returns.shape[1]
         stderr = run.returns.std(axis=1, ddof=1) / math.sqrt(n) if n > 1 else np.zeros(len(run.env_steps))
-        return Curve(label, run.env_steps, run.returns.mean(axis=1), stderr, 1)
+        return Curve(label, run.env_steps, run.returns.mean(axis=1), stderr, 1, n_seeds)
+    start = max(run.env_steps[0] for run in runs)
     end = min(run.env_steps[-1] for run in runs)
-    grid = np.unique(np.concatenate([run.env_steps[run.env_steps <= end] for run in runs]))
+    if start > end:
+        spans = ", ".join(f"{run.folder.name}: {int(run.env_steps[0])}-{int(run.env_steps[-1])}" for run in runs)
+        raise ValueError(f"{label}: the runs' evaluations do not overlap in environment steps ({spans})")
+    steps = np.concatenate([run.env_steps for run in runs])
+    grid = np.unique(steps[(steps >= start) & (steps <= end)])
     per_run = np.stack([np.interp(grid, run.env_steps, run.returns.mean(axis=1)) for run in runs])
     stderr = per_run.std(axis=0, ddof=1) / math.sqrt(len(runs))
-    return Curve(label, grid, per_run.mean(axis=0), stderr, len(runs))
+    return Curve(label, grid, per_run.mean(axis=0), stderr, len(runs), n_seeds)
 
 
 def plot(curves: list[Curve], out: str | Path, title: str | None = None) -> Path:
@@ -104,8 +127,9 @@ def plot(curves: list[Curve], out: str | Path, title: str | None = None) -> Path
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     for curve in curves:
-        label = f"{curve.label} ({curve.n_runs} seed{'s' * (curve.n_runs > 1)})"
-        (line,) = ax.plot(curve.env_steps, curve.mean, label=label)
+        # A single evaluation is a point, which a plain line would not draw.
+        marker = "o" if len(curve.env_steps) == 1 else None
+        (line,) = ax.plot(curve.env_steps, curve.mean, label=curve.legend, marker=marker)
         low, high = curve.mean - curve.stderr, curve.mean + curve.stderr
         ax.fill_between(curve.env_steps, low, high, color=line.get_color(), alpha=0.25)
     ax.set_xlabel("environment steps")
@@ -146,19 +170,24 @@ def run(argv: list[str] | None = None) -> Path:
         try:
             run = load_run(path)
         except FileNotFoundError as e:
-            print(f"{PROG}: error: {e}", file=sys.stderr)
-            raise SystemExit(2) from None
+            print(f"{PROG}: skipping {path}: {e}", file=sys.stderr)
+            continue
         groups.setdefault(run.label, []).append(run)
+    if not groups:
+        parser.error("none of the given runs has evaluations.npz (train with --eval-freq > 0)")
     if args.labels and len(args.labels) != len(groups):
         parser.error(f"--labels: {len(args.labels)} given for {len(groups)} curves ({', '.join(groups)})")
     labels = args.labels or list(groups)
-    curves = [aggregate(runs, label) for label, runs in zip(labels, groups.values())]
+    try:
+        curves = [aggregate(runs, label) for label, runs in zip(labels, groups.values())]
+    except ValueError as e:
+        parser.error(str(e))
     out = plot(curves, args.out, args.title)
     if args.csv:
         write_csv(curves, args.csv)
     for c in curves:
         last = f"{c.mean[-1]:.1f} ± {c.stderr[-1]:.1f}"
-        print(f"{c.label}: {c.n_runs} run(s), last at {int(c.env_steps[-1])} env steps: {last}")
+        print(f"{c.legend}: last at {int(c.env_steps[-1])} env steps: {last}")
     print(f"wrote {out}")
     return out
 

@@ -20,12 +20,25 @@ import numpy as np
 
 from sb3_core import zoo_protocol as protocol
 from sb3_core.hyperparams import ConfigError
-from sb3_core.zoo import KeyValues, check_env_id, fail
+from sb3_core.zoo import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
 from sb3_core.zoo_runs import accepts_kwarg, load_model, resolve_model, run_settings
 
 PROG = "sb3_core.video"
 #: Smallest panel height of the video.
 MIN_HEIGHT = 240
+#: Label and crop-outline colour (RGB), and the dark outline drawn under the labels so they read on any background
+#: (yellow alone nearly vanishes on the green and bright DAVIS frames).
+LABEL_COLOR = (255, 255, 0)
+OUTLINE_COLOR = (0, 0, 0)
+
+
+def draw_label(image: np.ndarray, text: str, origin: tuple[int, int] = (4, 14), scale: float = 0.4) -> None:
+    """Write ``text`` on ``image`` (in place) in :data:`LABEL_COLOR` over a 2-pixel dark outline."""
+    import cv2
+
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.putText(image, text, origin, font, scale, OUTLINE_COLOR, 3, cv2.LINE_AA)
+    cv2.putText(image, text, origin, font, scale, LABEL_COLOR, 1, cv2.LINE_AA)
 
 
 def _image_of(obs: Any) -> np.ndarray:
@@ -63,7 +76,7 @@ def compose(frame: np.ndarray | None, observation: np.ndarray, crop: int | None,
         scale = height / image.shape[0]
         resized = cv2.resize(image, (round(image.shape[1] * scale), height), interpolation=cv2.INTER_NEAREST)
         resized = np.ascontiguousarray(resized)
-        cv2.putText(resized, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 0), 1, cv2.LINE_AA)
+        draw_label(resized, label)
         panels.append(resized)
 
     if frame is not None:
@@ -71,7 +84,7 @@ def compose(frame: np.ndarray | None, observation: np.ndarray, crop: int | None,
     shown = observation.copy()
     if crop is not None and crop < min(observation.shape[:2]):
         top, left = (observation.shape[0] - crop) // 2, (observation.shape[1] - crop) // 2
-        cv2.rectangle(shown, (left, top), (left + crop - 1, top + crop - 1), (255, 255, 0), 1)
+        cv2.rectangle(shown, (left, top), (left + crop - 1, top + crop - 1), LABEL_COLOR, 1)
     add(shown, "agent input")
     if mask is not None:
         add(np.repeat((np.clip(mask, 0, 1) * 255).astype(np.uint8)[..., None], 3, axis=2), "gating mask")
@@ -169,7 +182,9 @@ def run(argv: list[str] | None = None) -> Path:
     parser.add_argument("--device", default="auto")
     parser.add_argument("--env-kwargs", type=str, nargs="+", action=KeyValues)
     parser.add_argument("--gym-packages", nargs="+", default=[])
+    add_num_threads_argument(parser)
     args = parser.parse_args(argv)
+    set_num_threads(args.num_threads)
     check_env_id(PROG, args.env, args.gym_packages)
     try:
         run, model_path = resolve_model(args)

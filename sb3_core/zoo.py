@@ -60,6 +60,30 @@ class KeyValues(argparse.Action):
         setattr(namespace, self.dest, mapping)
 
 
+#: torch threads for the tools that only act (evaluate, video, enjoy): one observation at a time is too little work
+#: to split, and on a shared 2-core CPU a second intra-op thread waits on the busy core (README, "Threads").
+ACTING_THREADS = 1
+
+
+def add_num_threads_argument(parser: argparse.ArgumentParser, default: int = ACTING_THREADS) -> None:
+    """Add rl_zoo3's ``--num-threads`` option (same name and meaning) to one of our tools' parsers."""
+    parser.add_argument(
+        "--num-threads",
+        type=int,
+        default=default,
+        help=f"torch intra-op threads (default {default}: right for acting one observation at a time; "
+        "-1: torch's default, one per core)",
+    )
+
+
+def set_num_threads(threads: int) -> None:
+    """``torch.set_num_threads(threads)`` for a positive count; ``-1`` (or 0) keeps torch's default."""
+    if threads > 0:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
 def fail(prog: str, message: str) -> None:
     """Exit with one error line, the way argparse reports a bad argument."""
     print(f"{prog}: error: {message}", file=sys.stderr)
@@ -81,6 +105,8 @@ def pre_parse(argv: list[str], defaults: dict[str, Any] | None = None) -> argpar
     parser.add_argument("--eval-freq", default=None)
     parser.add_argument("--eval-episodes", default=None)
     parser.add_argument("--save-freq", default=None)
+    parser.add_argument("--num-threads", default=None)
+    parser.add_argument("--no-render", action="store_true")
     parser.add_argument("-h", "--help", action="store_true")
     args, _ = parser.parse_known_args(argv)
     return args

@@ -73,7 +73,8 @@ def resolve_model(args: Any) -> tuple[Path, Path]:
 def run_settings(run: Path) -> dict[str, Any]:
     """The run's recorded command-line args (``{EnvName}/args.yml``) merged with its config (``config.yml``).
 
-    :return: a mapping with at least ``env`` (the ID, if recorded), ``env_kwargs`` and ``eval_env_kwargs``.
+    :return: a mapping with at least ``env_kwargs`` and ``eval_env_kwargs``, and ``env``, ``algo`` and ``seed``
+        when recorded.
     """
     settings: dict[str, Any] = {"env_kwargs": {}, "eval_env_kwargs": None}
     for sub in run.iterdir() if run.is_dir() else []:
@@ -85,7 +86,7 @@ def run_settings(run: Path) -> dict[str, Any]:
                 with open(path) as f:
                     # Written by rl_zoo3 with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
                     data = dict(yaml.load(f, Loader=yaml.UnsafeLoader) or {})
-                for key in ("env", "algo", "env_kwargs", "eval_env_kwargs"):
+                for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs"):
                     if data.get(key) is not None:
                         settings[key] = data[key]
     return settings

@@ -1,0 +1,148 @@
+"""The acting tools: thread count option and default, evaluate's progress, enjoy's window, video labels, plot."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from sb3_core import enjoy, evaluate, plot, video
+from test_zoo_resume import _environ
+from test_zoo_toy_env import TOY_ID
+from test_zoo_train import EPISODE, TINY_SAC, _train
+
+
+@pytest.fixture(scope="module")
+def sac_logs(tmp_path_factory) -> Path:
+    return _train(tmp_path_factory, "sac", {**TINY_SAC, "n_timesteps": 120, "eval_freq": 120})
+
+
+@pytest.fixture
+def restore_threads():
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
+# ------------------------------------------------------------------------------------------------ threads
+@pytest.mark.parametrize("threads, expected", [([], 1), (["--num-threads", "2"], 2)])
+def test_evaluate_and_video_act_with_one_thread_unless_told(sac_logs, tmp_path, restore_threads, threads, expected):
+    torch.set_num_threads(2 if expected == 1 else 1)
+    evaluate.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-n", "1", "--no-progress", *threads])
+    assert torch.get_num_threads() == expected
+    torch.set_num_threads(2 if expected == 1 else 1)
+    video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "v.gif"), "-n", "2", *threads])
+    assert torch.get_num_threads() == expected
+
+
+def test_enjoy_acts_with_one_thread_by_default(sac_logs, restore_threads, capsys):
+    torch.set_num_threads(2)
+    enjoy.main(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "--exp-id", "1", "--no-render", "-n", "5"])
+    assert torch.get_num_threads() == 1
+    enjoy.main(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "--no-render", "-n", "5", "--num-threads", "2"])
+    assert torch.get_num_threads() == 2
+    capsys.readouterr()
+
+
+# ------------------------------------------------------------------------------------------------ evaluate
+def test_evaluate_shows_progress_with_the_running_mean(sac_logs, capsys):
+    evaluate.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-n", "3"])
+    err = capsys.readouterr().err
+    assert "evaluate" in err and "3/3" in err and "mean" in err and "episode" in err
+
+
+# ------------------------------------------------------------------------------------------------ enjoy
+def _enjoy_command(logs: Path, *extra: str) -> list[str]:
+    return [
+        sys.executable, "-m", "sb3_core.enjoy", "--algo", "sac", "--env", TOY_ID, "-f", str(logs), "--exp-id", "1",
+        "-n", str(2 * EPISODE), "--gym-packages", "test_zoo_toy_env", *extra,
+    ]  # fmt: skip
+
+
+def test_enjoy_without_a_display_says_so_in_one_line(sac_logs):
+    environ = {k: v for k, v in _environ().items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    result = subprocess.run(_enjoy_command(sac_logs), env=environ, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert lines[-1].startswith("sb3_core.enjoy: error: ") and "DISPLAY is not set" in lines[-1]
+    assert "--no-render" in lines[-1] and "xvfb-run" in lines[-1]
+
+
+@pytest.fixture(scope="module")
+def xvfb_display():
+    """A virtual X display (.ci/run installs Xvfb; enjoy's window must open there)."""
+    binary = shutil.which("Xvfb")
+    assert binary, "Xvfb is not installed (apt-get install -y xvfb, as .ci/run does)"
+    display = f":{90 + os.getpid() % 500}"
+    server = subprocess.Popen([binary, display, "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    time.sleep(1.0)
+    assert server.poll() is None, "Xvfb did not start"
+    yield display
+    server.terminate()
+    server.wait(timeout=10)
+
+
+def test_enjoy_shows_the_episode_in_a_window(sac_logs, xvfb_display):
+    environ = {**_environ(), "DISPLAY": xvfb_display}
+    result = subprocess.run(_enjoy_command(sac_logs), env=environ, capture_output=True, text=True, timeout=180)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.count(f"Episode Length {EPISODE}") == 2
+
+
+# ------------------------------------------------------------------------------------------------ video
+def test_video_labels_have_a_dark_outline_on_any_background():
+    green = np.zeros((64, 64, 3), np.uint8)
+    green[..., 1] = 200
+    frame = video.compose(green, green.copy(), None, None)
+    label = frame[2:20, 2:80]  # the "camera" label's box
+    dark = (label.max(axis=2) < 60).sum()
+    yellow = ((label[..., 0] > 200) & (label[..., 1] > 200) & (label[..., 2] < 80)).sum()
+    assert yellow > 20 and dark > 20, (yellow, dark)
+
+
+# ------------------------------------------------------------------------------------------------ plot
+def _fake_run(root: Path, k: int, seed: int | None, steps: list[int], offset: float = 0.0) -> Path:
+    run = root / "coresac" / f"DCS-cartpole-swingup-clean-v0_{k}"
+    params = run / "DCS-cartpole-swingup-clean-v0"
+    params.mkdir(parents=True)
+    results = np.array([[1.0 + offset + i, 3.0 + offset + i] for i in range(len(steps))])
+    np.savez(run / "evaluations.npz", timesteps=np.array(steps), results=results, ep_lengths=np.ones_like(results))
+    if seed is not None:
+        (params / "args.yml").write_text(yaml.safe_dump({"seed": seed, "env": "DCS/cartpole-swingup-clean-v0"}))
+    return run
+
+
+def test_plot_counts_distinct_seeds_not_runs(tmp_path):
+    same = [plot.load_run(_fake_run(tmp_path / "a", k, 0, [100, 200])) for k in (1, 2)]
+    assert plot.aggregate(same, "x").legend == "x (2 runs, 1 seed)"
+    distinct = [plot.load_run(_fake_run(tmp_path / "b", k, k, [100, 200])) for k in (1, 2)]
+    assert plot.aggregate(distinct, "x").legend == "x (2 seeds)"
+    unknown = [plot.load_run(_fake_run(tmp_path / "c", k, None, [100, 200])) for k in (1, 2)]
+    assert plot.aggregate(unknown, "x").legend == "x (2 runs)"
+
+
+def test_plot_does_not_extrapolate_a_run_evaluated_once(tmp_path):
+    full = plot.load_run(_fake_run(tmp_path, 1, 1, [500, 1000, 1500]))
+    once = plot.load_run(_fake_run(tmp_path, 2, 2, [1500]))
+    curve = plot.aggregate([full, once], "x")
+    assert list(curve.env_steps) == [1500 * 8]  # only where both runs were evaluated (cartpole repeats 8 times)
+
+
+def test_plot_skips_folders_without_evaluations_with_a_note(tmp_path, capsys):
+    run = _fake_run(tmp_path, 1, 1, [100, 200])
+    stopped = tmp_path / "coresac" / "DCS-cartpole-swingup-clean-v0_2"
+    stopped.mkdir()
+    out = plot.run([str(run), str(stopped), "-o", str(tmp_path / "c.png")])
+    assert out.is_file()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "skipping" in err[0] and str(stopped) in err[0]
