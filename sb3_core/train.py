@@ -12,6 +12,7 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 * ``distracting_envs`` is imported, so ``DCS/*`` and ``Robosuite/*`` IDs are registered;
 * ``-i`` also takes a run folder (its newest checkpoint, or its final model when it has none); without ``-conf``
   the resumed run's own ``config.yml`` is the config, so a run made with ``-conf coresac-cpu`` resumes as it was;
+* ``--num-threads`` defaults to 1 (rl_zoo3: torch's default), right for collecting on a shared CPU;
 * ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
 * a start that fails or is interrupted before its first episode leaves no empty run folder behind;
 * the protocol of :mod:`sb3_core.zoo_experiment` (validation-split evaluation, CSV and timing logs, resumable
@@ -59,6 +60,11 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
         except ConfigError as e:
             zoo.fail(PROG, str(e))
         argv = zoo.replace_option(argv, ("-conf", "--conf-file"), conf)
+    if args.num_threads is None:
+        # rl_zoo3's default is torch's (a thread per core). Collecting acts on one observation at a time, where a
+        # second thread only waits on a busy core (20x slower measured on a loaded 2-core machine); updates on an
+        # idle machine can take more with --num-threads 2 (or -1).
+        argv = [*argv, "--num-threads", str(zoo.ACTING_THREADS)]
     explicit = frozenset(k for k in ("eval_freq", "eval_episodes", "save_freq") if getattr(args, k) is not None)
     return argv, explicit, run_config
 

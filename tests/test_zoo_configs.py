@@ -125,9 +125,11 @@ def test_train_defaults_conf_to_the_packaged_file():
     argv, explicit, run_config = prepare_argv(
         ["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v0", "--eval-freq", "5"]
     )
-    assert argv[-2:] == ["--conf-file", str(config_dir() / "coresac.yml")] and explicit == {"eval_freq"}
+    assert argv[-4:-2] == ["--conf-file", str(config_dir() / "coresac.yml")] and explicit == {"eval_freq"}
+    assert argv[-2:] == ["--num-threads", "1"]  # right for acting; rl_zoo3's default is torch's
     assert run_config is None
     argv, _, _ = prepare_argv(["--algo", "sac", "--env", "DCS/cartpole-swingup-clean-v0", "-conf", "coresac-cpu"])
-    assert argv[-1] == str(config_dir() / "coresac-cpu.yml")
+    assert argv[argv.index("-conf") + 1] == str(config_dir() / "coresac-cpu.yml")
     # Algorithms without a packaged file keep rl_zoo3's own default config.
-    assert prepare_argv(["--algo", "ppo", "--env", "CartPole-v1"])[0] == ["--algo", "ppo", "--env", "CartPole-v1"]
+    argv = ["--algo", "ppo", "--env", "CartPole-v1", "--num-threads", "2"]
+    assert prepare_argv(argv)[0] == argv
