@@ -41,6 +41,7 @@ import datetime
 import json
 import os
 import re
+import shlex
 import socket
 import sys
 import time
@@ -204,6 +205,15 @@ def train_argv(cell: Cell, train_args: Sequence[str], resume_from: Path | None =
     return argv
 
 
+def with_threads(train_args: Sequence[str], cpus_per_run: float) -> list[str]:
+    """``train_args`` plus ``--num-threads`` = the CPUs a run holds, unless they set it already."""
+    train_args = list(train_args)
+    if "--num-threads" not in train_args and cpus_per_run >= 1:
+        # One torch thread per reserved CPU: more would compete with the other cells on the same machine.
+        train_args += ["--num-threads", str(int(cpus_per_run))]
+    return train_args
+
+
 # ---------------------------------------------------------------------------------------------------- the Ray task
 def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
     """Train one cell to its full step count, resuming from its newest checkpoint; skip it when finished.
@@ -365,7 +375,12 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
     :raises SweepError: the first mistake found, naming the variant.
     """
     import gymnasium as gym
-    import rl_zoo3
+
+    try:
+        import rl_zoo3
+    except ImportError:
+        message = "each cell is an sb3_core.train run, which needs rl_zoo3: pip install -e '.[zoo,sweep]'"
+        raise SweepError(message) from None
 
     from sb3_core import zoo
     from sb3_core.hyperparams import ConfigError, config_dir, read_config, resolve_conf_file
@@ -449,12 +464,11 @@ def run_sweep(
             todo.append(cell)
     if not todo:
         return results
-    train_args = list(train_args)
-    if "--num-threads" not in train_args and cpus_per_run >= 1:
-        # One torch thread per reserved CPU: more would compete with the other cells on the same machine.
-        train_args += ["--num-threads", str(int(cpus_per_run))]
-
-    import ray
+    train_args = with_threads(train_args, cpus_per_run)
+    try:
+        import ray
+    except ImportError:
+        raise SweepError("the sweep runs its cells on Ray: pip install -e '.[zoo,sweep]'") from None
 
     if address is not None:
         ray.init(address=address)
@@ -498,7 +512,13 @@ def run_sweep(
 def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -> list[Variant]:
     if grid is not None and args.algo:
         raise SweepError("give either --algo or --grid (the grid file names its variants)")
+    if args.variant and grid is None:
+        raise SweepError("--variant selects variants of a --grid file")
     if grid is not None:
+        unknown = sorted(set(args.variant or ()) - set(map(str, grid["variants"])))
+        if unknown:
+            known = ", ".join(map(str, grid["variants"]))
+            raise SweepError(f"--variant {' '.join(unknown)}: not in the grid ({known})")
         return [
             Variant(
                 name=str(name),
@@ -508,6 +528,7 @@ def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -
                 envs=None if spec.get("envs") is None else tuple(spec["envs"]),
             )
             for name, spec in grid["variants"].items()
+            if not args.variant or str(name) in args.variant
         ]
     if not args.algo:
         raise SweepError("give --algo ALGO [ALGO ...] or --grid FILE")
@@ -562,6 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-params", "--hyperparams", dest="params", nargs="+", default=None,
                         help="extra hyperparameters for every cell, key:value as in sb3_core.train")
     parser.add_argument("--grid", default=None, help="grid YAML file: variants (algo, conf, params, envs), envs, seeds")
+    parser.add_argument("--variant", nargs="+", default=None, help="run only these variants of the grid file")
     parser.add_argument("--cpus-per-run", type=float, default=1, help="CPUs each run holds (default 1)")
     parser.add_argument("--gpus-per-run", type=float, default=0, help="GPUs each run holds (default 0)")
     parser.add_argument("--address", default=None,
@@ -602,8 +624,9 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
             state = cell_state(cell)
             what = ("finished" if state.finished else f"resume from step {state.steps}" if state.resume_from
                     else "new")  # fmt: skip
-            command = " ".join(train_argv(cell, train_args, state.resume_from))
-            print(f"{cell.label}: {what}: python -m sb3_core.train {command}")
+            argv = train_argv(cell, with_threads(train_args, args.cpus_per_run), state.resume_from)
+            # Quoted for a shell: -params values such as critic_model_update:'joint' keep their quotes.
+            print(f"{cell.label}: {what}: {shlex.join(['python', '-m', 'sb3_core.train', *argv])}")
         return []
     try:
         results = run_sweep(cells, train_args, args.cpus_per_run, args.gpus_per_run, args.address, args.num_cpus,

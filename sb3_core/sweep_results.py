@@ -88,7 +88,7 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
                     "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
                     "n_episodes": len(returns), "finished": finished, "run_dir": str(run),
                 })  # fmt: skip
-    rows.sort(key=lambda r: (str(r["variant"]), str(r["env"]), int(r["seed"]), int(r["env_steps"])))  # type: ignore[call-overload]
+    rows.sort(key=lambda r: (str(r["variant"]), str(r["env"]), r["seed"], r["env_steps"]))  # type: ignore[return-value]
     return rows
 
 
@@ -171,7 +171,7 @@ def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> lis
         writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS)
         writer.writeheader()
         for row in rows:
-            writer.writerow({**row, "mean_return": f"{row['mean_return']:.3f}", "std_return": f"{row['std_return']:.3f}"})
+            writer.writerow({**row, **{key: f"{row[key]:.3f}" for key in ("mean_return", "std_return")}})
     summary = summarize(rows, steps)
     summary_csv = folder / SUMMARY_CSV
     with open(summary_csv, "w", newline="") as f:
@@ -216,13 +216,14 @@ def curves(rows: Sequence[dict[str, object]]) -> list[object]:
     groups: dict[tuple[str, str], dict[int, dict[int, dict[str, object]]]] = {}
     for row in rows:
         key = (str(row["variant"]), str(row["env"]))
-        groups.setdefault(key, {}).setdefault(int(row["seed"]), {})[int(row["env_steps"])] = row  # type: ignore[call-overload]
+        by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
+        by_seed[int(row["env_steps"])] = row  # type: ignore[call-overload]
     out = []
     for (variant, env), by_seed in groups.items():
         steps = sorted(set.intersection(*(set(r) for r in by_seed.values())))
         if not steps:
             continue
-        means = np.array([[float(by_seed[s][x]["mean_return"]) for x in steps] for s in by_seed])  # type: ignore[arg-type]
+        means = np.array([[float(by_seed[s][x]["mean_return"]) for x in steps] for s in by_seed])  # type: ignore
         if len(by_seed) == 1:
             (seed,) = by_seed
             n = np.array([int(by_seed[seed][x]["n_episodes"]) for x in steps])  # type: ignore[call-overload]

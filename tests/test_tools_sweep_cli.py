@@ -1,0 +1,157 @@
+"""``sb3_core.sweep`` without a cluster: the grid, its folders and commands, one-line errors for bad input, and the
+results files and figure from ``evaluations.npz`` files laid out as a sweep writes them."""
+
+from __future__ import annotations
+
+import csv
+import math
+import shlex
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_core import sweep, sweep_results
+
+CLEAN, DYNAMIC = "DCS/cartpole-swingup-clean-v0", "DCS/cartpole-swingup-dynamic-medium-v0"
+
+
+def _error(capsys, argv: list[str]) -> str:
+    with pytest.raises(SystemExit) as exit_info:
+        sweep.run(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+def test_grid_file_makes_distinct_folders_and_passes_variant_params(tmp_path, capsys):
+    grid = tmp_path / "grid.yml"
+    grid.write_text(yaml.safe_dump({
+        "envs": [CLEAN, DYNAMIC],
+        "seeds": [0, 1],
+        "train_args": ["--eval-episodes", "10"],
+        "variants": {
+            "coresac": {"algo": "coresac", "conf": "coresac-cpu"},
+            "coresac-joint": {"algo": "coresac", "conf": "coresac-cpu", "envs": [DYNAMIC],
+                              "params": {"critic_model_update": "joint"}},
+        },
+    }))  # fmt: skip
+    sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 * 2 + 1 * 2, lines  # the joint variant only on dynamic-medium
+    joint = [line for line in lines if line.startswith("coresac-joint")]
+    assert len(joint) == 2 and all(DYNAMIC in line and ": new:" in line for line in joint)
+    folder = (tmp_path / "out").resolve()
+    assert f"-f {folder}/coresac-joint/DCS-cartpole-swingup-dynamic-medium-v0/seed1 " in joint[1]
+    # The printed command is quoted for a shell: pasted, it passes the value rl_zoo3 eval()s to 'joint'.
+    words = shlex.split(joint[1].split(": new: ")[1])
+    assert words[words.index("-params") + 1] == "critic_model_update:'joint'" and "--eval-episodes" in words
+    assert not any("-params" in line for line in lines if line.startswith("coresac "))
+
+
+def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
+    cell = sweep.Cell(sweep.Variant("v", "coresac", params=(("policy_kwargs", {"net_arch": [16]}), ("tau", 0.01))),
+                      CLEAN, 3, Path("/s"))  # fmt: skip
+    argv = sweep.train_argv(cell, ["-P"], resume_from=Path("/s/run_1"))
+    words = argv[argv.index("-params") + 1 : argv.index("-P")]
+    # rl_zoo3's StoreDict: key before the first ":", eval() of the rest.
+    assert {w.split(":", 1)[0]: eval(w.split(":", 1)[1]) for w in words} == {"policy_kwargs": {"net_arch": [16]},
+                                                                            "tau": 0.01}  # fmt: skip
+    assert argv[-2:] == ["-i", "/s/run_1"] and argv[argv.index("--seed") + 1] == "3"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--algo", "sacc", "--env", CLEAN], "unknown algo 'sacc'"),
+        (["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v9"], "unknown env ID"),
+        (["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"], "config 'coresac-cpux' is not a file"),
+        (["--algo", "coresac", "--env", "DCS/cheetah-run-clean-v0", "-conf", "coresac-cpu"], "no entry for env ID"),
+        (["--algo", "coresac", "sac", "--env", CLEAN, "-conf", "coresac-cpu"], "give -conf ALGO=CONF"),
+        (["--algo", "coresac", "--env", CLEAN, "-params", "tau:0.0.1"], "-params tau:0.0.1"),
+        (["--algo", "coresac"], "has no env IDs"),
+        (["--env", CLEAN], "give --algo"),
+    ],
+)
+def test_bad_input_is_one_error_line(tmp_path, capsys, argv, message):
+    err = _error(capsys, ["-f", str(tmp_path / "out"), *argv])
+    assert err.startswith("sb3_core.sweep: error:") and message in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_grid_file_is_one_error_line(tmp_path, capsys):
+    grid = tmp_path / "grid.yml"
+    grid.write_text(yaml.safe_dump({"envs": [CLEAN], "variants": {"a": {"algo": "sac", "lr": 1}}}))
+    assert "variant 'a': unknown key(s) ['lr']" in _error(capsys, ["-f", str(tmp_path), "--grid", str(grid)])
+    grid.write_text(yaml.safe_dump({"env": [CLEAN], "variants": {"a": {"algo": "sac"}}}))
+    assert "unknown key(s) ['env']" in _error(capsys, ["-f", str(tmp_path), "--grid", str(grid)])
+    grid.write_text(yaml.safe_dump({"envs": [CLEAN], "variants": {"a b": {"algo": "sac"}}}))
+    assert "variant name 'a b'" in _error(capsys, ["-f", str(tmp_path), "--grid", str(grid)])
+    assert "No such file" in _error(capsys, ["-f", str(tmp_path), "--grid", str(tmp_path / "none.yml")])
+
+
+def _fake_run(folder: Path, variant: str, algo: str, env_id: str, seed: int, k: int, steps: list[int],
+              returns: np.ndarray) -> Path:  # fmt: skip
+    """A run folder as the training entry point lays it out, with only what the results read."""
+    name = env_id.replace("/", "-")
+    run = folder / variant / name / f"seed{seed}" / algo / f"{name}_{k}"
+    (run / name).mkdir(parents=True)
+    with open(run / name / "args.yml", "w") as f:
+        yaml.safe_dump({"env": env_id, "algo": algo, "env_kwargs": {}}, f)
+    np.savez(run / "evaluations.npz", timesteps=np.array(steps), results=returns, ep_lengths=np.ones_like(returns))
+    return run
+
+
+def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
+    folder = tmp_path / "sweep"
+    # cartpole: action repeat 8, so 1250 agent steps are 10K environment steps.
+    a0 = _fake_run(folder, "coresac", "coresac", CLEAN, 0, 1, [1250, 2500], np.array([[10.0, 12.0], [20.0, 24.0]]))
+    a1 = _fake_run(folder, "coresac", "coresac", CLEAN, 1, 1, [1250, 2500], np.array([[30.0, 30.0], [40.0, 44.0]]))
+    # An interrupted then resumed seed: the newest run folder holds the whole curve.
+    _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1250], np.array([[1.0, 1.0]]))
+    b0 = _fake_run(folder, "sac", "sac", CLEAN, 0, 2, [1250, 2500], np.array([[1.0, 1.0], [5.0, 7.0]]))
+
+    paths = sweep_results.write_results(folder, steps=[10_000, 20_000])
+    assert [p.name for p in paths] == ["results.csv", "summary.csv", "summary.md"]
+    with open(folder / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["variant"], r["seed"], r["env_steps"], r["agent_steps"]) for r in rows] == [
+        ("coresac", "0", "10000", "1250"), ("coresac", "0", "20000", "2500"),
+        ("coresac", "1", "10000", "1250"), ("coresac", "1", "20000", "2500"),
+        ("sac", "0", "10000", "1250"), ("sac", "0", "20000", "2500"),
+    ]  # fmt: skip
+    assert rows[1]["mean_return"] == "22.000" and rows[1]["std_return"] == f"{np.std([20, 24], ddof=1):.3f}"
+    assert rows[1]["n_episodes"] == "2" and rows[1]["run_dir"] == str(a0.resolve())
+    assert {r["run_dir"] for r in rows if r["variant"] == "sac"} == {str(b0.resolve())}
+    assert rows[1]["finished"] == "False"  # no final model in these folders
+
+    summary = {(s.variant, s.env_steps): s for s in sweep_results.summarize(sweep_results.read_results(paths[0]),
+                                                                            [20_000])}  # fmt: skip
+    coresac = summary[("coresac", 20_000)]
+    assert coresac.n_seeds == 2 and coresac.mean == pytest.approx(32.0)
+    assert coresac.stderr == pytest.approx(np.std([22.0, 42.0], ddof=1) / math.sqrt(2))
+    assert math.isnan(summary[("sac", 20_000)].stderr)
+    markdown = (folder / "summary.md").read_text()
+    assert "| variant | algo | env | 10K env steps | 20K env steps |" in markdown
+    assert f"| coresac | coresac | `{CLEAN}` | 20.5 ± 9.5 (2 seeds) | 32.0 ± 10.0 (2 seeds) |" in markdown
+    assert f"| sac | sac | `{CLEAN}` | 1.0 (1 seed) | 6.0 (1 seed) |" in markdown
+    # Default steps: each row's last step that every seed reached.
+    assert {s.env_steps for s in sweep_results.summarize(sweep_results.read_results(paths[0]))} == {20_000}
+
+    drawn = {c.label: c for c in sweep_results.curves(sweep_results.read_results(paths[0]))}
+    assert list(drawn[f"coresac {CLEAN}"].mean) == [20.5, 32.0] and drawn[f"coresac {CLEAN}"].n_runs == 2
+    # One seed: the band is the standard error over that evaluation's episodes.
+    # (rel: the CSV keeps 3 decimals)
+    assert drawn[f"sac {CLEAN}"].stderr[1] == pytest.approx(np.std([5, 7], ddof=1) / math.sqrt(2), rel=1e-3)
+    out = sweep_results.plot_results(paths[0], tmp_path / "curves.png")
+    assert out.is_file() and out.stat().st_size > 1000
+    assert a1.is_dir()
+
+
+def test_results_reader_rejects_other_csv_files(tmp_path):
+    other = tmp_path / "curve.csv"
+    other.write_text("label,env_steps,mean,stderr,n_runs\n")
+    with pytest.raises(ValueError, match="not a sweep results file"):
+        sweep_results.read_results(other)
