@@ -159,12 +159,22 @@ def write_csv(curves: list[Curve], path: str | Path) -> None:
 def run(argv: list[str] | None = None) -> Path:
     """Plot as the command line says; return the figure's path."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", help="run folders or evaluations.npz files")
+    parser.add_argument("runs", nargs="+", help="run folders or evaluations.npz files, or a sweep's results.csv")
     parser.add_argument("-o", "--out", default="learning_curve.png", help="figure path (.png/.pdf/.svg)")
     parser.add_argument("--labels", nargs="+", default=None, help="one label per curve, in order of appearance")
     parser.add_argument("--title", default=None)
     parser.add_argument("--csv", default=None, help="also write the aggregated curves to this CSV file")
     args = parser.parse_args(argv)
+    if len(args.runs) == 1 and args.runs[0].endswith(".csv"):
+        # A sweep's results.csv (sb3_core.sweep): one curve per variant and env, drawn by sb3_core.sweep_results.
+        from sb3_core.sweep_results import plot_results
+
+        try:
+            out = plot_results(args.runs[0], args.out, args.title)
+        except (OSError, ValueError) as e:
+            parser.error(str(e))
+        print(f"wrote {out}")
+        return out
     groups: dict[str, list[Run]] = {}
     for path in args.runs:
         try:

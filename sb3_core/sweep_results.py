@@ -1,7 +1,7 @@
 """A sweep's results: one CSV row per (cell, evaluation), a summary across seeds, and its learning-curve figure.
 
     python -m sb3_core.sweep_results sweeps/cpu --summary-steps 50000 100000   # (re)write the files
-    python -m sb3_core.plot sweeps/cpu/results.csv -o sweeps/cpu/curves.png       # draw them
+    python -m sb3_core.plot sweeps/cpu/results.csv -o sweeps/cpu/curves.png       # draw them (or -o above)
 
 Files written in the sweep folder (:func:`write_results`):
 
@@ -231,7 +231,8 @@ def curves(rows: Sequence[dict[str, object]]) -> list[object]:
             stderr = std / np.sqrt(n)
         else:
             stderr = means.std(axis=0, ddof=1) / math.sqrt(len(by_seed))
-        out.append(Curve(f"{variant} {env}", np.array(steps), means.mean(axis=0), stderr, len(by_seed)))
+        n = len(by_seed)
+        out.append(Curve(f"{variant} {env}", np.array(steps), means.mean(axis=0), stderr, n, n_seeds=n))
     return out
 
 

@@ -148,6 +148,10 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     out = sweep_results.plot_results(paths[0], tmp_path / "curves.png")
     assert out.is_file() and out.stat().st_size > 1000
     assert a1.is_dir()
+    # sb3_core.plot draws a sweep's results.csv too.
+    from sb3_core import plot
+
+    assert plot.run([str(paths[0]), "-o", str(tmp_path / "plot.png")]).stat().st_size > 1000
 
 
 def test_results_reader_rejects_other_csv_files(tmp_path):
@@ -155,3 +159,8 @@ def test_results_reader_rejects_other_csv_files(tmp_path):
     other.write_text("label,env_steps,mean,stderr,n_runs\n")
     with pytest.raises(ValueError, match="not a sweep results file"):
         sweep_results.read_results(other)
+    from sb3_core import plot
+
+    with pytest.raises(SystemExit):
+        plot.run([str(other), "-o", str(tmp_path / "x.png")])
+    assert not (tmp_path / "x.png").exists()
