@@ -6,7 +6,8 @@ block may use names defined by an earlier block of the same page), with a tempor
 (files the examples save land there). Blocks of other languages (``bash``, ``yaml``, plain ```` ``` ````) are never
 run. A ``python`` block that must not run (a full-size training run, an example that needs a DAVIS download or a
 display) is marked by the HTML comment ``<!-- norun -->`` on the line just before its opening fence (blank lines in
-between are allowed); the comment does not show on the site. Give a ``norun`` block a cheap twin that runs (small
+between are allowed); the comment does not show on the site. The README's marker ``<!-- snippet: no-run -->``
+is accepted too. Give a ``norun`` block a cheap twin that runs (small
 renders, tiny networks, a few steps) where the calls can be shown that way, so the calls stay true. Keep runnable
 examples cheap: small renders (``height=40, width=40, render_quality="fast"``, see ``tests/conftest.py``
 ``SMALL_RENDER``), a few environment steps; show heavy commands as ``bash``.
@@ -31,6 +32,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 NORUN = "<!-- norun -->"
+#: Also accepted: the README's marker (tests/test_readme_snippets.py), so a block moved from the README keeps working.
+NORUN_MARKERS = (NORUN, "<!-- snippet: no-run -->")
 
 _FENCE = re.compile(r"^(?P<indent>[ \t]*)(?P<fence>`{3,}|~{3,})(?P<info>[^\n`]*)$")
 
@@ -58,7 +61,7 @@ def code_blocks(text: str) -> list[dict]:
         body = [line[len(indent) :] if line.startswith(indent) else line for line in lines[start:j]]
         blocks.append(
             dict(language=language, line=start + 1, code=textwrap.dedent("\n".join(body)) + "\n",
-                 norun=previous == NORUN)
+                 norun=previous in NORUN_MARKERS)
         )  # fmt: skip
         i = j + 1
     return blocks
@@ -87,7 +90,7 @@ for block in blocks:
 def test_the_marker_parser_sees_norun_and_languages() -> None:
     text = "\n".join(
         ["```python", "a = 1", "```", "", NORUN, "", "```python", "b = 2", "```", "```bash", "ls", "```",
-         "    ```python", "    c = 3", "    ```"]
+         "    ```python", "    c = 3", "    ```", "<!-- snippet: no-run -->", "```python", "d = 4", "```"]
     )  # fmt: skip
     blocks = code_blocks(text)
     assert [(b["language"], b["norun"], b["code"]) for b in blocks] == [
@@ -95,6 +98,7 @@ def test_the_marker_parser_sees_norun_and_languages() -> None:
         ("python", True, "b = 2\n"),
         ("bash", False, "ls\n"),
         ("python", False, "c = 3\n"),
+        ("python", True, "d = 4\n"),
     ]
     assert blocks[0]["line"] == 2
 
