@@ -383,7 +383,15 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
         raise SweepError(message) from None
 
     from sb3_core import zoo
-    from sb3_core.hyperparams import ConfigError, config_dir, read_config, resolve_conf_file
+    from sb3_core.hyperparams import (
+        ALGORITHMS,
+        ConfigError,
+        algorithm_class,
+        check_hyperparams,
+        config_dir,
+        read_config,
+        resolve_conf_file,
+    )
 
     zoo.register_algorithms()
     for module in zoo.pre_parse(list(train_args)).gym_packages:
@@ -419,6 +427,13 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
                                  "distracting_envs.list_ids() lists this project's IDs)")  # fmt: skip
             if entries is not None and env_id not in entries and "default" not in entries:
                 raise SweepError(f"{where}: no entry for env ID {env_id!r} in {conf}")
+            if entries is not None and variant.algo in ALGORITHMS and isinstance(entries.get(env_id), dict):
+                # The check sb3_core.train makes, before any cluster starts: a typo fails here, not in every cell.
+                try:
+                    check_hyperparams({**entries[env_id], **dict(variant.params)}, algorithm_class(variant.algo),
+                                      f"{env_id} in {conf}", cli_keys=[key for key, _ in variant.params])  # fmt: skip
+                except ConfigError as e:
+                    raise SweepError(f"{where}: {e}") from None
 
 
 def _is_module(name: str) -> bool:
@@ -639,8 +654,8 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
     print(f"{PROG}: wrote {', '.join(str(p) for p in written)}")
     failed = [r for r in results if r["status"] == "failed"]
     if failed:
-        print(f"{PROG}: {len(failed)} of {len(results)} cells failed; rerun the same command to retry them",
-              file=sys.stderr)  # fmt: skip
+        print(f"{PROG}: {len(failed)} of {len(results)} cells failed (their train.log says why); the same command "
+              "retries them and skips the finished ones", file=sys.stderr)  # fmt: skip
         raise SystemExit(1)
     return results
 

@@ -71,6 +71,8 @@ def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
         (["--algo", "coresac", "--env", "DCS/cheetah-run-clean-v0", "-conf", "coresac-cpu"], "no entry for env ID"),
         (["--algo", "coresac", "sac", "--env", CLEAN, "-conf", "coresac-cpu"], "give -conf ALGO=CONF"),
         (["--algo", "coresac", "--env", CLEAN, "-params", "tau:0.0.1"], "-params tau:0.0.1"),
+        (["--algo", "coresac", "--env", CLEAN, "-params", "taux:0.1"], "unknown hyperparameter 'taux'"),
+        (["--algo", "sac", "--env", CLEAN, "-params", "tau:'x'"], "'tau'"),
         (["--algo", "coresac"], "has no env IDs"),
         (["--env", CLEAN], "give --algo"),
     ],
