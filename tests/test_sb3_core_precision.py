@@ -67,12 +67,13 @@ def test_fp32_never_enters_autocast(monkeypatch) -> None:
 
 
 def _loss_curves(mixed_precision: str, frames: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
-                 updates: int) -> dict[str, np.ndarray]:  # fmt: skip
+                 updates: int, seed: int = 0) -> dict[str, np.ndarray]:  # fmt: skip
     """Per-update losses of a small CoReSAC trained on a fixed buffer of DCS frames."""
     from gymnasium import spaces
     from stable_baselines3.common.logger import configure
 
-    kwargs = tiny_kwargs(mixed_precision=mixed_precision, batch_size=8, sequence_length=16, buffer_size=len(frames))
+    kwargs = tiny_kwargs(mixed_precision=mixed_precision, batch_size=8, sequence_length=16, buffer_size=len(frames),
+                         seed=seed)  # fmt: skip
     kwargs["policy_kwargs"]["features_extractor_kwargs"].update(crop_size=56, feature_dim=50, cnn_channels=16)
     env = CuePixelEnv(size=64)
     env.observation_space = spaces.Box(0, 255, frames.shape[1:], np.uint8)
@@ -93,7 +94,9 @@ def _loss_curves(mixed_precision: str, frames: np.ndarray, actions: np.ndarray, 
 
 @pytest.mark.slow
 def test_bf16_losses_follow_fp32_on_dcs_frames() -> None:
-    """Same seeds, same DCS buffer: 300 updates in fp32 and in bf16 give loss curves within 10 % (last 100)."""
+    """On one buffer of DCS frames, 300 updates with a bf16 encoder give loss curves as close to fp32's (same seed)
+    as two fp32 runs with different seeds are to each other: over the last 100 updates, each term's mean differs
+    from fp32's by at most 10 % or twice the fp32 seed-to-seed difference, whichever is larger."""
     import gymnasium as gym
 
     import distracting_envs  # noqa: F401
@@ -113,11 +116,12 @@ def test_bf16_losses_follow_fp32_on_dcs_frames() -> None:
     env.close()
     data = (np.asarray(frames), np.asarray(actions, np.float32), np.asarray(rewards, np.float32))
     curves = {}
-    for mixed_precision in ("no", "bf16"):
-        th.manual_seed(0)
-        np.random.seed(0)
-        curves[mixed_precision] = _loss_curves(mixed_precision, *data, updates=300)
+    for name, mixed_precision, seed in (("fp32", "no", 0), ("fp32 seed 1", "no", 1), ("bf16", "bf16", 0)):
+        losses = _loss_curves(mixed_precision, *data, updates=300, seed=seed)
+        curves[name] = {key: value[-100:].mean() for key, value in losses.items()}
     for key in ("contrastive_loss", "kl_loss", "reward_loss", "inverse_dynamics_loss", "critic_loss"):
-        fp32, bf16 = curves["no"][key][-100:].mean(), curves["bf16"][key][-100:].mean()
-        print(f"{key}: fp32 {fp32:.4f} bf16 {bf16:.4f} ({100 * (bf16 - fp32) / abs(fp32):+.1f} %)")
-        assert abs(bf16 - fp32) <= 0.1 * abs(fp32) + 1e-3, key
+        fp32, other_seed, bf16 = (curves[name][key] for name in ("fp32", "fp32 seed 1", "bf16"))
+        tolerance = max(0.1 * abs(fp32), 2 * abs(other_seed - fp32))
+        print(f"{key}: fp32 {fp32:.4f}, fp32 other seed {other_seed:.4f}, bf16 {bf16:.4f} "
+              f"({100 * (bf16 - fp32) / abs(fp32):+.1f} %, tolerance {tolerance:.4f})")  # fmt: skip
+        assert abs(bf16 - fp32) <= tolerance, key
