@@ -109,6 +109,7 @@ class Cell:
 
     @property
     def label(self) -> str:
+        """``{variant} {env ID} seed {S}``, as the sweep's messages name the cell."""
         return f"{self.variant.name} {self.env_id} seed {self.seed}"
 
     def run_folders(self) -> list[Path]:
