@@ -252,7 +252,8 @@ class CoreExperimentManager(ExperimentManager):
             paths = save_checkpoint(model, self.save_path)
             prune_checkpoints(self.save_path, keep=1)
             print(f"Interrupted at step {model.num_timesteps}: wrote resumable checkpoint {paths['model']}")
-            resume = f"python -m sb3_core.train --algo {self.algo} --env {self.env_name.gym_id} -i {self.save_path}"
+            resume = f"python -m sb3_core.train --algo {self.algo} --env {self.env_name.gym_id} -f {self.log_folder}"
+            resume += f" -i {self.save_path}"
             print(f"Resume with: {resume}")
 
 
