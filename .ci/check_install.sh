@@ -42,14 +42,18 @@ if mode == "save":
                                                prior_sizes=[8], posterior_sizes=[8]))
     model = CoReSAC("CnnPolicy", env, buffer_size=200, learning_starts=10, batch_size=2, sequence_length=4,
                     policy_kwargs=tiny, seed=0)
-    model.learn(20)
+    model.learn(20)  # collects one whole episode (train_freq is one episode)
     model.save(f"{folder}/model")
     model.save_replay_buffer(f"{folder}/buffer")
+    with open(f"{folder}/counts.txt", "w") as f:
+        f.write(f"{model.num_timesteps} {model.replay_buffer.size()}")
     print("saved with numpy", np.__version__)
 else:
     model = CoReSAC.load(f"{folder}/model", env=env)
     model.load_replay_buffer(f"{folder}/buffer")
-    assert model.num_timesteps == 20 and model.replay_buffer.size() == 20, (model.num_timesteps,)
+    with open(f"{folder}/counts.txt") as f:
+        expected = tuple(int(n) for n in f.read().split())
+    assert (model.num_timesteps, model.replay_buffer.size()) == expected, (model.num_timesteps, expected)
     print("loaded with numpy", np.__version__)
 EOF
 MUJOCO_GL=egl "$py" "$work/save_load.py" save "$work"
