@@ -28,8 +28,9 @@ def measure(config: str, threads: int, actions: int, updates: int) -> dict:
     import torch
 
     torch.set_num_threads(threads)
-    from sb3_core import CoReSAC, load_hyperparams
-    from sb3_core.hyperparams import split_hyperparams
+    from sb3_core import CoReSAC
+    from sb3_core.zoo.hyperparams import load_hyperparams
+    from sb3_core.zoo.hyperparams import split_hyperparams
 
     conf, env_id = CONFIGS[config]
     model_kwargs, run = split_hyperparams(load_hyperparams(env_id, conf_file=conf, check=False))

@@ -19,7 +19,6 @@ _EXPORTS = {
     "CoReSACPolicy": "sb3_core.policies",
     "CoReFeaturesExtractor": "sb3_core.extractor",
     "SequenceReplayBuffer": "sb3_core.buffers",
-    "load_hyperparams": "sb3_core.hyperparams",
 }
 
 __all__ = list(_EXPORTS)

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core import train
+from sb3_core.zoo import train
 from test_zoo_resume import TINY
 from test_zoo_toy_env import TOY_ID
 
@@ -20,7 +20,7 @@ def _error_line(tmp_path, capsys, *extra: str) -> str:
     assert exit_info.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1, lines
-    assert lines[0].startswith("sb3_core.train: error: ")
+    assert lines[0].startswith("sb3_core.zoo.train: error: ")
     assert not list((tmp_path / "logs").rglob("*.yml")), "a run folder was left behind"
     return lines[0]
 

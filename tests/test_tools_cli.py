@@ -15,7 +15,7 @@ import torch
 import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core import enjoy, evaluate, plot, video
+from sb3_core.zoo import enjoy, evaluate, plot, video
 from test_zoo_resume import _environ
 from test_zoo_toy_env import TOY_ID
 from test_zoo_train import EPISODE, TINY_SAC, _train
@@ -63,7 +63,7 @@ def test_evaluate_shows_progress_with_the_running_mean(sac_logs, capsys):
 # ------------------------------------------------------------------------------------------------ enjoy
 def _enjoy_command(logs: Path, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "sb3_core.enjoy", "--algo", "sac", "--env", TOY_ID, "-f", str(logs), "--exp-id", "1",
+        sys.executable, "-m", "sb3_core.zoo.enjoy", "--algo", "sac", "--env", TOY_ID, "-f", str(logs), "--exp-id", "1",
         "-n", str(2 * EPISODE), "--gym-packages", "test_zoo_toy_env", *extra,
     ]  # fmt: skip
 
@@ -73,7 +73,7 @@ def test_enjoy_without_a_display_says_so_in_one_line(sac_logs):
     result = subprocess.run(_enjoy_command(sac_logs), env=environ, capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
-    assert lines[-1].startswith("sb3_core.enjoy: error: ") and "DISPLAY is not set" in lines[-1]
+    assert lines[-1].startswith("sb3_core.zoo.enjoy: error: ") and "DISPLAY is not set" in lines[-1]
     assert "--no-render" in lines[-1] and "xvfb-run" in lines[-1]
 
 

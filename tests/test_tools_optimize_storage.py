@@ -1,4 +1,4 @@
-"""``-optimize`` with several workers: two ``sb3_core.train`` processes share one Optuna study through rl_zoo3's
+"""``-optimize`` with several workers: two ``sb3_core.zoo.train`` processes share one Optuna study through rl_zoo3's
 ``--storage`` (a journal file), each adding its trials to it."""
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def test_two_workers_share_one_study_through_a_journal_file(tmp_path):
     }}))  # fmt: skip
     storage = tmp_path / "study.log"  # rl_zoo3 opens a path ending in .log as an Optuna JournalStorage
     command = [
-        sys.executable, "-m", "sb3_core.train", "--algo", "sac", "--env", TOY_ID, "--gym-packages", "test_zoo_toy_env",
+        sys.executable, "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", TOY_ID, "--gym-packages", "test_zoo_toy_env",
         "-conf", str(conf), "-f", str(tmp_path / "logs"), "--num-threads", "1", "--eval-episodes", "1",
         "-optimize", "--storage", str(storage), "--study-name", "toy", "--n-trials", str(TRIALS_PER_WORKER),
         "--n-evaluations", "1", "--n-startup-trials", "1", "--no-optim-plots",

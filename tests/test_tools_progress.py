@@ -9,7 +9,7 @@ import pytest
 from rich.console import Console
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core.callbacks import TrainingProgressCallback, estimate_remaining, expected_updates
+from sb3_core.zoo.callbacks import TrainingProgressCallback, estimate_remaining, expected_updates
 from test_zoo_resume import TINY
 from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 

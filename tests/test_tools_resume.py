@@ -88,13 +88,13 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
 def _resume_command(logs: Path, trained_agent: Path, *extra: str) -> list[str]:
     """The README's resume command: the run's folder or model, no -conf."""
     return [
-        sys.executable, "-m", "sb3_core.train", "--algo", "coresac", "--env", TOY_ID, "-f", str(logs),
+        sys.executable, "-m", "sb3_core.zoo.train", "--algo", "coresac", "--env", TOY_ID, "-f", str(logs),
         "-i", str(trained_agent), "--gym-packages", "test_zoo_toy_env", "--num-threads", "1", *extra,
     ]  # fmt: skip
 
 
 def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):
-    from sb3_core import train
+    from sb3_core.zoo import train
 
     conf = _conf(tmp_path, n_timesteps=60, eval_freq=40, save_freq=50, n_eval_episodes=1)
     logs = tmp_path / "logs"
@@ -108,7 +108,7 @@ def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):
 
 
 def test_a_failed_start_leaves_no_empty_run_folder(tmp_path):
-    from sb3_core import train
+    from sb3_core.zoo import train
 
     conf, logs = _conf(tmp_path), tmp_path / "logs"
     argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(logs), "--gym-packages", "test_zoo_toy_env"]
@@ -120,7 +120,7 @@ def test_a_failed_start_leaves_no_empty_run_folder(tmp_path):
 
 
 def test_resuming_a_folder_without_any_model_says_so(tmp_path, capsys):
-    from sb3_core import train
+    from sb3_core.zoo import train
 
     empty = tmp_path / "run"
     empty.mkdir()

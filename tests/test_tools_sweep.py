@@ -1,4 +1,4 @@
-"""``sb3_core.sweep`` on a real local Ray cluster with two CPUs: a killed worker is retried and resumes, finished
+"""``sb3_core.zoo.sweep`` on a real local Ray cluster with two CPUs: a killed worker is retried and resumes, finished
 cells are skipped, an interrupted cell resumes from its checkpoint, and the results files hold every evaluation.
 
 The cells train SB3's SAC on the tiny toy pixel env (``tests/test_zoo_toy_env.py``), 600 steps with a checkpoint and
@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_core.sweep import ATTEMPTS_FILE, model_timesteps
+from sb3_core.zoo.sweep import ATTEMPTS_FILE, model_timesteps
 from test_zoo_toy_env import TOY_ID
 
 TESTS = Path(__file__).parent
@@ -55,7 +55,7 @@ def _write_conf(folder: Path) -> Path:
 
 
 def _sweep_command(folder: Path, *options: str) -> list[str]:
-    return [sys.executable, "-m", "sb3_core.sweep", "-f", str(folder), "--num-cpus", "2", *options, "--", *TRAIN_ARGS]
+    return [sys.executable, "-m", "sb3_core.zoo.sweep", "-f", str(folder), "--num-cpus", "2", *options, "--", *TRAIN_ARGS]
 
 
 def _episodes_logged(monitor: Path) -> int:

@@ -1,4 +1,4 @@
-"""``sb3_core.sweep`` without a cluster: the grid, its folders and commands, one-line errors for bad input, and the
+"""``sb3_core.zoo.sweep`` without a cluster: the grid, its folders and commands, one-line errors for bad input, and the
 results files and figure from ``evaluations.npz`` files laid out as a sweep writes them."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_core import sweep, sweep_results
+from sb3_core.zoo import sweep, sweep_results
 
 CLEAN, DYNAMIC = "DCS/cartpole-swingup-clean-v0", "DCS/cartpole-swingup-dynamic-medium-v0"
 
@@ -79,7 +79,7 @@ def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
 )
 def test_bad_input_is_one_error_line(tmp_path, capsys, argv, message):
     err = _error(capsys, ["-f", str(tmp_path / "out"), *argv])
-    assert err.startswith("sb3_core.sweep: error:") and message in err, err
+    assert err.startswith("sb3_core.zoo.sweep: error:") and message in err, err
     assert not (tmp_path / "out").exists()
 
 
@@ -150,8 +150,8 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     out = sweep_results.plot_results(paths[0], tmp_path / "curves.png")
     assert out.is_file() and out.stat().st_size > 1000
     assert a1.is_dir()
-    # sb3_core.plot draws a sweep's results.csv too.
-    from sb3_core import plot
+    # sb3_core.zoo.plot draws a sweep's results.csv too.
+    from sb3_core.zoo import plot
 
     assert plot.run([str(paths[0]), "-o", str(tmp_path / "plot.png")]).stat().st_size > 1000
 
@@ -161,7 +161,7 @@ def test_results_reader_rejects_other_csv_files(tmp_path):
     other.write_text("label,env_steps,mean,stderr,n_runs\n")
     with pytest.raises(ValueError, match="not a sweep results file"):
         sweep_results.read_results(other)
-    from sb3_core import plot
+    from sb3_core.zoo import plot
 
     with pytest.raises(SystemExit):
         plot.run([str(other), "-o", str(tmp_path / "x.png")])

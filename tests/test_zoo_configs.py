@@ -8,8 +8,8 @@ import yaml
 
 import distracting_envs  # noqa: F401  (registers the IDs)
 from distracting_envs.registry import all_envs
-from sb3_core import zoo_protocol as protocol
-from sb3_core.hyperparams import (
+from sb3_core.zoo import protocol
+from sb3_core.zoo.hyperparams import (
     ConfigError,
     algorithm_class,
     check_hyperparams,
@@ -120,7 +120,7 @@ def test_load_hyperparams_errors_name_the_problem():
 
 
 def test_train_defaults_conf_to_the_packaged_file():
-    from sb3_core.train import prepare_argv
+    from sb3_core.zoo.train import prepare_argv
 
     argv, explicit, run_config = prepare_argv(
         ["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v0", "--eval-freq", "5"]

@@ -1,4 +1,4 @@
-"""A mistake in the config or on the command line ends ``sb3_core.train`` with one error line that names it."""
+"""A mistake in the config or on the command line ends ``sb3_core.zoo.train`` with one error line that names it."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core import train
+from sb3_core.zoo import train
 from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 
 GOOD = {
@@ -30,7 +30,7 @@ def _error_line(tmp_path, capsys, entry: dict | None = None, extra: list | None 
     assert exit_info.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1, lines
-    assert lines[0].startswith("sb3_core.train: error: ")
+    assert lines[0].startswith("sb3_core.zoo.train: error: ")
     return lines[0]
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import optuna
 import pytest
 
-from sb3_core.hyperparams import algorithm_class, check_hyperparams
-from sb3_core.hyperparams_opt import convert_coresac_params, sample_coresac_params
+from sb3_core.zoo.hyperparams import algorithm_class, check_hyperparams
+from sb3_core.zoo.hyperparams_opt import convert_coresac_params, sample_coresac_params
 
 
 def test_sampled_params_are_valid_coresac_kwargs():
@@ -25,7 +25,7 @@ def test_converter_turns_a_stored_trial_back_into_kwargs():
 def test_train_registers_the_sampler():
     import rl_zoo3.hyperparams_opt
 
-    from sb3_core import zoo
+    from sb3_core.zoo import cli
 
-    zoo.register_algorithms()
+    cli.register_algorithms()
     assert rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER["coresac"] is sample_coresac_params

@@ -65,7 +65,7 @@ TINY = {
 
 def _command(algo: str, conf: Path, logs: Path, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "sb3_core.train", "--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(logs),
+        sys.executable, "-m", "sb3_core.zoo.train", "--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(logs),
         "--gym-packages", "test_zoo_toy_env", "--seed", "3", "--num-threads", "1", "--eval-episodes", "1", *extra,
     ]  # fmt: skip
 
@@ -121,7 +121,7 @@ def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(alg
     assert "Restored RNG states" in resumed.stdout
     second = logs / algo / "ZooToy-pixel-target-v0_2"
 
-    from sb3_core.hyperparams import algorithm_class
+    from sb3_core.zoo.hyperparams import algorithm_class
 
     cls = algorithm_class(algo)
     model = cls.load(second / "ZooToy-pixel-target-v0.zip", device="cpu")

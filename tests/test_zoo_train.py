@@ -1,4 +1,4 @@
-"""``sb3_core.train`` end to end on tiny overrides; ``enjoy``, ``evaluate``, ``plot`` and ``video`` on what it wrote."""
+"""``sb3_core.zoo.train`` end to end on tiny overrides; ``enjoy``, ``evaluate``, ``plot`` and ``video`` on what it wrote."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core import enjoy, evaluate, plot, train, video
+from sb3_core.zoo import enjoy, evaluate, plot, train, video
 from test_zoo_toy_env import TOY_ID, VALIDATION_EXTRA_STEPS, one_torch_thread  # noqa: F401  (fixture)
 
 EPISODE = 20

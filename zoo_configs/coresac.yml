@@ -5,9 +5,9 @@
 # Units: rl_zoo3 and Stable-Baselines3 count AGENT steps (env.step calls). The paper's budget is 500K ENVIRONMENT
 # (physics) steps, so n_timesteps = 500000 // action_repeat (cartpole 8, cheetah/ball_in_cup/reacher 4,
 # finger/walker 2; the Robosuite door task has no action repeat).
-# Keys only sb3_core.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
+# Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
-# Train: python -m sb3_core.train --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
+# Train: python -m sb3_core.zoo.train --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
 
 
 x-coresac-dcs: &coresac-dcs

@@ -4,8 +4,8 @@
     python -m zoo_configs.generate --check   # exit 1 if a shipped file differs from the generated text
 
 Every entry comes from ``distracting_envs.registry.all_envs()`` (the IDs and their families),
-``distracting_envs.dcs.tasks.TASKS`` (action repeats, through ``sb3_core.zoo_protocol.action_repeat``) and
-``sb3_core.zoo_protocol`` (budgets, evaluation), so the configs cannot drift from the registry. Updates are per agent
+``distracting_envs.dcs.tasks.TASKS`` (action repeats, through ``sb3_core.zoo.protocol.action_repeat``) and
+``sb3_core.zoo.protocol`` (budgets, evaluation), so the configs cannot drift from the registry. Updates are per agent
 step (``gradient_steps: -1`` with ``update_ratio``), so no episode length is needed.
 
 The YAML uses one anchor per algorithm and family and one per task; each env ID is an alias of its task's anchor.
@@ -22,15 +22,15 @@ from typing import Any
 
 import yaml
 
-from distracting_envs.registry import RegisteredEnv, all_envs
+from distracting_envs import RegisteredEnv, all_envs
 from sb3_core import PAPER_EQUATIONS
-from sb3_core import zoo_protocol as protocol
+from sb3_core.zoo import protocol
 
 HERE = Path(__file__).parent
 
 #: The paper's DCS observation pipeline: render 320x240, resize to 100x100 (the algorithm crops 84x84).
 DCS_ENV_KWARGS: dict[str, Any] = {"height": 100, "width": 100, "render_height": 240, "render_width": 320}
-#: Evaluation on held-out backgrounds (merged over env_kwargs by sb3_core.train).
+#: Evaluation on held-out backgrounds (merged over env_kwargs by sb3_core.zoo.train).
 DCS_EVAL_ENV_KWARGS: dict[str, Any] = {"split": protocol.EVAL_SPLIT}
 
 #: CoReSAC, CoRe paper appendix A (hyperparameter and architecture tables, "Model updates"), with the losses and
@@ -206,9 +206,9 @@ _HEADER = """\
 # Units: rl_zoo3 and Stable-Baselines3 count AGENT steps (env.step calls). The paper's budget is 500K ENVIRONMENT
 # (physics) steps, so n_timesteps = 500000 // action_repeat (cartpole 8, cheetah/ball_in_cup/reacher 4,
 # finger/walker 2; the Robosuite door task has no action repeat).
-# Keys only sb3_core.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
+# Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
-# Train: python -m sb3_core.train --algo {algo} --env {env} --seed 0 -f logs
+# Train: python -m sb3_core.zoo.train --algo {algo} --env {env} --seed 0 -f logs
 """
 
 

@@ -1,4 +1,4 @@
-"""Callbacks ``sb3_core.train`` adds to every run: CSV logs, a timing breakdown, resumable checkpoints and (``-P``) a
+"""Callbacks ``sb3_core.zoo.train`` adds to every run: CSV logs, a timing breakdown, resumable checkpoints and (``-P``) a
 progress display that counts updates too.
 
 They are plain SB3 callbacks, usable without rl_zoo3::
@@ -19,7 +19,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.logger import CSVOutputFormat
 
-from sb3_core.zoo_checkpoint import prune_checkpoints, save_checkpoint
+from sb3_core.zoo.checkpoint import prune_checkpoints, save_checkpoint
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -196,9 +196,9 @@ class TimingCallback(BaseCallback):
 
 
 class ResumableCheckpointCallback(BaseCallback):
-    """Save a complete, resumable checkpoint every ``save_freq`` calls (see :mod:`sb3_core.zoo_checkpoint`).
+    """Save a complete, resumable checkpoint every ``save_freq`` calls (see :mod:`sb3_core.zoo.checkpoint`).
 
-    Resume with ``python -m sb3_core.train ... -i RUN/rl_model_{N}_steps.zip`` (or ``-i RUN`` for the newest).
+    Resume with ``python -m sb3_core.zoo.train ... -i RUN/rl_model_{N}_steps.zip`` (or ``-i RUN`` for the newest).
 
     :param save_freq: calls between checkpoints (agent steps // n_envs).
     :param save_path: the run folder.

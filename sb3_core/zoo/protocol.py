@@ -17,10 +17,10 @@ PAPER_ENV_STEPS = 500_000
 EVAL_EVERY_ENV_STEPS = 10_000
 
 #: Episodes per evaluation during training. The paper reports 100 episodes per checkpoint; that many during
-#: training would cost 10x the training steps, so the final number comes from ``sb3_core.evaluate -n 100``.
+#: training would cost 10x the training steps, so the final number comes from ``sb3_core.zoo.evaluate -n 100``.
 TRAIN_EVAL_EPISODES = 10
 
-#: Episodes per checkpoint in the paper's reported numbers (``sb3_core.evaluate`` default).
+#: Episodes per checkpoint in the paper's reported numbers (``sb3_core.zoo.evaluate`` default).
 PAPER_EVAL_EPISODES = 100
 
 #: Save a resumable checkpoint (model, optimizers, replay buffer, RNG states) every this many environment steps.
@@ -43,14 +43,12 @@ def action_repeat(env_id: str, env_kwargs: dict[str, Any] | None = None) -> int:
     """
     if env_kwargs and env_kwargs.get("action_repeat"):
         return int(env_kwargs["action_repeat"])
-    if env_id.startswith("DCS/"):
-        from distracting_envs.dcs.tasks import TASKS
+    import distracting_envs
 
-        # DCS/{domain}-{task}-{setting}-v0: the task name is the first two dash-separated words.
-        name = "-".join(env_id[len("DCS/") :].split("-")[:2])
-        if name in TASKS:
-            return TASKS[name].action_repeat
-    return 1
+    try:
+        return distracting_envs.env_info(env_id).action_repeat
+    except KeyError:  # an ID from another package: one agent step is one environment step
+        return 1
 
 
 def env_steps_to_agent_steps(env_steps: int, env_id: str, env_kwargs: dict[str, Any] | None = None) -> int:

@@ -1,7 +1,7 @@
 """A sweep's results: one CSV row per (cell, evaluation), a summary across seeds, and its learning-curve figure.
 
-    python -m sb3_core.sweep_results sweeps/cpu --summary-steps 50000 100000   # (re)write the files
-    python -m sb3_core.plot sweeps/cpu/results.csv -o sweeps/cpu/curves.png       # draw them (or -o above)
+    python -m sb3_core.zoo.sweep_results sweeps/cpu --summary-steps 50000 100000   # (re)write the files
+    python -m sb3_core.zoo.plot sweeps/cpu/results.csv -o sweeps/cpu/curves.png       # draw them (or -o above)
 
 Files written in the sweep folder (:func:`write_results`):
 
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-PROG = "sb3_core.sweep_results"
+PROG = "sb3_core.zoo.sweep_results"
 
 #: Columns of ``results.csv``.
 RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", "mean_return", "std_return",
@@ -57,9 +57,9 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
     :param folder: the sweep folder (``{folder}/{variant}/{EnvName}/seed{S}/{algo}/{EnvName}_{k}``).
     :return: rows keyed by :data:`RESULT_COLUMNS`, sorted by variant, env, seed and step.
     """
-    from sb3_core import zoo_protocol as protocol
-    from sb3_core.sweep import Cell, Variant, cell_state
-    from sb3_core.zoo_runs import run_settings
+    from sb3_core.zoo import protocol
+    from sb3_core.zoo.sweep import Cell, Variant, cell_state
+    from sb3_core.zoo.runs import run_settings
 
     root = Path(folder).resolve()
     rows: list[dict[str, object]] = []
@@ -206,12 +206,12 @@ def read_results(path: str | Path) -> list[dict[str, object]]:
 def curves(rows: Sequence[dict[str, object]]) -> list[object]:
     """Learning curves per (variant, env): mean ± standard error across seeds at the steps every seed reached.
 
-    With one seed the band is the standard error over that evaluation's episodes (as ``sb3_core.plot`` draws a
+    With one seed the band is the standard error over that evaluation's episodes (as ``sb3_core.zoo.plot`` draws a
     single run).
 
-    :return: :class:`sb3_core.plot.Curve` objects.
+    :return: :class:`sb3_core.zoo.plot.Curve` objects.
     """
-    from sb3_core.plot import Curve
+    from sb3_core.zoo.plot import Curve
 
     groups: dict[tuple[str, str], dict[int, dict[int, dict[str, object]]]] = {}
     for row in rows:
@@ -237,7 +237,7 @@ def curves(rows: Sequence[dict[str, object]]) -> list[object]:
 
 
 def plot_results(path: str | Path, out: str | Path, title: str | None = None) -> Path:
-    """Draw a sweep's ``results.csv`` (one curve per variant and env) with ``sb3_core.plot``'s figure style.
+    """Draw a sweep's ``results.csv`` (one curve per variant and env) with ``sb3_core.zoo.plot``'s figure style.
 
     :param path: the ``results.csv``.
     :param out: the figure path (``.png``, ``.pdf``, ``.svg``).
@@ -245,7 +245,7 @@ def plot_results(path: str | Path, out: str | Path, title: str | None = None) ->
     :return: the figure's path.
     :raises ValueError: not a results file, or no evaluations in it.
     """
-    from sb3_core.plot import plot
+    from sb3_core.zoo.plot import plot
 
     drawn = curves(read_results(path))
     if not drawn:
@@ -254,9 +254,9 @@ def plot_results(path: str | Path, out: str | Path, title: str | None = None) ->
 
 
 def main(argv: list[str] | None = None) -> None:
-    """(Re)write a sweep folder's results files (``python -m sb3_core.sweep_results FOLDER``)."""
+    """(Re)write a sweep folder's results files (``python -m sb3_core.zoo.sweep_results FOLDER``)."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("folder", help="the sweep folder (-f of sb3_core.sweep)")
+    parser.add_argument("folder", help="the sweep folder (-f of sb3_core.zoo.sweep)")
     parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
                         help="environment steps of the summary table (default: each row's last common step)")
     parser.add_argument("-o", "--plot", default=None, help="also draw results.csv to this figure")  # fmt: skip

@@ -1,9 +1,9 @@
 """Train with rl_zoo3, with ``coresac`` added and this project's configs and protocol as defaults.
 
-    python -m sb3_core.train --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
-    python -m sb3_core.train --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs \\
+    python -m sb3_core.zoo.train --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
+    python -m sb3_core.zoo.train --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs \\
         -i logs/coresac/DCS-cheetah-run-dynamic-medium-v0_1            # resume from the newest checkpoint
-    python -m sb3_core.train --algo sac --env DCS/cartpole-swingup-clean-v0   # the SB3 SAC baseline
+    python -m sb3_core.zoo.train --algo sac --env DCS/cartpole-swingup-clean-v0   # the SB3 SAC baseline
 
 Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--save-freq``, ``--save-replay-buffer``,
 ``-tb``, ``-P``, ``--env-kwargs``, ``--eval-env-kwargs``, ``-params``, ``-optimize``, ...). What this wrapper adds:
@@ -15,7 +15,7 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 * ``--num-threads`` defaults to 1 (rl_zoo3: torch's default), right for collecting on a shared CPU;
 * ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
 * a start that fails or is interrupted before its first episode leaves no empty run folder behind;
-* the protocol of :mod:`sb3_core.zoo_experiment` (validation-split evaluation, CSV and timing logs, resumable
+* the protocol of :mod:`sb3_core.zoo.experiment` (validation-split evaluation, CSV and timing logs, resumable
   checkpoints, also on Ctrl-C, checks that fail with one line).
 """
 
@@ -26,12 +26,12 @@ import shutil
 import sys
 from pathlib import Path
 
-from sb3_core import zoo
-from sb3_core.hyperparams import ConfigError, config_dir, resolve_conf_file
-from sb3_core.zoo_checkpoint import latest_checkpoint
-from sb3_core.zoo_runs import env_name, is_empty_run
+from sb3_core.zoo import cli
+from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
+from sb3_core.zoo.checkpoint import latest_checkpoint
+from sb3_core.zoo.runs import env_name, is_empty_run
 
-PROG = "sb3_core.train"
+PROG = "sb3_core.zoo.train"
 
 
 def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None]:
@@ -41,30 +41,30 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
     :return: the command line for rl_zoo3, the protocol flags given explicitly, and the resumed run's
         ``config.yml`` when it serves as the config (``-i`` without ``-conf``).
     """
-    args = zoo.pre_parse(argv)
+    args = cli.pre_parse(argv)
     if args.help:
         return argv, frozenset(), None
-    zoo.check_algo(PROG, args.algo)
-    zoo.check_env_id(PROG, args.env, args.gym_packages)
-    check_params(zoo.option_values(argv, ("-params", "--hyperparams")))
+    cli.check_algo(PROG, args.algo)
+    cli.check_env_id(PROG, args.env, args.gym_packages)
+    check_params(cli.option_values(argv, ("-params", "--hyperparams")))
     run_config = None
     if args.trained_agent:
         trained_agent, run_config = resolve_trained_agent(args.trained_agent, args.env, args.conf_file is None)
-        argv = zoo.replace_option(argv, ("-i", "--trained-agent"), trained_agent)
+        argv = cli.replace_option(argv, ("-i", "--trained-agent"), trained_agent)
     if run_config is not None:
-        argv = zoo.replace_option(argv, ("-conf", "--conf-file"), run_config)
+        argv = cli.replace_option(argv, ("-conf", "--conf-file"), run_config)
     elif args.conf_file is not None or (config_dir() / f"{args.algo}.yml").is_file():
         # Our packaged config by default; any other algorithm keeps rl_zoo3's own default file.
         try:
             conf = resolve_conf_file(args.conf_file, args.algo)
         except ConfigError as e:
-            zoo.fail(PROG, str(e))
-        argv = zoo.replace_option(argv, ("-conf", "--conf-file"), conf)
+            cli.fail(PROG, str(e))
+        argv = cli.replace_option(argv, ("-conf", "--conf-file"), conf)
     if args.num_threads is None:
         # rl_zoo3's default is torch's (a thread per core). Collecting acts on one observation at a time, where a
         # second thread only waits on a busy core (20x slower measured on a loaded 2-core machine); updates on an
         # idle machine can take more with --num-threads 2 (or -1).
-        argv = [*argv, "--num-threads", str(zoo.ACTING_THREADS)]
+        argv = [*argv, "--num-threads", str(cli.ACTING_THREADS)]
     explicit = frozenset(k for k in ("eval_freq", "eval_episodes", "save_freq") if getattr(args, k) is not None)
     return argv, explicit, run_config
 
@@ -86,7 +86,7 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
             print(f"{PROG}: no checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}")
             model = final
         if model is None:
-            zoo.fail(PROG, f"-i {trained_agent}: no checkpoint (rl_model_*_steps.zip) or final model in this folder")
+            cli.fail(PROG, f"-i {trained_agent}: no checkpoint (rl_model_*_steps.zip) or final model in this folder")
     elif trained_agent.endswith(".zip") and os.path.isfile(trained_agent):
         model, run = Path(trained_agent), Path(trained_agent).parent
         checkpoint = latest_checkpoint(run)
@@ -96,7 +96,7 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
                 print(f"{PROG}: resuming from {checkpoint}, the checkpoint saved with {model.name}")
                 model = checkpoint
     else:
-        zoo.fail(PROG, f"-i {trained_agent}: not a model .zip file or a run folder")
+        cli.fail(PROG, f"-i {trained_agent}: not a model .zip file or a run folder")
     config = run / env_name(env_id or "") / "config.yml"
     return str(model), (str(config) if use_run_config and config.is_file() else None)
 
@@ -109,11 +109,11 @@ def check_params(items: list[str]) -> None:
     for item in items:
         key, sep, value = item.partition(":")
         if not sep or not key:
-            zoo.fail(PROG, f"-params {item}: expected key:value")
+            cli.fail(PROG, f"-params {item}: expected key:value")
         try:
             eval(value, {})  # what rl_zoo3's StoreDict does with it, so the same values pass
         except Exception as e:
-            zoo.fail(
+            cli.fail(
                 PROG,
                 f"-params {item}: the value {value!r} is not a Python expression ({type(e).__name__}: {e}); "
                 f"numbers, True/False, lists and dict(...) are read as such, text needs quotes: {key}:\"'text'\"",
@@ -124,10 +124,10 @@ def main(argv: list[str] | None = None) -> None:
     """Console entry point (``coresac-train``)."""
     import rl_zoo3.train
 
-    from sb3_core.zoo_experiment import CoreExperimentManager
+    from sb3_core.zoo.experiment import CoreExperimentManager
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    zoo.register_algorithms()
+    cli.register_algorithms()
     argv, CoreExperimentManager.explicit_cli, CoreExperimentManager.run_config = prepare_argv(argv)
     CoreExperimentManager.last_save_path = None
     rl_zoo3.train.ExperimentManager = CoreExperimentManager  # type: ignore[misc]
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
         rl_zoo3.train.train()
     except ConfigError as e:
         _remove_if_empty(CoreExperimentManager.last_save_path)
-        zoo.fail(PROG, str(e))
+        cli.fail(PROG, str(e))
     except KeyboardInterrupt:
         # Ctrl-C before training started (while envs or the model were built): nothing to resume.
         _remove_if_empty(CoreExperimentManager.last_save_path)

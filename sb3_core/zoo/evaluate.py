@@ -1,9 +1,9 @@
 """Evaluate a saved model on any registered ID and video split: mean ± standard error, then one JSON line.
 
-    python -m sb3_core.evaluate --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1
-    python -m sb3_core.evaluate --algo coresac --env DCS/cheetah-run-dynamic-hard-v0 \\
+    python -m sb3_core.zoo.evaluate --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1
+    python -m sb3_core.zoo.evaluate --algo coresac --env DCS/cheetah-run-dynamic-hard-v0 \\
         --train-env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1 --split train -n 20
-    python -m sb3_core.evaluate --algo sac --env DCS/cartpole-swingup-clean-v0 --model path/to/model.zip
+    python -m sb3_core.zoo.evaluate --algo sac --env DCS/cartpole-swingup-clean-v0 --model path/to/model.zip
 
 The paper's protocol: deterministic actions, the validation split (held-out backgrounds; the default for every env
 that has splits), 100 episodes per checkpoint, mean ± standard error. The env kwargs (image size, render size, ...)
@@ -22,12 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from sb3_core import zoo_protocol as protocol
-from sb3_core.hyperparams import ConfigError
-from sb3_core.zoo import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
-from sb3_core.zoo_runs import accepts_kwarg, load_model, resolve_model, run_settings
+from sb3_core.zoo import protocol
+from sb3_core.zoo.hyperparams import ConfigError
+from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
+from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_settings
 
-PROG = "sb3_core.evaluate"
+PROG = "sb3_core.zoo.evaluate"
 
 
 def make_env(env_id: str, env_kwargs: dict[str, Any], seed: int) -> Any:

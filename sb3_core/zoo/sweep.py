@@ -1,11 +1,11 @@
 """Run a grid of training runs, cells ``(algo, env ID, seed)``, as Ray tasks: on this machine or on a Ray cluster.
 
-    python -m sb3_core.sweep -f sweeps/cpu --algo coresac --env DCS/cartpole-swingup-clean-v0 \\
+    python -m sb3_core.zoo.sweep -f sweeps/cpu --algo coresac --env DCS/cartpole-swingup-clean-v0 \\
         DCS/cartpole-swingup-dynamic-medium-v0 --seed 0 1 2 -conf coresac-cpu
-    python -m sb3_core.sweep -f sweeps/cpu --grid grid.yml --cpus-per-run 1   # variants, per-variant configs
-    python -m sb3_core.sweep -f /shared/sweeps/gpu --grid grid.yml --gpus-per-run 1 --address auto  # a cluster
+    python -m sb3_core.zoo.sweep -f sweeps/cpu --grid grid.yml --cpus-per-run 1   # variants, per-variant configs
+    python -m sb3_core.zoo.sweep -f /shared/sweeps/gpu --grid grid.yml --gpus-per-run 1 --address auto  # a cluster
 
-Each cell is one ``sb3_core.train`` run, with ``-f {folder}/{variant}/{EnvName}/seed{S}``, so its run folder
+Each cell is one ``sb3_core.zoo.train`` run, with ``-f {folder}/{variant}/{EnvName}/seed{S}``, so its run folder
 ``.../{algo}/{EnvName}_{k}`` is an ordinary one (logs, checkpoints, ``evaluations.npz``) that ``evaluate``,
 ``plot``, ``video`` and ``-i`` read as any other. Each cell is a Ray task holding ``--cpus-per-run`` CPUs and
 ``--gpus-per-run`` GPUs; Ray places and runs them, and re-runs a task whose worker process died.
@@ -15,9 +15,9 @@ from the newest one (``-i RUN_FOLDER``, into the next numbered run folder, whose
 old one), so a killed worker, a lost node or a stopped sweep loses at most the steps since the last checkpoint.
 Rerunning the same command finishes the grid.
 
-Results (after the cells ran, or ``python -m sb3_core.sweep_results FOLDER``): ``{folder}/results.csv`` with a row
+Results (after the cells ran, or ``python -m sb3_core.zoo.sweep_results FOLDER``): ``{folder}/results.csv`` with a row
 per (cell, evaluation), ``{folder}/summary.csv`` and ``summary.md`` with mean ± standard error across seeds per
-(variant, env) at ``--summary-steps`` environment steps; ``python -m sb3_core.plot {folder}/results.csv`` draws it.
+(variant, env) at ``--summary-steps`` environment steps; ``python -m sb3_core.zoo.plot {folder}/results.csv`` draws it.
 
 A grid file (``--grid``) names variants, each with its algorithm, config and extra hyperparameters::
 
@@ -52,7 +52,7 @@ from typing import Any
 
 import yaml
 
-PROG = "sb3_core.sweep"
+PROG = "sb3_core.zoo.sweep"
 
 #: Ray re-runs a cell whose worker died this many times by default (each re-run resumes from the checkpoint).
 DEFAULT_MAX_RETRIES = 3
@@ -74,7 +74,7 @@ class Variant:
     """One row of the grid: an algorithm with its config and extra hyperparameters, under its own folder name.
 
     :param name: the folder name (``coresac``, ``coresac-joint``, ...).
-    :param algo: the ``--algo`` of ``sb3_core.train``.
+    :param algo: the ``--algo`` of ``sb3_core.zoo.train``.
     :param conf: the ``-conf`` value (a packaged name or a path); ``None`` for the training entry point's default.
     :param params: extra hyperparameters, passed as ``-params key:value`` (values are Python objects).
     :param envs: the env IDs of this variant; ``None`` for all of the grid's.
@@ -139,7 +139,7 @@ class CellState:
 
 
 def _env_name(env_id: str) -> str:
-    from sb3_core.zoo_runs import env_name
+    from sb3_core.zoo.runs import env_name
 
     return env_name(env_id)
 
@@ -170,7 +170,7 @@ def target_timesteps(run: Path) -> int | None:
 
 def cell_state(cell: Cell) -> CellState:
     """Finished, resumable from a checkpoint, or not started (see :class:`CellState`)."""
-    from sb3_core.zoo_checkpoint import checkpoint_step, latest_checkpoint
+    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
 
     best: tuple[int, int, Path] | None = None
     for k, run in enumerate(cell.run_folders()):
@@ -186,7 +186,7 @@ def cell_state(cell: Cell) -> CellState:
 
 
 def train_argv(cell: Cell, train_args: Sequence[str], resume_from: Path | None = None) -> list[str]:
-    """The ``sb3_core.train`` command line of a cell (without the program name).
+    """The ``sb3_core.zoo.train`` command line of a cell (without the program name).
 
     :param cell: the cell.
     :param train_args: extra options for every run (after the cell's own).
@@ -220,10 +220,10 @@ def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
     """Train one cell to its full step count, resuming from its newest checkpoint; skip it when finished.
 
     This is the body of each Ray task: Ray re-runs it when its worker process dies, and it then resumes. Training
-    runs in this process (``sb3_core.train.main``), so killing the worker stops the training with it.
+    runs in this process (``sb3_core.zoo.train.main``), so killing the worker stops the training with it.
 
     :param cell: the cell.
-    :param train_args: extra ``sb3_core.train`` options.
+    :param train_args: extra ``sb3_core.zoo.train`` options.
     :return: ``{"cell", "run_dir", "steps", "wall_s", "status"}``.
     :raises RuntimeError: the training run failed, or ended before its ``n_timesteps``.
     """
@@ -239,7 +239,7 @@ def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
         "host": socket.gethostname(),
         "resume_from": str(state.resume_from) if state.resume_from else None,
         "resume_step": state.steps,
-        "argv": ["python", "-m", "sb3_core.train", *argv],
+        "argv": ["python", "-m", "sb3_core.zoo.train", *argv],
     }
     _append_json(cell.log_folder / ATTEMPTS_FILE, attempt)
     start = time.monotonic()
@@ -258,15 +258,15 @@ def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
 
 
 def _train_logged(argv: list[str], log: Path) -> int:
-    """Run ``sb3_core.train.main(argv)`` with this process's stdout and stderr appended to ``log``."""
-    from sb3_core import train
+    """Run ``sb3_core.zoo.train.main(argv)`` with this process's stdout and stderr appended to ``log``."""
+    from sb3_core.zoo import train
 
     sys.stdout.flush()
     sys.stderr.flush()
     saved = os.dup(1), os.dup(2)
     with open(log, "ab", buffering=0) as f:
         f.write(f"\n===== {datetime.datetime.now().isoformat(timespec='seconds')} pid {os.getpid()}: "
-                f"python -m sb3_core.train {' '.join(argv)}\n".encode())  # fmt: skip
+                f"python -m sb3_core.zoo.train {' '.join(argv)}\n".encode())  # fmt: skip
         # File-descriptor level, so output of C extensions and of rl_zoo3's prints lands in the cell's log too.
         os.dup2(f.fileno(), 1)
         os.dup2(f.fileno(), 2)
@@ -380,11 +380,11 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
     try:
         import rl_zoo3
     except ImportError:
-        message = "each cell is an sb3_core.train run, which needs rl_zoo3: pip install -e '.[zoo,sweep]'"
+        message = "each cell is an sb3_core.zoo.train run, which needs rl_zoo3: pip install -e '.[zoo,sweep]'"
         raise SweepError(message) from None
 
-    from sb3_core import zoo
-    from sb3_core.hyperparams import (
+    from sb3_core.zoo import cli
+    from sb3_core.zoo.hyperparams import (
         ALGORITHMS,
         ConfigError,
         algorithm_class,
@@ -394,8 +394,8 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
         resolve_conf_file,
     )
 
-    zoo.register_algorithms()
-    for module in zoo.pre_parse(list(train_args)).gym_packages:
+    cli.register_algorithms()
+    for module in cli.pre_parse(list(train_args)).gym_packages:
         try:
             __import__(module)
         except ImportError as e:
@@ -429,7 +429,7 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
             if entries is not None and env_id not in entries and "default" not in entries:
                 raise SweepError(f"{where}: no entry for env ID {env_id!r} in {conf}")
             if entries is not None and variant.algo in ALGORITHMS and isinstance(entries.get(env_id), dict):
-                # The check sb3_core.train makes, before any cluster starts: a typo fails here, not in every cell.
+                # The check sb3_core.zoo.train makes, before any cluster starts: a typo fails here, not in every cell.
                 try:
                     check_hyperparams({**entries[env_id], **dict(variant.params)}, algorithm_class(variant.algo),
                                       f"{env_id} in {conf}", cli_keys=[key for key, _ in variant.params])  # fmt: skip
@@ -459,7 +459,7 @@ def run_sweep(
     """Run every unfinished cell as a Ray task and wait for all of them.
 
     :param cells: the grid.
-    :param train_args: extra ``sb3_core.train`` options for every run.
+    :param train_args: extra ``sb3_core.zoo.train`` options for every run.
     :param cpus_per_run: CPUs each task holds (also the run's ``--num-threads`` unless ``train_args`` set it).
     :param gpus_per_run: GPUs each task holds.
     :param address: an existing Ray cluster (``auto``, ``ray://host:10001``, ``host:6379``); ``None`` starts a local
@@ -584,11 +584,11 @@ def _read_params(items: list[str]) -> list[tuple[str, Any]]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command line (everything after ``--`` goes to every ``sb3_core.train`` run)."""
+    """The command line (everything after ``--`` goes to every ``sb3_core.zoo.train`` run)."""
     parser = argparse.ArgumentParser(
         prog=PROG,
         description=__doc__.splitlines()[0],
-        epilog="Options after -- are passed to every sb3_core.train run, e.g. -- --eval-episodes 10 -P.",
+        epilog="Options after -- are passed to every sb3_core.zoo.train run, e.g. -- --eval-episodes 10 -P.",
     )
     parser.add_argument("-f", "--folder", required=True, help="sweep folder (shared storage on a multi-node cluster)")
     parser.add_argument("--algo", nargs="+", default=None, help="algorithms, one variant each")
@@ -597,7 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-conf", "--conf-file", dest="conf", nargs="+", default=None,
                         help="config for one algorithm (packaged name or path), or ALGO=CONF per algorithm")
     parser.add_argument("-params", "--hyperparams", dest="params", nargs="+", default=None,
-                        help="extra hyperparameters for every cell, key:value as in sb3_core.train")
+                        help="extra hyperparameters for every cell, key:value as in sb3_core.zoo.train")
     parser.add_argument("--grid", default=None, help="grid YAML file: variants (algo, conf, params, envs), envs, seeds")
     parser.add_argument("--variant", nargs="+", default=None, help="run only these variants of the grid file")
     parser.add_argument("--cpus-per-run", type=float, default=1, help="CPUs each run holds (default 1)")
@@ -642,14 +642,14 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
                     else "new")  # fmt: skip
             argv = train_argv(cell, with_threads(train_args, args.cpus_per_run), state.resume_from)
             # Quoted for a shell: -params values such as critic_model_update:'joint' keep their quotes.
-            print(f"{cell.label}: {what}: {shlex.join(['python', '-m', 'sb3_core.train', *argv])}")
+            print(f"{cell.label}: {what}: {shlex.join(['python', '-m', 'sb3_core.zoo.train', *argv])}")
         return []
     try:
         results = run_sweep(cells, train_args, args.cpus_per_run, args.gpus_per_run, args.address, args.num_cpus,
                             args.max_retries)  # fmt: skip
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
-    from sb3_core import sweep_results
+    from sb3_core.zoo import sweep_results
 
     written = sweep_results.write_results(args.folder, args.summary_steps)
     print(f"{PROG}: wrote {', '.join(str(p) for p in written)}")

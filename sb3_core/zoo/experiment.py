@@ -9,7 +9,7 @@ What it changes, and why:
 * Every key, value type and env kwarg is checked first; a mistake is one :class:`ConfigError` line.
 * Evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``; a resumed run's envs ``seed + step``, so neither replays
   a training episode.
-* ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo_checkpoint`) instead of model-only ones, and
+* ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo.checkpoint`) instead of model-only ones, and
   every run writes ``progress.csv`` and the ``time/*`` breakdown.
 * ``-i CHECKPOINT.zip`` restores model, optimizers, replay buffer and RNG states, keeps the step counter and trains
   up to the same ``n_timesteps`` total; ``evaluations.npz`` of the new run folder continues the old one. Without
@@ -17,7 +17,7 @@ What it changes, and why:
 * Ctrl-C (``KeyboardInterrupt``) during training writes a resumable checkpoint besides rl_zoo3's final model.
 * ``config.yml``/``args.yml`` record the ``n_timesteps``, ``eval_freq``, ``n_eval_episodes`` and ``save_freq`` the
   run used (rl_zoo3 records its CLI defaults, e.g. ``eval_freq: 25000`` where the YAML said 1250).
-* ``-P`` shows :class:`~sb3_core.callbacks.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
+* ``-P`` shows :class:`~sb3_core.zoo.callbacks.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
 """
 
 from __future__ import annotations
@@ -36,16 +36,16 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback, ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_core import zoo_protocol as protocol
-from sb3_core.callbacks import (
+from sb3_core.zoo import protocol
+from sb3_core.zoo.callbacks import (
     CSVLoggerCallback,
     ResumableCheckpointCallback,
     TimingCallback,
     TrainingProgressCallback,
     preload_evaluations,
 )
-from sb3_core.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
-from sb3_core.zoo_checkpoint import (
+from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
+from sb3_core.zoo.checkpoint import (
     checkpoint_step,
     files_of_model,
     load_training_state,
@@ -58,14 +58,14 @@ _CLI_DEFAULTS = {"eval_freq": "eval_freq", "eval_episodes": "n_eval_episodes", "
 
 
 class CoreExperimentManager(ExperimentManager):
-    """rl_zoo3's ExperimentManager plus the protocol above. ``sb3_core.train`` installs it in ``rl_zoo3.train``."""
+    """rl_zoo3's ExperimentManager plus the protocol above. ``sb3_core.zoo.train`` installs it in ``rl_zoo3.train``."""
 
-    #: CLI flags given explicitly (``eval_freq``, ``eval_episodes``, ``save_freq``); set by ``sb3_core.train``.
+    #: CLI flags given explicitly (``eval_freq``, ``eval_episodes``, ``save_freq``); set by ``sb3_core.zoo.train``.
     explicit_cli: frozenset[str] = frozenset()
     #: The ``config.yml`` of the run being resumed, used as the config (``-i`` without ``-conf``); set by
-    #: ``sb3_core.train``.
+    #: ``sb3_core.zoo.train``.
     run_config: str | None = None
-    #: The run folder of the newest manager (``sb3_core.train`` removes it when the start failed).
+    #: The run folder of the newest manager (``sb3_core.zoo.train`` removes it when the start failed).
     last_save_path: str | None = None
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -252,7 +252,7 @@ class CoreExperimentManager(ExperimentManager):
             paths = save_checkpoint(model, self.save_path)
             prune_checkpoints(self.save_path, keep=1)
             print(f"Interrupted at step {model.num_timesteps}: wrote resumable checkpoint {paths['model']}")
-            resume = f"python -m sb3_core.train --algo {self.algo} --env {self.env_name.gym_id} -f {self.log_folder}"
+            resume = f"python -m sb3_core.zoo.train --algo {self.algo} --env {self.env_name.gym_id} -f {self.log_folder}"
             resume += f" -i {self.save_path}"
             print(f"Resume with: {resume}")
 

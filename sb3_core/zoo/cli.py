@@ -38,7 +38,7 @@ def register_algorithms() -> dict[str, type]:
             continue
         rl_zoo3.ALGOS[name] = cls
         registered[name] = cls
-    from sb3_core.hyperparams_opt import convert_coresac_params, sample_coresac_params
+    from sb3_core.zoo.hyperparams_opt import convert_coresac_params, sample_coresac_params
 
     rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER.setdefault("coresac", sample_coresac_params)
     rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER.setdefault("coresac", convert_coresac_params)

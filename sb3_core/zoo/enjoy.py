@@ -1,6 +1,6 @@
 """Watch or replay a trained agent with rl_zoo3's ``enjoy``, with ``coresac`` and ``distracting_envs`` available.
 
-    python -m sb3_core.enjoy --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1 --no-render
+    python -m sb3_core.zoo.enjoy --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1 --no-render
 
 Every rl_zoo3 ``enjoy`` option works (``--load-best``, ``--load-checkpoint N``, ``-n``, ``--deterministic``, ...).
 Without ``--no-render`` the episode is shown in a window (``render_mode="human"``, which needs pygame, the ``human``
@@ -13,9 +13,9 @@ import importlib.util
 import os
 import sys
 
-from sb3_core import zoo
+from sb3_core.zoo import cli
 
-PROG = "sb3_core.enjoy"
+PROG = "sb3_core.zoo.enjoy"
 
 #: Replay capacity when a model is loaded only to act (rl_zoo3 does this for its own off-policy algorithms).
 INFERENCE_BUFFER_SIZE = 64
@@ -39,15 +39,15 @@ def check_can_render(env_id: str) -> None:
     creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
     modes = list(getattr(creator, "metadata", {}).get("render_modes") or [])
     if not {"human", "rgb_array", "rgb_array_list"} & set(modes):
-        zoo.fail(PROG, f"{env_id} cannot be shown in a window (render modes {modes}); pass --no-render")
+        cli.fail(PROG, f"{env_id} cannot be shown in a window (render modes {modes}); pass --no-render")
     if importlib.util.find_spec("pygame") is None:
-        zoo.fail(PROG, "showing the episode needs pygame: pip install -e \".[human]\" (or pass --no-render)")
+        cli.fail(PROG, "showing the episode needs pygame: pip install -e \".[human]\" (or pass --no-render)")
     headless = not any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"))
     if sys.platform.startswith("linux") and headless:
-        zoo.fail(
+        cli.fail(
             PROG,
             "showing the episode needs a display and DISPLAY is not set: run under a desktop or xvfb-run, "
-            "or pass --no-render (python -m sb3_core.video writes the episode to a file)",
+            "or pass --no-render (python -m sb3_core.zoo.video writes the episode to a file)",
         )
 
 
@@ -57,17 +57,17 @@ def main(argv: list[str] | None = None) -> None:
     import rl_zoo3.enjoy
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    for name, cls in zoo.register_algorithms().items():
+    for name, cls in cli.register_algorithms().items():
         rl_zoo3.ALGOS[name] = _inference_class(cls)
-    args = zoo.pre_parse(argv)
+    args = cli.pre_parse(argv)
     if not args.help:
-        zoo.check_algo(PROG, args.algo)
-        zoo.check_env_id(PROG, args.env, args.gym_packages)
+        cli.check_algo(PROG, args.algo)
+        cli.check_env_id(PROG, args.env, args.gym_packages)
         if not args.no_render:
             check_can_render(args.env)
         if args.num_threads is None:
             # rl_zoo3's default is torch's (one thread per core); acting one observation at a time wants one.
-            argv = [*argv, "--num-threads", str(zoo.ACTING_THREADS)]
+            argv = [*argv, "--num-threads", str(cli.ACTING_THREADS)]
     saved_argv, sys.argv = sys.argv, [PROG, *argv]
     try:
         rl_zoo3.enjoy.enjoy()

@@ -3,15 +3,16 @@
 Each YAML file maps a registered env ID to one entry in rl_zoo3's format. Keys fall in three groups:
 
 * keys rl_zoo3 consumes (``n_timesteps``, ``env_kwargs``, ``n_envs``, ``frame_stack``, ...);
-* protocol keys that ``sb3_core.train`` consumes and plain rl_zoo3 does not know (:data:`RUN_KEYS`):
+* protocol keys that ``sb3_core.zoo.train`` consumes and plain rl_zoo3 does not know (:data:`RUN_KEYS`):
   ``eval_env_kwargs`` (merged over ``env_kwargs`` for the evaluation env), ``eval_freq``, ``n_eval_episodes`` and
   ``save_freq`` (defaults for the CLI flags of the same meaning);
 * everything else: keyword arguments of the algorithm's constructor.
 
 Outside rl_zoo3::
 
-    from sb3_core import CoReSAC, load_hyperparams
-    from sb3_core.hyperparams import split_hyperparams
+    from sb3_core import CoReSAC
+    from sb3_core.zoo.hyperparams import load_hyperparams
+    from sb3_core.zoo.hyperparams import split_hyperparams
 
     model_kwargs, run = split_hyperparams(load_hyperparams("DCS/cartpole-swingup-clean-v0"))
     env = gym.make("DCS/cartpole-swingup-clean-v0", **run["env_kwargs"])
@@ -50,7 +51,7 @@ ZOO_KEYS = frozenset(
     }
 )
 
-#: Protocol keys consumed by ``sb3_core.train`` (see the module docstring).
+#: Protocol keys consumed by ``sb3_core.zoo.train`` (see the module docstring).
 RUN_KEYS = frozenset({"eval_env_kwargs", "eval_freq", "n_eval_episodes", "save_freq"})
 
 #: Constructor arguments rl_zoo3 passes itself; a YAML entry must not set them.

@@ -1,7 +1,7 @@
 """Write a video of one episode: the camera frame, beside it the observation the agent sees, and its gating mask.
 
-    python -m sb3_core.video --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1 --out ep.mp4
-    python -m sb3_core.video --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 --model run/best_model.zip \\
+    python -m sb3_core.zoo.video --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 -f logs --exp-id 1 --out ep.mp4
+    python -m sb3_core.zoo.video --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 --model run/best_model.zip \\
         --split train --out ep.gif
 
 Panels, left to right: the env's full render (``render_mode="rgb_array"``), the observation (with CoReSAC's centre
@@ -18,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from sb3_core import zoo_protocol as protocol
-from sb3_core.hyperparams import ConfigError
-from sb3_core.zoo import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
-from sb3_core.zoo_runs import accepts_kwarg, load_model, resolve_model, run_settings
+from sb3_core.zoo import protocol
+from sb3_core.zoo.hyperparams import ConfigError
+from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
+from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_settings
 
-PROG = "sb3_core.video"
+PROG = "sb3_core.zoo.video"
 #: Smallest panel height of the video.
 MIN_HEIGHT = 240
 #: Label and crop-outline colour (RGB), and the dark outline drawn under the labels so they read on any background
@@ -108,7 +108,7 @@ def record_episode(
     :param max_steps: stop earlier than the episode's end.
     :param deterministic: deterministic actions.
     """
-    from sb3_core.evaluate import make_env
+    from sb3_core.zoo.evaluate import make_env
 
     kwargs = dict(env_kwargs)
     if accepts_kwarg(env_id, "render_mode"):

@@ -1,4 +1,4 @@
-"""Optuna search space for CoReSAC (``python -m sb3_core.train --algo coresac -optimize``).
+"""Optuna search space for CoReSAC (``python -m sb3_core.zoo.train --algo coresac -optimize``).
 
 rl_zoo3 calls ``HYPERPARAMS_SAMPLER["coresac"](trial, n_actions, n_envs, additional_args)`` and merges the result
 over the YAML entry, so only the sampled keys change; everything else (image size, crop, architecture) stays the

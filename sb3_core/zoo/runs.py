@@ -2,7 +2,7 @@
 
 A run folder is ``{log_folder}/{algo}/{EnvName}_{k}/`` (``EnvName`` is the ID with ``/`` replaced by ``-``), with
 the final ``{EnvName}.zip``, ``best_model.zip``, ``rl_model_{N}_steps.zip`` checkpoints, ``evaluations.npz`` and
-``{EnvName}/args.yml``/``config.yml`` (``sb3_core.train`` records the merged env kwargs in both).
+``{EnvName}/args.yml``/``config.yml`` (``sb3_core.zoo.train`` records the merged env kwargs in both).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from sb3_core.hyperparams import ConfigError, algorithm_class
+from sb3_core.zoo.hyperparams import ConfigError, algorithm_class
 
 #: Replay capacity when a model is loaded only to act.
 INFERENCE_BUFFER_SIZE = 64

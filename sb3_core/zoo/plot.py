@@ -1,7 +1,7 @@
 """Learning curves from runs' ``evaluations.npz``: mean ± standard error across seeds, x in environment steps.
 
-    python -m sb3_core.plot logs/coresac/DCS-cartpole-swingup-clean-v0_* --out cartpole.png
-    python -m sb3_core.plot logs/coresac/DCS-cheetah-run-dynamic-medium-v0_* \\
+    python -m sb3_core.zoo.plot logs/coresac/DCS-cartpole-swingup-clean-v0_* --out cartpole.png
+    python -m sb3_core.zoo.plot logs/coresac/DCS-cheetah-run-dynamic-medium-v0_* \\
         logs/sac/DCS-cheetah-run-dynamic-medium-v0_* --out cheetah.png --csv cheetah.csv
 
 Each argument is a run folder (or its ``evaluations.npz``). Runs of the same algorithm and env ID are one curve: at
@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_core import zoo_protocol as protocol
-from sb3_core.zoo_runs import run_settings
+from sb3_core.zoo import protocol
+from sb3_core.zoo.runs import run_settings
 
-PROG = "sb3_core.plot"
+PROG = "sb3_core.zoo.plot"
 
 
 @dataclasses.dataclass
@@ -166,8 +166,8 @@ def run(argv: list[str] | None = None) -> Path:
     parser.add_argument("--csv", default=None, help="also write the aggregated curves to this CSV file")
     args = parser.parse_args(argv)
     if len(args.runs) == 1 and args.runs[0].endswith(".csv"):
-        # A sweep's results.csv (sb3_core.sweep): one curve per variant and env, drawn by sb3_core.sweep_results.
-        from sb3_core.sweep_results import plot_results
+        # A sweep's results.csv (sb3_core.zoo.sweep): one curve per variant and env, drawn by sb3_core.zoo.sweep_results.
+        from sb3_core.zoo.sweep_results import plot_results
 
         try:
             out = plot_results(args.runs[0], args.out, args.title)
