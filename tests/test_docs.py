@@ -13,8 +13,8 @@ examples cheap: small renders (``height=40, width=40, render_quality="fast"``, s
 ``SMALL_RENDER``), a few environment steps; show heavy commands as ``bash``.
 
 **The build.** :func:`test_site_builds_strictly` runs ``mkdocs build --strict`` into a temporary directory: a broken
-link, a missing page or an API entry (``::: module.Name``) that does not resolve fails it. It needs the ``docs``
-extra (``pip install -e ".[docs]"``) and is skipped, saying so, without it.
+link, a missing page or an API entry (``::: module.Name``) that does not resolve fails it. The ``test`` extra holds
+the ``docs`` extra's packages, so the suite always builds the site.
 """
 
 from __future__ import annotations
@@ -132,8 +132,6 @@ def test_page_examples_run(page: Path, tmp_path: Path) -> None:
 
 
 def test_site_builds_strictly(tmp_path: Path) -> None:
-    pytest.importorskip("mkdocs", reason='the docs extra is not installed: pip install -e ".[docs]"')
-    pytest.importorskip("mkdocstrings", reason='the docs extra is not installed: pip install -e ".[docs]"')
     result = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
         capture_output=True, text=True, timeout=600,
