@@ -65,7 +65,7 @@ def test_coresac_entries_carry_the_paper_hyperparameters():
 
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_every_entry_passes_the_constructor_checks(name):
-    algo = "sac" if name == "sac" else "coresac"
+    algo = "sac" if name.startswith("sac") else "coresac"
     cls = algorithm_class(algo)
     for env_id, entry in _entries(name).items():
         check_hyperparams(entry, cls, where=f"{env_id} in {name}.yml")
@@ -83,6 +83,7 @@ def _one_id_per_group(name: str) -> list[str]:
 _CONSTRUCT = [("coresac", i) for i in _one_id_per_group("coresac")] + [
     ("coresac-cpu", CPU_IDS[1]),
     ("sac", "DCS/cartpole-swingup-clean-v0"),
+    ("sac-cpu", CPU_IDS[1]),
 ]
 
 
@@ -97,7 +98,7 @@ def test_entries_construct_a_model(name, env_id, monkeypatch):
             return tensor.normal_()
 
     monkeypatch.setattr(torch.nn.init, "orthogonal_", cheap_init)
-    algo = "sac" if name == "sac" else "coresac"
+    algo = "sac" if name.startswith("sac") else "coresac"
     model_kwargs, run = split_hyperparams(load_hyperparams(env_id, algo, conf_file=name))
     env = gym.make(env_id, **run["env_kwargs"])
     try:
@@ -133,3 +134,12 @@ def test_train_defaults_conf_to_the_packaged_file():
     # Algorithms without a packaged file keep rl_zoo3's own default config.
     argv = ["--algo", "ppo", "--env", "CartPole-v1", "--num-threads", "2"]
     assert prepare_argv(argv)[0] == argv
+
+
+def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
+    coresac, sac = _entries("coresac-cpu"), _entries("sac-cpu")
+    assert set(coresac) == set(sac) == set(CPU_IDS)
+    for env_id in CPU_IDS:
+        shared = ("env_kwargs", "eval_env_kwargs", "n_timesteps", "eval_freq", "n_eval_episodes", "buffer_size",
+                  "learning_starts", "save_freq")  # fmt: skip
+        assert {key: sac[env_id][key] for key in shared} == {key: coresac[env_id][key] for key in shared}

@@ -1,6 +1,6 @@
 """Generate the packaged rl_zoo3 configs from the env registry and the CoRe paper's tables.
 
-    python -m zoo_configs.generate           # rewrite coresac.yml, coresac-paper.yml, coresac-cpu.yml and sac.yml
+    python -m zoo_configs.generate           # rewrite every packaged YAML file next to this file
     python -m zoo_configs.generate --check   # exit 1 if a shipped file differs from the generated text
 
 Every entry comes from ``distracting_envs.registry.all_envs()`` (the IDs and their families),
@@ -313,8 +313,31 @@ CORESAC_CPU_SPEC = ConfigSpec(
     ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
 )
 
+#: Pixel SAC on the CPU-sized protocol: the same 64x64 frames, budget, buffer, warm-up and evaluation as
+#: coresac-cpu.yml (no crop: SB3's NatureCNN sees the whole frame), SB3's SAC with CoRe's 0.5 updates per step.
+SAC_CPU: dict[str, Any] = {
+    **SAC_BASELINE,
+    "buffer_size": CORESAC_CPU["buffer_size"],
+    "env_kwargs": dict(CORESAC_CPU["env_kwargs"]),
+    "n_eval_episodes": CORESAC_CPU["n_eval_episodes"],
+}
+
+SAC_CPU_SPEC = ConfigSpec(
+    name="sac-cpu",
+    header=_HEADER.format(
+        title="Pixel SAC baseline on the CPU-sized protocol of coresac-cpu.yml (same frames, budget, evaluation).",
+        algo="sac -conf sac-cpu",
+        env=CPU_IDS[0],
+    ).replace("so n_timesteps = 500000 // action_repeat", "here n_timesteps = 100000 // action_repeat (paper: 500000)"),
+    common=lambda entry: dict(SAC_CPU),
+    per_group=_cpu_group,
+    ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
+)
+
 #: Every generated file.
-SPECS: dict[str, ConfigSpec] = {spec.name: spec for spec in (CORESAC, CORESAC_PAPER_SPEC, CORESAC_CPU_SPEC, SAC)}
+SPECS: dict[str, ConfigSpec] = {
+    spec.name: spec for spec in (CORESAC, CORESAC_PAPER_SPEC, CORESAC_CPU_SPEC, SAC, SAC_CPU_SPEC)
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,16 @@
+# The first learning table (issue 9): CoReSAC against pixel SAC on cartpole swingup, clean and dynamic-medium, with
+# the CPU-sized configs (100K environment steps, evaluated every 10K on the validation split), plus CoReSAC's joint
+# update on dynamic-medium. Run it (cells already finished are skipped, interrupted ones resume):
+#   python -m sb3_core.zoo.sweep -f benchmarks/results/cpu_table_runs --grid benchmarks/grids/cpu_table.yml \
+#       --cpus-per-run 1
+# then copy results.csv / summary.md (small files only, no run folders) into benchmarks/results/.
+envs: [DCS/cartpole-swingup-clean-v0, DCS/cartpole-swingup-dynamic-medium-v0]
+seeds: [0, 1]
+variants:
+  coresac: {algo: coresac, conf: coresac-cpu}
+  sac: {algo: sac, conf: sac-cpu}
+  coresac-joint:
+    algo: coresac
+    conf: coresac-cpu
+    params: {critic_model_update: joint}
+    envs: [DCS/cartpole-swingup-dynamic-medium-v0]
