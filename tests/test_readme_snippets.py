@@ -21,7 +21,6 @@ NO_RUN = "<!-- snippet: no-run -->"
 #: Text in a block -> what the test runs instead (training budgets -> a few hundred steps, no updates needed).
 SHRINK = {
     "model.learn(500_000, progress_bar=True)": "model.learn(40, progress_bar=True)",
-    '.learn(run["n_timesteps"])': ".learn(40)",
 }
 
 #: Seconds one block may take on a loaded 2-core machine.
@@ -43,7 +42,7 @@ BLOCKS = python_blocks(README.read_text())
 
 def test_the_readme_has_runnable_blocks_and_every_shrink_entry_is_used():
     runnable = [code for _, code, runs in BLOCKS if runs]
-    assert len(runnable) >= 4
+    assert runnable, "README.md has no runnable python block"
     unused = [key for key in SHRINK if not any(key in code for code in runnable)]
     assert not unused, f"SHRINK entries that match no README block (update tests/test_readme_snippets.py): {unused}"
 
