@@ -301,16 +301,25 @@ def _cpu_group(entry: RegisteredEnv) -> dict[str, Any]:
     }
 
 
-CORESAC_CPU_SPEC = ConfigSpec(
-    name="coresac-cpu",
-    header=_HEADER.format(
-        title="CoReSAC sized for a 2-core CPU (about an hour): cartpole swingup, clean and dynamic-medium.",
-        algo="coresac -conf coresac-cpu",
-        env=CPU_IDS[0],
-    ).replace("so n_timesteps = 500000 // action_repeat", "here n_timesteps = 100000 // action_repeat (paper: 500000)"),
-    common=lambda entry: dict(CORESAC_CPU),
-    per_group=_cpu_group,
-    ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
+def _cpu_spec(name: str, title: str, algo: str, keys: dict[str, Any]) -> ConfigSpec:
+    """A config of the CPU-sized protocol: the CPU IDs, budget and schedule, with ``keys`` in every entry."""
+    header = _HEADER.format(title=title, algo=f"{algo} -conf {name}", env=CPU_IDS[0]).replace(
+        "so n_timesteps = 500000 // action_repeat", "here n_timesteps = 100000 // action_repeat (paper: 500000)"
+    )
+    return ConfigSpec(
+        name=name,
+        header=header,
+        common=lambda entry: dict(keys),
+        per_group=_cpu_group,
+        ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
+    )
+
+
+CORESAC_CPU_SPEC = _cpu_spec(
+    "coresac-cpu",
+    "CoReSAC sized for a 2-core CPU (about an hour): cartpole swingup, clean and dynamic-medium.",
+    "coresac",
+    CORESAC_CPU,
 )
 
 #: Pixel SAC on the CPU-sized protocol: the same 64x64 frames, budget, buffer, warm-up and evaluation as
@@ -322,16 +331,11 @@ SAC_CPU: dict[str, Any] = {
     "n_eval_episodes": CORESAC_CPU["n_eval_episodes"],
 }
 
-SAC_CPU_SPEC = ConfigSpec(
-    name="sac-cpu",
-    header=_HEADER.format(
-        title="Pixel SAC baseline on the CPU-sized protocol of coresac-cpu.yml (same frames, budget, evaluation).",
-        algo="sac -conf sac-cpu",
-        env=CPU_IDS[0],
-    ).replace("so n_timesteps = 500000 // action_repeat", "here n_timesteps = 100000 // action_repeat (paper: 500000)"),
-    common=lambda entry: dict(SAC_CPU),
-    per_group=_cpu_group,
-    ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
+SAC_CPU_SPEC = _cpu_spec(
+    "sac-cpu",
+    "Pixel SAC baseline on the CPU-sized protocol of coresac-cpu.yml (same frames, budget, evaluation).",
+    "sac",
+    SAC_CPU,
 )
 
 #: Every generated file.
