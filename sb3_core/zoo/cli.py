@@ -141,13 +141,14 @@ def option_values(argv: list[str], names: tuple[str, ...]) -> list[str]:
         if arg in names:
             values = []
             for word in argv[i + 1 :]:
-                if word.startswith("-") and not _is_number(word):
+                if word.startswith("-") and not is_number_text(word):
                     break
                 values.append(word)
     return values
 
 
-def _is_number(word: str) -> bool:
+def is_number_text(word: str) -> bool:
+    """Whether ``word`` parses as a float (``-1e-3`` is a value, not an option)."""
     try:
         float(word)
     except ValueError:

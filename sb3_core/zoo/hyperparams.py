@@ -34,6 +34,8 @@ from typing import Any
 
 import yaml
 
+from sb3_core.zoo.cli import is_number_text
+
 #: Keys that rl_zoo3's ExperimentManager consumes itself (the rest go to the algorithm's constructor).
 ZOO_KEYS = frozenset(
     {
@@ -308,7 +310,7 @@ def _check_value(key: str, value: Any, annotation: Any, where: str) -> None:
         return  # rl_zoo3 eval()s it; errors surface there
     if key in _SCHEDULE_KEYS and isinstance(value, str):
         kind, _, number = value.partition("_")
-        if kind == "lin" and _is_float_text(number):
+        if kind == "lin" and is_number_text(number):
             return
         raise ConfigError(
             f"hyperparameter {key!r} ({where}) must be a number or 'lin_<number>', got {value!r}"
@@ -371,9 +373,3 @@ def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _is_float_text(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
