@@ -270,10 +270,20 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
             ``propagate_mean_when_deterministic`` (otherwise a posterior sample, as in training).
         :return: the SAC latent ``(B, features_dim)`` and the new ``(h, s)``.
         """
+        sample = not (deterministic and self.propagate_mean_when_deterministic)
+        return self._filter(observations, state, episode_start, sample)
+
+    def _filter(
+        self,
+        observations: th.Tensor | dict[str, th.Tensor],
+        state: tuple[th.Tensor, th.Tensor, th.Tensor],
+        episode_start: th.Tensor,
+        sample: bool,
+    ) -> tuple[th.Tensor, tuple[th.Tensor, th.Tensor]]:
+        """Centre crop, encode, one RSSM step; ``sample`` propagates a posterior sample, else its mean."""
         deter, stoch, prev_action = state
         images = center_crop(self.images(observations), self.crop_size)
         encoded = self.encode(images, self.vectors(observations, (images.shape[0],)))
-        sample = not (deterministic and self.propagate_mean_when_deterministic)
         deter, stoch, posterior = self.rssm.step(deter, stoch, prev_action, encoded.embed, episode_start, sample)
         return self.latent(deter, posterior.mean), (deter, stoch)
 
@@ -284,15 +294,11 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     def forward(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
         """SB3's stateless call: the latent of an episode's first step (no previous state)."""
         batch = self.images(observations).shape[0]
-        device = self.images(observations).device
-        deter, stoch = self.rssm.initial_state(batch, device)
-        images = center_crop(self.images(observations), self.crop_size)
-        encoded = self.encode(images, self.vectors(observations, (batch,)))
-        first = th.ones(batch, device=device)
+        deter, stoch = self.rssm.initial_state(batch, self.images(observations).device)
+        state = (deter, stoch, th.zeros(batch, self.rssm.action_dim, device=deter.device))
         # The latent holds the posterior mean, so no sample needs drawing (torch's RNG stays untouched).
-        deter, _, posterior = self.rssm.step(deter, stoch, th.zeros(batch, self.rssm.action_dim, device=device),
-                                             encoded.embed, first, sample=False)
-        return self.latent(deter, posterior.mean)
+        latent, _ = self._filter(observations, state, th.ones(batch, device=deter.device), sample=False)
+        return latent
 
 
 def _split_observation_space(observation_space: gym.Space) -> tuple[str | None, list[str]]:
