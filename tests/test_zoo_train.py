@@ -85,6 +85,12 @@ def coresac_logs(tmp_path_factory) -> Path:
     return _train(tmp_path_factory, "coresac", TINY_CORESAC, ["-tb", str(tmp_path_factory.getbasetemp() / "tb")])
 
 
+@pytest.fixture(scope="module")
+def stacked_sac_logs(tmp_path_factory) -> Path:
+    """SAC trained on two stacked frames (rl_zoo3's ``frame_stack``), as the pixel SAC configs are."""
+    return _train(tmp_path_factory, "sac", {**TINY_SAC, "frame_stack": 2, "n_timesteps": 150, "eval_freq": 150})
+
+
 def _run(logs: Path, algo: str) -> Path:
     return logs / algo / "ZooToy-pixel-target-v0_1"
 
@@ -198,6 +204,21 @@ def test_video_shows_the_agents_input_and_gating_mask(coresac_logs, tmp_path):
     assert frames[0].shape[0] == video.MIN_HEIGHT
     # three square panels at 240 rows: camera, observation, gating mask
     assert frames[0].shape[1] == 3 * video.MIN_HEIGHT
+
+
+def test_evaluate_and_video_stack_frames_as_the_run_was_trained(stacked_sac_logs, tmp_path, capsys):
+    import imageio.v2 as imageio
+
+    from sb3_core.zoo.runs import run_settings
+
+    run = _run(stacked_sac_logs, "sac")
+    assert run_settings(run)["frame_stack"] == 2
+    record = evaluate.run(["--algo", "sac", "--env", TOY_ID, "-f", str(stacked_sac_logs), "-n", "2", "--no-progress"])
+    assert record["lengths"] == [EPISODE + VALIDATION_EXTRA_STEPS] * 2
+    out = video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(stacked_sac_logs), "-o", str(tmp_path / "s.gif"),
+                     "-n", "3"])  # fmt: skip
+    frames = imageio.mimread(out)
+    assert len(frames) == 3 and frames[0].shape[-1] == 3  # the newest of the stacked frames, as RGB
 
 
 def test_train_coresac_on_a_dcs_id(tmp_path):

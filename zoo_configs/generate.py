@@ -88,7 +88,10 @@ DOOR_ENV_KWARGS: dict[str, Any] = {"render_size": 256, "crop_box": [40, 32, 144,
 #: SB3 SAC baseline: SB3 defaults, plus the protocol values CoReSAC uses (buffer, warm-up, 0.5 updates per step).
 SAC_BASELINE: dict[str, Any] = {
     "policy": "CnnPolicy",
-    "buffer_size": 100_000,  # obs and next_obs: 2 x 100K x 100x100x3 uint8 = 6 GB
+    # Three stacked frames, as the DCS paper's pixel SAC baselines (Stone et al. 2021) and every feed-forward pixel
+    # agent since SAC-AE: one frame shows no velocity. CoReSAC needs none, its RSSM carries the history.
+    "frame_stack": 3,
+    "buffer_size": 100_000,  # obs and next_obs: 2 x 100K x 100x100x9 uint8 = 18 GB; lower it on a smaller machine
     "learning_starts": 1000,
     "batch_size": 256,
     "learning_rate": 3.0e-4,
@@ -323,7 +326,8 @@ CORESAC_CPU_SPEC = _cpu_spec(
 )
 
 #: Pixel SAC on the CPU-sized protocol: the same 64x64 frames, budget, buffer, warm-up and evaluation as
-#: coresac-cpu.yml (no crop: SB3's NatureCNN sees the whole frame), SB3's SAC with CoRe's 0.5 updates per step.
+#: coresac-cpu.yml (no crop: SB3's NatureCNN sees the whole frame), SB3's SAC with CoRe's 0.5 updates per step and
+#: three stacked frames (replay: 2 x 12.5K x 64x64x9 uint8 = 0.9 GB).
 SAC_CPU: dict[str, Any] = {
     **SAC_BASELINE,
     "buffer_size": CORESAC_CPU["buffer_size"],

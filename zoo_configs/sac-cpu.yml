@@ -12,6 +12,7 @@
 
 x-sac-cpu-dcs: &sac-cpu-dcs
   policy: CnnPolicy
+  frame_stack: 3
   buffer_size: 12500
   learning_starts: 1000
   batch_size: 256

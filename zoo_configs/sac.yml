@@ -12,6 +12,7 @@
 
 x-sac-dcs: &sac-dcs
   policy: CnnPolicy
+  frame_stack: 3
   buffer_size: 100000
   learning_starts: 1000
   batch_size: 256
@@ -219,6 +220,7 @@ DCS/walker-walk-dynamic-color-hard-v0: *sac-walker-walk
 
 x-sac-robosuite: &sac-robosuite
   policy: CnnPolicy
+  frame_stack: 3
   buffer_size: 100000
   learning_starts: 1000
   batch_size: 256

@@ -4,11 +4,18 @@
 #   python -m sb3_core.zoo.sweep -f benchmarks/results/cpu_table_runs --grid benchmarks/grids/cpu_table.yml \
 #       --cpus-per-run 1
 # then copy results.csv / summary.md (small files only, no run folders) into benchmarks/results/.
+# Pixel SAC (sac-cpu.yml) sees three stacked frames, as the DCS paper's SAC baselines; sac-1frame is the same SAC on
+# one frame (the first two cells were run that way before sac-cpu.yml stacked frames), kept as a measured row.
 envs: [DCS/cartpole-swingup-clean-v0, DCS/cartpole-swingup-dynamic-medium-v0]
 seeds: [0, 1]
 variants:
   coresac: {algo: coresac, conf: coresac-cpu}
   sac: {algo: sac, conf: sac-cpu}
+  sac-1frame:
+    algo: sac
+    conf: sac-cpu
+    params: {frame_stack: 1}
+    envs: [DCS/cartpole-swingup-dynamic-medium-v0]
   coresac-joint:
     algo: coresac
     conf: coresac-cpu

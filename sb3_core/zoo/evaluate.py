@@ -30,15 +30,18 @@ from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_sett
 PROG = "sb3_core.zoo.evaluate"
 
 
-def make_env(env_id: str, env_kwargs: dict[str, Any], seed: int) -> Any:
-    """A one-env VecEnv wrapped like rl_zoo3's training env (Monitor, channel-first images)."""
+def make_env(env_id: str, env_kwargs: dict[str, Any], seed: int, frame_stack: int | None = None) -> Any:
+    """A one-env VecEnv wrapped like rl_zoo3's training env: Monitor, then ``frame_stack`` frames stacked on the
+    channel axis (the run's ``frame_stack`` hyperparameter; None or 1: none), then channel-first images."""
     import gymnasium as gym
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
-    from stable_baselines3.common.vec_env import VecTransposeImage
+    from stable_baselines3.common.vec_env import VecFrameStack, VecTransposeImage
 
     spec = gym.spec(env_id)
     env = make_vec_env(lambda **kw: spec.make(**kw), n_envs=1, seed=seed, env_kwargs=env_kwargs)
+    if frame_stack is not None and frame_stack > 1:
+        env = VecFrameStack(env, frame_stack)  # rl_zoo3's order: stack HWC frames, then transpose
     space = env.observation_space
     if is_image_space(space) and not is_image_space_channels_first(space):  # type: ignore[arg-type]
         env = VecTransposeImage(env)
@@ -53,6 +56,7 @@ def evaluate(
     seed: int = 0,
     deterministic: bool = True,
     progress: bool = False,
+    frame_stack: int | None = None,
 ) -> dict[str, Any]:
     """Run ``n_episodes`` episodes and summarise their returns.
 
@@ -63,12 +67,13 @@ def evaluate(
     :param seed: seed of the evaluation env.
     :param deterministic: deterministic actions (the paper's protocol).
     :param progress: show a progress bar (stderr) of the episodes done and their running mean return.
+    :param frame_stack: frames the model sees stacked (its run's ``frame_stack``; None: one).
     :return: ``mean``, ``stderr``, ``std``, ``n_episodes``, ``returns`` and ``lengths``.
     """
     from stable_baselines3.common.evaluation import evaluate_policy
     from tqdm import tqdm
 
-    env = make_env(env_id, env_kwargs, seed)
+    env = make_env(env_id, env_kwargs, seed, frame_stack)
     # 100 episodes take many minutes on a CPU: report each finished episode (evaluate_policy calls back every step).
     bar = tqdm(total=n_episodes, desc="evaluate", unit="episode", disable=not progress, file=sys.stderr)
     finished: list[float] = []
@@ -136,7 +141,8 @@ def run(argv: list[str] | None = None) -> dict[str, Any]:
     try:
         train_env = args.train_env or args.env
         run, model_path = resolve_model(args)
-        env_kwargs = dict(run_settings(run)["env_kwargs"] or {})
+        settings = run_settings(run)
+        env_kwargs = dict(settings["env_kwargs"] or {})
         env_kwargs.update(args.env_kwargs or {})
         has_split = accepts_kwarg(args.env, "split")
         if args.split is not None and not has_split:
@@ -154,6 +160,7 @@ def run(argv: list[str] | None = None) -> dict[str, Any]:
         args.seed,
         deterministic=not args.stochastic,
         progress=not args.no_progress,
+        frame_stack=settings["frame_stack"],
     )
     split = env_kwargs.get("split", "-")
     print(

@@ -73,10 +73,10 @@ def resolve_model(args: Any) -> tuple[Path, Path]:
 def run_settings(run: Path) -> dict[str, Any]:
     """The run's recorded command-line args (``{EnvName}/args.yml``) merged with its config (``config.yml``).
 
-    :return: a mapping with at least ``env_kwargs`` and ``eval_env_kwargs``, and ``env``, ``algo`` and ``seed``
-        when recorded.
+    :return: a mapping with at least ``env_kwargs``, ``eval_env_kwargs`` and ``frame_stack`` (None: no stacking),
+        and ``env``, ``algo`` and ``seed`` when recorded.
     """
-    settings: dict[str, Any] = {"env_kwargs": {}, "eval_env_kwargs": None}
+    settings: dict[str, Any] = {"env_kwargs": {}, "eval_env_kwargs": None, "frame_stack": None}
     for sub in run.iterdir() if run.is_dir() else []:
         if not sub.is_dir():
             continue
@@ -86,7 +86,7 @@ def run_settings(run: Path) -> dict[str, Any]:
                 with open(path) as f:
                     # Written by rl_zoo3 with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
                     data = dict(yaml.load(f, Loader=yaml.UnsafeLoader) or {})
-                for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs"):
+                for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs", "frame_stack"):
                     if data.get(key) is not None:
                         settings[key] = data[key]
     return settings

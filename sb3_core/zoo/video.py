@@ -42,10 +42,14 @@ def draw_label(image: np.ndarray, text: str, origin: tuple[int, int] = (4, 14), 
 
 
 def _image_of(obs: Any) -> np.ndarray:
-    """The HWC uint8 image of one channels-first observation (or of a Dict's image entry)."""
+    """The HWC uint8 image of one channels-first observation (or of a Dict's image entry); of stacked frames
+    (``frame_stack``: 3k channels, newest last), the newest."""
     if isinstance(obs, dict):
         obs = next(v for v in obs.values() if np.asarray(v).dtype == np.uint8 and np.asarray(v).ndim == 3)
-    return np.ascontiguousarray(np.transpose(np.asarray(obs), (1, 2, 0)))
+    obs = np.asarray(obs)
+    if obs.shape[0] > 3 and obs.shape[0] % 3 == 0:
+        obs = obs[-3:]
+    return np.ascontiguousarray(np.transpose(obs, (1, 2, 0)))
 
 
 def _crop_size(model: Any) -> int | None:
@@ -98,6 +102,7 @@ def record_episode(
     seed: int = 0,
     max_steps: int | None = None,
     deterministic: bool = True,
+    frame_stack: int | None = None,
 ) -> tuple[list[np.ndarray], float, int]:
     """Play one episode and return its composed frames, its return and the env's ``render_fps``.
 
@@ -107,13 +112,15 @@ def record_episode(
     :param seed: env seed.
     :param max_steps: stop earlier than the episode's end.
     :param deterministic: deterministic actions.
+    :param frame_stack: frames the model sees stacked (its run's ``frame_stack``; None: one); the video shows the
+        newest.
     """
     from sb3_core.zoo.evaluate import make_env
 
     kwargs = dict(env_kwargs)
     if accepts_kwarg(env_id, "render_mode"):
         kwargs["render_mode"] = "rgb_array"
-    env = make_env(env_id, kwargs, seed)
+    env = make_env(env_id, kwargs, seed, frame_stack)
     frames, total = [], 0.0
     fps = int(env.get_attr("metadata")[0].get("render_fps") or 25)
     try:
@@ -188,13 +195,16 @@ def run(argv: list[str] | None = None) -> Path:
     check_env_id(PROG, args.env, args.gym_packages)
     try:
         run, model_path = resolve_model(args)
-        env_kwargs = {**(run_settings(run)["env_kwargs"] or {}), **(args.env_kwargs or {})}
+        settings = run_settings(run)
+        env_kwargs = {**(settings["env_kwargs"] or {}), **(args.env_kwargs or {})}
         if args.split is not None and not accepts_kwarg(args.env, "split"):
             raise ConfigError(f"--split {args.split}: {args.env} has no video splits")
         if accepts_kwarg(args.env, "split"):
             env_kwargs["split"] = args.split or protocol.EVAL_SPLIT
         model = load_model(args.algo, model_path, args.device)
-        frames, total, fps = record_episode(model, args.env, env_kwargs, args.seed, args.max_steps, not args.stochastic)
+        frames, total, fps = record_episode(
+            model, args.env, env_kwargs, args.seed, args.max_steps, not args.stochastic, settings["frame_stack"]
+        )
         out = write_video(frames, args.out, args.fps or fps)
     except ConfigError as e:
         fail(PROG, str(e))
