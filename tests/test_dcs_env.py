@@ -180,6 +180,19 @@ def test_physics_is_the_dm_control_physics():
     env.close()
 
 
+def test_task_state_is_the_suites_state_observation_of_the_current_step():
+    env = gym.make("DCS/cartpole-swingup-dynamic-medium-v0", **SMALL_RENDER)
+    env.reset(seed=3)
+    for _ in range(3):
+        env.step(env.action_space.sample())
+    state = env.unwrapped.task_state()
+    qpos, qvel = env.unwrapped.physics.data.qpos, env.unwrapped.physics.data.qvel
+    assert sorted(state) == ["position", "velocity"]
+    np.testing.assert_allclose(state["position"], [qpos[0], np.cos(qpos[1]), np.sin(qpos[1])])
+    np.testing.assert_allclose(state["velocity"], qvel)
+    env.close()
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [

@@ -252,6 +252,13 @@ class DistractingControlEnv(gym.Env):
         truncated = not terminated and (time_step.last() or self._physics_steps >= self.episode_length)
         return self._observation(time_step), reward, terminated, bool(truncated), self._info()
 
+    def task_state(self) -> dict[str, np.ndarray]:
+        """The task's own state features, as dm_control's state-based suite observes them (e.g. cartpole:
+        ``position`` = cart x, cos and sin of the pole angle; ``velocity``), for probes of a learned
+        representation and for state-based baselines. The agent's observation stays the pixels."""
+        return {key: np.array(value, dtype=np.float64) for key, value in
+                self._base.task.get_observation(self.physics).items()}  # fmt: skip
+
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
