@@ -166,3 +166,30 @@ def test_results_reader_rejects_other_csv_files(tmp_path):
     with pytest.raises(SystemExit):
         plot.run([str(other), "-o", str(tmp_path / "x.png")])
     assert not (tmp_path / "x.png").exists()
+
+
+def test_finished_cells_recorded_in_results_csv_survive_their_run_folders(tmp_path):
+    """A sweep continued on another machine from a copy of results.csv: its finished cells are neither rerun nor
+    dropped from the results; a recorded cell that had not finished is."""
+    from sb3_core.zoo.sweep import Cell, Variant, cell_state
+
+    folder = tmp_path / "sweep"
+    _fake_run(folder, "coresac", "coresac", CLEAN, 0, 1, [1250], np.array([[10.0, 12.0]]))
+    sweep_results.write_results(folder)
+    with open(folder / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    elsewhere = "/other/machine/sac/DCS-cartpole-swingup-clean-v0/seed3/sac/DCS-cartpole-swingup-clean-v0_1"
+    recorded = [{**rows[0], "algo": "sac", "variant": "sac", "seed": "3", "agent_steps": str(n),
+                 "env_steps": str(8 * n), "finished": "True", "run_dir": elsewhere} for n in (1250, 2500)]  # fmt: skip
+    unfinished = {**rows[0], "variant": "sac", "algo": "sac", "seed": "4", "finished": "False"}
+    with open(folder / "results.csv", "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=sweep_results.RESULT_COLUMNS)
+        writer.writerows([*recorded, unfinished])
+
+    state = cell_state(Cell(Variant("sac", "sac"), CLEAN, 3, folder.resolve()))
+    assert state.finished == Path(elsewhere) and state.steps == 2500 and state.resume_from is None
+    assert cell_state(Cell(Variant("sac", "sac"), CLEAN, 4, folder.resolve())).finished is None
+
+    sweep_results.write_results(folder)
+    kept = [(r["variant"], r["seed"], r["agent_steps"]) for r in sweep_results.read_results(folder / "results.csv")]
+    assert kept == [("coresac", 0, 1250), ("sac", 3, 1250), ("sac", 3, 2500)]

@@ -13,7 +13,9 @@ Each cell is one ``sb3_core.zoo.train`` run, with ``-f {folder}/{variant}/{EnvNa
 Restartable: a cell whose run reached its ``n_timesteps`` is skipped; any other cell with a checkpoint resumes
 from the newest one (``-i RUN_FOLDER``, into the next numbered run folder, whose ``evaluations.npz`` continues the
 old one), so a killed worker, a lost node or a stopped sweep loses at most the steps since the last checkpoint.
-Rerunning the same command finishes the grid.
+Rerunning the same command finishes the grid. A finished cell recorded in ``{folder}/results.csv`` counts as
+finished even where its run folder is gone, so a sweep continued on another machine (or a clean clone) from a copy
+of that file reruns none of the recorded cells, and ``sweep_results`` keeps their rows.
 
 Results (after the cells ran, or ``python -m sb3_core.zoo.sweep_results FOLDER``): ``{folder}/results.csv`` with a row
 per (cell, evaluation), ``{folder}/summary.csv`` and ``summary.md`` with mean ± standard error across seeds per
@@ -128,7 +130,8 @@ class Cell:
 class CellState:
     """Where a cell stands on disk.
 
-    :param finished: the run folder whose final model reached the run's ``n_timesteps``, if any.
+    :param finished: the run folder whose final model reached the run's ``n_timesteps``, if any; for a cell known
+        only from the sweep's ``results.csv``, the run folder recorded there (perhaps on another machine).
     :param resume_from: otherwise, the run folder holding the newest checkpoint, if any.
     :param steps: agent steps of that final model or checkpoint (0 for a cell with neither).
     """
@@ -182,6 +185,11 @@ def cell_state(cell: Cell) -> CellState:
         if checkpoint is not None:
             candidate = (checkpoint_step(checkpoint) or 0, k, run)
             best = candidate if best is None or candidate[:2] > best[:2] else best
+    from sb3_core.zoo.sweep_results import recorded_finished_cells
+
+    recorded = recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
+    if recorded:  # finished elsewhere (its run folder is not here): the recorded result stands
+        return CellState(Path(str(recorded[-1]["run_dir"])), None, max(int(r["agent_steps"]) for r in recorded))
     return CellState(None, best[2], best[0]) if best else CellState(None, None, 0)
 
 

@@ -8,7 +8,9 @@ Files written in the sweep folder (:func:`write_results`):
 * ``results.csv``: ``algo, variant, env, seed, env_steps, agent_steps, mean_return, std_return, n_episodes,
   finished, run_dir``, one row per evaluation of each cell's newest run folder (a resumed run's
   ``evaluations.npz`` holds the whole curve). ``std_return`` is the sample standard deviation over that
-  evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's.
+  evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. A finished cell
+  of the previous ``results.csv`` whose run folder is not in the sweep folder (the sweep continued on another
+  machine from a copy of the file) keeps its rows.
 * ``summary.csv`` and ``summary.md``: per (variant, env) at the chosen environment steps, the mean across seeds of
   each seed's mean return and its standard error (sample std / sqrt(seeds)), as the paper reports; a seed
   without an evaluation at that exact step is left out (``n_seeds`` says how many count).
@@ -88,8 +90,25 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
                     "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
                     "n_episodes": len(returns), "finished": finished, "run_dir": str(run),
                 })  # fmt: skip
+    scanned = {(r["variant"], r["env"], r["seed"]) for r in rows}
+    for key, recorded in recorded_finished_cells(root).items():
+        if key not in scanned:
+            rows.extend(recorded)
     rows.sort(key=lambda r: (str(r["variant"]), str(r["env"]), r["seed"], r["env_steps"]))  # type: ignore[return-value]
     return rows
+
+
+def recorded_finished_cells(folder: str | Path) -> dict[tuple[str, str, int], list[dict[str, object]]]:
+    """The rows of each finished cell in a sweep folder's ``results.csv``, keyed by (variant, env, seed); empty
+    without that file."""
+    path = Path(folder) / RESULTS_FILE
+    if not path.is_file():
+        return {}
+    cells: dict[tuple[str, str, int], list[dict[str, object]]] = {}
+    for row in read_results(path):
+        if row["finished"] in (True, "True"):
+            cells.setdefault((str(row["variant"]), str(row["env"]), int(row["seed"])), []).append(row)  # type: ignore
+    return cells
 
 
 def _runs_with_evaluations(algo_dir: Path, name: str) -> list[Path]:
