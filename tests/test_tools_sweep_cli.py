@@ -116,7 +116,7 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     b0 = _fake_run(folder, "sac", "sac", CLEAN, 0, 2, [1250, 2500], np.array([[1.0, 1.0], [5.0, 7.0]]))
 
     paths = sweep_results.write_results(folder, steps=[10_000, 20_000])
-    assert [p.name for p in paths] == ["results.csv", "summary.csv", "summary.md"]
+    assert [p.name for p in paths] == ["results.csv", "cells.csv", "summary.csv", "summary.md"]
     with open(folder / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["variant"], r["seed"], r["env_steps"], r["agent_steps"]) for r in rows] == [
@@ -193,3 +193,25 @@ def test_finished_cells_recorded_in_results_csv_survive_their_run_folders(tmp_pa
     sweep_results.write_results(folder)
     kept = [(r["variant"], r["seed"], r["agent_steps"]) for r in sweep_results.read_results(folder / "results.csv")]
     assert kept == [("coresac", 0, 1250), ("sac", 3, 1250), ("sac", 3, 2500)]
+
+
+def test_cells_csv_sums_each_cells_attempts_and_outlives_its_folder(tmp_path):
+    import json
+    import shutil
+
+    folder = tmp_path / "sweep"
+    run = _fake_run(folder, "sac", "sac", CLEAN, 2, 2, [1250], np.array([[1.0, 1.0]]))
+    argv = ["python", "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", CLEAN, "--seed", "2"]
+    records = [{"start": "t0", "host": "a", "argv": argv},  # killed: no end record, Ray ran it again
+               {"start": "t1", "host": "b", "argv": argv},
+               {"status": "finished", "exit_code": 0, "steps": 2500, "wall_s": 10.5}]
+    (run.parent.parent / "sweep_attempts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    sweep_results.write_results(folder)
+    expected = {"variant": "sac", "algo": "sac", "env": CLEAN, "seed": "2", "status": "finished",
+                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "hosts": "a b"}  # fmt: skip
+    with open(folder / "cells.csv", newline="") as f:
+        assert list(csv.DictReader(f)) == [expected]
+    shutil.rmtree(folder / "sac")
+    sweep_results.write_results(folder)
+    with open(folder / "cells.csv", newline="") as f:
+        assert list(csv.DictReader(f)) == [expected]

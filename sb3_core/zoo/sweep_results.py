@@ -11,6 +11,8 @@ Files written in the sweep folder (:func:`write_results`):
   evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. A finished cell
   of the previous ``results.csv`` whose run folder is not in the sweep folder (the sweep continued on another
   machine from a copy of the file) keeps its rows.
+* ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, hosts``, one row per cell
+  from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over its attempts).
 * ``summary.csv`` and ``summary.md``: per (variant, env) at the chosen environment steps, the mean across seeds of
   each seed's mean return and its standard error (sample std / sqrt(seeds)), as the paper reports; a seed
   without an evaluation at that exact step is left out (``n_seeds`` says how many count).
@@ -37,7 +39,10 @@ RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", 
 #: Columns of ``summary.csv``.
 SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "stderr")
 
-RESULTS_FILE, SUMMARY_CSV, SUMMARY_MD = "results.csv", "summary.csv", "summary.md"
+#: Columns of ``cells.csv``.
+CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "hosts")
+
+RESULTS_FILE, CELLS_FILE, SUMMARY_CSV, SUMMARY_MD = "results.csv", "cells.csv", "summary.csv", "summary.md"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,6 +125,38 @@ def _runs_with_evaluations(algo_dir: Path, name: str) -> list[Path]:
     return [path for _, path in sorted(found)]
 
 
+def collect_cells(folder: str | Path) -> list[dict[str, object]]:
+    """One row per cell of a sweep folder from its attempts file (see the module docstring); cells of the previous
+    ``cells.csv`` whose folders are not here keep their rows."""
+    import json
+
+    from sb3_core.zoo.sweep import ATTEMPTS_FILE
+
+    root = Path(folder).resolve()
+    rows: dict[tuple[str, str, str], dict[str, object]] = {}
+    for attempts_file in sorted(root.glob(f"*/*/seed*/{ATTEMPTS_FILE}")):
+        seed_dir = attempts_file.parent
+        records = [json.loads(line) for line in attempts_file.read_text().splitlines() if line.strip()]
+        starts = [r for r in records if "argv" in r]
+        ends = [r for r in records if "status" in r]
+        argv = starts[-1]["argv"] if starts else []
+        algo = argv[argv.index("--algo") + 1] if "--algo" in argv else ""
+        env = argv[argv.index("--env") + 1] if "--env" in argv else seed_dir.parent.name
+        key = (seed_dir.parent.parent.name, env, seed_dir.name.removeprefix("seed"))
+        rows[key] = {
+            "variant": key[0], "algo": algo, "env": env, "seed": key[2],
+            "status": ends[-1]["status"] if ends else "running or killed", "agent_steps": ends[-1]["steps"] if ends else "",
+            "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
+            "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
+        }  # fmt: skip
+    previous = root / CELLS_FILE
+    if previous.is_file():
+        with open(previous, newline="") as f:
+            for row in csv.DictReader(f):
+                rows.setdefault((row["variant"], row["env"], row["seed"]), dict(row))
+    return [rows[key] for key in sorted(rows, key=lambda k: (k[0], k[1], int(k[2])))]
+
+
 def summarize(rows: Sequence[dict[str, object]], steps: Sequence[int] | None = None) -> list[SummaryRow]:
     """Mean ± standard error across seeds per (variant, env) at the given environment steps.
 
@@ -176,7 +213,7 @@ def _steps_label(steps: int) -> str:
 
 
 def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> list[Path]:
-    """Write ``results.csv``, ``summary.csv`` and ``summary.md`` into the sweep folder.
+    """Write ``results.csv``, ``cells.csv``, ``summary.csv`` and ``summary.md`` into the sweep folder.
 
     :param folder: the sweep folder.
     :param steps: environment steps of the summary (see :func:`summarize`).
@@ -191,6 +228,12 @@ def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> lis
         writer.writeheader()
         for row in rows:
             writer.writerow({**row, **{key: f"{row[key]:.3f}" for key in ("mean_return", "std_return")}})
+    cells = folder / CELLS_FILE
+    cell_rows = collect_cells(folder)
+    with open(cells, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CELL_COLUMNS)
+        writer.writeheader()
+        writer.writerows(cell_rows)
     summary = summarize(rows, steps)
     summary_csv = folder / SUMMARY_CSV
     with open(summary_csv, "w", newline="") as f:
@@ -201,7 +244,7 @@ def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> lis
             writer.writerow([s.algo, s.variant, s.env, s.env_steps, s.n_seeds, f"{s.mean:.3f}", stderr])
     summary_md = folder / SUMMARY_MD
     summary_md.write_text(summary_markdown(summary))
-    return [results, summary_csv, summary_md]
+    return [results, cells, summary_csv, summary_md]
 
 
 def read_results(path: str | Path) -> list[dict[str, object]]:
