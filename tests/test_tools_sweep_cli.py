@@ -168,9 +168,10 @@ def test_results_reader_rejects_other_csv_files(tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
-def test_finished_cells_recorded_in_results_csv_survive_their_run_folders(tmp_path):
-    """A sweep continued on another machine from a copy of results.csv: its finished cells are neither rerun nor
-    dropped from the results; a recorded cell that had not finished is."""
+def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
+    """A sweep continued on another machine from a copy of a shipped results folder (``recorded/``): its finished
+    cells are neither rerun nor dropped from the results; a recorded unfinished cell runs; the sweep's own last
+    results.csv never counts (a run folder moved away here is not finished)."""
     from sb3_core.zoo.sweep import Cell, Variant, cell_state
 
     folder = tmp_path / "sweep"
@@ -182,20 +183,27 @@ def test_finished_cells_recorded_in_results_csv_survive_their_run_folders(tmp_pa
     recorded = [{**rows[0], "algo": "sac", "variant": "sac", "seed": "3", "agent_steps": str(n),
                  "env_steps": str(8 * n), "finished": "True", "run_dir": elsewhere} for n in (1250, 2500)]  # fmt: skip
     unfinished = {**rows[0], "variant": "sac", "algo": "sac", "seed": "4", "finished": "False"}
+    own = {**rows[0], "variant": "sac", "algo": "sac", "seed": "5", "finished": "True"}
     with open(folder / "results.csv", "a", newline="") as f:
+        csv.DictWriter(f, fieldnames=sweep_results.RESULT_COLUMNS).writerow(own)  # as if its folder had moved
+    (folder / "recorded").mkdir()
+    with open(folder / "recorded" / "results.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=sweep_results.RESULT_COLUMNS)
+        writer.writeheader()
         writer.writerows([*recorded, unfinished])
 
-    state = cell_state(Cell(Variant("sac", "sac"), CLEAN, 3, folder.resolve()))
-    assert state.finished == Path(elsewhere) and state.steps == 2500 and state.resume_from is None
-    assert cell_state(Cell(Variant("sac", "sac"), CLEAN, 4, folder.resolve())).finished is None
+    def state(seed: int):
+        return cell_state(Cell(Variant("sac", "sac"), CLEAN, seed, folder.resolve()))
+
+    assert state(3).finished == Path(elsewhere) and state(3).steps == 2500 and state(3).resume_from is None
+    assert state(4).finished is None and state(5).finished is None
 
     sweep_results.write_results(folder)
     kept = [(r["variant"], r["seed"], r["agent_steps"]) for r in sweep_results.read_results(folder / "results.csv")]
     assert kept == [("coresac", 0, 1250), ("sac", 3, 1250), ("sac", 3, 2500)]
 
 
-def test_cells_csv_sums_each_cells_attempts_and_outlives_its_folder(tmp_path):
+def test_cells_csv_sums_each_cells_attempts_and_keeps_recorded_cells(tmp_path):
     import json
     import shutil
 
@@ -212,6 +220,14 @@ def test_cells_csv_sums_each_cells_attempts_and_outlives_its_folder(tmp_path):
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]
     shutil.rmtree(folder / "sac")
-    sweep_results.write_results(folder)
+    sweep_results.write_results(folder)  # the sweep's own last cells.csv does not count
+    with open(folder / "cells.csv", newline="") as f:
+        assert list(csv.DictReader(f)) == []
+    (folder / "recorded").mkdir()
+    with open(folder / "recorded" / "cells.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=sweep_results.CELL_COLUMNS)
+        writer.writeheader()
+        writer.writerow(expected)
+    sweep_results.write_results(folder)  # a recorded cell whose folder is not here keeps its row
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]

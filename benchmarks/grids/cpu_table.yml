@@ -4,8 +4,8 @@
 #   python -m sb3_core.zoo.sweep -f benchmarks/results/cpu_table_runs --grid benchmarks/grids/cpu_table.yml \
 #       --cpus-per-run 1
 # then copy results.csv / summary.md (small files only, no run folders) into benchmarks/results/cpu_table/.
-# On another machine, first copy benchmarks/results/cpu_table/results.csv into the sweep folder: the finished cells
-# it records are then skipped and kept (docs/sweeps.md, "On another machine").
+# On another machine, first `cp -r benchmarks/results/cpu_table benchmarks/results/cpu_table_runs/recorded`: the
+# finished cells recorded there are then skipped and kept (docs/sweeps.md, "On another machine").
 # Pixel SAC (sac-cpu.yml) sees three stacked frames, as the DCS paper's SAC baselines; sac-1frame is the same SAC on
 # one frame (the first two cells were run that way before sac-cpu.yml stacked frames), kept as a measured row.
 envs: [DCS/cartpole-swingup-clean-v0, DCS/cartpole-swingup-dynamic-medium-v0]

@@ -13,9 +13,10 @@ Each cell is one ``sb3_core.zoo.train`` run, with ``-f {folder}/{variant}/{EnvNa
 Restartable: a cell whose run reached its ``n_timesteps`` is skipped; any other cell with a checkpoint resumes
 from the newest one (``-i RUN_FOLDER``, into the next numbered run folder, whose ``evaluations.npz`` continues the
 old one), so a killed worker, a lost node or a stopped sweep loses at most the steps since the last checkpoint.
-Rerunning the same command finishes the grid. A finished cell recorded in ``{folder}/results.csv`` counts as
-finished even where its run folder is gone, so a sweep continued on another machine (or a clean clone) from a copy
-of that file reruns none of the recorded cells, and ``sweep_results`` keeps their rows.
+Rerunning the same command finishes the grid. A finished cell recorded in ``{folder}/recorded/results.csv`` (a
+copy of the results folder of the same grid run elsewhere) counts as finished where its run folder is not here, so
+a sweep continued on another machine (or a clean clone) reruns none of those cells, and ``sweep_results`` keeps
+their rows.
 
 Results (after the cells ran, or ``python -m sb3_core.zoo.sweep_results FOLDER``): ``{folder}/results.csv`` with a row
 per (cell, evaluation), ``{folder}/summary.csv`` and ``summary.md`` with mean ± standard error across seeds per
@@ -131,7 +132,7 @@ class CellState:
     """Where a cell stands on disk.
 
     :param finished: the run folder whose final model reached the run's ``n_timesteps``, if any; for a cell known
-        only from the sweep's ``results.csv``, the run folder recorded there (perhaps on another machine).
+        only from the sweep's ``recorded/results.csv``, the run folder recorded there (perhaps on another machine).
     :param resume_from: otherwise, the run folder holding the newest checkpoint, if any.
     :param steps: agent steps of that final model or checkpoint (0 for a cell with neither).
     """

@@ -8,11 +8,12 @@ Files written in the sweep folder (:func:`write_results`):
 * ``results.csv``: ``algo, variant, env, seed, env_steps, agent_steps, mean_return, std_return, n_episodes,
   finished, run_dir``, one row per evaluation of each cell's newest run folder (a resumed run's
   ``evaluations.npz`` holds the whole curve). ``std_return`` is the sample standard deviation over that
-  evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. A finished cell
-  of the previous ``results.csv`` whose run folder is not in the sweep folder (the sweep continued on another
-  machine from a copy of the file) keeps its rows.
+  evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. Finished cells
+  recorded in ``{folder}/recorded/results.csv`` whose run folders are not here (a sweep continued on another
+  machine from a copy of a shipped results folder, see :data:`RECORDED_DIR`) keep their rows.
 * ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, hosts``, one row per cell
-  from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over its attempts).
+  from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over its attempts);
+  cells of ``{folder}/recorded/cells.csv`` whose folders are not here keep theirs.
 * ``summary.csv`` and ``summary.md``: per (variant, env) at the chosen environment steps, the mean across seeds of
   each seed's mean return and its standard error (sample std / sqrt(seeds)), as the paper reports; a seed
   without an evaluation at that exact step is left out (``n_seeds`` says how many count).
@@ -43,6 +44,11 @@ SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "st
 CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "hosts")
 
 RESULTS_FILE, CELLS_FILE, SUMMARY_CSV, SUMMARY_MD = "results.csv", "cells.csv", "summary.csv", "summary.md"
+#: Sub-folder of a sweep folder holding the results of cells run elsewhere: a copy of a results folder written by
+#: this module (its ``results.csv`` and ``cells.csv``). Its finished cells are skipped by the sweep and kept in the
+#: results. Only this explicit copy counts, never the sweep's own last ``results.csv``: a run folder moved or
+#: deleted here must not come back as finished.
+RECORDED_DIR = "recorded"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,9 +110,9 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
 
 
 def recorded_finished_cells(folder: str | Path) -> dict[tuple[str, str, int], list[dict[str, object]]]:
-    """The rows of each finished cell in a sweep folder's ``results.csv``, keyed by (variant, env, seed); empty
-    without that file."""
-    path = Path(folder) / RESULTS_FILE
+    """The rows of each finished cell in a sweep folder's :data:`RECORDED_DIR` ``results.csv``, keyed by (variant,
+    env, seed); empty without that file."""
+    path = Path(folder) / RECORDED_DIR / RESULTS_FILE
     if not path.is_file():
         return {}
     cells: dict[tuple[str, str, int], list[dict[str, object]]] = {}
@@ -127,7 +133,7 @@ def _runs_with_evaluations(algo_dir: Path, name: str) -> list[Path]:
 
 def collect_cells(folder: str | Path) -> list[dict[str, object]]:
     """One row per cell of a sweep folder from its attempts file (see the module docstring); cells of the previous
-    ``cells.csv`` whose folders are not here keep their rows."""
+    :data:`RECORDED_DIR` ``cells.csv`` whose folders are not here keep their rows."""
     import json
 
     from sb3_core.zoo.sweep import ATTEMPTS_FILE
@@ -149,7 +155,7 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
             "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
         }  # fmt: skip
-    previous = root / CELLS_FILE
+    previous = root / RECORDED_DIR / CELLS_FILE
     if previous.is_file():
         with open(previous, newline="") as f:
             for row in csv.DictReader(f):
