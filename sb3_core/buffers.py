@@ -20,6 +20,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
+from stable_baselines3.common.type_aliases import DictReplayBufferSamples, ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
 
@@ -270,11 +271,55 @@ class SequenceReplayBuffer(ReplayBuffer):
             transition_mask=self.to_torch(mask, copy=False),
         )
 
-    def sample(self, batch_size: int, env: VecNormalize | None = None):  # type: ignore[override]
-        raise NotImplementedError("SequenceReplayBuffer samples sequences: use sample_sequences(n_sequences, length)")
+    def transition_rows(self) -> np.ndarray:
+        """Every stored step that is a usable single transition, as ``(row, env)`` pairs ``(K, 2)``: each step
+        whose next frame is the next step of the same episode, and each terminated last step (it needs no next
+        frame). Truncated last steps are left out: their next frame was never stored."""
+        inside = self._valid_windows(2)[0]
+        terminal = np.argwhere(self.terminated[: self.size()])
+        return np.concatenate([inside, terminal.astype(np.int64)]) if len(terminal) else inside
 
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None):  # type: ignore[override]
-        raise NotImplementedError("SequenceReplayBuffer samples sequences: use sample_sequences(n_sequences, length)")
+    def sample(  # type: ignore[override]
+        self, batch_size: int, env: VecNormalize | None = None
+    ) -> ReplayBufferSamples | DictReplayBufferSamples:
+        """SB3's single-transition sampling, for code written against ``ReplayBuffer``: ``batch_size`` transitions
+        drawn uniformly with replacement from :meth:`transition_rows`. CoReSAC itself trains on
+        :meth:`sample_sequences`.
+
+        :param batch_size: number of transitions.
+        :param env: unused; VecNormalize does not apply to pixel observations.
+        :return: ``observations``, ``actions``, ``next_observations``, ``dones`` (1 only for a terminated step,
+            whose next observation is a copy of its own and never bootstrapped from) and ``rewards``.
+        """
+        candidates = self.transition_rows()
+        if len(candidates) == 0:
+            raise RuntimeError(f"No transition is stored yet ({self.size()} steps): collect more data first.")
+        return self._get_samples(candidates[np.random.randint(0, len(candidates), size=batch_size)], env)
+
+    def _get_samples(  # type: ignore[override]
+        self, batch_inds: np.ndarray, env: VecNormalize | None = None
+    ) -> ReplayBufferSamples | DictReplayBufferSamples:
+        """The transitions at ``(row, env)`` pairs ``batch_inds`` ``(B, 2)`` (SB3's takes rows and draws envs; here
+        the env is part of the index, since not every step of every env is a transition)."""
+        del env
+        rows, envs = batch_inds[:, 0], batch_inds[:, 1]
+        terminated = self.terminated[rows, envs]
+        # A terminated step's next frame is not stored and is never bootstrapped from: its own frame stands in.
+        next_rows = np.where(terminated, rows, (rows + 1) % self.buffer_size)
+
+        def frames(at: np.ndarray) -> th.Tensor | dict[str, th.Tensor]:
+            if isinstance(self.observations, dict):
+                return {key: self.to_torch(array[at, envs]) for key, array in self.observations.items()}
+            return self.to_torch(self.observations[at, envs])
+
+        samples_class = DictReplayBufferSamples if isinstance(self.observations, dict) else ReplayBufferSamples
+        return samples_class(
+            observations=frames(rows),  # type: ignore[arg-type]
+            actions=self.to_torch(self.actions[rows, envs]),
+            next_observations=frames(next_rows),  # type: ignore[arg-type]
+            dones=self.to_torch(terminated.astype(np.float32)[:, None]),
+            rewards=self.to_torch(self.rewards[rows, envs][:, None]),
+        )
 
 
 def _sample_by_episode(episodes: np.ndarray, n_sequences: int) -> np.ndarray:

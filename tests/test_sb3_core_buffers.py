@@ -76,8 +76,6 @@ def test_short_episodes_are_never_sampled_and_errors_are_clear() -> None:
     fill(buffer, [3, 4, 2])
     with pytest.raises(RuntimeError, match="No window of 5"):
         buffer.sample_sequences(2)
-    with pytest.raises(NotImplementedError, match="sample_sequences"):
-        buffer.sample(4)
     with pytest.raises(ValueError, match="at least 2"):
         SequenceReplayBuffer(10, OBS, ACT, sequence_length=1)
 
@@ -102,6 +100,39 @@ def test_truncation_and_termination_flags_and_transition_mask() -> None:
     plain = SequenceReplayBuffer(100, OBS, ACT, device="cpu", handle_timeout_termination=False)
     fill(plain, [3])
     assert plain.terminated[2, 0] and not plain.truncated.any()
+
+
+def test_single_transition_sampling_reads_the_next_frame_and_skips_truncated_ends() -> None:
+    """SB3's ``sample(batch_size)``: (o_t, a_t, r_t, o_{t+1}) of one episode; a terminated end with done = 1; a
+    truncated end (no stored next frame) never; two env columns kept apart."""
+    buffer = SequenceReplayBuffer(100, OBS, ACT, device="cpu", sequence_length=3)
+    fill(buffer, [4, 4, 3], end="mixed")  # episodes 0 and 2 truncated, 1 terminated
+    with pytest.raises(RuntimeError, match="No transition"):
+        SequenceReplayBuffer(10, OBS, ACT, device="cpu").sample(4)
+    np.random.seed(0)
+    batch = buffer.sample(400)
+    obs, nxt = batch.observations.numpy(), batch.next_observations.numpy()
+    episode, step = obs[:, 0, 0, 0], obs[:, 1, 0, 0].astype(int)
+    dones, rewards = batch.dones.numpy()[:, 0], batch.rewards.numpy()[:, 0]
+    assert batch.dones.shape == (400, 1) and batch.rewards.shape == (400, 1)
+    np.testing.assert_allclose(rewards, step)  # fill() pays the step index
+    np.testing.assert_allclose(batch.actions.numpy(), np.repeat(step[:, None] / 100, 2, axis=1), rtol=1e-6)
+    terminal = dones == 1
+    assert set(zip(episode[terminal], step[terminal])) == {(1, 3)}  # the one terminated end, and it was drawn
+    assert (nxt[~terminal, 0, 0, 0] == episode[~terminal]).all()  # the next frame is of the same episode ...
+    assert (nxt[~terminal, 1, 0, 0].astype(int) == step[~terminal] + 1).all()  # ... and the next step
+    # Truncated ends (episode 0 step 3, episode 2 step 2) have no next frame and are never drawn; all 9 others are.
+    assert set(zip(episode.tolist(), step.tolist())) == {(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2), (1, 3),
+                                                          (2, 0), (2, 1)}  # fmt: skip
+
+    two = SequenceReplayBuffer(40, OBS, ACT, device="cpu", n_envs=2, sequence_length=2)
+    for step in range(6):
+        two.add(np.concatenate([frame(0, step), frame(1, step)]), None, np.zeros((2, 2)), np.zeros(2),
+                np.array([False, False]), [{}, {}])  # fmt: skip
+    np.random.seed(1)
+    pair = two.sample(200)
+    assert (pair.next_observations.numpy()[:, 0] == pair.observations.numpy()[:, 0]).all()  # same env column
+    assert set(pair.observations.numpy()[:, 0, 0, 0].tolist()) == {0, 1}
 
 
 def test_truncate_last_steps_closes_the_running_episode() -> None:
