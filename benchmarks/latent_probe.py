@@ -26,7 +26,7 @@ import numpy as np
 import torch as th
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
-from sb3_core.zoo import evaluate, runs
+from sb3_core.zoo import evaluate, runs, sweep_results
 
 COLUMNS = ("variant", "seed", "env", "eval_split", "target", "r2", "n_fit", "n_test")
 FIT_SEEDS = range(1000, 1008)
@@ -130,11 +130,9 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     th.set_num_threads(1)
 
-    cells: dict[tuple[str, int], dict[str, str]] = {}
-    with open(args.results, newline="") as f:
-        for row in csv.DictReader(f):
-            if row["finished"] == "True" and row["env"] == args.env:
-                cells[(row["variant"], int(row["seed"]))] = row
+    finished = sweep_results.finished_cells(args.results)
+    # The last evaluation of each finished cell carries its run folder.
+    cells = {(variant, seed): rows[-1] for (variant, env, seed), rows in finished.items() if env == args.env}
     jobs = [(variant, seed, row, False) for (variant, seed), row in sorted(cells.items())]
     coresac = [row for (variant, seed), row in sorted(cells.items()) if row["algo"] == "coresac"]
     if coresac:

@@ -23,7 +23,7 @@ import gymnasium as gym
 import distracting_envs
 import numpy as np
 
-from sb3_core.zoo import evaluate, runs
+from sb3_core.zoo import evaluate, runs, sweep_results
 
 COLUMNS = ("variant", "algo", "train_env", "seed", "eval_env", "split", "env_steps", "mean", "stderr", "n_episodes")
 
@@ -65,21 +65,13 @@ class UniformRandomPolicy:
 
 def random_policy_record(env_id: str, env_kwargs: dict[str, Any], n_episodes: int, seed: int) -> dict[str, Any]:
     """Evaluate :class:`UniformRandomPolicy` on ``env_id``; ``env_steps`` is 0 (it never trained)."""
-    action_space = gym.spec(env_id).make(**env_kwargs).action_space
+    probe_env = gym.spec(env_id).make(**env_kwargs)
+    action_space = probe_env.action_space
+    probe_env.close()
     summary = evaluate.evaluate(UniformRandomPolicy(action_space, seed), env_id, env_kwargs, n_episodes, seed)
     print(f"uniform random actions on {env_id} ({env_kwargs.get('split', '-')}): "
           f"{summary['mean']:.1f} ± {summary['stderr']:.1f}")  # fmt: skip
     return {"env_steps": 0, **summary}
-
-
-def finished_cells(results_csv: Path) -> dict[tuple[str, str, int], dict[str, str]]:
-    """The last row of each finished cell of a sweep's ``results.csv``, keyed by (variant, env, seed)."""
-    cells: dict[tuple[str, str, int], dict[str, str]] = {}
-    with open(results_csv, newline="") as f:
-        for row in csv.DictReader(f):
-            if row["finished"] == "True":
-                cells[(row["variant"], row["env"], int(row["seed"]))] = row
-    return cells
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -100,7 +92,8 @@ def main(argv: list[str] | None = None) -> None:
         writer = csv.DictWriter(out, fieldnames=COLUMNS)
         if new_file:
             writer.writeheader()
-        cells = finished_cells(args.results)
+        # The last evaluation of each finished cell carries its run folder.
+        cells = {key: rows[-1] for key, rows in sweep_results.finished_cells(args.results).items()}
         # One uniform-random row per (train env) and evaluation, with the env kwargs of that env's first cell.
         randoms = {(env_id, "random"): row for (_, env_id, _), row in sorted(cells.items(), reverse=True)}
         jobs = [(variant, env_id, seed, row) for (variant, env_id, seed), row in sorted(cells.items())]

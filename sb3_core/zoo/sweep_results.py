@@ -110,11 +110,14 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
 
 
 def recorded_finished_cells(folder: str | Path) -> dict[tuple[str, str, int], list[dict[str, object]]]:
-    """The rows of each finished cell in a sweep folder's :data:`RECORDED_DIR` ``results.csv``, keyed by (variant,
-    env, seed); empty without that file."""
+    """:func:`finished_cells` of a sweep folder's :data:`RECORDED_DIR` ``results.csv``; empty without that file."""
     path = Path(folder) / RECORDED_DIR / RESULTS_FILE
-    if not path.is_file():
-        return {}
+    return finished_cells(path) if path.is_file() else {}
+
+
+def finished_cells(path: str | Path) -> dict[tuple[str, str, int], list[dict[str, object]]]:
+    """The rows of each finished cell of a ``results.csv`` (as :func:`read_results` gives them, oldest
+    evaluation first), keyed by (variant, env, seed)."""
     cells: dict[tuple[str, str, int], list[dict[str, object]]] = {}
     for row in read_results(path):
         if row["finished"] in (True, "True"):
