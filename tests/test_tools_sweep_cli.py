@@ -203,7 +203,7 @@ def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
     assert kept == [("coresac", 0, 1250), ("sac", 3, 1250), ("sac", 3, 2500)]
 
 
-def test_cells_csv_sums_each_cells_attempts_and_keeps_recorded_cells(tmp_path):
+def test_cells_csv_sums_each_cells_attempts_counts_unended_ones_and_keeps_recorded_cells(tmp_path):
     import json
     import shutil
 
@@ -216,7 +216,7 @@ def test_cells_csv_sums_each_cells_attempts_and_keeps_recorded_cells(tmp_path):
     (run.parent.parent / "sweep_attempts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     sweep_results.write_results(folder)
     expected = {"variant": "sac", "algo": "sac", "env": CLEAN, "seed": "2", "status": "finished",
-                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "hosts": "a b"}  # fmt: skip
+                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "hosts": "a b"}  # fmt: skip
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]
     shutil.rmtree(folder / "sac")

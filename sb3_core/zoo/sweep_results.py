@@ -11,9 +11,10 @@ Files written in the sweep folder (:func:`write_results`):
   evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. Finished cells
   recorded in ``{folder}/recorded/results.csv`` whose run folders are not here (a sweep continued on another
   machine from a copy of a shipped results folder, see :data:`RECORDED_DIR`) keep their rows.
-* ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, hosts``, one row per cell
-  from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over its attempts);
-  cells of ``{folder}/recorded/cells.csv`` whose folders are not here keep theirs.
+* ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, hosts``, one row per
+  cell from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over its attempts
+  that ended; ``unended``: attempts with no end record, killed with their machine or session, or still running,
+  whose time ``wall_s`` cannot hold); cells of ``{folder}/recorded/cells.csv`` whose folders are not here keep theirs.
 * ``summary.csv`` and ``summary.md``: per (variant, env) at the chosen environment steps, the mean across seeds of
   each seed's mean return and its standard error (sample std / sqrt(seeds)), as the paper reports; a seed
   without an evaluation at that exact step is left out (``n_seeds`` says how many count).
@@ -41,7 +42,7 @@ RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", 
 SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "stderr")
 
 #: Columns of ``cells.csv``.
-CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "hosts")
+CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended", "hosts")
 
 RESULTS_FILE, CELLS_FILE, SUMMARY_CSV, SUMMARY_MD = "results.csv", "cells.csv", "summary.csv", "summary.md"
 #: Sub-folder of a sweep folder holding the results of cells run elsewhere: a copy of a results folder written by
@@ -156,6 +157,7 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
             "variant": key[0], "algo": algo, "env": env, "seed": key[2],
             "status": ends[-1]["status"] if ends else "running or killed", "agent_steps": ends[-1]["steps"] if ends else "",
             "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
+            "unended": len(starts) - len(ends),
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
         }  # fmt: skip
     previous = root / RECORDED_DIR / CELLS_FILE
