@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
     done = set()
     if args.output.is_file():
         with open(args.output, newline="") as f:
-            done = {(r["variant"], r["seed"]) for r in csv.DictReader(f)}
+            done = {(r["variant"], r["seed"], r["env"]) for r in csv.DictReader(f)}
     new_file = not args.output.is_file()
     with open(args.output, "a", newline="") as out:
         writer = csv.DictWriter(out, fieldnames=COLUMNS)
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
             # Same env settings as the first cell's run; the action ignores what it sees.
             jobs += [(f"constant {value:+.1f}", "-", next(iter(cells.values())), value) for value in CONSTANT_ACTIONS]
         for variant, seed, row, constant in jobs:
-            if (variant, str(seed)) in done:
+            if (variant, str(seed), args.env) in done:
                 continue
             run_dir = Path(row["run_dir"])
             settings = runs.run_settings(run_dir)

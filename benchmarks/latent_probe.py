@@ -141,14 +141,14 @@ def main(argv: list[str] | None = None) -> None:
     done = set()
     if args.output.is_file():
         with open(args.output, newline="") as f:
-            done = {(r["variant"], r["seed"]) for r in csv.DictReader(f)}
+            done = {(r["variant"], r["seed"], r["env"]) for r in csv.DictReader(f)}
     new_file = not args.output.is_file()
     with open(args.output, "a", newline="") as out:
         writer = csv.DictWriter(out, fieldnames=COLUMNS)
         if new_file:
             writer.writeheader()
         for variant, seed, row, reinit in jobs:
-            if (variant, str(seed)) in done:
+            if (variant, str(seed), args.env) in done:
                 continue
             run_dir = Path(row["run_dir"])
             model = runs.load_model(row["algo"], run_dir / f"{runs.env_name(args.env)}.zip", "cpu")
