@@ -156,6 +156,23 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     assert plot.run([str(paths[0]), "-o", str(tmp_path / "plot.png")]).stat().st_size > 1000
 
 
+def test_a_running_seed_is_drawn_apart_from_the_finished_seeds_of_its_cell():
+    def row(seed: int, steps: int, mean: float, finished: bool) -> dict[str, object]:
+        return {"variant": "sac", "env": CLEAN, "seed": seed, "env_steps": steps, "mean_return": mean,
+                "std_return": 1.0, "n_episodes": 5, "finished": finished}  # fmt: skip
+
+    rows = [row(0, 10_000, 1.0, True), row(0, 20_000, 3.0, True), row(1, 10_000, 5.0, True),
+            row(1, 20_000, 7.0, True), row(2, 10_000, 9.0, False)]  # fmt: skip
+    drawn = {c.label: c for c in sweep_results.curves(rows)}
+    assert set(drawn) == {f"sac {CLEAN}", f"sac {CLEAN} (in progress)"}
+    assert list(drawn[f"sac {CLEAN}"].env_steps) == [10_000, 20_000] and drawn[f"sac {CLEAN}"].n_runs == 2
+    assert list(drawn[f"sac {CLEAN}"].mean) == [3.0, 5.0]
+    assert list(drawn[f"sac {CLEAN} (in progress)"].mean) == [9.0]
+    # With no seed finished, all seeds stay one curve, as before.
+    unfinished = [{**r, "finished": False} for r in rows]
+    assert [c.label for c in sweep_results.curves(unfinished)] == [f"sac {CLEAN}"]
+
+
 def test_results_reader_rejects_other_csv_files(tmp_path):
     other = tmp_path / "curve.csv"
     other.write_text("label,env_steps,mean,stderr,n_runs\n")

@@ -280,15 +280,20 @@ def curves(rows: Sequence[dict[str, object]]) -> list[object]:
     """Learning curves per (variant, env): mean ± standard error across seeds at the steps every seed reached.
 
     With one seed the band is the standard error over that evaluation's episodes (as ``sb3_core.zoo.plot`` draws a
-    single run).
+    single run). Where some seeds of a (variant, env) finished and others are still running, the running ones are
+    drawn as their own curve, labelled ``(in progress)``: averaged in, they would cut the finished seeds' curve
+    to the steps a running seed has reached.
 
     :return: :class:`sb3_core.zoo.plot.Curve` objects.
     """
     from sb3_core.zoo.plot import Curve
 
+    has_finished = {(str(row["variant"]), str(row["env"])) for row in rows if row["finished"] in (True, "True")}
     groups: dict[tuple[str, str], dict[int, dict[int, dict[str, object]]]] = {}
     for row in rows:
-        key = (str(row["variant"]), str(row["env"]))
+        variant, env = str(row["variant"]), str(row["env"])
+        running = (variant, env) in has_finished and row["finished"] not in (True, "True")
+        key = (variant, f"{env} (in progress)" if running else env)
         by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
         by_seed[int(row["env_steps"])] = row  # type: ignore[call-overload]
     out = []
