@@ -18,13 +18,13 @@ Rows already in ``-o`` are not measured again.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
+from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, protocol, runs, sweep_results
 
 COLUMNS = ("variant", "seed", "env", "split", "episode", "return", "action_mean", "action_std", "saturated",
@@ -74,26 +74,20 @@ def main(argv: list[str] | None = None) -> None:
 
     finished = sweep_results.finished_cells(args.results)
     cells = {(variant, seed): rows[-1] for (variant, env, seed), rows in finished.items() if env == args.env}
-    done = set()
-    if args.output.is_file():
-        with open(args.output, newline="") as f:
-            done = {(r["variant"], r["seed"], r["env"]) for r in csv.DictReader(f)}
-    new_file = not args.output.is_file()
-    with open(args.output, "a", newline="") as out:
-        writer = csv.DictWriter(out, fieldnames=COLUMNS)
-        if new_file:
-            writer.writeheader()
-        jobs = [(variant, seed, row, None) for (variant, seed), row in sorted(cells.items())]
-        if args.constant_floor and cells:
-            # Same env settings as the first cell's run; the action ignores what it sees.
-            jobs += [(f"constant {value:+.1f}", "-", next(iter(cells.values())), value) for value in CONSTANT_ACTIONS]
+    jobs = [(variant, seed, row, None) for (variant, seed), row in sorted(cells.items())]
+    if args.constant_floor and cells:
+        # Same env settings as the first cell's run; the action ignores what it sees.
+        jobs += [(f"constant {value:+.1f}", "-", next(iter(cells.values())), value) for value in CONSTANT_ACTIONS]
+    split = protocol.EVAL_SPLIT if runs.accepts_kwarg(args.env, "split") else None
+    with appended_rows(args.output, COLUMNS, ("variant", "seed", "env")) as (done, write):
         for variant, seed, row, constant in jobs:
             if (variant, str(seed), args.env) in done:
                 continue
             run_dir = Path(row["run_dir"])
             settings = runs.run_settings(run_dir)
-            split = protocol.EVAL_SPLIT if runs.accepts_kwarg(args.env, "split") else "-"
-            kwargs = {**(settings["env_kwargs"] or {}), **({"split": split} if split != "-" else {})}
+            kwargs = dict(settings["env_kwargs"] or {})
+            if split is not None:
+                kwargs["split"] = split
             env = evaluate.make_env(args.env, kwargs, args.seed, settings["frame_stack"])
             if constant is None:
                 model = runs.load_model(row["algo"], run_dir / f"{runs.env_name(args.env)}.zip", "cpu")
@@ -101,13 +95,12 @@ def main(argv: list[str] | None = None) -> None:
                 model = ConstantPolicy(constant, env.action_space.shape)
             for episode in range(args.n_episodes):
                 actions, total = episode_actions(model, env)
-                record = {"variant": variant, "seed": seed, "env": args.env, "split": split,
+                record = {"variant": variant, "seed": seed, "env": args.env, "split": split or "-",
                           "episode": episode, "return": f"{total:.3f}", "action_mean": f"{actions.mean():.4f}",
                           "action_std": f"{actions.std():.4f}",
                           "saturated": f"{np.mean(np.abs(actions) > SATURATED):.3f}",
                           "sign_changes": int(np.sum(np.diff(np.sign(actions)) != 0)), "steps": len(actions)}
-                writer.writerow(record)
-                out.flush()
+                write(record)
                 print(f"{variant} seed {seed} episode {episode}: return {total:.1f}, action mean "
                       f"{actions.mean():+.2f} std {actions.std():.3f}, {record['sign_changes']} sign changes")
             env.close()

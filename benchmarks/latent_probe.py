@@ -18,7 +18,6 @@ Rows already in ``-o`` are not probed again.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +25,7 @@ import numpy as np
 import torch as th
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
+from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, runs, sweep_results
 
 COLUMNS = ("variant", "seed", "env", "eval_split", "target", "r2", "n_fit", "n_test")
@@ -138,15 +138,7 @@ def main(argv: list[str] | None = None) -> None:
     if coresac:
         jobs.append(("coresac-untrained", 0, coresac[0], True))
 
-    done = set()
-    if args.output.is_file():
-        with open(args.output, newline="") as f:
-            done = {(r["variant"], r["seed"], r["env"]) for r in csv.DictReader(f)}
-    new_file = not args.output.is_file()
-    with open(args.output, "a", newline="") as out:
-        writer = csv.DictWriter(out, fieldnames=COLUMNS)
-        if new_file:
-            writer.writeheader()
+    with appended_rows(args.output, COLUMNS, ("variant", "seed", "env")) as (done, write):
         for variant, seed, row, reinit in jobs:
             if (variant, str(seed), args.env) in done:
                 continue
@@ -165,9 +157,8 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"{variant} seed {seed}, {split} backgrounds: R² " +
                       ", ".join(f"{n} {r:.2f}" for n, r in zip(names, scores)) + f"; mean {scores.mean():.2f}")
                 for name, score in [*zip(names, scores), ("mean", scores.mean())]:
-                    writer.writerow({"variant": variant, "seed": seed, "env": args.env, "eval_split": split,
-                                     "target": name, "r2": f"{score:.4f}", "n_fit": len(x_fit), "n_test": len(x)})
-                out.flush()
+                    write({"variant": variant, "seed": seed, "env": args.env, "eval_split": split, "target": name,
+                           "r2": f"{score:.4f}", "n_fit": len(x_fit), "n_test": len(x)})
 
 
 if __name__ == "__main__":

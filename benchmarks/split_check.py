@@ -13,7 +13,6 @@ is ``sb3_core.zoo.evaluate`` (deterministic actions, the run's own env kwargs, t
 from __future__ import annotations
 
 import argparse
-import csv
 import re
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ import gymnasium as gym
 import distracting_envs
 import numpy as np
 
+from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, runs, sweep_results
 
 COLUMNS = ("variant", "algo", "train_env", "seed", "eval_env", "split", "env_steps", "mean", "stderr", "n_episodes")
@@ -83,15 +83,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=100, help="seed of every evaluation env")
     args = parser.parse_args(argv)
 
-    done: set[tuple[str, str, str, str, str]] = set()
-    if args.output.is_file():
-        with open(args.output, newline="") as f:
-            done = {(r["variant"], r["train_env"], r["seed"], r["eval_env"], r["split"]) for r in csv.DictReader(f)}
-    new_file = not args.output.is_file()
-    with open(args.output, "a", newline="") as out:
-        writer = csv.DictWriter(out, fieldnames=COLUMNS)
-        if new_file:
-            writer.writeheader()
+    measured_by = ("variant", "train_env", "seed", "eval_env", "split")
+    with appended_rows(args.output, COLUMNS, measured_by) as (done, write):
         # The last evaluation of each finished cell carries its run folder.
         cells = {key: rows[-1] for key, rows in sweep_results.finished_cells(args.results).items()}
         # One uniform-random row per (train env) and evaluation, with the env kwargs of that env's first cell.
@@ -119,13 +112,12 @@ def main(argv: list[str] | None = None) -> None:
                     if split is not None:
                         argv_eval += ["--split", split]
                     record = evaluate.run(argv_eval)
-                writer.writerow({
+                write({
                     "variant": variant, "algo": "-" if variant == "random" else row["algo"], "train_env": env_id,
                     "seed": seed, "eval_env": eval_env, "split": split or "-", "env_steps": record["env_steps"],
                     "mean": f"{record['mean']:.3f}", "stderr": f"{record['stderr']:.3f}",
                     "n_episodes": record["n_episodes"],
                 })  # fmt: skip
-                out.flush()
 
 if __name__ == "__main__":
     main()
