@@ -116,12 +116,17 @@ def recorded_finished_cells(folder: str | Path) -> dict[tuple[str, str, int], li
     return finished_cells(path) if path.is_file() else {}
 
 
+def is_finished(row: dict[str, object]) -> bool:
+    """Whether a results row belongs to a finished cell (a bool from :func:`collect`, a string read back)."""
+    return row["finished"] in (True, "True")
+
+
 def finished_cells(path: str | Path) -> dict[tuple[str, str, int], list[dict[str, object]]]:
     """The rows of each finished cell of a ``results.csv`` (as :func:`read_results` gives them, oldest
     evaluation first), keyed by (variant, env, seed)."""
     cells: dict[tuple[str, str, int], list[dict[str, object]]] = {}
     for row in read_results(path):
-        if row["finished"] in (True, "True"):
+        if is_finished(row):
             cells.setdefault((str(row["variant"]), str(row["env"]), int(row["seed"])), []).append(row)  # type: ignore
     return cells
 
@@ -288,11 +293,11 @@ def curves(rows: Sequence[dict[str, object]]) -> list[object]:
     """
     from sb3_core.zoo.plot import Curve
 
-    has_finished = {(str(row["variant"]), str(row["env"])) for row in rows if row["finished"] in (True, "True")}
+    has_finished = {(str(row["variant"]), str(row["env"])) for row in rows if is_finished(row)}
     groups: dict[tuple[str, str], dict[int, dict[int, dict[str, object]]]] = {}
     for row in rows:
         variant, env = str(row["variant"]), str(row["env"])
-        running = (variant, env) in has_finished and row["finished"] not in (True, "True")
+        running = (variant, env) in has_finished and not is_finished(row)
         key = (variant, f"{env} (in progress)" if running else env)
         by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
         by_seed[int(row["env_steps"])] = row  # type: ignore[call-overload]
