@@ -146,3 +146,30 @@ def test_plot_skips_folders_without_evaluations_with_a_note(tmp_path, capsys):
     assert out.is_file()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "skipping" in err[0] and str(stopped) in err[0]
+
+
+def test_plot_draws_each_reference_as_a_labelled_horizontal_line(tmp_path, monkeypatch):
+    import matplotlib.figure
+
+    drawn = []
+    save = matplotlib.figure.Figure.savefig
+
+    def keep_and_save(fig, *args, **kwargs):
+        drawn.append(fig)
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep_and_save)
+    run = _fake_run(tmp_path, 1, 1, [100, 200])
+    plot.run([str(run), "-o", str(tmp_path / "c.png"), "--reference", "random=119.4", "best constant = 175.9"])
+    (ax,) = drawn[0].axes
+    flat = {line.get_label(): set(line.get_ydata()) for line in ax.get_lines() if len(set(line.get_ydata())) == 1}
+    assert flat == {"random (119.4)": {119.4}, "best constant (175.9)": {175.9}}
+    assert [t.get_text() for t in ax.get_legend().get_texts()][-2:] == ["random (119.4)", "best constant (175.9)"]
+
+
+@pytest.mark.parametrize("text", ["119.4", "random=", "=3", "random=abc", "random=nan"])
+def test_plot_rejects_a_reference_that_is_not_label_equals_number(tmp_path, text, capsys):
+    run = _fake_run(tmp_path, 1, 1, [100, 200])
+    with pytest.raises(SystemExit):
+        plot.run([str(run), "-o", str(tmp_path / "c.png"), "--reference", text])
+    assert "expected LABEL=VALUE" in capsys.readouterr().err

@@ -10,6 +10,7 @@ across runs (with a single run, the standard error over that evaluation's episod
 seeds (from each run's ``args.yml``), or runs when seeds repeat or are unknown. A folder without
 ``evaluations.npz`` (a run stopped before its first evaluation) is skipped with a one-line note.
 The x axis converts rl_zoo3's agent steps to environment (physics) steps with the task's action repeat.
+``--reference "best constant action=175.9"`` adds a dashed horizontal line per floor or target, with its label.
 """
 
 from __future__ import annotations
@@ -112,12 +113,34 @@ def aggregate(runs: list[Run], label: str) -> Curve:
     return Curve(label, grid, per_run.mean(axis=0), stderr, len(runs), n_seeds)
 
 
-def plot(curves: list[Curve], out: str | Path, title: str | None = None) -> Path:
+def parse_reference(text: str) -> tuple[str, float]:
+    """``LABEL=VALUE`` (``"random actions=119.4"``) as ``(label, value)``.
+
+    :raises ValueError: no ``=``, an empty label, or a value that is not a finite number.
+    """
+    label, sep, value = text.rpartition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not sep or not label.strip() or not math.isfinite(number):
+        raise ValueError(f"reference {text!r}: expected LABEL=VALUE with a finite number, e.g. 'random actions=119.4'")
+    return label.strip(), number
+
+
+def plot(
+    curves: list[Curve],
+    out: str | Path,
+    title: str | None = None,
+    references: list[tuple[str, float]] | None = None,
+) -> Path:
     """Draw the curves (line = mean, band = ± standard error) and save the figure.
 
     :param curves: the curves to draw.
     :param out: output path (``.png``, ``.pdf``, ``.svg``).
     :param title: figure title (default: none).
+    :param references: ``(label, return)`` pairs drawn as dashed horizontal lines: floors such as random or
+        constant actions, or a published figure.
     :return: the path written.
     """
     import matplotlib
@@ -132,6 +155,8 @@ def plot(curves: list[Curve], out: str | Path, title: str | None = None) -> Path
         (line,) = ax.plot(curve.env_steps, curve.mean, label=curve.legend, marker=marker)
         low, high = curve.mean - curve.stderr, curve.mean + curve.stderr
         ax.fill_between(curve.env_steps, low, high, color=line.get_color(), alpha=0.25)
+    for (label, value), style in zip(references or [], ("--", ":", "-.") * 4):
+        ax.axhline(value, color="0.4", linestyle=style, linewidth=1.0, label=f"{label} ({value:g})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("evaluation return (mean ± s.e.)")
     ax.grid(alpha=0.3)
@@ -164,13 +189,19 @@ def run(argv: list[str] | None = None) -> Path:
     parser.add_argument("--labels", nargs="+", default=None, help="one label per curve, in order of appearance")
     parser.add_argument("--title", default=None)
     parser.add_argument("--csv", default=None, help="also write the aggregated curves to this CSV file")
+    parser.add_argument("--reference", nargs="+", default=[], metavar="LABEL=VALUE",
+                        help="dashed horizontal lines, e.g. 'random actions=119.4'")  # fmt: skip
     args = parser.parse_args(argv)
+    try:
+        references = [parse_reference(text) for text in args.reference]
+    except ValueError as e:
+        parser.error(str(e))
     if len(args.runs) == 1 and args.runs[0].endswith(".csv"):
         # A sweep's results.csv (sb3_core.zoo.sweep): one curve per variant and env, drawn by sb3_core.zoo.sweep_results.
         from sb3_core.zoo.sweep_results import plot_results
 
         try:
-            out = plot_results(args.runs[0], args.out, args.title)
+            out = plot_results(args.runs[0], args.out, args.title, references)
         except (OSError, ValueError) as e:
             parser.error(str(e))
         print(f"wrote {out}")
@@ -192,7 +223,7 @@ def run(argv: list[str] | None = None) -> Path:
         curves = [aggregate(runs, label) for label, runs in zip(labels, groups.values())]
     except ValueError as e:
         parser.error(str(e))
-    out = plot(curves, args.out, args.title)
+    out = plot(curves, args.out, args.title, references)
     if args.csv:
         write_csv(curves, args.csv)
     for c in curves:

@@ -319,12 +319,18 @@ def curves(rows: Sequence[dict[str, object]]) -> list[object]:
     return out
 
 
-def plot_results(path: str | Path, out: str | Path, title: str | None = None) -> Path:
+def plot_results(
+    path: str | Path,
+    out: str | Path,
+    title: str | None = None,
+    references: list[tuple[str, float]] | None = None,
+) -> Path:
     """Draw a sweep's ``results.csv`` (one curve per variant and env) with ``sb3_core.zoo.plot``'s figure style.
 
     :param path: the ``results.csv``.
     :param out: the figure path (``.png``, ``.pdf``, ``.svg``).
     :param title: figure title.
+    :param references: ``(label, return)`` pairs drawn as dashed horizontal lines (``sb3_core.zoo.plot.plot``).
     :return: the figure's path.
     :raises ValueError: not a results file, or no evaluations in it.
     """
@@ -333,7 +339,7 @@ def plot_results(path: str | Path, out: str | Path, title: str | None = None) ->
     drawn = curves(read_results(path))
     if not drawn:
         raise ValueError(f"{path} holds no evaluations to draw")
-    return plot(drawn, out, title)  # type: ignore[arg-type]
+    return plot(drawn, out, title, references)  # type: ignore[arg-type]
 
 
 def main(argv: list[str] | None = None) -> None:
