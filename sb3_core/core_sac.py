@@ -121,9 +121,10 @@ class CoReSAC(SAC):
     latent from before the world-model step, and Theta's critic share moves at the model lr. It saves one
     encoder/RSSM forward and backward per update (``benchmarks/update_throughput.py --mode joint``); on the slow
     memory-cue learning test (``tests/test_sb3_core_learning.py``) both schemes reach the same return (figures in
-    the README). On the CPU learning table (cartpole swingup dynamic-medium, 100K environment steps, 2 seeds) joint
-    reached 213.0 ± 0.7 against sequential's 181.2 ± 46.8, in 22-23 against 45-56 minutes per run: too few seeds to
-    change the default (``docs/benchmarks.md``, "The first learning table (CPU)").
+    the README). On the CPU learning table (cartpole swingup dynamic-medium, 100K environment steps, 3 seeds) joint
+    reached 192.5 ± 20.5 against sequential's 167.4 ± 30.3, in 20-23 against 35-56 minutes per run: within the
+    spread of three seeds, so the default stays the authors' (``docs/benchmarks.md``, "The first learning table
+    (CPU)").
 
     :param policy: ``"CnnPolicy"`` (image observations) or ``"MultiInputPolicy"`` (Dict of one image + vectors).
     :param env: the environment (``None`` only when loading).
