@@ -6,7 +6,8 @@
 # then copy results.csv / summary.md (small files only, no run folders) into benchmarks/results/cpu_table/.
 # The shipped table has a third seed of the CoReSAC variants: the same command with
 #   --variant coresac coresac-joint --seed 2
-# On another machine, first `cp -r benchmarks/results/cpu_table benchmarks/results/cpu_table_runs/recorded`: the
+# On another machine, first `mkdir -p benchmarks/results/cpu_table_runs` and
+# `cp -r benchmarks/results/cpu_table benchmarks/results/cpu_table_runs/recorded`: the
 # finished cells recorded there are then skipped and kept (docs/sweeps.md, "On another machine").
 # Pixel SAC (sac-cpu.yml) sees three stacked frames, as the DCS paper's SAC baselines; sac-1frame is the same SAC on
 # one frame (the first two cells were run that way before sac-cpu.yml stacked frames), kept as a measured row.
