@@ -148,7 +148,9 @@ def test_plot_skips_folders_without_evaluations_with_a_note(tmp_path, capsys):
     assert len(err) == 1 and "skipping" in err[0] and str(stopped) in err[0]
 
 
-def test_plot_draws_each_reference_as_a_labelled_horizontal_line(tmp_path, monkeypatch):
+@pytest.fixture
+def saved_figures(monkeypatch) -> list:
+    """Every matplotlib figure saved during the test, kept open for inspection."""
     import matplotlib.figure
 
     drawn = []
@@ -159,12 +161,24 @@ def test_plot_draws_each_reference_as_a_labelled_horizontal_line(tmp_path, monke
         return save(fig, *args, **kwargs)
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep_and_save)
+    return drawn
+
+
+def test_plot_draws_each_reference_as_a_labelled_horizontal_line(tmp_path, saved_figures):
     run = _fake_run(tmp_path, 1, 1, [100, 200])
     plot.run([str(run), "-o", str(tmp_path / "c.png"), "--reference", "random=119.4", "best constant = 175.9"])
-    (ax,) = drawn[0].axes
+    (ax,) = saved_figures[0].axes
     flat = {line.get_label(): set(line.get_ydata()) for line in ax.get_lines() if len(set(line.get_ydata())) == 1}
     assert flat == {"random (119.4)": {119.4}, "best constant (175.9)": {175.9}}
     assert [t.get_text() for t in ax.get_legend().get_texts()][-2:] == ["random (119.4)", "best constant (175.9)"]
+
+
+def test_plot_draws_every_reference_however_many(tmp_path, saved_figures):
+    references = [(f"floor {k}", float(k)) for k in range(15)]
+    run = plot.load_run(_fake_run(tmp_path, 1, 1, [100, 200]))
+    plot.plot([plot.aggregate([run], "x")], tmp_path / "c.png", references=references)
+    labels = [line.get_label() for line in saved_figures[0].axes[0].get_lines()]
+    assert labels[1:] == [f"floor {k} ({k:g})" for k in range(15)]
 
 
 @pytest.mark.parametrize("text", ["119.4", "random=", "=3", "random=abc", "random=nan"])

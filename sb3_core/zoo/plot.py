@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import itertools
 import math
 import re
 import sys
@@ -155,7 +156,7 @@ def plot(
         (line,) = ax.plot(curve.env_steps, curve.mean, label=curve.legend, marker=marker)
         low, high = curve.mean - curve.stderr, curve.mean + curve.stderr
         ax.fill_between(curve.env_steps, low, high, color=line.get_color(), alpha=0.25)
-    for (label, value), style in zip(references or [], ("--", ":", "-.") * 4):
+    for (label, value), style in zip(references or [], itertools.cycle(("--", ":", "-."))):
         ax.axhline(value, color="0.4", linestyle=style, linewidth=1.0, label=f"{label} ({value:g})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("evaluation return (mean ± s.e.)")
