@@ -92,8 +92,8 @@ class CoReSAC(SAC):
                                                             start at t = 1
     critic gradient into Theta   yes (one objective)        second encoder/RSSM pass after   ``critic_model_update=
                                                             the model step, Theta stepped    "joint"``
-                                                            by the critic's Adam (lr 1e-3),
-                                                            unclipped
+                                                            by the critic's Adam at the
+                                                            model lr (3e-4), unclipped
     actor distribution           tanh-Gaussian              mean 5 tanh(mu/5), sample        ``policy_kwargs=dict(
                                                             clamped to +-(1-1e-7), exact     actor_distribution=
                                                             tanh log-determinant             "sb3")``
@@ -117,14 +117,14 @@ class CoReSAC(SAC):
 
     Not from the authors: the joint update (``critic_model_update="joint"``) adds the critic loss to the
     world-model loss on **one** encoder/RSSM pass and takes one Adam step on Theta, clipped at
-    ``model_max_grad_norm``: Theta's two gradients share one set of Adam moments and one clip, the critic sees the
-    latent from before the world-model step, and Theta's critic share moves at the model lr. It saves one
-    encoder/RSSM forward and backward per update (``benchmarks/update_throughput.py --mode joint``); on the slow
-    memory-cue learning test (``tests/test_sb3_core_learning.py``) both schemes reach the same return (figures in
-    the README). On the CPU learning table (cartpole swingup dynamic-medium, 100K environment steps, 3 seeds) joint
-    reached 192.5 ± 20.5 against sequential's 167.4 ± 30.3, in 20-23 against 35-56 minutes per run: within the
-    spread of three seeds, so the default stays the authors' (``docs/benchmarks.md``, "The first learning table
-    (CPU)").
+    ``model_max_grad_norm``: Theta's two gradients share one set of Adam moments and one clip, and the critic sees
+    the latent from before the world-model step. It saves one encoder/RSSM forward and backward per update
+    (``benchmarks/update_throughput.py --mode joint``); on the slow memory-cue learning test
+    (``tests/test_sb3_core_learning.py``) both schemes reach the same return (figures in the README). On the first
+    CPU learning table (cartpole swingup dynamic-medium, 100K environment steps, 3 seeds), run while the sequential
+    update still stepped Theta's critic share at 1e-3, joint reached 192.5 ± 20.5 against sequential's
+    167.4 ± 30.3, in 20-23 against 35-56 minutes per run: within the spread of three seeds, so the default stays
+    the authors' (``docs/benchmarks.md``, "The first learning table (CPU)").
 
     :param policy: ``"CnnPolicy"`` (image observations) or ``"MultiInputPolicy"`` (Dict of one image + vectors).
     :param env: the environment (``None`` only when loading).
@@ -147,7 +147,11 @@ class CoReSAC(SAC):
     :param target_entropy: ``"auto"`` (``-|A|``) or a float.
     :param sequence_length: steps per sampled sequence ``T`` (32).
     :param update_ratio: gradient updates per collected step when ``gradient_steps=-1`` (0.5; fractions carry over).
-    :param critic_learning_rate: lr of the Q heads (1e-3), and of Theta's critic step in the sequential update.
+    :param critic_learning_rate: lr of the Q heads (1e-3).
+    :param critic_model_learning_rate: lr of Theta's critic step in the sequential update; ``None`` (default) is
+        the model's ``learning_rate`` and follows its schedule, as the authors' critic Adam does (it holds Theta in
+        the model Adam's own group dicts, which torch had already filled with lr 3e-4). Before the correction this
+        was ``critic_learning_rate`` (1e-3): pass ``critic_model_learning_rate=1e-3`` to rerun that variant.
     :param actor_learning_rate: lr of the actor (1e-3).
     :param ent_coef_learning_rate: lr of log alpha (1e-3, the authors').
     :param inverse_temperature_learning_rate: lr of the contrastive inverse temperature (2e-3, the authors').
@@ -223,6 +227,7 @@ class CoReSAC(SAC):
         sequence_length: int = 32,
         update_ratio: float = 0.5,
         critic_learning_rate: float = 1e-3,
+        critic_model_learning_rate: float | None = None,
         actor_learning_rate: float = 1e-3,
         ent_coef_learning_rate: float = 1e-3,
         inverse_temperature_learning_rate: float = 2e-3,
@@ -288,6 +293,7 @@ class CoReSAC(SAC):
         self.sequence_length = sequence_length
         self.update_ratio = update_ratio
         self.critic_learning_rate = critic_learning_rate
+        self.critic_model_learning_rate = critic_model_learning_rate
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
         self.inverse_temperature_learning_rate = inverse_temperature_learning_rate
@@ -367,14 +373,24 @@ class CoReSAC(SAC):
             critic_lr=self.critic_learning_rate,
             actor_lr=self.actor_learning_rate,
             inverse_temperature_lr=self.inverse_temperature_learning_rate,
-            # The authors' critic Adam holds Theta in groups without an lr of their own: it steps them at lr_critic.
-            critic_model_lr=self.critic_learning_rate if sequential else None,
+            critic_model_lr=self._critic_model_lr() if sequential else None,
         )
         # The precision the encoder trains in here ("auto" depends on this machine, so it is resolved, not saved).
         self.encoder_precision, reason = resolve_mixed_precision(self.mixed_precision, self.device)
         if self.verbose >= 1:
             print(self.replay_buffer.memory_summary())
             print(f"CoReSAC: {reason}")
+
+    def _critic_model_lr(self) -> float:
+        """lr of Theta's critic step in the sequential update: the model's lr unless set.
+
+        The authors' critic Adam is built from the very param-group dicts of their model Adam, after it, and torch
+        writes an optimizer's defaults into the group dicts it is given; so those groups reach the critic Adam with
+        the model's lr (3e-4) already in them, and their critic step moves Theta at 3e-4, not at lr_critic.
+        """
+        if self.critic_model_learning_rate is None:
+            return self.lr_schedule(1.0)
+        return self.critic_model_learning_rate
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "policy.model_optimizer", "policy.critic_optimizer", "policy.actor_optimizer"]

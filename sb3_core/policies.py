@@ -303,7 +303,7 @@ class CoReSACPolicy(BasePolicy):
         :param inverse_temperature_lr: lr of the contrastive inverse temperature (in the model optimizer).
         :param critic_model_lr: if given, the critic optimizer also holds the encoder and RSSM at this lr, with its
             own Adam moments (the authors' sequential update, where the critic loss steps Theta separately; their
-            critic Adam steps Theta at the critic's lr, ``lr_critic``).
+            critic Adam steps Theta at the model's lr, see ``CoReSAC._critic_model_lr``).
         """
         kwargs = _fast_adam(self.optimizer_class, self.optimizer_kwargs, self.device)
 

@@ -59,8 +59,8 @@ def test_defaults_are_the_authors_configuration() -> None:
     assert (model.kl_coef, model.reward_coef, model.inverse_dynamics_coef, model.tau) == (0.01, 1.0, 1.0, 0.005)
     assert model.update_ratio == 0.5 and model.train_freq.frequency == 1 and model.train_freq.unit.value == "episode"
     lrs = [group["lr"] for opt in policy.optimizers() for group in opt.param_groups]
-    # Theta, inverse temperature | Q heads, Theta's critic step (the authors' critic Adam, at lr_critic) | actor.
-    assert lrs == [3e-4, 2e-3, 1e-3, 1e-3, 1e-3]
+    # Theta, inverse temperature | Q heads, Theta's critic step (the authors' critic Adam, at the model lr) | actor.
+    assert lrs == [3e-4, 2e-3, 1e-3, 3e-4, 1e-3]
     assert (model.free_nats, model.kl_balance, model.reward_loss, model.inverse_dynamics_loss) == (
         1.0, 0.5, "huber", "half_squared"
     )

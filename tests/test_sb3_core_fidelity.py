@@ -14,6 +14,7 @@ import pytest
 import torch as th
 from pixel_toy_envs import CueDictEnv, CuePixelEnv, tiny_kwargs
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
 from torch.distributions import Normal, TransformedDistribution
 from torch.distributions.transforms import TanhTransform
 
@@ -136,13 +137,49 @@ def test_sequential_update_runs_the_encoder_twice_and_steps_theta_with_the_criti
     extractor_params = {id(p) for p in model.policy.features_extractor.parameters()}
     held = [group for group in critic_opt.param_groups if any(id(p) in extractor_params for p in group["params"])]
     if scheme == "sequential":
-        # Theta's critic step: own Adam moments, at the critic's lr, as the authors' optimizer_critic.
-        assert len(held) == 1 and held[0]["lr"] == model.critic_learning_rate
+        # Theta's critic step: own Adam moments, at the model's lr, as the authors' optimizer_critic.
+        assert len(held) == 1 and held[0]["lr"] == model.learning_rate != model.critic_learning_rate
         conv = encoder.convs[0].weight
         assert "exp_avg" in critic_opt.state[conv] and "exp_avg" in model.policy.model_optimizer.state[conv]
         assert not th.equal(critic_opt.state[conv]["exp_avg"], model.policy.model_optimizer.state[conv]["exp_avg"])
     else:
         assert not held
+
+
+def test_the_authors_optimizer_construction_steps_theta_at_the_model_lr_in_the_critic_adam() -> None:
+    """The authors' order (train.py): model Adam over the group dicts, then the critic Adam over the critic's
+    parameters plus *the same dicts*. torch writes the first optimizer's defaults into those dicts, so the critic
+    Adam inherits lr 3e-4 for Theta and 2e-3 for the inverse temperature instead of its own 1e-3."""
+    encoder, rssm, q_heads = th.nn.Linear(4, 4), th.nn.GRUCell(4, 4), th.nn.Linear(4, 1)
+    inverse_temperature = th.nn.Parameter(th.ones(()))
+    model_groups = [{"params": encoder.parameters()}, {"params": rssm.parameters()},
+                    {"params": [inverse_temperature], "lr": 2e-3}]  # fmt: skip
+    model_adam = th.optim.Adam(model_groups, lr=3e-4)
+    critic_groups = [{"params": q_heads.parameters()}]
+    critic_groups.extend(model_groups)
+    critic_adam = th.optim.Adam(critic_groups, lr=1e-3)
+    assert [g["lr"] for g in model_adam.param_groups] == [3e-4, 3e-4, 2e-3]
+    assert [g["lr"] for g in critic_adam.param_groups] == [1e-3, 3e-4, 3e-4, 2e-3]
+
+
+@pytest.mark.parametrize("learning_rate", [3e-4, 1e-4])
+def test_the_critic_step_on_theta_takes_the_model_lr_and_follows_its_schedule(learning_rate: float) -> None:
+    model = make_model(learning_rate=lambda progress: learning_rate * progress)
+
+    def theta_group_lrs(optimizer: th.optim.Optimizer) -> list[float]:
+        theta = {id(p) for p in model.policy.features_extractor.parameters()}  # the model bound at call time
+        return [g["lr"] for g in optimizer.param_groups if any(id(p) in theta for p in g["params"])]
+
+    critic_opt, model_opt = model.policy.critic_optimizer, model.policy.model_optimizer
+    assert theta_group_lrs(critic_opt) == [pytest.approx(learning_rate)] == theta_group_lrs(model_opt)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    model._current_progress_remaining = 0.25
+    model._update_learning_rate(model.policy.optimizers())
+    assert theta_group_lrs(critic_opt) == [pytest.approx(0.25 * learning_rate)] == theta_group_lrs(model_opt)
+    # The heads keep their own lr (scaled by the same schedule), and the old variant stays one argument away.
+    assert critic_opt.param_groups[0]["lr"] == pytest.approx(0.25 * model.critic_learning_rate)
+    model = make_model(critic_model_learning_rate=1e-3)
+    assert theta_group_lrs(model.policy.critic_optimizer) == [1e-3]
 
 
 # ---------------------------------------------------------------------------------------------- 8: evaluation
