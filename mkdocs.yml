@@ -18,6 +18,7 @@ nav:
       - Distracting Control Suite: environments/dcs.md
       - Robosuite door: environments/door.md
   - CoReSAC: coresac.md
+  - SAC+RAD baseline: radsac.md
   - Training and evaluation: training.md
   - Sweeps: sweeps.md
   - Benchmarks and results: benchmarks.md

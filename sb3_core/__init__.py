@@ -1,4 +1,5 @@
-"""CoReSAC: CoRe (contrastive recurrent state-space models, Srivastava et al.) as a Stable-Baselines3 algorithm.
+"""CoReSAC: CoRe (contrastive recurrent state-space models, Srivastava et al.) as a Stable-Baselines3 algorithm,
+and RADSAC, the paper's SAC+RAD baseline.
 
     from sb3_core import CoReSAC
     model = CoReSAC("CnnPolicy", env).learn(100_000)
@@ -19,6 +20,7 @@ _EXPORTS = {
     "CoReSACPolicy": "sb3_core.policies",
     "CoReFeaturesExtractor": "sb3_core.extractor",
     "SequenceReplayBuffer": "sb3_core.buffers",
+    "RADSAC": "sb3_core.rad_sac",
 }
 
 __all__ = list(_EXPORTS)

@@ -42,5 +42,9 @@ def test_a_model_saved_before_the_tools_moved_loads_and_acts_the_same() -> None:
     saved = np.load(DATA / "coresac_tiny_before_layout_predict.npz")
     th.manual_seed(0)
     action, state = model.predict(saved["obs"], deterministic=True)
-    assert np.array_equal(action, saved["action"])
-    assert all(np.array_equal(part, saved[f"state{i}"]) for i, part in enumerate(state))
+    # fp32 kernels differ in the last bit between CPU kinds (AVX2 against AVX-512: one ulp, 2.4e-7, in the
+    # stochastic state). 1e-5 absolute holds that; a different sample (another torch seed) moves the same state by
+    # about 2.6, and different weights move the action, so a real regression still fails.
+    np.testing.assert_allclose(action, saved["action"], rtol=0, atol=1e-5)
+    for i, part in enumerate(state):
+        np.testing.assert_allclose(part, saved[f"state{i}"], rtol=0, atol=1e-5, err_msg=f"state part {i}")

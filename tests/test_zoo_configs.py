@@ -65,7 +65,7 @@ def test_coresac_entries_carry_the_paper_hyperparameters():
 
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_every_entry_passes_the_constructor_checks(name):
-    algo = "sac" if name.startswith("sac") else "coresac"
+    algo = name.split("-")[0]  # coresac, radsac or sac
     cls = algorithm_class(algo)
     for env_id, entry in _entries(name).items():
         check_hyperparams(entry, cls, where=f"{env_id} in {name}.yml")
@@ -84,6 +84,8 @@ _CONSTRUCT = [("coresac", i) for i in _one_id_per_group("coresac")] + [
     ("coresac-cpu", CPU_IDS[1]),
     ("sac", "DCS/cartpole-swingup-clean-v0"),
     ("sac-cpu", CPU_IDS[1]),
+    ("radsac", "DCS/cartpole-swingup-clean-v0"),
+    ("radsac-cpu", CPU_IDS[1]),
 ]
 
 
@@ -98,7 +100,7 @@ def test_entries_construct_a_model(name, env_id, monkeypatch):
             return tensor.normal_()
 
     monkeypatch.setattr(torch.nn.init, "orthogonal_", cheap_init)
-    algo = "sac" if name.startswith("sac") else "coresac"
+    algo = name.split("-")[0]
     model_kwargs, run = split_hyperparams(load_hyperparams(env_id, algo, conf_file=name))
     env = gym.make(env_id, **run["env_kwargs"])
     try:
@@ -108,6 +110,9 @@ def test_entries_construct_a_model(name, env_id, monkeypatch):
             extractor = model.policy.features_extractor
             assert extractor.crop_size == model_kwargs["policy_kwargs"]["features_extractor_kwargs"]["crop_size"]
             assert model.sequence_length == model_kwargs["sequence_length"]
+        if algo == "radsac":
+            assert model.replay_buffer.crop_size == model.policy.actor.features_extractor.crop_size
+            assert model.crop_size == model_kwargs["crop_size"] < run["env_kwargs"]["height"]
     finally:
         env.close()
 

@@ -102,6 +102,26 @@ SAC_BASELINE: dict[str, Any] = {
     "ent_coef": "auto",
 }
 
+#: SAC+RAD (sb3_core.rad_sac.RADSAC), the CoRe paper's SAC+RAD baseline: RAD's DMC settings (Laskin et al. 2020,
+#: the RAD code's scripts/run.sh and train.py defaults) where SB3's SAC can express them. Frames 100x100 as CoReSAC's,
+#: random 84x84 crops per sampled batch, three stacked frames, one update per agent step.
+RADSAC_BASELINE: dict[str, Any] = {
+    "policy": "CnnPolicy",
+    "frame_stack": 3,
+    "crop_size": 84,
+    "buffer_size": 100_000,  # obs and next_obs: 2 x 100K x 100x100x9 uint8 = 18 GB, as SB3's SAC
+    "learning_starts": 1000,
+    "batch_size": 128,
+    "learning_rate": 1.0e-3,  # RAD's actor, critic and encoder lr (SB3 also steps alpha at it; RAD: 1e-4)
+    "tau": 0.01,  # RAD's critic tau (its encoder's is 0.05; SB3 has one tau)
+    "target_update_interval": 2,
+    "gamma": 0.99,
+    "train_freq": 1,
+    "gradient_steps": 1,
+    "ent_coef": "auto_0.1",  # RAD's initial temperature
+    "policy_kwargs": {"net_arch": [1024, 1024]},
+}
+
 
 def group_name(entry: RegisteredEnv) -> str:
     """The group an ID shares its entry with: its DCS task, or the door task with or without proprioception."""
@@ -342,9 +362,43 @@ SAC_CPU_SPEC = _cpu_spec(
     SAC_CPU,
 )
 
+RADSAC = ConfigSpec(
+    name="radsac",
+    header=_HEADER.format(
+        title="SAC+RAD baseline on every DCS ID (RAD's DMC settings), same protocol as coresac.yml.",
+        algo="radsac",
+        env=_EXAMPLE_ID,
+    ),
+    common=lambda entry: dict(RADSAC_BASELINE),
+    per_group=_group,
+    ids=lambda: [e for e in all_envs() if e.family == "dcs"],
+)
+
+#: SAC+RAD on the CPU-sized protocol, scaled as coresac-cpu.yml scales CoReSAC: the same 64x64 frames cropped to
+#: 56x56 (RAD: 84 of 100), half RAD's batch (64 of 128, as coresac-cpu halves the sequences), 256-wide heads (RAD
+#: 1024, coresac-cpu 256), the same budget, buffer, warm-up and evaluation (replay: 2 x 12.5K x 64x64x9 uint8 =
+#: 0.9 GB).
+RADSAC_CPU: dict[str, Any] = {
+    **RADSAC_BASELINE,
+    "crop_size": CORESAC_CPU["policy_kwargs"]["features_extractor_kwargs"]["crop_size"],
+    "buffer_size": CORESAC_CPU["buffer_size"],
+    "batch_size": 64,
+    "policy_kwargs": {"net_arch": [256, 256]},
+    "env_kwargs": dict(CORESAC_CPU["env_kwargs"]),
+    "n_eval_episodes": CORESAC_CPU["n_eval_episodes"],
+}
+
+RADSAC_CPU_SPEC = _cpu_spec(
+    "radsac-cpu",
+    "SAC+RAD baseline on the CPU-sized protocol of coresac-cpu.yml (same frames, crop, budget, evaluation).",
+    "radsac",
+    RADSAC_CPU,
+)
+
 #: Every generated file.
 SPECS: dict[str, ConfigSpec] = {
-    spec.name: spec for spec in (CORESAC, CORESAC_PAPER_SPEC, CORESAC_CPU_SPEC, SAC, SAC_CPU_SPEC)
+    spec.name: spec
+    for spec in (CORESAC, CORESAC_PAPER_SPEC, CORESAC_CPU_SPEC, SAC, SAC_CPU_SPEC, RADSAC, RADSAC_CPU_SPEC)
 }
 
 

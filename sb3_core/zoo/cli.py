@@ -14,14 +14,14 @@ import sys
 from typing import Any
 
 #: Algorithms this project ships configs for, as "module:Class".
-ZOO_ALGOS: dict[str, str] = {"coresac": "sb3_core.core_sac:CoReSAC"}
+ZOO_ALGOS: dict[str, str] = {"coresac": "sb3_core.core_sac:CoReSAC", "radsac": "sb3_core.rad_sac:RADSAC"}
 
 #: Why an algorithm could not be imported (shown instead of argparse's "invalid choice").
 _UNAVAILABLE: dict[str, str] = {}
 
 
 def register_algorithms() -> dict[str, type]:
-    """Add ``coresac`` (when importable) to rl_zoo3's ``ALGOS`` and its sampler to ``HYPERPARAMS_SAMPLER``.
+    """Add ``coresac`` and ``radsac`` (when importable) to rl_zoo3's ``ALGOS``, and CoReSAC's sampler to ``HYPERPARAMS_SAMPLER``.
 
     :return: the algorithms that were registered.
     """

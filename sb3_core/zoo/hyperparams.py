@@ -34,7 +34,7 @@ from typing import Any
 
 import yaml
 
-from sb3_core.zoo.cli import is_number_text
+from sb3_core.zoo.cli import ZOO_ALGOS, is_number_text
 
 #: Keys that rl_zoo3's ExperimentManager consumes itself (the rest go to the algorithm's constructor).
 ZOO_KEYS = frozenset(
@@ -65,11 +65,8 @@ _EVAL_KEYS = frozenset({"policy_kwargs", "replay_buffer_class", "replay_buffer_k
 #: Keys rl_zoo3 turns into schedules (``lin_<float>`` strings or numbers).
 _SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf", "delta_std"})
 
-#: Algorithm name -> "module:Class". ``coresac`` is this package's; ``sac`` is the SB3 baseline.
-ALGORITHMS: dict[str, str] = {
-    "coresac": "sb3_core.core_sac:CoReSAC",
-    "sac": "stable_baselines3:SAC",
-}
+#: Algorithm name -> "module:Class". ``coresac`` and ``radsac`` (SAC+RAD) are this package's; ``sac`` is SB3's.
+ALGORITHMS: dict[str, str] = {**ZOO_ALGOS, "sac": "stable_baselines3:SAC"}
 
 
 class ConfigError(ValueError):
@@ -260,6 +257,20 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None, where: str)
 
 
 def _init_parameters(cls: type) -> dict[str, inspect.Parameter]:
+    """The constructor's parameters with resolved annotations. A ``**kwargs`` that a subclass passes on to its base
+    (``RADSAC`` to SB3's ``SAC``) is replaced by the base's parameters, so its keys are still checked."""
+    own = _own_init_parameters(cls)
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in own.values()):
+        return own
+    for base in cls.__mro__[1:]:
+        if "__init__" in vars(base) and base is not object:
+            inherited = _init_parameters(base)
+            own = {name: p for name, p in own.items() if p.kind is not inspect.Parameter.VAR_KEYWORD}
+            return {**inherited, **own}
+    return own
+
+
+def _own_init_parameters(cls: type) -> dict[str, inspect.Parameter]:
     signature = inspect.signature(cls.__init__)
     try:
         hints = typing.get_type_hints(cls.__init__)
