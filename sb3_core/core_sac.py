@@ -67,6 +67,12 @@ AUTHORS_ENT_COEF_MAX_GRAD_NORM = 1.0
 AUTHORS_MAX_LOG_ENT_COEF = 3.0
 
 
+def _grad_norm(parameters: Iterator[th.nn.Parameter]) -> float:
+    """The global L2 norm of the gradients held by ``parameters`` (those without one count as 0)."""
+    norms = [p.grad.detach().norm() for p in parameters if p.grad is not None]
+    return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0
+
+
 class CoReSAC(SAC):
     """CoRe: SAC on the posterior latent of a contrastively trained recurrent state-space model.
 
@@ -578,7 +584,7 @@ class CoReSAC(SAC):
             if self.critic_model_update == "sequential":
                 model_opt.zero_grad(set_to_none=True)
                 model_loss.backward()
-                th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
+                model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
                 model_opt.step()
                 model_opt.zero_grad(set_to_none=True)
                 # Re-run encoder and RSSM with the updated weights for the critic (the authors' second pass).
@@ -592,13 +598,15 @@ class CoReSAC(SAC):
             critic_input = latent if self.critic_grads_into_model else latent.detach()
             critic_loss = update.critic_loss(self.critic, critic_input, actions, target, mask)
             critic_opt.zero_grad(set_to_none=True)
+            critic_model_grad_norm = None
             if self.critic_model_update == "joint":
                 model_opt.zero_grad(set_to_none=True)
                 (model_loss + critic_loss).backward()
-                th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
+                model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
                 model_opt.step()
             else:
                 critic_loss.backward()  # Theta's share is stepped by the critic optimizer's own Adam, unclipped
+                critic_model_grad_norm = _grad_norm(extractor.parameters())
             th.nn.utils.clip_grad_norm_(self.critic.parameters(), self.critic_max_grad_norm)
             critic_opt.step()
 
@@ -615,6 +623,16 @@ class CoReSAC(SAC):
             if (self._n_updates + 1) % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
 
+        if self.representation_loss == "contrastive":
+            metrics["contrastive_chance"] = losses.contrastive_chance_level(
+                n_sequences, self.sequence_length - 1, self.contrastive_negatives == "same_sequence"
+            )
+        # World-model health: Theta's gradient by source (the model loss, the critic's own step on Theta when
+        # sequential) and how much the encoder features vary across the batch (near 0: a collapsed encoder).
+        metrics["model_grad_norm"] = float(model_grad_norm)
+        if critic_model_grad_norm is not None:
+            metrics["critic_model_grad_norm"] = critic_model_grad_norm
+        metrics["feature_std"] = float(features.detach().flatten(0, 1).std(dim=0).mean())
         metrics.update(
             model_loss=model_loss.item(),
             critic_loss=critic_loss.item(),

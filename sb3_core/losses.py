@@ -5,6 +5,8 @@ All functions take time-major or flat tensors and return a scalar; weighting hap
 
 from __future__ import annotations
 
+import math
+
 import torch as th
 from torch.nn import functional as F
 
@@ -43,6 +45,20 @@ def contrastive_loss(
     logits = inverse_temperature * x @ y.T
     targets = th.arange(x.shape[0], device=x.device)
     return 0.5 * (F.cross_entropy(logits, targets) + F.cross_entropy(logits.T, targets))
+
+
+def contrastive_chance_level(n_sequences: int, n_steps: int, same_sequence_only: bool = False) -> float:
+    """The value of :func:`contrastive_loss` for encodings that carry no information: ``ln(candidates)``.
+
+    Each encoding picks its prediction among ``n_sequences * n_steps`` candidates (or the ``n_steps`` of its own
+    sequence with ``same_sequence_only``); a uniform guess costs ``ln`` of that count. A world model whose loss sits
+    there has learnt nothing yet.
+
+    :param n_sequences: sequences in the batch.
+    :param n_steps: steps per sequence that enter the loss (CoReSAC: ``sequence_length - 1``).
+    :param same_sequence_only: negatives from the same sequence only.
+    """
+    return math.log(n_steps if same_sequence_only else n_sequences * n_steps)
 
 
 def gaussian_kl(mean_q: th.Tensor, log_std_q: th.Tensor, mean_p: th.Tensor, log_std_p: th.Tensor) -> th.Tensor:

@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from sb3_core.zoo import sweep, sweep_results
+from sb3_core.zoo.world_model_health import HEALTH_COLUMNS
 
 CLEAN, DYNAMIC = "DCS/cartpole-swingup-clean-v0", "DCS/cartpole-swingup-dynamic-medium-v0"
 
@@ -233,7 +234,8 @@ def test_cells_csv_sums_each_cells_attempts_counts_unended_ones_and_keeps_record
     (run.parent.parent / "sweep_attempts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     sweep_results.write_results(folder)
     expected = {"variant": "sac", "algo": "sac", "env": CLEAN, "seed": "2", "status": "finished",
-                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "hosts": "a b"}  # fmt: skip
+                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "hosts": "a b",
+                **dict.fromkeys(HEALTH_COLUMNS, "")}  # fmt: skip  (SAC has no contrastive loss)
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]
     shutil.rmtree(folder / "sac")
@@ -248,3 +250,35 @@ def test_cells_csv_sums_each_cells_attempts_counts_unended_ones_and_keeps_record
     sweep_results.write_results(folder)  # a recorded cell whose folder is not here keeps its row
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]
+
+
+def test_cells_csv_records_the_contrastive_loss_against_chance_over_a_resumed_runs_folders(tmp_path):
+    import json
+
+    folder = tmp_path / "sweep"
+    first = _fake_run(folder, "coresac", "coresac", CLEAN, 0, 1, [1250], np.array([[1.0, 1.0]]))
+    resumed = _fake_run(folder, "coresac", "coresac", CLEAN, 0, 2, [1250, 2500], np.array([[1.0, 1.0]] * 2))
+    chance = math.log(16 * 15)
+    # Agent steps x 8 (cartpole's action repeat) = environment steps. The first folder holds no chance column (a
+    # run logged before it existed): ln(N) comes from its config instead.
+    (first / "DCS-cartpole-swingup-clean-v0" / "config.yml").write_text("batch_size: 16\nsequence_length: 16\n")
+    header = "time/total_timesteps,train/contrastive_loss"
+    (first / "progress.csv").write_text(f"{header}\n625,5.5\n1250,5.47\n1375,\n1500,5.40\n")
+    (resumed / "progress.csv").write_text(
+        f"{header},train/contrastive_chance\n2500,4.80,{chance}\n2625,4.70,{chance}\n6250,3.1,{chance}\n"
+    )
+    argv = ["python", "-m", "sb3_core.zoo.train", "--algo", "coresac", "--env", CLEAN, "--seed", "0"]
+    (first.parent.parent / "sweep_attempts.jsonl").write_text(json.dumps({"start": "t0", "host": "a", "argv": argv}))
+    sweep_results.write_results(folder)
+    with open(folder / "cells.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["contrastive_chance"] == f"{chance:.3f}" == "5.481"
+    # The first row logged at or after each step: 10K in the first folder, 20K and 50K in the resumed one.
+    assert (row["contrastive_10k"], row["contrastive_20k"], row["contrastive_50k"]) == ("5.470", "4.800", "3.100")
+    assert row["below_0.9_chance_env_steps"] == "20000"  # 4.80 < 0.9 ln(240) = 4.933; 5.40 at 12K is not
+
+    (resumed / "progress.csv").write_text(f"{header},train/contrastive_chance\n2500,5.4,{chance}\n")
+    sweep_results.write_results(folder)
+    with open(folder / "cells.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["contrastive_50k"] == "" and row["below_0.9_chance_env_steps"] == "not by 20000"

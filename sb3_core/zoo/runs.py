@@ -74,7 +74,7 @@ def run_settings(run: Path) -> dict[str, Any]:
     """The run's recorded command-line args (``{EnvName}/args.yml``) merged with its config (``config.yml``).
 
     :return: a mapping with at least ``env_kwargs``, ``eval_env_kwargs`` and ``frame_stack`` (None: no stacking),
-        and ``env``, ``algo`` and ``seed`` when recorded.
+        and ``env``, ``algo`` and ``seed`` when recorded; ``config``: the whole ``config.yml`` mapping.
     """
     settings: dict[str, Any] = {"env_kwargs": {}, "eval_env_kwargs": None, "frame_stack": None}
     for sub in run.iterdir() if run.is_dir() else []:
@@ -89,6 +89,8 @@ def run_settings(run: Path) -> dict[str, Any]:
                 for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs", "frame_stack"):
                     if data.get(key) is not None:
                         settings[key] = data[key]
+                if name == "config.yml":
+                    settings["config"] = data
     return settings
 
 

@@ -14,7 +14,10 @@ Files written in the sweep folder (:func:`write_results`):
 * ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, hosts``, one row per
   cell from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over its attempts
   that ended; ``unended``: attempts with no end record, killed with their machine or session, or still running,
-  whose time ``wall_s`` cannot hold); cells of ``{folder}/recorded/cells.csv`` whose folders are not here keep theirs.
+  whose time ``wall_s`` cannot hold), then the world model's health (``contrastive_chance`` = ln(N), the
+  contrastive loss at 10K, 20K and 50K environment steps, the first step below 0.9 ln(N):
+  :mod:`sb3_core.zoo.world_model_health`); cells of ``{folder}/recorded/cells.csv`` whose folders are not here keep
+  theirs.
 * ``summary.csv`` and ``summary.md``: per (variant, env) at the chosen environment steps, the mean across seeds of
   each seed's mean return and its standard error (sample std / sqrt(seeds)), as the paper reports; a seed
   without an evaluation at that exact step is left out (``n_seeds`` says how many count).
@@ -33,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
+
 PROG = "sb3_core.zoo.sweep_results"
 
 #: Columns of ``results.csv``.
@@ -42,7 +47,8 @@ RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", 
 SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "stderr")
 
 #: Columns of ``cells.csv``.
-CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended", "hosts")
+CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended", "hosts",
+                *HEALTH_COLUMNS)  # fmt: skip
 
 RESULTS_FILE, CELLS_FILE, SUMMARY_CSV, SUMMARY_MD = "results.csv", "cells.csv", "summary.csv", "summary.md"
 #: Sub-folder of a sweep folder holding the results of cells run elsewhere: a copy of a results folder written by
@@ -131,6 +137,17 @@ def finished_cells(path: str | Path) -> dict[tuple[str, str, int], list[dict[str
     return cells
 
 
+def _run_folders(algo_dir: Path, env_id: str) -> list[Path]:
+    """Every ``{EnvName}_{k}`` run folder of a cell, oldest first (with or without evaluations)."""
+    name = env_id.replace("/", "-")
+    found = []
+    for path in algo_dir.glob(f"{name}_*"):
+        match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
+        if match and path.is_dir():
+            found.append((int(match[1]), path))
+    return [path for _, path in sorted(found)]
+
+
 def _runs_with_evaluations(algo_dir: Path, name: str) -> list[Path]:
     found = []
     for path in algo_dir.glob(f"{name}_*"):
@@ -164,12 +181,15 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
             "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
             "unended": len(starts) - len(ends),
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
+            **contrastive_health(_run_folders(seed_dir / algo, env) if algo else [], env),
         }  # fmt: skip
     previous = root / RECORDED_DIR / CELLS_FILE
     if previous.is_file():
         with open(previous, newline="") as f:
             for row in csv.DictReader(f):
-                rows.setdefault((row["variant"], row["env"], row["seed"]), dict(row))
+                # A copy written before a column existed leaves it blank.
+                recorded = {**dict.fromkeys(CELL_COLUMNS, ""), **{k: v for k, v in row.items() if k in CELL_COLUMNS}}
+                rows.setdefault((row["variant"], row["env"], row["seed"]), recorded)
     return [rows[key] for key in sorted(rows, key=lambda k: (k[0], k[1], int(k[2])))]
 
 
