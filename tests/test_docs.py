@@ -137,4 +137,10 @@ def test_site_builds_strictly(tmp_path: Path) -> None:
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert result.returncode == 0, f"mkdocs build --strict failed:\n{result.stdout}\n{result.stderr}"
-    assert (tmp_path / "site" / "api" / "sb3_core" / "index.html").is_file()
+    api = (tmp_path / "site" / "api" / "sb3_core" / "index.html").read_text(encoding="utf-8")
+    # The listed members, inherited ones included (SB3 defines predict, save and load).
+    for member in ("learn", "predict", "train", "save", "load"):
+        assert f'id="sb3_core.core_sac.CoReSAC.{member}"' in api, member
+    # The docstring's RST defaults table is an HTML table, not a preformatted block cut off at the page width.
+    table = api[api.index("critic gradient into Theta") - 3000 : api.index("critic gradient into Theta")]
+    assert "<table>" in table and "<pre" not in table[table.rindex("<table>") :]
