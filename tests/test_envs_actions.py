@@ -1,4 +1,5 @@
-"""Bad actions (NaN, inf, wrong shape) are refused before the simulator sees them, by both env families."""
+"""Gymnasium's ClipAction rule in both env families: finite out-of-range actions are clipped to the action space;
+NaN, inf and a wrong shape are refused before the simulator sees them, with an error that states the same rule."""
 
 import re
 
@@ -20,10 +21,10 @@ def _refused_and_untouched(env, physics_time, good_action):
         action = np.zeros(shape, np.float32)
         action[-1] = value
         before = physics_time()
-        with pytest.raises(ValueError, match=r"NaN or inf .*finite values within the action space Box"):
+        with pytest.raises(ValueError, match=r"NaN or inf .*finite values of shape .*, clipped to the action space Box"):
             env.step(action)
         assert physics_time() == before
-    expected = re.escape(f"shape (3,), expected shape {shape} for the action space Box")
+    expected = re.escape(f"has shape (3,); accepted: finite values of shape {shape}, clipped to the action space Box")
     with pytest.raises(ValueError, match=expected):
         env.step(np.zeros(3, np.float32))
     with pytest.raises(ValueError, match="not an array of numbers"):
@@ -37,10 +38,39 @@ def test_check_action_names_the_action_and_the_space():
     with pytest.raises(ValueError, match=r"Action \[ 0\., nan\] contains NaN or inf \(at flat index 1\)") as error:
         check_action([0.0, float("nan")], space)
     assert "Box(-1.0, 1.0, (2,), float32)" in str(error.value)
-    with pytest.raises(ValueError, match=r"shape \(2, 1\), expected shape \(2,\)"):
+    assert "accepted: finite values of shape (2,), clipped to the action space Box(-1.0, 1.0, (2,), float32)" in str(
+        error.value
+    )
+    with pytest.raises(ValueError, match=r"shape \(2, 1\); accepted: finite values of shape \(2,\)"):
         check_action(np.zeros((2, 1)), space)
     checked = check_action(np.array([0.5, -2.0], np.float32), space)
-    assert checked.dtype == np.float64 and checked.tolist() == [0.5, -2.0]
+    assert checked.dtype == np.float64 and checked.tolist() == [0.5, -1.0]
+
+
+def _same_step_as_the_bound(make, out_of_range, bound):
+    """From the same seed, a step with ``out_of_range`` gives exactly the observation and reward of ``bound``."""
+    results = []
+    for action in (out_of_range, bound):
+        env = make()
+        try:
+            env.reset(seed=3)
+            obs, reward, *_ = env.step(action)
+            results.append((obs, reward))
+        finally:
+            env.close()
+    (obs_out, reward_out), (obs_bound, reward_bound) = results
+    assert np.array_equal(obs_out, obs_bound) and reward_out == pytest.approx(reward_bound, abs=1e-12)
+
+
+def test_dcs_clips_out_of_range_actions_to_the_bounds():
+    make = lambda: gym.make("DCS/cartpole-swingup-clean-v0", **SMALL_RENDER)  # noqa: E731
+    _same_step_as_the_bound(make, np.array([5.0], np.float32), np.array([1.0], np.float32))
+
+
+def test_door_clips_out_of_range_actions_to_the_bounds():
+    make = lambda: gym.make("Robosuite/door-panda-clean-pixels-v0", render_quality="fast", render_size=32, horizon=5)  # noqa: E731
+    out_of_range = np.array([5.0, -3.0, 0.0, 0.0, 0.0, 2.0, -7.0], np.float32)
+    _same_step_as_the_bound(make, out_of_range, np.clip(out_of_range, -1.0, 1.0))
 
 
 def test_dcs_refuses_bad_actions_and_stays_usable():

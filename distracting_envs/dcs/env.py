@@ -239,6 +239,11 @@ class DistractingControlEnv(gym.Env):
         return self._observation(time_step), self._info()
 
     def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict]:
+        """Repeat ``action`` ``action_repeat`` times and render the next frame.
+
+        :param action: finite values, clipped to the action space (Gymnasium's ``ClipAction`` rule); NaN, inf or
+            another shape raise ``ValueError`` before the simulator sees them.
+        """
         action = check_action(action, self.action_space)
         reward = 0.0
         time_step = None

@@ -196,7 +196,8 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[DoorObs, SupportsFloat, bool, bool, dict[str, Any]]:
         """Apply one 20 Hz control step and render the next frame.
 
-        :param action: the 7-D action in [-1, 1] (clipped); NaN, inf or another shape raise ``ValueError``.
+        :param action: the 7-D action; finite values are clipped to [-1, 1] (Gymnasium's ``ClipAction`` rule), NaN,
+            inf or another shape raise ``ValueError``.
         """
         task = self._require_open()
         if self._steps is None:
@@ -204,7 +205,7 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         if self._steps >= self.horizon:
             raise RuntimeError(f"The episode was truncated after {self.horizon} steps; call reset() before step().")
         action = check_action(action, self.action_space)
-        robosuite_obs, reward, _, _ = task.step(np.clip(action, self.action_space.low, self.action_space.high))
+        robosuite_obs, reward, _, _ = task.step(action)
         self._steps += 1
         success = bool(task._check_success())
         truncated = self._steps >= self.horizon
