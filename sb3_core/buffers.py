@@ -131,6 +131,33 @@ class SequenceReplayBuffer(ReplayBuffer):
             line += f"; WARNING: only {available / 2**30:.2f} GiB of RAM is available"
         return line
 
+    # ----------------------------------------------------------------------------------------------- pickling
+    #: The per-step arrays, ``(buffer_size, n_envs, ...)``: pickled up to the write pointer while the buffer fills.
+    _STEP_ARRAYS = ("observations", "actions", "rewards", "episode_starts", "terminated", "truncated")
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle only the filled rows until the buffer wraps: a checkpoint early in a run is as large as its data,
+        not as the buffer's capacity (154 MB at 1,125 of 12,500 steps of 64x64 frames, 14 MB with this)."""
+        state = dict(self.__dict__)
+        state["_valid_cache"] = None  # derived from the flags, rebuilt on the first sample
+        if not self.full:
+            for name in self._STEP_ARRAYS:
+                value = state[name]
+                if isinstance(value, dict):
+                    state[name] = {key: array[: self.pos] for key, array in value.items()}
+                else:
+                    state[name] = value[: self.pos]
+            state["_filled_rows_only"] = True
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore a buffer pickled by :meth:`__getstate__` at its full capacity (or an older full-size pickle)."""
+        if state.pop("_filled_rows_only", False):
+            rows = state["buffer_size"]
+            for name in self._STEP_ARRAYS:
+                state[name] = _at_capacity(state[name], rows)
+        self.__dict__.update(state)
+
     # ----------------------------------------------------------------------------------------------- writing
     def add(
         self,
@@ -330,6 +357,15 @@ def _sample_by_episode(episodes: np.ndarray, n_sequences: int) -> np.ndarray:
     picked = np.random.choice(len(first), size=n_sequences, replace=n_sequences > len(first))
     within = (np.random.random(n_sequences) * counts[picked]).astype(np.int64)
     return order[first[picked] + within]
+
+
+def _at_capacity(filled: np.ndarray | dict[str, np.ndarray], rows: int) -> np.ndarray | dict[str, np.ndarray]:
+    """``filled`` (the first rows of a step array, or a dict of them) copied into zeros of ``rows`` rows."""
+    if isinstance(filled, dict):
+        return {key: _at_capacity(array, rows) for key, array in filled.items()}  # type: ignore[misc]
+    full = np.zeros((rows, *filled.shape[1:]), dtype=filled.dtype)
+    full[: len(filled)] = filled
+    return full
 
 
 def _available_memory() -> int | None:

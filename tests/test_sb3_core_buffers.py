@@ -187,3 +187,44 @@ def test_buffer_pickles_with_its_flags(tmp_path) -> None:
     fill(loaded, [5], first_episode=2)
     assert loaded.episode_starts[17, 0]
     check_windows(loaded, 100, 4)
+
+
+@pytest.mark.parametrize("dict_obs", [False, True])
+def test_a_filling_buffer_pickles_only_its_rows_and_loads_at_full_capacity(tmp_path, dict_obs) -> None:
+    from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+
+    image = spaces.Box(0, 255, (3, 32, 32), dtype=np.uint8)
+    space = spaces.Dict({"image": image, "proprio": spaces.Box(-1, 1, (2,), np.float32)}) if dict_obs else image
+    buffer = SequenceReplayBuffer(2_000, space, ACT, device="cpu", sequence_length=4)
+    rng = np.random.default_rng(0)
+    for step in range(100):  # 5% of the capacity, in episodes of 20
+        frames = rng.integers(0, 256, (1, *image.shape), dtype=np.uint8)
+        obs = {"image": frames, "proprio": rng.random((1, 2), dtype=np.float32)} if dict_obs else frames
+        done = np.array([step % 20 == 19])
+        action = rng.random((1, 2), dtype=np.float32)
+        buffer.add(obs, None, action, rng.random(1), done, [{"TimeLimit.truncated": done[0]}])
+    save_to_pkl(tmp_path / "buffer.pkl", buffer)
+    # The pickle holds the 100 filled rows, not the 2,000 of the capacity (which is 20x larger).
+    assert (tmp_path / "buffer.pkl").stat().st_size < 0.1 * buffer.nbytes
+    loaded = load_from_pkl(tmp_path / "buffer.pkl")
+    assert loaded.nbytes == buffer.nbytes and loaded.buffer_size == 2_000 and loaded.pos == 100
+    names = ("observations", "actions", "rewards", "episode_starts", "terminated", "truncated")
+    for name in names:
+        saved, restored = getattr(buffer, name), getattr(loaded, name)
+        for key in saved if isinstance(saved, dict) else [None]:
+            a, b = (saved[key], restored[key]) if key else (saved, restored)
+            assert a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b), (name, key)
+    np.random.seed(1)
+    before = buffer.sample_sequences(8, 4)
+    np.random.seed(1)
+    after = loaded.sample_sequences(8, 4)
+    assert th_equal(before.actions, after.actions) and th_equal(before.rewards, after.rewards)
+    # A full buffer (wrapped) pickles whole and still round-trips.
+    fill(full := SequenceReplayBuffer(30, OBS, ACT, device="cpu", sequence_length=4), [20, 20])
+    save_to_pkl(tmp_path / "full.pkl", full)
+    again = load_from_pkl(tmp_path / "full.pkl")
+    assert again.full and again.pos == full.pos and np.array_equal(again.observations, full.observations)
+
+
+def th_equal(a, b) -> bool:
+    return bool((a == b).all())
