@@ -13,6 +13,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+#: ``--help``'s description: plain text, since argparse prints it as is (the module docstring is reST).
+DESCRIPTION = (
+    "The Distracting Control Suite (DCS/...) and Robosuite door (Robosuite/...) environments: list every ID, "
+    "preview one as a GIF or PNG strip, or check a DAVIS 2017 folder."
+)
+
 
 def _list(_: argparse.Namespace) -> int:
     from distracting_envs import list_ids
@@ -86,7 +92,7 @@ def _check_davis(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m distracting_envs", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m distracting_envs", description=DESCRIPTION)
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("list", help="print every registered ID").set_defaults(run=_list)
     preview = commands.add_parser("preview", help="write a short random-action rollout as a GIF or PNG strip")

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import cv2
+import pytest
 from PIL import Image, ImageSequence
 
 from distracting_envs import list_ids
@@ -52,3 +53,31 @@ def test_check_davis_exit_codes(davis_folder, tmp_path):
     out = subprocess.run([sys.executable, "-m", "distracting_envs", "check-davis", str(tmp_path / "none")],
                          capture_output=True, text=True)
     assert out.returncode == 2 and "does not exist" in out.stderr
+
+
+#: reST markup that argparse would print as is.
+REST_MARKUP = ("``", ":func:", ":class:", ":mod:", ":param")
+
+
+@pytest.mark.parametrize("command", [[], ["list"], ["preview"], ["check-davis"]])
+def test_help_is_plain_text(capsys, command):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*command, "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith("usage: python -m distracting_envs")
+    assert not [mark for mark in REST_MARKUP if mark in text], text
+
+
+def test_the_training_tools_unknown_id_error_points_to_the_list_command(capsys):
+    from sb3_core.zoo import train
+
+    with pytest.raises(SystemExit) as exit_info:
+        train.main(["--algo", "coresac", "--env", "DCS/cartpole-swingup-clen-v0"])
+    assert exit_info.value.code == 2
+    line = capsys.readouterr().err.strip()
+    assert "\n" not in line and "unknown env ID 'DCS/cartpole-swingup-clen-v0'" in line
+    assert "`python -m distracting_envs list` prints this project's IDs" in line and "list_ids" not in line
+    # The command it names prints the ID it suggests.
+    assert main(["list"]) == 0
+    assert "DCS/cartpole-swingup-clean-v0" in capsys.readouterr().out.split()

@@ -130,7 +130,7 @@ def check_env_id(prog: str, env_id: str | None, gym_packages: list[str]) -> None
         return
     close = difflib.get_close_matches(env_id, list(gym.registry), n=1)
     hint = f"; did you mean {close[0]}?" if close else ""
-    where = "not registered; distracting_envs.list_ids() lists this project's IDs"
+    where = "not registered; `python -m distracting_envs list` prints this project's IDs"
     fail(prog, f"unknown env ID {env_id!r} ({where}){hint}")
 
 
