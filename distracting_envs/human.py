@@ -1,7 +1,9 @@
 """``render_mode="human"`` for every ID: Gymnasium's ``HumanRendering`` window over the env's ``rgb_array`` frames.
 
 The environments render offscreen through EGL (see :mod:`distracting_envs._headless`) even when a display is present;
-the window is pygame's, which shows each frame after ``reset`` and ``step``. Two things make them coexist:
+the window is pygame's, which shows each frame after ``reset`` and ``step``. The frames are what the agent sees, often
+64x64 px (the CPU configs), too small to watch: :class:`ScaledHumanRendering` enlarges each by a whole factor, pixel
+for pixel, until its shorter side is at least :data:`MIN_WINDOW_SIDE`. Two things make the window and EGL coexist:
 
 * pygame is checked for, and a display, before the (slow to build) simulation exists, with errors that say what to do;
 * SDL is told not to probe for an accelerated framebuffer. That probe creates a GL context (GLX on X11) in the process
@@ -16,9 +18,12 @@ from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 #: The install line that brings pygame.
 HUMAN_EXTRA_INSTALL = 'pip install "distracting-envs-core[human]"'
+#: Shortest window side (px) a frame is enlarged to, by a whole factor: 64 px frames show at 512, 240x320 at 480x640.
+MIN_WINDOW_SIDE = 480
 
 
 def check_human_rendering() -> None:
@@ -61,18 +66,67 @@ def check_render_mode(render_mode: str | None, render_modes: list[str]) -> None:
     raise ValueError(f"Unknown render_mode {render_mode!r}; this class takes None or {render_modes}{where}.")
 
 
+def window_scale(frame_shape: tuple[int, ...], min_side: int = MIN_WINDOW_SIDE) -> int:
+    """The whole factor that makes a frame's shorter side at least ``min_side`` px (1 for frames that already are)."""
+    return max(1, -(-min_side // min(frame_shape[:2])))
+
+
+class ScaledHumanRendering(gym.wrappers.HumanRendering):
+    """Gymnasium's ``HumanRendering`` window, with every frame enlarged by :func:`window_scale`.
+
+    Each pixel becomes a ``scale x scale`` block (no interpolation), so the window shows exactly the rendered frame.
+
+    :param env: an env with ``render_mode="rgb_array"``.
+    :param min_side: the shortest window side in px.
+    """
+
+    def __init__(self, env: gym.Env, min_side: int = MIN_WINDOW_SIDE) -> None:
+        super().__init__(env)
+        self.min_side = int(min_side)
+        #: The enlargement, fixed by the first frame (the window keeps its size).
+        self.scale: int | None = None
+
+    def _render_frame(self) -> None:
+        import pygame
+
+        frame = self.env.render()
+        if self.scale is None:
+            self.scale = window_scale(frame.shape, self.min_side)
+        enlarged = np.repeat(np.repeat(frame, self.scale, axis=0), self.scale, axis=1)
+        # pygame's surfaces are indexed (x, y).
+        surface = pygame.surfarray.make_surface(enlarged.transpose(1, 0, 2))
+        if self.window is None:
+            pygame.display.init()
+            self.screen_size = surface.get_size()
+            self.window = pygame.display.set_mode(self.screen_size)
+        if self.clock is None:
+            self.clock = pygame.time.Clock()
+        self.window.blit(surface, (0, 0))
+        pygame.event.pump()
+        self.clock.tick(self.metadata["render_fps"])
+        pygame.display.flip()
+
+
 def make_with_human_rendering(
     env_cls: Callable[..., gym.Env], *args: Any, render_mode: str | None = None, **kwargs: Any
 ) -> gym.Env:
-    """Build ``env_cls(*args, render_mode=..., **kwargs)``; for ``"human"``, a ``HumanRendering`` over ``rgb_array``.
+    """Build ``env_cls(*args, render_mode=..., **kwargs)``; for ``"human"``, a window over its ``rgb_array`` frames.
 
     :param env_cls: the environment class (it renders ``rgb_array`` frames).
     :param args: positional constructor arguments.
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
     :param kwargs: keyword constructor arguments.
-    :return: the environment, wrapped in ``gymnasium.wrappers.HumanRendering`` when ``render_mode="human"``.
+    :return: the environment, wrapped in :class:`ScaledHumanRendering` when ``render_mode="human"``.
     """
     if render_mode != "human":
         return env_cls(*args, render_mode=render_mode, **kwargs)
     check_human_rendering()
-    return gym.wrappers.HumanRendering(env_cls(*args, render_mode="rgb_array", **kwargs))
+    return ScaledHumanRendering(env_cls(*args, render_mode="rgb_array", **kwargs))
+
+
+def human_metadata(env_cls: type[gym.Env]) -> dict[str, Any]:
+    """The ``metadata`` of a ``make_*`` entry point: the class's, with ``"human"`` (the function adds the window).
+
+    ``gym.make`` and rl_zoo3's ``enjoy`` read the render modes from the entry point before building anything.
+    """
+    return {**env_cls.metadata, "render_modes": [*env_cls.metadata["render_modes"], "human"]}

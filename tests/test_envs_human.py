@@ -1,4 +1,5 @@
-"""render_mode="human": Gymnasium's HumanRendering window over the rgb_array frames, on a real Xvfb display.
+"""render_mode="human": Gymnasium's HumanRendering window over the rgb_array frames, enlarged to a watchable size, on a
+real Xvfb display.
 
 Each env runs in a child process with DISPLAY set to a fresh Xvfb server, so that the window, SDL and the X connection
 never touch the test process; the child checks that the window shows the env's latest frame and that close() is clean.
@@ -6,12 +7,14 @@ never touch the test process; the child checks that the window shows the env's l
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import select
 import shutil
 import subprocess
 import sys
+from collections.abc import Iterator
 
 import gymnasium as gym
 import pytest
@@ -32,21 +35,28 @@ for _ in range(3):
     env.step(env.action_space.sample())
 shown = pygame.surfarray.array3d(pygame.display.get_surface()).transpose(1, 0, 2)
 frame = env.unwrapped.render()
-assert shown.shape == frame.shape and np.array_equal(shown, frame), "the window does not show the latest frame"
+scale = env.get_wrapper_attr("scale")
+assert min(shown.shape[:2]) >= 480, f"the window is {shown.shape[1]}x{shown.shape[0]} px, too small to watch"
+enlarged = np.repeat(np.repeat(frame, scale, axis=0), scale, axis=1)
+assert shown.shape == enlarged.shape and np.array_equal(shown, enlarged), "the window does not show the latest frame"
 env.close()
-print("window", shown.shape)
+print("window", shown.shape, "scale", scale)
 """
 
 
-@pytest.fixture(scope="module")
-def xvfb_display() -> str:
-    """A fresh Xvfb server on a free display number (Xvfb picks it: -displayfd); its DISPLAY name."""
-    xvfb = shutil.which("Xvfb")
-    if xvfb is None:
+@contextlib.contextmanager
+def xvfb(screen: str = "640x480x24", *options: str) -> Iterator[str]:
+    """A fresh Xvfb server on a free display number (Xvfb picks it: -displayfd); yields its DISPLAY name.
+
+    :param screen: the screen's WIDTHxHEIGHTxDEPTH.
+    :param options: more Xvfb options (e.g. ``-br``: a black root window, so screenshots show only windows).
+    """
+    binary = shutil.which("Xvfb")
+    if binary is None:
         pytest.fail("Xvfb is not installed; it is part of the test install (apt-get install xvfb).")
     read_end, write_end = os.pipe()
     server = subprocess.Popen(
-        [xvfb, "-displayfd", str(write_end), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+        [binary, "-displayfd", str(write_end), "-screen", "0", screen, "-nolisten", "tcp", *options],
         pass_fds=(write_end,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     os.close(write_end)
@@ -56,9 +66,18 @@ def xvfb_display() -> str:
     if not number:
         server.kill()
         pytest.fail("Xvfb did not report a display number within 30 s.")
-    yield f":{number}"
-    server.terminate()
-    server.wait(timeout=10)
+    try:
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def xvfb_display() -> Iterator[str]:
+    """A virtual display for the module's windows."""
+    with xvfb() as display:
+        yield display
 
 
 def _run_human(env_id: str, kwargs: dict, display: str) -> subprocess.CompletedProcess:
@@ -72,8 +91,9 @@ def _run_human(env_id: str, kwargs: dict, display: str) -> subprocess.CompletedP
 @pytest.mark.parametrize(
     "env_id, kwargs, shape",
     [
-        ("DCS/cartpole-swingup-dynamic-medium-v0", SMALL_RENDER, "(40, 53, 3)"),
-        ("Robosuite/door-panda-clean-pixels-v0", {"render_size": 64, "render_quality": "fast"}, "(64, 64, 3)"),
+        # A 40x53 render shown 12x, a 64x64 one 8x: the shorter side reaches 480 px.
+        ("DCS/cartpole-swingup-dynamic-medium-v0", SMALL_RENDER, "(480, 636, 3) scale 12"),
+        ("Robosuite/door-panda-clean-pixels-v0", {"render_size": 64, "render_quality": "fast"}, "(512, 512, 3) scale 8"),
     ],
 )
 def test_human_window_shows_the_frames_and_closes_cleanly(xvfb_display, env_id, kwargs, shape):

@@ -30,7 +30,7 @@ from distracting_envs.dcs.compose import (  # noqa: F401  (make_dm_env and build
 from distracting_envs.dcs.options import load_suite
 from distracting_envs.dcs.tasks import EPISODE_PHYSICS_STEPS, default_action_repeat, default_camera_id
 from distracting_envs.dcs.videos import canonical_split
-from distracting_envs.human import check_render_mode, make_with_human_rendering
+from distracting_envs.human import check_render_mode, human_metadata, make_with_human_rendering
 
 RENDER_QUALITIES = ("default", "fast")
 #: dm_control's default render size (rows, columns), which the suite and CoRe render at.
@@ -342,3 +342,5 @@ def make_dcs_env(domain: str, task: str, *args: Any, **kwargs: Any) -> gym.Env:
 
 # Checks of env kwargs (e.g. in configs) read the entry point's signature: show them the class's options.
 make_dcs_env.__signature__ = inspect.signature(DistractingControlEnv)  # type: ignore[attr-defined]
+# gym.make and enjoy read the render modes from the entry point: it takes the class's and "human".
+make_dcs_env.metadata = human_metadata(DistractingControlEnv)  # type: ignore[attr-defined]

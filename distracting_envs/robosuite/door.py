@@ -23,7 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 from distracting_envs.actions import check_action
-from distracting_envs.human import check_render_mode, make_with_human_rendering
+from distracting_envs.human import check_render_mode, human_metadata, make_with_human_rendering
 from distracting_envs.robosuite.camera import CameraDistraction
 from distracting_envs.robosuite.color import ColorDistraction
 from distracting_envs.robosuite.distractions import Distraction, StaticDistractions
@@ -299,3 +299,5 @@ def make_door_env(**kwargs: Any) -> gym.Env:
 
 # Checks of env kwargs (e.g. in configs) read the entry point's signature: show them the class's options.
 make_door_env.__signature__ = inspect.signature(RobosuiteDoorEnv)  # type: ignore[attr-defined]
+# gym.make and enjoy read the render modes from the entry point: it takes the class's and "human".
+make_door_env.metadata = human_metadata(RobosuiteDoorEnv)  # type: ignore[attr-defined]
