@@ -63,6 +63,8 @@ def episode_actions(model: Any, env: Any) -> tuple[np.ndarray, float]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
+    parser.add_argument("--sweep-folder", type=Path, default=None,
+                        help="the folder its run_dir values are relative to (default: the results file's folder)")
     parser.add_argument("--env", required=True, help="check the cells trained on this ID")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     parser.add_argument("-n", "--n-episodes", type=int, default=3, help="episodes per cell (default 3)")
@@ -72,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.n_episodes < 1:
         parser.error(f"--n-episodes must be at least 1, got {args.n_episodes}")
 
-    finished = sweep_results.finished_cells(args.results)
+    finished = sweep_results.finished_cells(args.results, args.sweep_folder)
     cells = {(variant, seed): rows[-1] for (variant, env, seed), rows in finished.items() if env == args.env}
     jobs = [(variant, seed, row, None) for (variant, seed), row in sorted(cells.items())]
     if args.constant_floor and cells:

@@ -125,12 +125,14 @@ def untrained_copy(model: Any, seed: int = 0) -> Any:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
+    parser.add_argument("--sweep-folder", type=Path, default=None,
+                        help="the folder its run_dir values are relative to (default: the results file's folder)")
     parser.add_argument("--env", required=True, help="probe the cells trained on this ID")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
 
-    finished = sweep_results.finished_cells(args.results)
+    finished = sweep_results.finished_cells(args.results, args.sweep_folder)
     # The last evaluation of each finished cell carries its run folder.
     cells = {(variant, seed): rows[-1] for (variant, env, seed), rows in finished.items() if env == args.env}
     jobs = [(variant, seed, row, False) for (variant, seed), row in sorted(cells.items())]

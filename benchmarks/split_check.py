@@ -77,6 +77,8 @@ def random_policy_record(env_id: str, env_kwargs: dict[str, Any], n_episodes: in
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
+    parser.add_argument("--sweep-folder", type=Path, default=None,
+                        help="the folder its run_dir values are relative to (default: the results file's folder)")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     parser.add_argument("-n", "--n-episodes", type=int, default=5)
     parser.add_argument("--random-episodes", type=int, default=20, help="episodes of the uniform-random floor")
@@ -86,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
     measured_by = ("variant", "train_env", "seed", "eval_env", "split")
     with appended_rows(args.output, COLUMNS, measured_by) as (done, write):
         # The last evaluation of each finished cell carries its run folder.
-        cells = {key: rows[-1] for key, rows in sweep_results.finished_cells(args.results).items()}
+        cells = {key: rows[-1] for key, rows in sweep_results.finished_cells(args.results, args.sweep_folder).items()}
         # One uniform-random row per (train env) and evaluation, with the env kwargs of that env's first cell.
         randoms = {(env_id, "random"): row for (_, env_id, _), row in sorted(cells.items(), reverse=True)}
         jobs = [(variant, env_id, seed, row) for (variant, env_id, seed), row in sorted(cells.items())]

@@ -187,3 +187,77 @@ def test_plot_rejects_a_reference_that_is_not_label_equals_number(tmp_path, text
     with pytest.raises(SystemExit):
         plot.run([str(run), "-o", str(tmp_path / "c.png"), "--reference", text])
     assert "expected LABEL=VALUE" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------------ plot: resumed runs
+def _part(root: Path, k: int, seed: int, steps: list[int], means: list[float], trained_agent: str | None) -> Path:
+    """A run folder as train writes it: args.yml with the seed and rl_zoo3's ``trained_agent`` (the ``-i``)."""
+    run = root / "coresac" / f"DCS-cartpole-swingup-clean-v0_{k}"
+    (run / "DCS-cartpole-swingup-clean-v0").mkdir(parents=True)
+    results = np.array([[m - 1.0, m + 1.0] for m in means])
+    np.savez(run / "evaluations.npz", timesteps=np.array(steps), results=results, ep_lengths=np.ones_like(results))
+    args = {"seed": seed, "env": "DCS/cartpole-swingup-clean-v0", "algo": "coresac"}
+    if trained_agent is not None:
+        args["trained_agent"] = trained_agent
+    (run / "DCS-cartpole-swingup-clean-v0" / "args.yml").write_text(yaml.safe_dump(args))
+    return run
+
+
+def _plotted(tmp_path: Path, runs: list[Path], capsys) -> tuple[str, list[str]]:
+    csv_path = tmp_path / "curve.csv"
+    plot.run([*map(str, runs), "-o", str(tmp_path / "c.png"), "--csv", str(csv_path)])
+    legend = capsys.readouterr().out.splitlines()[0]
+    return legend, csv_path.read_bytes().decode().split("\n")
+
+
+def test_plot_joins_a_stopped_run_and_its_continuation_into_one_curve(tmp_path, capsys):
+    # Stopped at its checkpoint at 1250 agent steps after evaluating at 1875; resumed from 1250 with a fresh seed
+    # (as train did then), its evaluations.npz continuing the first one's up to 1250.
+    first = _part(tmp_path, 1, 7, [625, 1250, 1875], [10.0, 20.0, 99.0], "")
+    second = _part(tmp_path, 2, 860102570, [625, 1250, 1875, 2500], [10.0, 20.0, 30.0, 40.0],
+                   str(first / "rl_model_1250_steps.zip"))  # fmt: skip
+    legend, lines = _plotted(tmp_path, [first, second], capsys)
+    # One seed, the whole curve (cartpole: 8 environment steps per agent step), the first part's 99 after its
+    # checkpoint replaced by the continuation's 30.
+    assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 20000 env steps: 40.0")
+    assert [line.split(",")[1:3] for line in lines[1:-1]] == [
+        ["5000", "10.00"], ["10000", "20.00"], ["15000", "30.00"], ["20000", "40.00"]
+    ]
+    assert lines[-1] == "" and not any(line.endswith("\r") for line in lines)  # LF, not the csv module's CRLF
+
+
+def test_plot_joins_parts_named_by_a_relative_path_and_keeps_other_seeds_apart(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    first = _part(logs, 1, 7, [625, 1250], [10.0, 20.0], "")
+    # -i as the user typed it, relative to the directory train ran in (not this one).
+    second = _part(logs, 2, 7, [625, 1250, 1875], [10.0, 20.0, 30.0],
+                   "logs/coresac/DCS-cartpole-swingup-clean-v0_1/rl_model_1250_steps.zip")  # fmt: skip
+    other = _part(logs, 3, 8, [625, 1250, 1875], [0.0, 2.0, 4.0], "")
+    legend, lines = _plotted(tmp_path, [first, second, other], capsys)
+    assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (2 seeds): last at 15000 env steps: 17.0")
+
+
+def test_plot_joins_parts_without_a_record_by_seed_and_steps_that_do_not_overlap(tmp_path, capsys):
+    # Folders from a tool that records no -i: the same seed, and the second's evaluations start after the first's.
+    first = _part(tmp_path, 1, 3, [100, 200], [1.0, 2.0], None)
+    second = _part(tmp_path, 2, 3, [300, 400], [3.0, 4.0], None)
+    legend, lines = _plotted(tmp_path, [first, second], capsys)
+    assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 3200 env steps: 4.0")
+    assert len(lines) == 1 + 4 + 1
+
+
+def test_plot_says_when_a_run_not_yet_evaluated_will_be(tmp_path, capsys):
+    run = _fake_run(tmp_path, 1, 1, [100, 200])
+    started = tmp_path / "coresac" / "DCS-cartpole-swingup-clean-v0_2"
+    (started / "DCS-cartpole-swingup-clean-v0").mkdir(parents=True)
+    (started / "DCS-cartpole-swingup-clean-v0" / "args.yml").write_text(yaml.safe_dump({"eval_freq": 1250}))
+    (started / "progress.csv").write_text("time/fps,time/total_timesteps\n3,300\n3,600\n")
+    never = tmp_path / "coresac" / "DCS-cartpole-swingup-clean-v0_3"
+    (never / "DCS-cartpole-swingup-clean-v0").mkdir(parents=True)
+    (never / "DCS-cartpole-swingup-clean-v0" / "args.yml").write_text(yaml.safe_dump({"eval_freq": -1}))
+    plot.run([str(run), str(started), str(never), "-o", str(tmp_path / "c.png")])
+    first, second = capsys.readouterr().err.strip().splitlines()
+    assert str(started) in first and "--eval-freq" not in first
+    assert "no evaluation has happened yet" in first and "agent step 600" in first
+    assert "evaluates every 1250 agent steps" in first and "first evaluation is due at agent step 1250" in first
+    assert str(never) in second and "does not evaluate (train with --eval-freq > 0)" in second

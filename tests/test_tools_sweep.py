@@ -149,8 +149,9 @@ def test_results_files_hold_every_evaluation_of_every_cell(killed_sweep):
     assert {r["algo"] for r in rows} == {"sac"} and {r["finished"] for r in rows} == {"True"}
     assert all(r["n_episodes"] == "1" and r["env"] == TOY_ID for r in rows)
     # The killed cell's rows come from its resumed run folder, whose evaluations.npz has the whole curve.
+    # (run_dir is relative to the sweep folder)
     assert {r["run_dir"] for r in rows if r["variant"] == "sac-tau"} == {
-        str(killed_sweep["killed_cell"] / "sac" / f"{TOY_NAME}_2")
+        (killed_sweep["killed_cell"] / "sac" / f"{TOY_NAME}_2").relative_to(folder).as_posix()
     }
     summary = (folder / "summary.md").read_text()
     last = {r["variant"]: float(r["mean_return"]) for r in rows if r["env_steps"] == "600"}

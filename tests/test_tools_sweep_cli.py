@@ -41,15 +41,54 @@ def test_grid_file_makes_distinct_folders_and_passes_variant_params(tmp_path, ca
     }))  # fmt: skip
     sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 2 * 2 + 1 * 2, lines  # the joint variant only on dynamic-medium
-    joint = [line for line in lines if line.startswith("coresac-joint")]
-    assert len(joint) == 2 and all(DYNAMIC in line and ": new:" in line for line in joint)
+    assert len(lines) == 2 * (2 * 2 + 1 * 2), lines  # state, then command; the joint variant only on dynamic-medium
+    states, commands = lines[::2], lines[1::2]
+    joint = [command for state, command in zip(states, commands) if state.startswith("coresac-joint")]
+    assert len(joint) == 2 and all(DYNAMIC in s and ": new; step 0" in s for s in states if "joint" in s)
     folder = (tmp_path / "out").resolve()
     assert f"-f {folder}/coresac-joint/DCS-cartpole-swingup-dynamic-medium-v0/seed1 " in joint[1]
     # The printed command is quoted for a shell: pasted, it passes the value rl_zoo3 eval()s to 'joint'.
-    words = shlex.split(joint[1].split(": new: ")[1])
+    words = shlex.split(joint[1])
     assert words[words.index("-params") + 1] == "critic_model_update:'joint'" and "--eval-episodes" in words
-    assert not any("-params" in line for line in lines if line.startswith("coresac "))
+    assert not any("-params" in c for s, c in zip(states, commands) if s.startswith("coresac "))
+
+
+def _progress_csv(run: Path, rows: list[tuple[int, float]]) -> None:
+    """SB3's progress.csv columns that the sweep's progress reads: total steps and the attempt's steps per second."""
+    lines = ["time/fps,time/total_timesteps,train/actor_loss"] + [f"{fps},{steps},0.1" for steps, fps in rows]
+    (run / "progress.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_dry_run_shows_each_cells_step_last_evaluation_rate_and_time_left(tmp_path, capsys):
+    import json
+
+    folder = tmp_path / "sweep"
+    name = CLEAN.replace("/", "-")
+    # Seed 0: running in its resumed (second) folder, at step 3000 of 10000, 2.5 steps/s in this attempt.
+    first = _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1000], np.array([[5.0, 7.0]]))
+    (first / "rl_model_1500_steps.zip").write_bytes(b"")
+    running = _fake_run(folder, "sac", "sac", CLEAN, 0, 2, [1000, 2000], np.array([[5.0, 7.0], [20.0, 30.0]]))
+    for run in (first, running):
+        (run / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
+    _progress_csv(first, [(1000, 4.0), (1600, 4.0)])
+    _progress_csv(running, [(2000, 2.5), (3000, 2.5)])
+    # Seed 1: stopped at its checkpoint (no progress.csv); its one ended attempt ran 2000 steps in 1000 s.
+    stopped = _fake_run(folder, "sac", "sac", CLEAN, 1, 1, [1000], np.array([[1.0, 3.0]]))
+    (stopped / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
+    (stopped / "rl_model_2000_steps.zip").write_bytes(b"")
+    records = [{"argv": ["python"], "resume_step": 0}, {"status": "failed", "steps": 2000, "wall_s": 1000.0}]
+    (stopped.parent.parent / sweep.ATTEMPTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in records))
+
+    sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "0", "1", "2", "--dry-run"])
+    states = capsys.readouterr().out.splitlines()[::2]
+    # 7000 steps left at 2.5 steps/s: 2800 s, 47 minutes; 8000 at 2 steps/s: 4000 s, 1 h 7 min.
+    assert states == [
+        f"sac {CLEAN} seed 0: resume from step 1500; step 3000/10000 (30.0%), last evaluation at step 2000: 25.0, "
+        "2.50 steps/s, about 47m left",
+        f"sac {CLEAN} seed 1: resume from step 2000; step 2000/10000 (20.0%), last evaluation at step 1000: 2.0, "
+        "2.00 steps/s, about 1h 07m left",
+        f"sac {CLEAN} seed 2: new; step 0 (target not recorded yet), no evaluation yet, no measured rate yet",
+    ]
 
 
 def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
@@ -126,8 +165,9 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
         ("sac", "0", "10000", "1250"), ("sac", "0", "20000", "2500"),
     ]  # fmt: skip
     assert rows[1]["mean_return"] == "22.000" and rows[1]["std_return"] == f"{np.std([20, 24], ddof=1):.3f}"
-    assert rows[1]["n_episodes"] == "2" and rows[1]["run_dir"] == str(a0.resolve())
-    assert {r["run_dir"] for r in rows if r["variant"] == "sac"} == {str(b0.resolve())}
+    # Stored relative to the sweep folder (no machine's absolute path), read back as the absolute folder.
+    assert rows[1]["n_episodes"] == "2" and rows[1]["run_dir"] == a0.relative_to(folder).as_posix()
+    assert {r["run_dir"] for r in sweep_results.read_results(paths[0]) if r["variant"] == "sac"} == {str(b0.resolve())}
     assert rows[1]["finished"] == "False"  # no final model in these folders
 
     summary = {(s.variant, s.env_steps): s for s in sweep_results.summarize(sweep_results.read_results(paths[0]),
@@ -155,6 +195,30 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     from sb3_core.zoo import plot
 
     assert plot.run([str(paths[0]), "-o", str(tmp_path / "plot.png")]).stat().st_size > 1000
+
+
+def test_run_dirs_are_stored_relative_to_the_sweep_folder_and_old_absolute_rows_still_read(tmp_path):
+    import shutil
+
+    folder = tmp_path / "sweep"
+    _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1250], np.array([[1.0, 2.0]]))
+    sweep_results.write_results(folder)
+    text = (folder / "results.csv").read_text()
+    assert str(tmp_path) not in text and "\r" not in text  # no machine's path; LF line endings
+    # The sweep folder moved (another machine, a copy): its rows name the runs where they are now.
+    moved = shutil.move(folder, tmp_path / "elsewhere")
+    (row,) = sweep_results.read_results(Path(moved) / "results.csv")
+    run = Path(moved) / "sac" / "DCS-cartpole-swingup-clean-v0" / "seed0" / "sac" / "DCS-cartpole-swingup-clean-v0_1"
+    assert row["run_dir"] == str(run.resolve()) and Path(str(row["run_dir"])).is_dir()
+    # A results file copied out of its sweep folder (benchmarks/results/NAME/): name the sweep folder.
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    shutil.copy(Path(moved) / "results.csv", shipped)
+    assert sweep_results.read_results(shipped / "results.csv", folder=moved)[0]["run_dir"] == str(run.resolve())
+    # Files written before run_dir was relative hold absolute paths from the machine that ran them: kept as they are.
+    old = tmp_path / "old.csv"
+    old.write_text(text.replace(f",{run.relative_to(moved).as_posix()}", ",/other/machine/run_1"))
+    assert sweep_results.read_results(old)[0]["run_dir"] == "/other/machine/run_1"
 
 
 def test_a_running_seed_is_drawn_apart_from_the_finished_seeds_of_its_cell():
@@ -282,3 +346,27 @@ def test_cells_csv_records_the_contrastive_loss_against_chance_over_a_resumed_ru
     with open(folder / "cells.csv", newline="") as f:
         (row,) = list(csv.DictReader(f))
     assert row["contrastive_50k"] == "" and row["below_0.9_chance_env_steps"] == "not by 20000"
+
+
+def test_sweep_modules_import_each_other_one_way():
+    """sweep -> sweep_results -> plot -> sweep_folder, at module level or inside functions: no circle."""
+    import ast
+
+    import sb3_core.zoo
+
+    order = ["sweep", "sweep_results", "plot", "sweep_folder"]
+
+    def imported(module: str) -> set[str]:
+        tree = ast.parse((Path(sb3_core.zoo.__file__).parent / f"{module}.py").read_text())
+        names = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module == "sb3_core.zoo":
+                names |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("sb3_core.zoo."):
+                names.add(node.module.split(".")[2])
+            elif isinstance(node, ast.Import):
+                names |= {a.name.split(".")[2] for a in node.names if a.name.startswith("sb3_core.zoo.")}
+        return names & set(order)
+
+    for i, module in enumerate(order):
+        assert imported(module) <= set(order[i + 1 :]), (module, imported(module))

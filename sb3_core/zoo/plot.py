@@ -7,8 +7,10 @@
 Each argument is a run folder (or its ``evaluations.npz``). Runs of the same algorithm and env ID are one curve: at
 every evaluation step the curve is the mean over runs of each run's mean episode return, the band its standard error
 across runs (with a single run, the standard error over that evaluation's episodes). The legend counts distinct
-seeds (from each run's ``args.yml``), or runs when seeds repeat or are unknown. A folder without
-``evaluations.npz`` (a run stopped before its first evaluation) is skipped with a one-line note.
+seeds (from each run's ``args.yml``), or runs when seeds repeat or are unknown. The parts of one resumed run (a
+folder made by ``train -i`` and the folder it continued) are one run: joined into one curve, the older part up to the
+step it was resumed from. A folder without ``evaluations.npz`` (a run stopped before its first evaluation) is skipped
+with a one-line note that says when its first evaluation is due.
 The x axis converts rl_zoo3's agent steps to environment (physics) steps with the task's action repeat.
 ``--reference "best constant action=175.9"`` adds a dashed horizontal line per floor or target, with its label.
 """
@@ -22,12 +24,14 @@ import itertools
 import math
 import re
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from sb3_core.zoo import protocol
 from sb3_core.zoo.runs import run_settings
+from sb3_core.zoo.sweep_folder import is_finished, latest_step, model_timesteps, read_results
 
 PROG = "sb3_core.zoo.plot"
 
@@ -42,6 +46,8 @@ class Run:
     env_steps: np.ndarray  # (E,)
     returns: np.ndarray  # (E, episodes)
     seed: int | None = None  # from args.yml
+    trained_agent: str | None = None  # args.yml's -i ("" for a fresh start; None: not recorded)
+    resume_step: int | None = None  # environment steps of the model it was resumed from, when known
 
 
 @dataclasses.dataclass
@@ -69,15 +75,15 @@ class Curve:
 def load_run(path: str | Path) -> Run:
     """Read a run folder (or its ``evaluations.npz``), its env ID and action repeat.
 
-    :raises FileNotFoundError: no ``evaluations.npz``.
+    :raises FileNotFoundError: no ``evaluations.npz`` (the message says when the first evaluation is due).
     """
     path = Path(path)
     folder = path.parent if path.suffix == ".npz" else path
     npz = folder / "evaluations.npz"
-    if not npz.is_file():
-        raise FileNotFoundError(f"{npz} not found (train with --eval-freq > 0)")
-    data = np.load(npz)
     settings = run_settings(folder)
+    if not npz.is_file():
+        raise FileNotFoundError(_no_evaluation(folder, settings))
+    data = np.load(npz)
     # rl_zoo3 folders are {EnvName}_{k} with EnvName = the ID with "/" -> "-"; args.yml has the real ID.
     name = re.sub(r"_\d+$", "", folder.name)
     env_id = settings.get("env") or name.replace("-", "/", 1)
@@ -86,7 +92,102 @@ def load_run(path: str | Path) -> Run:
     returns = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
     seed = settings.get("seed")
     steps = np.asarray(data["timesteps"]) * repeat
-    return Run(folder, f"{algo} {env_id}", env_id, steps, returns, None if seed is None else int(seed))
+    trained_agent = settings.get("trained_agent")
+    resumed = _resume_step(str(trained_agent)) if trained_agent else None
+    return Run(folder, f"{algo} {env_id}", env_id, steps, returns, None if seed is None else int(seed),
+               None if trained_agent is None else str(trained_agent),
+               None if resumed is None else resumed * repeat)  # fmt: skip
+
+
+def _no_evaluation(folder: Path, settings: dict) -> str:
+    """Why a run has no ``evaluations.npz``: not evaluated yet (and when it will be), or never evaluating."""
+    eval_freq = settings.get("eval_freq")
+    if eval_freq is None or int(eval_freq) <= 0:
+        return f"{folder / 'evaluations.npz'} not found: the run does not evaluate (train with --eval-freq > 0)"
+    step, every = latest_step(folder), int(eval_freq)
+    at = f"at agent step {step}" if step else "before its first logged step"
+    due = (step // every + 1) * every if step >= every else every
+    return (f"no evaluation has happened yet: the run is {at} and evaluates every {every} agent steps "
+            f"(eval_freq), so the first evaluation is due at agent step {due}")  # fmt: skip
+
+
+def _resume_step(trained_agent: str) -> int | None:
+    """Agent steps of the model a run was resumed from: a checkpoint's name, or a final model's ``data``."""
+    from sb3_core.zoo.checkpoint import checkpoint_step  # imports torch: only for resumed runs
+
+    step = checkpoint_step(trained_agent)
+    if step is None and trained_agent.endswith(".zip") and Path(trained_agent).is_file():
+        step = model_timesteps(Path(trained_agent))
+    return step
+
+
+def _continued_folder(run: Run, candidates: list[Run]) -> Run | None:
+    """The run among ``candidates`` that ``run`` was resumed from (its ``args.yml`` ``trained_agent``), if any."""
+    if not run.trained_agent:
+        return None
+    target = Path(run.trained_agent)
+    target = target.parent if target.suffix == ".zip" else target
+    resolved = target.resolve()
+    for other in candidates:
+        if other is run:
+            continue
+        folder = other.folder.resolve()
+        # A relative -i was relative to the directory train ran in, which may not be this one: match its tail.
+        if folder == resolved or (not target.is_absolute() and folder.parts[-len(target.parts) :] == target.parts):
+            return other
+    return None
+
+
+def join_parts(runs: list[Run]) -> list[Run]:
+    """Join the parts of each resumed run (one folder per ``train -i``) into one :class:`Run`.
+
+    A part continues another when its ``args.yml`` records ``-i`` into that folder (rl_zoo3 records ``trained_agent``
+    in every run); for folders without that record, when both have the same seed and the later part's evaluations
+    all come after the earlier part's. The joined run has the first part's folder and seed (a resumed run once drew
+    a fresh seed), the earlier part's evaluations up to the step it was resumed from (before the later part's first
+    evaluation when that step is unknown) and the later part's from there.
+
+    :param runs: runs of one algorithm and env ID.
+    :return: one run per chain of parts, in the order of their first parts.
+    """
+    parent: dict[int, Run] = {}
+    for run in runs:
+        found = _continued_folder(run, runs)
+        if found is None and run.trained_agent is None and run.seed is not None:
+            # Of several earlier parts, the latest one ends right before this one.
+            earlier = [o for o in runs if o is not run and o.trained_agent is None and o.seed == run.seed
+                       and o.env_steps[-1] < run.env_steps[0]]  # fmt: skip
+            found = max(earlier, key=lambda o: o.env_steps[-1]) if earlier else None
+        if found is not None:
+            parent[id(run)] = found
+    children: dict[int, list[Run]] = {}
+    for run in runs:
+        if id(run) in parent:
+            children.setdefault(id(parent[id(run)]), []).append(run)
+    joined = []
+    for run in runs:
+        if id(run) in parent and len(children[id(parent[id(run)])]) == 1:
+            continue  # drawn as part of its first part's chain
+        chain = run
+        while len(children.get(id(run), [])) == 1:
+            (run,) = children[id(run)]
+            chain = _join(chain, run)
+        joined.append(chain)
+    return joined
+
+
+def _join(earlier: Run, later: Run) -> Run:
+    cut = later.resume_step if later.resume_step is not None else later.env_steps[0] - 1
+    keep_old, keep_new = earlier.env_steps <= cut, later.env_steps > cut
+    # A resume may change n_eval_episodes: pad the shorter evaluations with NaN (aggregate skips them).
+    episodes = max(earlier.returns.shape[1], later.returns.shape[1])
+    old, new = (np.pad(r.returns, ((0, 0), (0, episodes - r.returns.shape[1])), constant_values=np.nan)
+                for r in (earlier, later))  # fmt: skip
+    return dataclasses.replace(
+        earlier,
+        env_steps=np.concatenate([earlier.env_steps[keep_old], later.env_steps[keep_new]]),
+        returns=np.concatenate([old[keep_old], new[keep_new]]),
+    )
 
 
 def aggregate(runs: list[Run], label: str) -> Curve:
@@ -99,9 +200,10 @@ def aggregate(runs: list[Run], label: str) -> Curve:
     n_seeds = None if any(seed is None for seed in seeds) else len(set(seeds))
     if len(runs) == 1:
         run = runs[0]
-        n = run.returns.shape[1]
-        stderr = run.returns.std(axis=1, ddof=1) / math.sqrt(n) if n > 1 else np.zeros(len(run.env_steps))
-        return Curve(label, run.env_steps, run.returns.mean(axis=1), stderr, 1, n_seeds)
+        n = np.isfinite(run.returns).sum(axis=1)  # NaN: episodes a joined part did not run
+        with np.errstate(invalid="ignore", divide="ignore"):
+            stderr = np.where(n > 1, np.nanstd(run.returns, axis=1, ddof=1) / np.sqrt(n), 0.0)
+        return Curve(label, run.env_steps, np.nanmean(run.returns, axis=1), stderr, 1, n_seeds)
     start = max(run.env_steps[0] for run in runs)
     end = min(run.env_steps[-1] for run in runs)
     if start > end:
@@ -109,9 +211,65 @@ def aggregate(runs: list[Run], label: str) -> Curve:
         raise ValueError(f"{label}: the runs' evaluations do not overlap in environment steps ({spans})")
     steps = np.concatenate([run.env_steps for run in runs])
     grid = np.unique(steps[(steps >= start) & (steps <= end)])
-    per_run = np.stack([np.interp(grid, run.env_steps, run.returns.mean(axis=1)) for run in runs])
+    per_run = np.stack([np.interp(grid, run.env_steps, np.nanmean(run.returns, axis=1)) for run in runs])
     stderr = per_run.std(axis=0, ddof=1) / math.sqrt(len(runs))
     return Curve(label, grid, per_run.mean(axis=0), stderr, len(runs), n_seeds)
+
+
+def results_curves(rows: Sequence[dict[str, object]]) -> list[Curve]:
+    """Learning curves of a sweep's ``results.csv`` rows per (variant, env): mean ± standard error across seeds at
+    the steps every seed reached.
+
+    With one seed the band is the standard error over that evaluation's episodes (as a single run is drawn). Where
+    some seeds of a (variant, env) finished and others are still running, the running ones are drawn as their own
+    curve, labelled ``(in progress)``: averaged in, they would cut the finished seeds' curve to the steps a running
+    seed has reached.
+    """
+    has_finished = {(str(row["variant"]), str(row["env"])) for row in rows if is_finished(row)}
+    groups: dict[tuple[str, str], dict[int, dict[int, dict[str, object]]]] = {}
+    for row in rows:
+        variant, env = str(row["variant"]), str(row["env"])
+        running = (variant, env) in has_finished and not is_finished(row)
+        key = (variant, f"{env} (in progress)" if running else env)
+        by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
+        by_seed[int(row["env_steps"])] = row  # type: ignore[call-overload]
+    out = []
+    for (variant, env), by_seed in groups.items():
+        steps = sorted(set.intersection(*(set(r) for r in by_seed.values())))
+        if not steps:
+            continue
+        means = np.array([[float(by_seed[s][x]["mean_return"]) for x in steps] for s in by_seed])  # type: ignore
+        if len(by_seed) == 1:
+            (seed,) = by_seed
+            n = np.array([int(by_seed[seed][x]["n_episodes"]) for x in steps])  # type: ignore[call-overload]
+            std = np.array([float(by_seed[seed][x]["std_return"]) for x in steps])  # type: ignore[arg-type]
+            stderr = std / np.sqrt(n)
+        else:
+            stderr = means.std(axis=0, ddof=1) / math.sqrt(len(by_seed))
+        n = len(by_seed)
+        out.append(Curve(f"{variant} {env}", np.array(steps), means.mean(axis=0), stderr, n, n_seeds=n))
+    return out
+
+
+def plot_results(
+    path: str | Path,
+    out: str | Path,
+    title: str | None = None,
+    references: list[tuple[str, float]] | None = None,
+) -> Path:
+    """Draw a sweep's ``results.csv`` (one curve per variant and env) in this module's figure style.
+
+    :param path: the ``results.csv``.
+    :param out: the figure path (``.png``, ``.pdf``, ``.svg``).
+    :param title: figure title.
+    :param references: ``(label, return)`` pairs drawn as dashed horizontal lines (:func:`plot`).
+    :return: the figure's path.
+    :raises ValueError: not a results file, or no evaluations in it.
+    """
+    drawn = results_curves(read_results(path))
+    if not drawn:
+        raise ValueError(f"{path} holds no evaluations to draw")
+    return plot(drawn, out, title, references)
 
 
 def parse_reference(text: str) -> tuple[str, float]:
@@ -173,9 +331,10 @@ def plot(
 
 
 def write_csv(curves: list[Curve], path: str | Path) -> None:
-    """Write the curves as CSV rows ``label,env_steps,mean,stderr,n_runs`` (reference curves to ship)."""
+    """Write the curves as CSV rows ``label,env_steps,mean,stderr,n_runs`` (reference curves to ship), LF line
+    endings (the csv module's default is CRLF, which shows in diffs of shipped files)."""
     with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
+        writer = csv.writer(f, lineterminator="\n")
         writer.writerow(["label", "env_steps", "mean", "stderr", "n_runs"])
         for c in curves:
             for x, m, s in zip(c.env_steps, c.mean, c.stderr):
@@ -198,9 +357,7 @@ def run(argv: list[str] | None = None) -> Path:
     except ValueError as e:
         parser.error(str(e))
     if len(args.runs) == 1 and args.runs[0].endswith(".csv"):
-        # A sweep's results.csv (sb3_core.zoo.sweep): one curve per variant and env, drawn by sb3_core.zoo.sweep_results.
-        from sb3_core.zoo.sweep_results import plot_results
-
+        # A sweep's results.csv (sb3_core.zoo.sweep_results): one curve per variant and env.
         try:
             out = plot_results(args.runs[0], args.out, args.title, references)
         except (OSError, ValueError) as e:
@@ -216,7 +373,8 @@ def run(argv: list[str] | None = None) -> Path:
             continue
         groups.setdefault(run.label, []).append(run)
     if not groups:
-        parser.error("none of the given runs has evaluations.npz (train with --eval-freq > 0)")
+        parser.error("none of the given runs has an evaluations.npz yet (each is named above, with why)")
+    groups = {label: join_parts(runs) for label, runs in groups.items()}
     if args.labels and len(args.labels) != len(groups):
         parser.error(f"--labels: {len(args.labels)} given for {len(groups)} curves ({', '.join(groups)})")
     labels = args.labels or list(groups)

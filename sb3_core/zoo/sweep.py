@@ -10,6 +10,10 @@ Each cell is one ``sb3_core.zoo.train`` run, with ``-f {folder}/{variant}/{EnvNa
 ``plot``, ``video`` and ``-i`` read as any other. Each cell is a Ray task holding ``--cpus-per-run`` CPUs and
 ``--gpus-per-run`` GPUs; Ray places and runs them, and re-runs a task whose worker process died.
 
+``--dry-run`` runs nothing and prints, per cell, its state, the step it reached, its newest evaluation, its measured
+rate and the time left at that rate (:func:`~sb3_core.zoo.sweep_folder.cell_progress`), then its command: run it
+while the sweep trains to see what each cell costs.
+
 Restartable: a cell whose run reached its ``n_timesteps`` is skipped; any other cell with a checkpoint resumes
 from the newest one (``-i RUN_FOLDER``, into the next numbered run folder, whose ``evaluations.npz`` continues the
 old one), so a killed worker, a lost node or a stopped sweep loses at most the steps since the last checkpoint.
@@ -39,7 +43,6 @@ A grid file (``--grid``) names variants, each with its algorithm, config and ext
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import datetime
 import json
 import os
@@ -48,20 +51,30 @@ import shlex
 import socket
 import sys
 import time
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+# The cells and their state live in sweep_folder, shared with sweep_results and plot; re-exported here.
+from sb3_core.zoo.sweep_folder import (  # noqa: F401
+    ATTEMPTS_FILE,
+    LOG_FILE,
+    Cell,
+    CellState,
+    Variant,
+    attempts,
+    cell_progress,
+    cell_state,
+    model_timesteps,
+    target_timesteps,
+)
+
 PROG = "sb3_core.zoo.sweep"
 
 #: Ray re-runs a cell whose worker died this many times by default (each re-run resumes from the checkpoint).
 DEFAULT_MAX_RETRIES = 3
-
-#: Per-cell files in the cell folder: one JSON line per attempt, and the attempts' training output.
-ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
 
 _GRID_KEYS = frozenset({"envs", "seeds", "variants", "train_args"})
 _VARIANT_KEYS = frozenset({"algo", "conf", "params", "envs"})
@@ -72,128 +85,7 @@ class SweepError(ValueError):
     """A mistake in the grid the user can fix (unknown algorithm, env ID, config, variant key): one line."""
 
 
-@dataclasses.dataclass(frozen=True)
-class Variant:
-    """One row of the grid: an algorithm with its config and extra hyperparameters, under its own folder name.
-
-    :param name: the folder name (``coresac``, ``coresac-joint``, ...).
-    :param algo: the ``--algo`` of ``sb3_core.zoo.train``.
-    :param conf: the ``-conf`` value (a packaged name or a path); ``None`` for the training entry point's default.
-    :param params: extra hyperparameters, passed as ``-params key:value`` (values are Python objects).
-    :param envs: the env IDs of this variant; ``None`` for all of the grid's.
-    """
-
-    name: str
-    algo: str
-    conf: str | None = None
-    params: tuple[tuple[str, Any], ...] = ()
-    envs: tuple[str, ...] | None = None
-
-
-@dataclasses.dataclass(frozen=True)
-class Cell:
-    """One training run of the grid.
-
-    :param variant: the variant it belongs to.
-    :param env_id: the env ID.
-    :param seed: the ``--seed``.
-    :param folder: the sweep folder (absolute).
-    """
-
-    variant: Variant
-    env_id: str
-    seed: int
-    folder: Path
-
-    @property
-    def log_folder(self) -> Path:
-        """The ``-f`` of the cell's training runs: ``{folder}/{variant}/{EnvName}/seed{S}``."""
-        return self.folder / self.variant.name / _env_name(self.env_id) / f"seed{self.seed}"
-
-    @property
-    def label(self) -> str:
-        """``{variant} {env ID} seed {S}``, as the sweep's messages name the cell."""
-        return f"{self.variant.name} {self.env_id} seed {self.seed}"
-
-    def run_folders(self) -> list[Path]:
-        """The cell's run folders, oldest first (each resume adds one)."""
-        base = self.log_folder / self.variant.algo
-        name = _env_name(self.env_id)
-        found = []
-        for path in base.glob(f"{name}_*") if base.is_dir() else []:
-            match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
-            if match and path.is_dir():
-                found.append((int(match[1]), path))
-        return [path for _, path in sorted(found)]
-
-
-@dataclasses.dataclass(frozen=True)
-class CellState:
-    """Where a cell stands on disk.
-
-    :param finished: the run folder whose final model reached the run's ``n_timesteps``, if any; for a cell known
-        only from the sweep's ``recorded/results.csv``, the run folder recorded there (perhaps on another machine).
-    :param resume_from: otherwise, the run folder holding the newest checkpoint, if any.
-    :param steps: agent steps of that final model or checkpoint (0 for a cell with neither).
-    """
-
-    finished: Path | None
-    resume_from: Path | None
-    steps: int
-
-
-def _env_name(env_id: str) -> str:
-    from sb3_core.zoo.runs import env_name
-
-    return env_name(env_id)
-
-
-# ---------------------------------------------------------------------------------------------------- cell state
-def model_timesteps(model_zip: Path) -> int | None:
-    """``num_timesteps`` stored in an SB3 model zip (its ``data`` JSON), without loading the model."""
-    try:
-        with zipfile.ZipFile(model_zip) as archive:
-            return int(json.loads(archive.read("data"))["num_timesteps"])
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
-
-
-def target_timesteps(run: Path) -> int | None:
-    """The ``n_timesteps`` a run trains to: ``-n`` from its ``args.yml``, else its ``config.yml`` entry."""
-    recorded: dict[str, Any] = {}
-    for name in ("config.yml", "args.yml"):  # args.yml last: a -n given on the command line wins
-        for path in run.glob(f"*/{name}"):
-            with open(path) as f:
-                # rl_zoo3 writes these with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
-                data = yaml.load(f, Loader=yaml.UnsafeLoader) or {}
-            value = data.get("n_timesteps")
-            if value is not None and int(float(value)) > 0:
-                recorded[name] = int(float(value))
-    return recorded.get("args.yml", recorded.get("config.yml"))
-
-
-def cell_state(cell: Cell) -> CellState:
-    """Finished, resumable from a checkpoint, or not started (see :class:`CellState`)."""
-    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
-
-    best: tuple[int, int, Path] | None = None
-    for k, run in enumerate(cell.run_folders()):
-        final = run / f"{_env_name(cell.env_id)}.zip"
-        steps, target = model_timesteps(final) if final.is_file() else None, target_timesteps(run)
-        if steps is not None and target is not None and steps >= target:
-            return CellState(run, None, steps)
-        checkpoint = latest_checkpoint(run)
-        if checkpoint is not None:
-            candidate = (checkpoint_step(checkpoint) or 0, k, run)
-            best = candidate if best is None or candidate[:2] > best[:2] else best
-    from sb3_core.zoo.sweep_results import recorded_finished_cells
-
-    recorded = recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
-    if recorded:  # finished elsewhere (its run folder is not here): the recorded result stands
-        return CellState(Path(str(recorded[-1]["run_dir"])), None, max(int(r["agent_steps"]) for r in recorded))
-    return CellState(None, best[2], best[0]) if best else CellState(None, None, 0)
-
-
+# ---------------------------------------------------------------------------------------------------- commands
 def train_argv(cell: Cell, train_args: Sequence[str], resume_from: Path | None = None) -> list[str]:
     """The ``sb3_core.zoo.train`` command line of a cell (without the program name).
 
@@ -309,12 +201,6 @@ def _tail(path: Path, lines: int = 15) -> str:
         return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
     except OSError:
         return "(no log)"
-
-
-def attempts(cell: Cell) -> list[dict[str, Any]]:
-    """The attempt records of a cell (one per started attempt, plus one per attempt that ended)."""
-    path = cell.log_folder / ATTEMPTS_FILE
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
 
 
 # ---------------------------------------------------------------------------------------------------- the grid
@@ -618,7 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"re-runs of a cell whose worker died (default {DEFAULT_MAX_RETRIES})")
     parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
                         help="environment steps of the summary table (default: each row's last common step)")
-    parser.add_argument("--dry-run", action="store_true", help="print each cell's state and command, run nothing")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print each cell's state, progress (step, last evaluation, measured rate, time left) "
+                             "and command; run nothing")
     return parser  # fmt: skip
 
 
@@ -650,8 +538,10 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
             what = ("finished" if state.finished else f"resume from step {state.steps}" if state.resume_from
                     else "new")  # fmt: skip
             argv = train_argv(cell, with_threads(train_args, args.cpus_per_run), state.resume_from)
+            # What the cell has cost so far and will cost, read while it runs (its files are flushed as it goes).
+            print(f"{cell.label}: {what}; {cell_progress(cell).describe()}")
             # Quoted for a shell: -params values such as critic_model_update:'joint' keep their quotes.
-            print(f"{cell.label}: {what}: {shlex.join(['python', '-m', 'sb3_core.zoo.train', *argv])}")
+            print(f"    {shlex.join(['python', '-m', 'sb3_core.zoo.train', *argv])}")
         return []
     try:
         results = run_sweep(cells, train_args, args.cpus_per_run, args.gpus_per_run, args.address, args.num_cpus,

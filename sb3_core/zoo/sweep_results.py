@@ -7,8 +7,9 @@ Files written in the sweep folder (:func:`write_results`):
 
 * ``results.csv``: ``algo, variant, env, seed, env_steps, agent_steps, mean_return, std_return, n_episodes,
   finished, run_dir``, one row per evaluation of each cell's newest run folder (a resumed run's
-  ``evaluations.npz`` holds the whole curve). ``std_return`` is the sample standard deviation over that
-  evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. Finished cells
+  ``evaluations.npz`` holds the whole curve), ``run_dir`` relative to the sweep folder (files written before it was
+  relative hold absolute paths, which read as they are: :func:`~sb3_core.zoo.sweep_folder.read_results`).
+  ``std_return`` is the sample standard deviation over that evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. Finished cells
   recorded in ``{folder}/recorded/results.csv`` whose run folders are not here (a sweep continued on another
   machine from a copy of a shipped results folder, see :data:`RECORDED_DIR`) keep their rows.
 * ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, hosts``, one row per
@@ -38,11 +39,28 @@ import numpy as np
 
 from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
+# The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
+# curves of a results file in plot, so this module imports both and neither imports it.
+from sb3_core.zoo.plot import plot_results, results_curves as curves  # noqa: F401
+from sb3_core.zoo.sweep_folder import (  # noqa: F401
+    ATTEMPTS_FILE,
+    CELLS_FILE,
+    RECORDED_DIR,
+    RESULT_COLUMNS,
+    RESULTS_FILE,
+    Cell,
+    Variant,
+    cell_state,
+    finished_cells,
+    is_finished,
+    read_results,
+    recorded_finished_cells,
+    relative_run_dir,
+    run_folders,
+)
+
 PROG = "sb3_core.zoo.sweep_results"
 
-#: Columns of ``results.csv``.
-RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", "mean_return", "std_return",
-                  "n_episodes", "finished", "run_dir")  # fmt: skip
 #: Columns of ``summary.csv``.
 SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "stderr")
 
@@ -50,12 +68,7 @@ SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "st
 CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended", "hosts",
                 *HEALTH_COLUMNS)  # fmt: skip
 
-RESULTS_FILE, CELLS_FILE, SUMMARY_CSV, SUMMARY_MD = "results.csv", "cells.csv", "summary.csv", "summary.md"
-#: Sub-folder of a sweep folder holding the results of cells run elsewhere: a copy of a results folder written by
-#: this module (its ``results.csv`` and ``cells.csv``). Its finished cells are skipped by the sweep and kept in the
-#: results. Only this explicit copy counts, never the sweep's own last ``results.csv``: a run folder moved or
-#: deleted here must not come back as finished.
-RECORDED_DIR = "recorded"
+SUMMARY_CSV, SUMMARY_MD = "summary.csv", "summary.md"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +91,6 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
     :return: rows keyed by :data:`RESULT_COLUMNS`, sorted by variant, env, seed and step.
     """
     from sb3_core.zoo import protocol
-    from sb3_core.zoo.sweep import Cell, Variant, cell_state
     from sb3_core.zoo.runs import run_settings
 
     root = Path(folder).resolve()
@@ -89,7 +101,7 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
             continue
         variant, seed = seed_dir.parent.parent.name, int(match[1])
         for algo_dir in sorted(p for p in seed_dir.iterdir() if p.is_dir()):
-            runs = _runs_with_evaluations(algo_dir, seed_dir.parent.name)
+            runs = run_folders(algo_dir, seed_dir.parent.name, with_evaluations=True)
             if not runs:
                 continue
             run = runs[-1]  # the newest: a resumed run continues the evaluations of the one before
@@ -106,63 +118,21 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
                     "env_steps": int(step) * repeat, "agent_steps": int(step),
                     "mean_return": float(returns.mean()),
                     "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
-                    "n_episodes": len(returns), "finished": finished, "run_dir": str(run),
+                    "n_episodes": len(returns), "finished": finished,
+                    "run_dir": relative_run_dir(run, root),
                 })  # fmt: skip
     scanned = {(r["variant"], r["env"], r["seed"]) for r in rows}
     for key, recorded in recorded_finished_cells(root).items():
         if key not in scanned:
-            rows.extend(recorded)
+            rows.extend({**row, "run_dir": relative_run_dir(str(row["run_dir"]), root)} for row in recorded)
     rows.sort(key=lambda r: (str(r["variant"]), str(r["env"]), r["seed"], r["env_steps"]))  # type: ignore[return-value]
     return rows
-
-
-def recorded_finished_cells(folder: str | Path) -> dict[tuple[str, str, int], list[dict[str, object]]]:
-    """:func:`finished_cells` of a sweep folder's :data:`RECORDED_DIR` ``results.csv``; empty without that file."""
-    path = Path(folder) / RECORDED_DIR / RESULTS_FILE
-    return finished_cells(path) if path.is_file() else {}
-
-
-def is_finished(row: dict[str, object]) -> bool:
-    """Whether a results row belongs to a finished cell (a bool from :func:`collect`, a string read back)."""
-    return row["finished"] in (True, "True")
-
-
-def finished_cells(path: str | Path) -> dict[tuple[str, str, int], list[dict[str, object]]]:
-    """The rows of each finished cell of a ``results.csv`` (as :func:`read_results` gives them, oldest
-    evaluation first), keyed by (variant, env, seed)."""
-    cells: dict[tuple[str, str, int], list[dict[str, object]]] = {}
-    for row in read_results(path):
-        if is_finished(row):
-            cells.setdefault((str(row["variant"]), str(row["env"]), int(row["seed"])), []).append(row)  # type: ignore
-    return cells
-
-
-def _run_folders(algo_dir: Path, env_id: str) -> list[Path]:
-    """Every ``{EnvName}_{k}`` run folder of a cell, oldest first (with or without evaluations)."""
-    name = env_id.replace("/", "-")
-    found = []
-    for path in algo_dir.glob(f"{name}_*"):
-        match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
-        if match and path.is_dir():
-            found.append((int(match[1]), path))
-    return [path for _, path in sorted(found)]
-
-
-def _runs_with_evaluations(algo_dir: Path, name: str) -> list[Path]:
-    found = []
-    for path in algo_dir.glob(f"{name}_*"):
-        match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
-        if match and (path / "evaluations.npz").is_file():
-            found.append((int(match[1]), path))
-    return [path for _, path in sorted(found)]
 
 
 def collect_cells(folder: str | Path) -> list[dict[str, object]]:
     """One row per cell of a sweep folder from its attempts file (see the module docstring); cells of the previous
     :data:`RECORDED_DIR` ``cells.csv`` whose folders are not here keep their rows."""
     import json
-
-    from sb3_core.zoo.sweep import ATTEMPTS_FILE
 
     root = Path(folder).resolve()
     rows: dict[tuple[str, str, str], dict[str, object]] = {}
@@ -181,7 +151,7 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
             "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
             "unended": len(starts) - len(ends),
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
-            **contrastive_health(_run_folders(seed_dir / algo, env) if algo else [], env),
+            **contrastive_health(run_folders(seed_dir / algo, env) if algo else [], env),
         }  # fmt: skip
     previous = root / RECORDED_DIR / CELLS_FILE
     if previous.is_file():
@@ -260,20 +230,20 @@ def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> lis
     rows = collect(folder)
     results = folder / RESULTS_FILE
     with open(results, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS, lineterminator="\n")
         writer.writeheader()
         for row in rows:
             writer.writerow({**row, **{key: f"{row[key]:.3f}" for key in ("mean_return", "std_return")}})
     cells = folder / CELLS_FILE
     cell_rows = collect_cells(folder)
     with open(cells, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=CELL_COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=CELL_COLUMNS, lineterminator="\n")
         writer.writeheader()
         writer.writerows(cell_rows)
     summary = summarize(rows, steps)
     summary_csv = folder / SUMMARY_CSV
     with open(summary_csv, "w", newline="") as f:
-        writer = csv.writer(f)
+        writer = csv.writer(f, lineterminator="\n")
         writer.writerow(SUMMARY_COLUMNS)
         for s in summary:
             stderr = "" if math.isnan(s.stderr) else f"{s.stderr:.3f}"
@@ -281,85 +251,6 @@ def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> lis
     summary_md = folder / SUMMARY_MD
     summary_md.write_text(summary_markdown(summary))
     return [results, cells, summary_csv, summary_md]
-
-
-def read_results(path: str | Path) -> list[dict[str, object]]:
-    """Read a ``results.csv`` back (numbers as numbers).
-
-    :raises ValueError: the file lacks a column of :data:`RESULT_COLUMNS` (not a sweep's results file).
-    """
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        missing = set(RESULT_COLUMNS) - set(reader.fieldnames or ())
-        if missing:
-            raise ValueError(f"{path} is not a sweep results file (missing columns: {', '.join(sorted(missing))})")
-        rows: list[dict[str, object]] = []
-        for row in reader:
-            rows.append({**row, "seed": int(row["seed"]), "env_steps": int(row["env_steps"]),
-                         "agent_steps": int(row["agent_steps"]), "mean_return": float(row["mean_return"]),
-                         "std_return": float(row["std_return"]), "n_episodes": int(row["n_episodes"])})  # fmt: skip
-    return rows
-
-
-def curves(rows: Sequence[dict[str, object]]) -> list[object]:
-    """Learning curves per (variant, env): mean ± standard error across seeds at the steps every seed reached.
-
-    With one seed the band is the standard error over that evaluation's episodes (as ``sb3_core.zoo.plot`` draws a
-    single run). Where some seeds of a (variant, env) finished and others are still running, the running ones are
-    drawn as their own curve, labelled ``(in progress)``: averaged in, they would cut the finished seeds' curve
-    to the steps a running seed has reached.
-
-    :return: :class:`sb3_core.zoo.plot.Curve` objects.
-    """
-    from sb3_core.zoo.plot import Curve
-
-    has_finished = {(str(row["variant"]), str(row["env"])) for row in rows if is_finished(row)}
-    groups: dict[tuple[str, str], dict[int, dict[int, dict[str, object]]]] = {}
-    for row in rows:
-        variant, env = str(row["variant"]), str(row["env"])
-        running = (variant, env) in has_finished and not is_finished(row)
-        key = (variant, f"{env} (in progress)" if running else env)
-        by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
-        by_seed[int(row["env_steps"])] = row  # type: ignore[call-overload]
-    out = []
-    for (variant, env), by_seed in groups.items():
-        steps = sorted(set.intersection(*(set(r) for r in by_seed.values())))
-        if not steps:
-            continue
-        means = np.array([[float(by_seed[s][x]["mean_return"]) for x in steps] for s in by_seed])  # type: ignore
-        if len(by_seed) == 1:
-            (seed,) = by_seed
-            n = np.array([int(by_seed[seed][x]["n_episodes"]) for x in steps])  # type: ignore[call-overload]
-            std = np.array([float(by_seed[seed][x]["std_return"]) for x in steps])  # type: ignore[arg-type]
-            stderr = std / np.sqrt(n)
-        else:
-            stderr = means.std(axis=0, ddof=1) / math.sqrt(len(by_seed))
-        n = len(by_seed)
-        out.append(Curve(f"{variant} {env}", np.array(steps), means.mean(axis=0), stderr, n, n_seeds=n))
-    return out
-
-
-def plot_results(
-    path: str | Path,
-    out: str | Path,
-    title: str | None = None,
-    references: list[tuple[str, float]] | None = None,
-) -> Path:
-    """Draw a sweep's ``results.csv`` (one curve per variant and env) with ``sb3_core.zoo.plot``'s figure style.
-
-    :param path: the ``results.csv``.
-    :param out: the figure path (``.png``, ``.pdf``, ``.svg``).
-    :param title: figure title.
-    :param references: ``(label, return)`` pairs drawn as dashed horizontal lines (``sb3_core.zoo.plot.plot``).
-    :return: the figure's path.
-    :raises ValueError: not a results file, or no evaluations in it.
-    """
-    from sb3_core.zoo.plot import plot
-
-    drawn = curves(read_results(path))
-    if not drawn:
-        raise ValueError(f"{path} holds no evaluations to draw")
-    return plot(drawn, out, title, references)  # type: ignore[arg-type]
 
 
 def main(argv: list[str] | None = None) -> None:
