@@ -261,3 +261,15 @@ def test_plot_says_when_a_run_not_yet_evaluated_will_be(tmp_path, capsys):
     assert "no evaluation has happened yet" in first and "agent step 600" in first
     assert "evaluates every 1250 agent steps" in first and "first evaluation is due at agent step 1250" in first
     assert str(never) in second and "does not evaluate (train with --eval-freq > 0)" in second
+
+
+def test_plot_joins_parts_by_the_continuation_record_train_writes(tmp_path, capsys):
+    # sb3_core.zoo.train now keeps the seed and records the folder continued (relative) and the step resumed from.
+    first = _part(tmp_path, 1, 7, [625, 1250, 1875], [10.0, 20.0, 99.0], "")
+    second = _part(tmp_path, 2, 7, [625, 1250, 1875], [10.0, 20.0, 30.0], "")
+    args = second / "DCS-cartpole-swingup-clean-v0" / "args.yml"
+    record = yaml.safe_load(args.read_text())
+    args.write_text(yaml.safe_dump({**record, "continues_run": f"../{first.name}", "resume_step": 1250,
+                                    "trained_agent": "/elsewhere/rl_model_1250_steps.zip"}))  # fmt: skip
+    legend, lines = _plotted(tmp_path, [first, second], capsys)
+    assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 15000 env steps: 30.0")

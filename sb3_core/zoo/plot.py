@@ -48,6 +48,7 @@ class Run:
     seed: int | None = None  # from args.yml
     trained_agent: str | None = None  # args.yml's -i ("" for a fresh start; None: not recorded)
     resume_step: int | None = None  # environment steps of the model it was resumed from, when known
+    continues: Path | None = None  # args.yml's continues_run, resolved: the folder this one continues
 
 
 @dataclasses.dataclass
@@ -93,10 +94,14 @@ def load_run(path: str | Path) -> Run:
     seed = settings.get("seed")
     steps = np.asarray(data["timesteps"]) * repeat
     trained_agent = settings.get("trained_agent")
-    resumed = _resume_step(str(trained_agent)) if trained_agent else None
+    continues = settings.get("continues_run")  # written by sb3_core.zoo.train since it keeps a resumed run's seed
+    resumed = settings.get("resume_step")
+    if resumed is None and trained_agent:
+        resumed = _resume_step(str(trained_agent))
     return Run(folder, f"{algo} {env_id}", env_id, steps, returns, None if seed is None else int(seed),
                None if trained_agent is None else str(trained_agent),
-               None if resumed is None else resumed * repeat)  # fmt: skip
+               None if resumed is None else int(resumed) * repeat,
+               None if not continues else (folder / str(continues)).resolve())  # fmt: skip
 
 
 def _no_evaluation(folder: Path, settings: dict) -> str:
@@ -122,7 +127,10 @@ def _resume_step(trained_agent: str) -> int | None:
 
 
 def _continued_folder(run: Run, candidates: list[Run]) -> Run | None:
-    """The run among ``candidates`` that ``run`` was resumed from (its ``args.yml`` ``trained_agent``), if any."""
+    """The run among ``candidates`` that ``run`` was resumed from (its ``args.yml`` ``continues_run``, else the
+    ``trained_agent`` that rl_zoo3 records), if any."""
+    if run.continues is not None:
+        return next((other for other in candidates if other.folder.resolve() == run.continues), None)
     if not run.trained_agent:
         return None
     target = Path(run.trained_agent)
@@ -141,8 +149,8 @@ def _continued_folder(run: Run, candidates: list[Run]) -> Run | None:
 def join_parts(runs: list[Run]) -> list[Run]:
     """Join the parts of each resumed run (one folder per ``train -i``) into one :class:`Run`.
 
-    A part continues another when its ``args.yml`` records ``-i`` into that folder (rl_zoo3 records ``trained_agent``
-    in every run); for folders without that record, when both have the same seed and the later part's evaluations
+    A part continues another when its ``args.yml`` names that folder (``continues_run``, or the ``-i`` that rl_zoo3
+    records as ``trained_agent`` in every run); for folders without that record, when both have the same seed and the later part's evaluations
     all come after the earlier part's. The joined run has the first part's folder and seed (a resumed run once drew
     a fresh seed), the earlier part's evaluations up to the step it was resumed from (before the later part's first
     evaluation when that step is unknown) and the later part's from there.

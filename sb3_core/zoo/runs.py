@@ -74,8 +74,9 @@ def run_settings(run: Path) -> dict[str, Any]:
     """The run's recorded command-line args (``{EnvName}/args.yml``) merged with its config (``config.yml``).
 
     :return: a mapping with at least ``env_kwargs``, ``eval_env_kwargs`` and ``frame_stack`` (None: no stacking),
-        and ``env``, ``algo``, ``seed``, ``eval_freq`` and ``trained_agent`` (rl_zoo3's ``-i``: ``""`` for a fresh
-        start) when recorded; ``config``: the whole ``config.yml`` mapping.
+        and ``env``, ``algo``, ``seed``, ``eval_freq``, ``trained_agent`` (rl_zoo3's ``-i``: ``""`` for a fresh
+        start), ``continues_run`` (the folder a continuation continues, relative to it) and ``resume_step`` when
+        recorded; ``config``: the whole ``config.yml`` mapping.
     """
     settings: dict[str, Any] = {"env_kwargs": {}, "eval_env_kwargs": None, "frame_stack": None}
     for sub in run.iterdir() if run.is_dir() else []:
@@ -88,7 +89,7 @@ def run_settings(run: Path) -> dict[str, Any]:
                     # Written by rl_zoo3 with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
                     data = dict(yaml.load(f, Loader=yaml.UnsafeLoader) or {})
                 for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs", "frame_stack", "eval_freq",
-                            "trained_agent"):
+                            "trained_agent", "continues_run", "resume_step"):
                     if data.get(key) is not None:
                         settings[key] = data[key]
                 if name == "config.yml":
