@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import io
+import os
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator
@@ -18,7 +20,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import (
@@ -38,7 +40,9 @@ from sb3_core.augmentation import random_sequence_crop
 from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
 from sb3_core.policies import CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
+from sb3_core.progress import GrowingProgressBarCallback
 from sb3_core.rssm import RSSMSequence
+from sb3_core.save_util import load_checked
 from sb3_core.update import WorldModelObjective
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
@@ -665,6 +669,20 @@ class CoReSAC(SAC):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfCoReSAC:
+        """SB3's ``learn``, collecting one episode per env between training phases (``train_freq``).
+
+        Collection stops only at an episode's end, so training runs past ``total_timesteps`` to the end of the
+        episode in progress: ``learn(300)`` on 500-step episodes ends at ``num_timesteps == 500``. The progress
+        bar's total grows to the count really collected (``500/500``, not SB3's ``500/300``).
+
+        :param total_timesteps: agent steps to collect at least (an absolute total with ``reset_num_timesteps=False``).
+        :param callback: called at every step (SB3's ``BaseCallback``, a list of them, or a function).
+        :param log_interval: episodes between two logger dumps.
+        :param tb_log_name: the TensorBoard run name.
+        :param reset_num_timesteps: restart the step counter (``False`` continues a run, e.g. after ``load``).
+        :param progress_bar: show a bar of agent steps (needs ``rich``; SB3's ``[extra]``).
+        :return: the trained model.
+        """
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
@@ -673,3 +691,61 @@ class CoReSAC(SAC):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        # SB3's bar has a fixed total, which episodic collection overshoots: add one that grows instead.
+        if progress_bar:
+            callbacks = callback if isinstance(callback, list) else [] if callback is None else [callback]
+            bar = GrowingProgressBarCallback()
+            callback = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in callbacks] + [bar]
+        return super()._init_callback(callback, progress_bar=False)
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """Action and next recurrent state (see :meth:`sb3_core.policies.CoReSACPolicy.predict`).
+
+        ``deterministic=True`` takes ``tanh`` of the actor's mean, but the filter still propagates a *sampled*
+        posterior state, as the authors' evaluation does (``propagate_mean_when_deterministic=True`` in
+        ``features_extractor_kwargs`` propagates its mean instead). Two calls on the same observations therefore
+        give different actions unless torch's global RNG is seeded the same before each (``th.manual_seed`` or
+        SB3's ``set_random_seed``; ``sb3_core.zoo.evaluate --seed S`` does so).
+
+        :param observation: one observation or a batch (HWC or CHW images).
+        :param state: ``(h, s, previous scaled action)`` as returned by the last call; ``None`` starts an episode.
+        :param episode_start: per-env flags; where true the state is not used (a new episode).
+        :param deterministic: the actor's mean action instead of a sample (the posterior is still sampled).
+        :return: actions and the new state.
+        """
+        return super().predict(observation, state, episode_start, deterministic)
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfCoReSAC],
+        path: str | os.PathLike | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfCoReSAC:
+        """SB3's ``load``, with the file checked first: a missing, non-zip or damaged file raises
+        :class:`~sb3_core.save_util.ModelFileError`, one line naming the file and what is accepted (SB3 names
+        ``x.zip.zip`` for a missing ``x.zip``, and gives no file name for a damaged one).
+
+        :param path: the model file (``.zip`` is appended when the path itself is not a file) or an open file.
+        :param env: the environment to act or keep training in (checked against the saved spaces).
+        :param device: where the networks go.
+        :param custom_objects: saved attributes to replace instead of loading them (as SB3's).
+        :param print_system_info: print the system info of the machine that saved the model.
+        :param force_reset: reset the env on the next ``learn`` (as SB3's).
+        :param kwargs: attributes to set on the loaded model (as SB3's).
+        :raises sb3_core.save_util.ModelFileError: the file is missing or cannot be read as a saved model.
+        """
+        return load_checked(super().load, path, env=env, device=device, custom_objects=custom_objects,
+                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)  # fmt: skip

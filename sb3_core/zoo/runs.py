@@ -64,7 +64,9 @@ def resolve_model(args: Any) -> tuple[Path, Path]:
     if args.model:
         model_path = Path(args.model)
         if not model_path.is_file():
-            raise ConfigError(f"model {model_path} not found")
+            from sb3_core.save_util import ACCEPTED
+
+            raise ConfigError(f"--model {model_path}: no such file; {ACCEPTED}")
         return model_path.parent, model_path
     run = find_run(args.folder, args.algo, train_env, args.exp_id)
     return run, find_model(run, train_env, args.load_best, args.load_checkpoint)
@@ -128,10 +130,19 @@ def accepts_kwarg(env_id: str, name: str) -> bool:
 
 
 def load_model(algo: str, path: str | os.PathLike, device: str = "auto") -> Any:
-    """Load a model to act with: a tiny replay buffer and no learning-rate schedule (neither is needed)."""
+    """Load a model to act with: a tiny replay buffer and no learning-rate schedule (neither is needed).
+
+    :raises ConfigError: the file is missing, not a zip or damaged (one line naming it), for every algorithm.
+    """
+    from sb3_core.save_util import ModelFileError, load_checked
+
     cls = algorithm_class(algo)
     kwargs: dict[str, Any] = {"verbose": 0}
     if "buffer_size" in inspect.signature(cls.__init__).parameters:
         kwargs["buffer_size"] = INFERENCE_BUFFER_SIZE
     custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0}
-    return cls.load(path, device=device, custom_objects=custom_objects, **kwargs)
+    try:
+        # SB3's own classes (sac, ...) have no checked load: check here, for them as for CoReSAC.
+        return load_checked(cls.load, path, device=device, custom_objects=custom_objects, **kwargs)
+    except ModelFileError as e:
+        raise ConfigError(str(e)) from None
