@@ -273,3 +273,12 @@ def test_plot_joins_parts_by_the_continuation_record_train_writes(tmp_path, caps
                                     "trained_agent": "/elsewhere/rl_model_1250_steps.zip"}))  # fmt: skip
     legend, lines = _plotted(tmp_path, [first, second], capsys)
     assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 15000 env steps: 30.0")
+
+
+def test_video_shows_progress_with_the_return_so_far(sac_logs, tmp_path, capsys):
+    video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "v.gif"), "-n", "4"])
+    err = capsys.readouterr().err
+    assert "video" in err and "4/4" in err and "step" in err and "return" in err
+    video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "w.gif"), "-n", "4",
+               "--no-progress"])  # fmt: skip
+    assert "4/4" not in capsys.readouterr().err

@@ -7,12 +7,14 @@
 Panels, left to right: the env's full render (``render_mode="rgb_array"``), the observation (with CoReSAC's centre
 crop, the part the encoder sees when acting, outlined), and the gating network's mask over that crop when the model
 has one (``features_extractor_kwargs=dict(gating=True)``). ``.gif`` needs nothing extra; ``.mp4`` needs
-``imageio-ffmpeg``.
+``imageio-ffmpeg``. A progress bar on stderr shows the steps played and the return so far (``--no-progress`` turns it
+off).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -103,6 +105,7 @@ def record_episode(
     max_steps: int | None = None,
     deterministic: bool = True,
     frame_stack: int | None = None,
+    progress: bool = False,
 ) -> tuple[list[np.ndarray], float, int]:
     """Play one episode and return its composed frames, its return and the env's ``render_fps``.
 
@@ -114,7 +117,10 @@ def record_episode(
     :param deterministic: deterministic actions.
     :param frame_stack: frames the model sees stacked (its run's ``frame_stack``; None: one); the video shows the
         newest.
+    :param progress: show a progress bar (stderr) of the steps played and the return so far.
     """
+    from tqdm import tqdm
+
     from sb3_core.zoo.evaluate import make_env
 
     kwargs = dict(env_kwargs)
@@ -123,6 +129,9 @@ def record_episode(
     env = make_env(env_id, kwargs, seed, frame_stack)
     frames, total = [], 0.0
     fps = int(env.get_attr("metadata")[0].get("render_fps") or 25)
+    known = [n for n in (max_steps, getattr(env.get_attr("spec")[0], "max_episode_steps", None)) if n]
+    # Rendering the camera frame makes an episode take tens of seconds on a CPU: show that it is moving.
+    bar = tqdm(total=min(known) if known else None, desc="video", unit="step", disable=not progress, file=sys.stderr)
     try:
         obs = env.reset()
         state, start = None, np.ones((1,), dtype=bool)
@@ -135,9 +144,12 @@ def record_episode(
             obs, reward, done, _ = env.step(action)
             total += float(reward[0])
             start = done
+            bar.set_postfix_str(f"return {total:.1f}", refresh=False)
+            bar.update(1)
             if done[0]:
                 break
     finally:
+        bar.close()
         env.close()
     return frames, total, fps
 
@@ -189,6 +201,7 @@ def run(argv: list[str] | None = None) -> Path:
     parser.add_argument("--device", default="auto")
     parser.add_argument("--env-kwargs", type=str, nargs="+", action=KeyValues)
     parser.add_argument("--gym-packages", nargs="+", default=[])
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_num_threads_argument(parser)
     args = parser.parse_args(argv)
     set_num_threads(args.num_threads)
@@ -203,7 +216,8 @@ def run(argv: list[str] | None = None) -> Path:
             env_kwargs["split"] = args.split or protocol.EVAL_SPLIT
         model = load_model(args.algo, model_path, args.device)
         frames, total, fps = record_episode(
-            model, args.env, env_kwargs, args.seed, args.max_steps, not args.stochastic, settings["frame_stack"]
+            model, args.env, env_kwargs, args.seed, args.max_steps, not args.stochastic, settings["frame_stack"],
+            progress=not args.no_progress,
         )
         out = write_video(frames, args.out, args.fps or fps)
     except ConfigError as e:
