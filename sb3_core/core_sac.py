@@ -675,7 +675,8 @@ class CoReSAC(SAC):
         episode in progress: ``learn(300)`` on 500-step episodes ends at ``num_timesteps == 500``. The progress
         bar's total grows to the count really collected (``500/500``, not SB3's ``500/300``).
 
-        :param total_timesteps: agent steps to collect at least (an absolute total with ``reset_num_timesteps=False``).
+        :param total_timesteps: agent steps to collect at least (more with ``reset_num_timesteps=False``: SB3 adds
+            them to the steps already taken).
         :param callback: called at every step (SB3's ``BaseCallback``, a list of them, or a function).
         :param log_interval: episodes between two logger dumps.
         :param tb_log_name: the TensorBoard run name.

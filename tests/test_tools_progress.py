@@ -63,3 +63,19 @@ def test_progress_estimate_during_updates_grows_with_the_update_time():
     callback._on_update = spy  # type: ignore[method-assign]
     model.learn(40, callback=callback)
     assert len(estimates) == model._n_updates and all(e is not None and e >= 0 for e in estimates)
+
+
+def test_the_steps_total_grows_to_the_count_episodic_collection_reaches(capsys):
+    """``learn(25)`` on 10-step episodes ends at step 30 (the episode is finished): both bars end at 30/30."""
+    model = _model(learning_starts=100)  # no updates: the step count is under test
+    out = io.StringIO()
+    model.learn(25, callback=TrainingProgressCallback(console=Console(file=out, width=120, force_terminal=False)))
+    assert model.num_timesteps == 30
+    assert "30/30" in out.getvalue() and "30/25" not in out.getvalue()
+
+    # learn(progress_bar=True), SB3's option, continuing the same run: its position, then the grown total.
+    capsys.readouterr()
+    model.learn(15, reset_num_timesteps=False, progress_bar=True)  # SB3: 15 more, to 45
+    assert model.num_timesteps == 50
+    text = capsys.readouterr().out
+    assert "50/50" in text and "50/45" not in text and "20/15" not in text

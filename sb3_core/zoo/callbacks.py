@@ -19,7 +19,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.logger import CSVOutputFormat
 
-from sb3_core.zoo.checkpoint import prune_checkpoints, save_checkpoint
+from sb3_core.zoo.checkpoint import drop_resumable_state, prune_checkpoints, save_checkpoint
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -204,6 +204,8 @@ class ResumableCheckpointCallback(BaseCallback):
     :param save_path: the run folder.
     :param name_prefix: file name prefix (SB3's default ``rl_model``).
     :param keep_replay_buffers: keep the replay buffers and RNG states of this many newest checkpoints.
+    :param supersedes: the run folder this run continues: its replay buffers and RNG states are deleted once this
+        run has saved its first checkpoint (its models stay), so a run resumed many times keeps one replay buffer.
     """
 
     def __init__(
@@ -213,18 +215,23 @@ class ResumableCheckpointCallback(BaseCallback):
         name_prefix: str = "rl_model",
         keep_replay_buffers: int = 1,
         verbose: int = 0,
+        supersedes: str | os.PathLike | None = None,
     ):
         super().__init__(verbose)
         self.save_freq = save_freq
         self.save_path = Path(save_path)
         self.name_prefix = name_prefix
         self.keep_replay_buffers = keep_replay_buffers
+        self.supersedes = None if supersedes is None else Path(supersedes)
 
     def _on_step(self) -> bool:
         if self.n_calls % self.save_freq == 0:
             start = time.perf_counter()
             paths = save_checkpoint(self.model, self.save_path, self.name_prefix)
             prune_checkpoints(self.save_path, self.keep_replay_buffers, self.name_prefix)
+            if self.supersedes is not None and self.supersedes.resolve() != self.save_path.resolve():
+                drop_resumable_state(self.supersedes, self.name_prefix)
+                self.supersedes = None
             self.logger.record("time/checkpoint_s", round(time.perf_counter() - start, 3))
             if self.verbose:
                 print(f"Saved resumable checkpoint {paths['model']} ({time.perf_counter() - start:.1f} s)")
@@ -311,6 +318,7 @@ class TrainingProgressCallback(BaseCallback):
         self._start = 0.0
         self._phase_start: float | None = None
         self._listening = False
+        self._updates_before = 0
 
     # ---------------------------------------------------------------------------------------------- hooks
     def _on_training_start(self) -> None:
@@ -332,16 +340,21 @@ class TrainingProgressCallback(BaseCallback):
             TextColumn("{task.fields[info]}"),
             console=self.console,
         )
+        # The run's position, also when resumed (1126/12500, not 1/11375); the estimate uses this session's rates.
         self._steps_task = self._progress.add_task(
-            "agent steps", total=self._total_steps - self._steps_at_start, info=""
+            "agent steps", total=self._total_steps, completed=self._steps_at_start, info=""
         )
         if self._listening:
-            self._updates_task = self._progress.add_task("updates", total=self.updates_total, info="")
+            total = None if self.updates_total is None else updates_before + self.updates_total
+            self._updates_task = self._progress.add_task("updates", total=total, completed=updates_before, info="")
+            self._updates_before = updates_before
             self.model.update_listener = self._on_update  # type: ignore[attr-defined]
         self._progress.start()
 
     def _on_step(self) -> bool:
-        self._progress.update(self._steps_task, completed=self.model.num_timesteps - self._steps_at_start)
+        steps = self.model.num_timesteps
+        # Episodic collection finishes the episode past total_timesteps: the total grows to the true count.
+        self._progress.update(self._steps_task, completed=steps, total=max(self._total_steps, steps))
         self._refresh_estimate()
         return True
 
@@ -357,7 +370,11 @@ class TrainingProgressCallback(BaseCallback):
         del total  # the phase's own count; the display shows the run's
         self.updates_done += 1
         if self._updates_task is not None:
-            self._progress.update(self._updates_task, completed=self.updates_done)
+            done_in_run = self._updates_before + self.updates_done
+            total = None if self.updates_total is None else self._updates_before + self.updates_total
+            self._progress.update(
+                self._updates_task, completed=done_in_run, total=None if total is None else max(total, done_in_run)
+            )
         self._refresh_estimate(in_phase=True)
 
     def _on_training_end(self) -> None:
@@ -383,7 +400,8 @@ class TrainingProgressCallback(BaseCallback):
         per_step = max(now - self._start - updating, 0.0) / steps_done
         per_update = updating / self.updates_done if self.updates_done else None
         updates_left = max((self.updates_total or 0) - self.updates_done, 0)
-        return estimate_remaining(self._total_steps - self.model.num_timesteps, per_step, updates_left, per_update)
+        steps_left = max(self._total_steps - self.model.num_timesteps, 0)
+        return estimate_remaining(steps_left, per_step, updates_left, per_update)
 
     def _refresh_estimate(self, in_phase: bool = False) -> None:
         left = self.seconds_left(in_phase)
