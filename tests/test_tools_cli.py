@@ -282,3 +282,21 @@ def test_video_shows_progress_with_the_return_so_far(sac_logs, tmp_path, capsys)
     video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "w.gif"), "-n", "4",
                "--no-progress"])  # fmt: skip
     assert "4/4" not in capsys.readouterr().err
+
+
+def test_evaluate_with_the_same_seed_gives_the_same_returns(tmp_path):
+    """CoReSAC's deterministic actions still follow a sampled posterior: evaluate seeds torch too, not only the env."""
+    import gymnasium as gym
+
+    from pixel_toy_envs import tiny_kwargs
+    from sb3_core import CoReSAC
+
+    path = tmp_path / "coresac.zip"
+    # Untrained, so its actions depend on the posterior sample; saved without a seed, so that load (which reseeds
+    # torch with the saved seed) leaves torch unseeded, as for any model made without one.
+    CoReSAC("CnnPolicy", gym.make(TOY_ID), **tiny_kwargs(buffer_size=64, seed=None)).save(path)
+    argv = ["--algo", "coresac", "--env", TOY_ID, "--model", str(path), "-n", "2", "--no-progress", "--seed", "3"]
+    first, second = evaluate.run(argv), evaluate.run(argv)
+    assert second["returns"] == pytest.approx(first["returns"], abs=1e-6)
+    other = evaluate.run([*argv[:-1], "4"])
+    assert other["returns"] != pytest.approx(first["returns"], abs=1e-3)  # the seed matters: the check can fail

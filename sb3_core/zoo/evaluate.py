@@ -8,8 +8,10 @@
 The paper's protocol: deterministic actions, the validation split (held-out backgrounds; the default for every env
 that has splits), 100 episodes per checkpoint, mean ± standard error. The env kwargs (image size, render size, ...)
 are the ones the run was trained with, so the model sees the same observations; ``--env-kwargs`` overrides them.
-A progress bar on stderr shows the episodes done and their running mean (``--no-progress`` turns it off); torch
-uses one thread by default (``--num-threads``), which is fastest for acting one observation at a time.
+``--seed S`` seeds the env and every RNG the model draws from (CoReSAC samples its posterior state even when acting
+deterministically), so the same command gives the same returns. A progress bar on stderr shows the episodes done
+and their running mean (``--no-progress`` turns it off); torch uses one thread by default (``--num-threads``),
+which is fastest for acting one observation at a time.
 """
 
 from __future__ import annotations
@@ -64,7 +66,9 @@ def evaluate(
     :param env_id: the ID to evaluate on.
     :param env_kwargs: its constructor kwargs (including ``split``).
     :param n_episodes: number of episodes.
-    :param seed: seed of the evaluation env.
+    :param seed: seed of the evaluation env, and of Python's, NumPy's and torch's global RNGs and the model's
+        action space (CoReSAC samples its posterior state even for deterministic actions), so the same seed gives
+        the same returns.
     :param deterministic: deterministic actions (the paper's protocol).
     :param progress: show a progress bar (stderr) of the episodes done and their running mean return.
     :param frame_stack: frames the model sees stacked (its run's ``frame_stack``; None: one).
@@ -74,6 +78,7 @@ def evaluate(
     from tqdm import tqdm
 
     env = make_env(env_id, env_kwargs, seed, frame_stack)
+    model.set_random_seed(seed)  # SB3's: random, NumPy, torch (and CUDA) and the action space
     # 100 episodes take many minutes on a CPU: report each finished episode (evaluate_policy calls back every step).
     bar = tqdm(total=n_episodes, desc="evaluate", unit="episode", disable=not progress, file=sys.stderr)
     finished: list[float] = []
@@ -123,7 +128,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--split", default=None, help=f"video split (default: {protocol.EVAL_SPLIT} when the env has splits)"
     )
     parser.add_argument("-n", "--n-episodes", type=int, default=protocol.PAPER_EVAL_EPISODES)
-    parser.add_argument("--seed", type=int, default=0, help="seed of the evaluation env")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the env and of every RNG the model draws from (same seed, same returns)")
     parser.add_argument("--stochastic", action="store_true", help="sample actions (default: deterministic)")
     parser.add_argument("--device", default="auto")
     parser.add_argument("--env-kwargs", type=str, nargs="+", action=KeyValues, help="override env kwargs (k:v)")
