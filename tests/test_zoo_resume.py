@@ -131,3 +131,80 @@ def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(alg
     assert model.replay_buffer.size() >= STEPS - 5
     # evaluations.npz continues the interrupted run's (200, 400) with the resumed run's 600.
     assert list(np.load(second / "evaluations.npz")["timesteps"]) == [200, 400, 600]
+
+
+_KILLED_MID_SAVE = """
+import io, sys, time
+import gymnasium as gym
+import test_zoo_toy_env
+from stable_baselines3 import SAC
+from sb3_core.zoo.checkpoint import save_checkpoint
+
+folder = sys.argv[1]
+env = gym.make(test_zoo_toy_env.TOY_ID, height=8, width=8, episode_length=10)
+model = SAC("MlpPolicy", env, buffer_size=500, learning_starts=10, batch_size=8, policy_kwargs={"net_arch": [16]})
+model.learn(30)
+save_checkpoint(model, folder)
+model.learn(20, reset_num_timesteps=False)
+full_save = SAC.save
+
+def save_half_then_hang(self, file, *args, **kwargs):
+    data = io.BytesIO()
+    full_save(self, data, *args, **kwargs)
+    file.write(data.getvalue()[: len(data.getvalue()) // 2])
+    file.flush()
+    print("mid-write", flush=True)
+    time.sleep(600)
+
+SAC.save = save_half_then_hang  # on the class: save() pickles the instance's attributes
+save_checkpoint(model, folder)
+"""
+
+
+def test_a_save_killed_mid_write_leaves_the_previous_checkpoint_loadable(tmp_path):
+    from stable_baselines3 import SAC
+
+    from sb3_core.zoo.checkpoint import latest_checkpoint, load_training_state, prune_checkpoints
+
+    folder = tmp_path / "run"
+    process = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_MID_SAVE, str(folder)], env=_environ(), stdout=subprocess.PIPE, text=True
+    )
+    assert process.stdout.readline().strip() == "mid-write", "the save did not start"
+    process.send_signal(signal.SIGKILL)  # half of the 50-step model zip is on disk
+    process.wait()
+    assert (folder / ".rl_model_50_steps.zip.tmp").is_file() and not (folder / "rl_model_50_steps.zip").exists()
+    assert latest_checkpoint(folder) == folder / "rl_model_30_steps.zip"
+    model = SAC.load(folder / "rl_model_30_steps.zip", device="cpu")
+    state = load_training_state(model, folder / "rl_model_30_steps.zip", verbose=0)
+    assert model.num_timesteps == state["num_timesteps"] == 30 and model.replay_buffer.size() == 30
+    # The next save's pruning removes what the killed one left: the partial zip, and its buffer and RNG state.
+    prune_checkpoints(folder, keep=1)
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "rl_model_30_steps.zip", "rl_model_replay_buffer_30_steps.pkl", "rl_model_rng_state_30_steps.pkl",
+    ]  # fmt: skip
+
+
+def test_an_exception_mid_write_keeps_the_checkpoint_it_would_replace(tmp_path):
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    from sb3_core.zoo.checkpoint import checkpoint_files, save_checkpoint
+
+    env = gym.make(TOY_ID, height=8, width=8, episode_length=10)
+    kwargs = {"buffer_size": 500, "learning_starts": 10, "batch_size": 8, "policy_kwargs": {"net_arch": [16]}}
+    model = SAC("MlpPolicy", env, **kwargs)
+    model.learn(20)
+    paths = save_checkpoint(model, tmp_path)
+    before = {key: path.read_bytes() for key, path in paths.items()}
+    model.replay_buffer.rewards[:] = 123.0  # a different buffer at the same step, as a Ctrl-C at a save step writes
+
+    def interrupted(file, *args, **kwargs):
+        file.write(b"partial")
+        raise KeyboardInterrupt  # Ctrl-C in the middle of writing the buffer
+
+    model.save_replay_buffer = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(model, tmp_path)
+    assert {key: path.read_bytes() for key, path in checkpoint_files(tmp_path, 20).items()} == before
+    assert not list(tmp_path.glob(".*.tmp"))

@@ -138,10 +138,10 @@ def test_coresac_losses_reach_tensorboard(coresac_logs, tmp_path_factory):
 def test_sac_checkpoints_are_resumable_files(sac_logs):
     run = _run(sac_logs, "sac")
     assert (run / "rl_model_150_steps.zip").is_file() and (run / "rl_model_300_steps.zip").is_file()
-    # Only the newest checkpoint keeps its (large) replay buffer and its RNG states.
-    assert (run / "rl_model_replay_buffer_300_steps.pkl").is_file()
-    assert (run / "rl_model_rng_state_300_steps.pkl").is_file()
-    assert not (run / "rl_model_replay_buffer_150_steps.pkl").exists()
+    # One resumable state per run: a finished run's is its final model's (the replay buffer and RNG states after
+    # the last update, under rl_zoo3's --save-replay-buffer name); the checkpoints keep their models only.
+    assert (run / "replay_buffer.pkl").is_file() and (run / "rng_state.pkl").is_file()
+    assert not list(run.glob("rl_model_replay_buffer_*")) and not list(run.glob("rl_model_rng_state_*"))
 
 
 @pytest.mark.parametrize("algo", ["sac", "coresac"])
@@ -235,7 +235,8 @@ def test_train_coresac_on_a_dcs_id(tmp_path):
     ])  # fmt: skip
     run = logs / "coresac" / "DCS-cartpole-swingup-dynamic-medium-v0_1"
     assert list(np.load(run / "evaluations.npz")["timesteps"]) == [250]
-    assert (run / "rl_model_replay_buffer_250_steps.pkl").is_file()
+    # The checkpoint's model stays; the finished run's resumable state is its final model's.
+    assert (run / "rl_model_250_steps.zip").is_file() and (run / "replay_buffer.pkl").is_file()
     args_yml = run / "DCS-cartpole-swingup-dynamic-medium-v0" / "args.yml"
     settings = yaml.load(args_yml.read_text(), Loader=yaml.UnsafeLoader)
     # --env-kwargs updated the YAML's mapping key by key: render_quality "fast" from the config survived.

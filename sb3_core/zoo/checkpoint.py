@@ -8,17 +8,25 @@ One checkpoint at ``N`` agent steps is three files in the run folder, named like
 * ``rl_model_replay_buffer_{N}_steps.pkl``: ``model.save_replay_buffer``;
 * ``rl_model_rng_state_{N}_steps.pkl``: Python, NumPy, torch (and CUDA) global RNG states and the action space's.
 
-Each file is written to a temporary name and renamed, the zip last, so a process killed at any moment (SIGKILL)
-leaves either a complete checkpoint or none: the zip's presence marks a complete one.
+Each file is written to a temporary name, flushed to disk and renamed, the zip last, so a process killed at any
+moment (SIGKILL) leaves either a complete checkpoint or none: the zip's presence marks a complete one, and the
+previous checkpoints are untouched. What a killed save leaves (``.*.tmp`` files, a buffer without its zip) is deleted
+by the next :func:`prune_checkpoints`.
+
+A finished run's resumable state sits next to its final model, under rl_zoo3's ``--save-replay-buffer`` name:
+``replay_buffer.pkl`` and ``rng_state.pkl`` (:func:`save_final_state`), so ``train -i RUN/{ID}.zip -n MORE``
+continues it exactly.
 """
 
 from __future__ import annotations
 
 import glob
+import json
 import os
 import pickle
 import random
 import re
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +72,18 @@ def checkpoint_step(model_path: str | os.PathLike) -> int | None:
     """The step count in a checkpoint's name (``rl_model_{N}_steps.zip`` -> N), or ``None`` for other names."""
     match = _ZIP_PATTERN.match(Path(model_path).name)
     return int(match["steps"]) if match else None
+
+
+def saved_step(model_path: str | os.PathLike) -> int | None:
+    """The step count a model zip was saved at (``num_timesteps`` in SB3's ``data`` member), ``None`` if unreadable.
+
+    A final model's name carries no step (``{ID}.zip``), but SB3 saves the counter inside it.
+    """
+    try:
+        with zipfile.ZipFile(model_path) as archive:
+            return int(json.loads(archive.read("data"))["num_timesteps"])
+    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
+        return None
 
 
 def latest_checkpoint(folder: str | os.PathLike, prefix: str = "rl_model") -> Path | None:
@@ -126,19 +146,50 @@ def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, prefix: str
     return paths
 
 
+def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike) -> dict[str, Path]:
+    """Write a finished run's resumable state next to its final model: ``replay_buffer.pkl`` and ``rng_state.pkl``.
+
+    :param model: the trained off-policy model.
+    :param folder: the run folder.
+    :return: the paths written (as :func:`files_of_model` maps the final model).
+    """
+    paths = {"replay_buffer": Path(folder) / "replay_buffer.pkl", "rng_state": Path(folder) / "rng_state.pkl"}
+    _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
+    if getattr(model, "replay_buffer", None) is not None:
+        _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
+    return paths
+
+
 def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_model") -> None:
-    """Delete the replay buffers and RNG states of all but the ``keep`` newest checkpoints (models are kept).
+    """Delete the replay buffers and RNG states of all but the ``keep`` newest checkpoints (models are kept), and
+    what a killed save left behind (temporary files, a buffer or RNG state whose zip was never written).
 
     Replay buffers are the large part (GBs at the paper's settings); older model zips stay for ``enjoy``.
     """
+    folder = Path(folder)
     steps = sorted(
         int(m["steps"])
         for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip"))
         if (m := _ZIP_PATTERN.match(os.path.basename(name))) and m["prefix"] == prefix
     )
-    for old in steps[: max(len(steps) - keep, 0)]:
-        for key in ("replay_buffer", "rng_state"):
-            checkpoint_files(folder, old, prefix)[key].unlink(missing_ok=True)
+    kept = set(steps[max(len(steps) - keep, 0) :])
+    for key in ("replay_buffer", "rng_state"):
+        for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_{key}_*_steps.pkl")):
+            step = re.fullmatch(rf"{re.escape(prefix)}_{key}_(\d+)_steps\.pkl", os.path.basename(name))
+            if step and int(step[1]) not in kept:
+                Path(name).unlink(missing_ok=True)
+    for tmp in glob.glob(os.path.join(glob.escape(str(folder)), ".*.tmp")):
+        Path(tmp).unlink(missing_ok=True)
+
+
+def drop_resumable_state(folder: str | os.PathLike, prefix: str = "rl_model") -> None:
+    """Delete every replay buffer and RNG state of a run folder (its models stay), once a continuation of it in
+    another folder has saved a newer resumable checkpoint: a run keeps one resumable state, however often resumed."""
+    prune_checkpoints(folder, keep=0, prefix=prefix)
+    final = {"replay_buffer": Path(folder) / "replay_buffer.pkl", "rng_state": Path(folder) / "rng_state.pkl"}
+    if final["rng_state"].is_file():  # written by save_final_state, not only by rl_zoo3's --save-replay-buffer
+        for path in final.values():
+            path.unlink(missing_ok=True)
 
 
 def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, verbose: int = 1) -> dict[str, Any] | None:
@@ -174,7 +225,15 @@ def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, ver
 
 
 def _atomic_write(path: Path, write: Any) -> None:
+    """``write(file)`` into a hidden temporary file, then rename it to ``path``: the old ``path`` (or none) stays
+    until the new one is complete. fsync first, so a crash right after the rename cannot leave an empty file."""
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # an exception (Ctrl-C, full disk) mid-write: leave no partial file
+        raise

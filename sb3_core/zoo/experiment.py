@@ -12,9 +12,16 @@ What it changes, and why:
 * ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo.checkpoint`) instead of model-only ones, and
   every run writes ``progress.csv`` and the ``time/*`` breakdown.
 * ``-i CHECKPOINT.zip`` restores model, optimizers, replay buffer and RNG states, keeps the step counter and trains
-  up to the same ``n_timesteps`` total; ``evaluations.npz`` of the new run folder continues the old one. Without
-  ``-conf``, the hyperparameters are the resumed run's own ``config.yml`` (:attr:`CoreExperimentManager.run_config`).
-* Ctrl-C (``KeyboardInterrupt``) during training writes a resumable checkpoint besides rl_zoo3's final model.
+  up to the same ``n_timesteps`` total; ``evaluations.npz`` of the new run folder continues the old one, and its
+  evaluations and checkpoints fall on the same steps as in an uninterrupted run. A final model zip resumes at the
+  step saved inside it. Without ``-conf``, the hyperparameters are the resumed run's own ``config.yml``
+  (:attr:`CoreExperimentManager.run_config`). ``args.yml`` records the continuation: ``continues_run`` (the
+  folder continued, relative to this one) and ``resume_step``; ``sb3_core.zoo.train`` passes on the run's seed.
+* Ctrl-C (``KeyboardInterrupt``) during training writes a resumable checkpoint besides rl_zoo3's final model, and
+  prints the command that resumes it (the user's own flags, ``-i`` pointing at the run); a finished run with
+  checkpoints (``--save-freq``) or ``--save-replay-buffer`` writes its final resumable state
+  (:func:`~sb3_core.zoo.checkpoint.save_final_state`). One resumable state is kept per run: a newer one deletes
+  the older replay buffers, also those of the folder a continuation continues.
 * ``config.yml``/``args.yml`` record the ``n_timesteps``, ``eval_freq``, ``n_eval_episodes`` and ``save_freq`` the
   run used (rl_zoo3 records its CLI defaults, e.g. ``eval_freq: 25000`` where the YAML said 1250).
 * ``-P`` shows :class:`~sb3_core.zoo.callbacks.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
@@ -23,8 +30,11 @@ What it changes, and why:
 from __future__ import annotations
 
 import collections
+import contextlib
+import io
 import os
 import pickle
+import shlex
 import tempfile
 from typing import Any
 
@@ -47,10 +57,13 @@ from sb3_core.zoo.callbacks import (
 from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
 from sb3_core.zoo.checkpoint import (
     checkpoint_step,
+    drop_resumable_state,
     files_of_model,
     load_training_state,
     prune_checkpoints,
     save_checkpoint,
+    save_final_state,
+    saved_step,
 )
 
 #: CLI flag (as an argparse dest) -> the YAML key that gives its default (also the ExperimentManager attribute).
@@ -67,6 +80,9 @@ class CoreExperimentManager(ExperimentManager):
     run_config: str | None = None
     #: The run folder of the newest manager (``sb3_core.zoo.train`` removes it when the start failed).
     last_save_path: str | None = None
+    #: The command line as the user typed it (without the program), for the printed resume command; set by
+    #: ``sb3_core.zoo.train``.
+    user_argv: tuple[str, ...] = ()
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -80,13 +96,20 @@ class CoreExperimentManager(ExperimentManager):
             if rng_path.is_file():
                 with open(rng_path, "rb") as f:
                     self._resume_state = pickle.load(f)
+            # args.yml records the continuation, so the parts of one run can be joined (seed, curve, steps).
+            previous = os.path.dirname(os.path.abspath(self.trained_agent))
+            self.args.continues_run = _relative_to(previous, self.save_path)
+            self.args.resume_step = self.resume_step
 
     @property
     def resume_step(self) -> int:
         """The step count of the checkpoint being resumed (0 when not resuming or unknown)."""
+        if not self.continue_training:
+            return 0
         if self._resume_state:
             return int(self._resume_state["num_timesteps"])
-        return (checkpoint_step(self.trained_agent) or 0) if self.continue_training else 0
+        # A final model (its name has no step) of a run without an RNG state file: the step saved inside it.
+        return checkpoint_step(self.trained_agent) or saved_step(self.trained_agent) or 0
 
     # ------------------------------------------------------------------------------------------------ config
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -115,10 +138,14 @@ class CoreExperimentManager(ExperimentManager):
             with open(converted, "w") as f:
                 yaml.safe_dump({self.env_name.gym_id: entry}, f)
             self.config = converted
+            printed = io.StringIO()
             try:
-                return self._read_entry(f"{self.env_name.gym_id} in {run_config}")
+                with contextlib.redirect_stdout(printed):
+                    return self._read_entry(f"{self.env_name.gym_id} in {run_config}")
             finally:
                 self.config = run_config
+                # rl_zoo3 names the file it read: the run's config, not the temporary copy (gone after this).
+                print(printed.getvalue().replace(converted, run_config), end="")
 
     def _read_entry(self, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
         # Keep rl_zoo3 from replacing the YAML env_kwargs with the CLI ones: merge them ourselves below.
@@ -164,25 +191,34 @@ class CoreExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------------------------------------ envs
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
-        seed = self.seed
+        seed, verbose = self.seed, self.verbose
         offset = protocol.EVAL_SEED_OFFSET if eval_env else self.resume_step
         # Modulo 2**32: rl_zoo3 draws random seeds up to 2**32 - 1, and dm_control's RandomState takes no more.
         self.seed = None if seed is None else (seed + offset) % 2**32
+        if eval_env:
+            self.verbose = 0  # the wrappers are the training env's; rl_zoo3 would print each one twice
         try:
             return super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
         finally:
-            self.seed = seed
+            self.seed, self.verbose = seed, verbose
 
     # ------------------------------------------------------------------------------------------------ callbacks
     def create_callbacks(self) -> None:
         super().create_callbacks()
+        previous_run = os.path.dirname(self.trained_agent) if self.continue_training else None
+        # Calls the run made before the checkpoint: evaluations and checkpoints stay on an uninterrupted run's steps.
+        calls_before = self.resume_step // self.n_envs
         for i, callback in enumerate(self.callbacks):
             if isinstance(callback, ProgressBarCallback):
                 # Stays first: rl_zoo3's learn() ends callbacks[0] to close the bar.
                 self.callbacks[i] = TrainingProgressCallback()
             elif isinstance(callback, CheckpointCallback):
-                self.callbacks[i] = ResumableCheckpointCallback(self.save_freq, self.save_path, verbose=self.verbose)
+                self.callbacks[i] = ResumableCheckpointCallback(
+                    self.save_freq, self.save_path, verbose=self.verbose, supersedes=previous_run
+                )
+                self.callbacks[i].n_calls = calls_before
             elif isinstance(callback, EvalCallback) and self.continue_training and self.resume_step:
+                callback.n_calls = calls_before
                 previous = os.path.join(os.path.dirname(self.trained_agent), "evaluations.npz")
                 copied = preload_evaluations(callback, previous, self.resume_step)
                 if copied and self.verbose:
@@ -246,15 +282,49 @@ class CoreExperimentManager(ExperimentManager):
         for callback in self.callbacks:
             if isinstance(callback, (TimingCallback, TrainingProgressCallback)):
                 callback._on_training_end()
-        super().save_trained_model(model)
+        final_state = not self.interrupted and (self.save_freq > 0 or self.save_replay_buffer)
+        # rl_zoo3 would write replay_buffer.pkl in place (not atomically) and without the RNG states to go with it.
+        self.save_replay_buffer, asked = False, self.save_replay_buffer
+        try:
+            super().save_trained_model(model)
+        finally:
+            self.save_replay_buffer = asked
         if self.interrupted:
             # Ctrl-C: also write what -i needs to continue (replay buffer, optimizers, RNG states).
             paths = save_checkpoint(model, self.save_path)
             prune_checkpoints(self.save_path, keep=1)
             print(f"Interrupted at step {model.num_timesteps}: wrote resumable checkpoint {paths['model']}")
-            resume = f"python -m sb3_core.zoo.train --algo {self.algo} --env {self.env_name.gym_id} -f {self.log_folder}"
-            resume += f" -i {self.save_path}"
-            print(f"Resume with: {resume}")
+            print(f"Resume with: {self.resume_command()}")
+        elif final_state:
+            # The final model's replay buffer and RNG states, so `-i RUN/{ID}.zip -n MORE` extends the run exactly;
+            # they supersede every checkpoint's.
+            save_final_state(model, self.save_path)
+            prune_checkpoints(self.save_path, keep=0)
+        if (self.interrupted or final_state) and self.continue_training:
+            drop_resumable_state(os.path.dirname(self.trained_agent))
+
+    def resume_command(self) -> str:
+        """The command that resumes this run: the user's own flags (``-P``, ``-conf``, ``-params``, ``-n``, ...),
+        with ``-i`` naming this run folder."""
+        argv, i = list(self.user_argv), 0
+        while i < len(argv):  # drop the -i of the run this one continued
+            if argv[i] in ("-i", "--trained-agent"):
+                del argv[i : i + 2]
+            elif argv[i].startswith(("-i=", "--trained-agent=")):
+                del argv[i]
+            else:
+                i += 1
+        if not argv:  # not started through sb3_core.zoo.train: what it needs at least
+            argv = ["--algo", self.algo, "--env", self.env_name.gym_id, "-f", self.log_folder]
+        return shlex.join(["python", "-m", "sb3_core.zoo.train", *argv, "-i", self.save_path])
+
+
+def _relative_to(path: str, start: str) -> str:
+    """``path`` relative to ``start`` (portable when the log folder moves); absolute where none exists."""
+    try:
+        return os.path.relpath(path, os.path.abspath(start))
+    except ValueError:  # another drive on Windows
+        return os.path.abspath(path)
 
 
 def _plain(value: Any) -> Any:

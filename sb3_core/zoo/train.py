@@ -10,8 +10,9 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 
 * ``-conf`` defaults to the packaged ``zoo_configs/{algo}.yml``; ``-conf coresac-cpu`` names a packaged file;
 * ``distracting_envs`` is imported, so ``DCS/*`` and ``Robosuite/*`` IDs are registered;
-* ``-i`` also takes a run folder (its newest checkpoint, or its final model when it has none); without ``-conf``
+* ``-i`` also takes a run folder (its newest resumable state: a checkpoint, or the final model); without ``-conf``
   the resumed run's own ``config.yml`` is the config, so a run made with ``-conf coresac-cpu`` resumes as it was;
+  without ``--seed`` the run's own seed (its ``args.yml``), so a continuation is the same seed, not a new one;
 * ``--num-threads`` defaults to 1 (rl_zoo3: torch's default), right for collecting on a shared CPU;
 * ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
 * a start that fails or is interrupted before its first episode leaves no empty run folder behind;
@@ -26,9 +27,11 @@ import shutil
 import sys
 from pathlib import Path
 
+import yaml
+
 from sb3_core.zoo import cli
 from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
-from sb3_core.zoo.checkpoint import latest_checkpoint
+from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint, saved_step
 from sb3_core.zoo.runs import env_name, is_empty_run
 
 PROG = "sb3_core.zoo.train"
@@ -51,6 +54,8 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
     if args.trained_agent:
         trained_agent, run_config = resolve_trained_agent(args.trained_agent, args.env, args.conf_file is None)
         argv = cli.replace_option(argv, ("-i", "--trained-agent"), trained_agent)
+        seed = _seed_given(argv)
+        argv = keep_run_seed(argv, seed, Path(trained_agent).parent / env_name(args.env or "") / "args.yml")
     if run_config is not None:
         argv = cli.replace_option(argv, ("-conf", "--conf-file"), run_config)
     elif args.conf_file is not None or (config_dir() / f"{args.algo}.yml").is_file():
@@ -81,9 +86,11 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
         run = Path(trained_agent)
         model = latest_checkpoint(run)
         final = run / f"{env_name(env_id or '')}.zip"
-        if model is None and final.is_file():
-            # A run stopped before its first checkpoint by an older version: no replay buffer to restore.
-            print(f"{PROG}: no checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}")
+        if final.is_file() and (model is None or (run / "rng_state.pkl").is_file()):
+            # The final model: a finished run's (its replay buffer and RNG states sit next to it, newer than any
+            # checkpoint's), or one stopped before its first checkpoint by an older version (no buffer to restore).
+            if model is None:
+                print(f"{PROG}: no checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}")
             model = final
         if model is None:
             cli.fail(PROG, f"-i {trained_agent}: no checkpoint (rl_model_*_steps.zip) or final model in this folder")
@@ -91,14 +98,36 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
         model, run = Path(trained_agent), Path(trained_agent).parent
         checkpoint = latest_checkpoint(run)
         if model.name == f"{env_name(env_id or '')}.zip" and checkpoint is not None:
-            # A stopped run's final model: the checkpoint written with it (Ctrl-C) also holds the replay buffer.
-            if checkpoint.stat().st_mtime >= model.stat().st_mtime:
+            # A stopped run's final model: the checkpoint written with it (Ctrl-C, same step) holds the replay buffer.
+            if not (run / "rng_state.pkl").is_file() and checkpoint_step(checkpoint) == saved_step(model):
                 print(f"{PROG}: resuming from {checkpoint}, the checkpoint saved with {model.name}")
                 model = checkpoint
     else:
         cli.fail(PROG, f"-i {trained_agent}: not a model .zip file or a run folder")
     config = run / env_name(env_id or "") / "config.yml"
     return str(model), (str(config) if use_run_config and config.is_file() else None)
+
+
+def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[str]:
+    """``argv`` with the resumed run's seed (from its ``args.yml``) when ``--seed`` was not given: a continuation is
+    the same seed (rl_zoo3 would draw a new one), so its ``args.yml`` and ``plot`` see one run, not two seeds.
+
+    :param argv: the command line.
+    :param seed: the ``--seed`` value given, or ``None``.
+    :param args_file: the resumed run's ``{ID}/args.yml``.
+    """
+    try:
+        recorded = yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader).get("seed")  # rl_zoo3's OrderedDict
+    except (OSError, yaml.YAMLError, AttributeError):
+        return argv  # an older or foreign run folder: rl_zoo3's default
+    if recorded is None:
+        return argv
+    if seed is None:
+        print(f"{PROG}: continuing with the run's seed {recorded} (from {args_file})")
+        return [*argv, "--seed", str(recorded)]
+    if str(recorded) != seed:
+        print(f"{PROG}: WARNING: --seed {seed} differs from the resumed run's seed {recorded} ({args_file})")
+    return argv
 
 
 def check_params(items: list[str]) -> None:
@@ -127,6 +156,7 @@ def main(argv: list[str] | None = None) -> None:
     from sb3_core.zoo.experiment import CoreExperimentManager
 
     argv = list(sys.argv[1:] if argv is None else argv)
+    CoreExperimentManager.user_argv = tuple(argv)
     cli.register_algorithms()
     argv, CoreExperimentManager.explicit_cli, CoreExperimentManager.run_config = prepare_argv(argv)
     CoreExperimentManager.last_save_path = None
@@ -147,6 +177,13 @@ def main(argv: list[str] | None = None) -> None:
         raise
     finally:
         sys.argv = saved_argv
+
+
+def _seed_given(argv: list[str]) -> str | None:
+    """The ``--seed`` value of the command line; ``None`` when absent or negative (rl_zoo3: draw one)."""
+    values = cli.option_values(argv, ("--seed",))
+    values += [word.partition("=")[2] for word in argv if word.startswith("--seed=")]
+    return values[-1] if values and not values[-1].startswith("-") else None
 
 
 def _remove_if_empty(save_path: str | None) -> None:

@@ -1,0 +1,129 @@
+"""A continuation is the same run: its seed, its step (also from a final model), its evaluation steps, one replay
+buffer on disk, a resume command with the user's flags and a progress display at the run's position.
+
+The runs are in-process ``sb3_core.zoo.train.main`` calls on the toy env, with ``learning_starts`` beyond the run
+(no updates), so each takes seconds. Ctrl-C is a real ``KeyboardInterrupt`` raised inside ``env.step``, where a
+SIGINT usually lands.
+"""
+
+from __future__ import annotations
+
+import shlex
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from test_zoo_resume import TINY
+from test_zoo_toy_env import ToyPixelEnv, one_torch_thread  # noqa: F401  (fixture)
+
+STOP_ID = "ZooToy/pixel-target-stop-v0"
+STOP_NAME = "ZooToy-pixel-target-stop-v0"
+NAME = "ZooToy-pixel-target-v0"
+EPISODE = 20
+
+
+class CtrlCToyEnv(ToyPixelEnv):
+    """The toy env, where the ``STOP_AT``-th training step (over all instances, once per test) raises
+    ``KeyboardInterrupt``, as Ctrl-C does."""
+
+    STOP_AT: int | None = None
+    steps = 0
+
+    def step(self, action):
+        if self.split == "train" and CtrlCToyEnv.STOP_AT is not None:
+            CtrlCToyEnv.steps += 1
+            if CtrlCToyEnv.steps == CtrlCToyEnv.STOP_AT:
+                CtrlCToyEnv.STOP_AT = None
+                raise KeyboardInterrupt
+        return super().step(action)
+
+
+if STOP_ID not in gym.registry:
+    gym.register(STOP_ID, entry_point=f"{__name__}:CtrlCToyEnv")
+
+
+def _conf(tmp_path: Path, env_id: str, **extra: object) -> Path:
+    entry = {
+        **TINY["coresac"],
+        "learning_starts": 10_000,  # no updates: the plumbing is under test, not learning
+        "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": EPISODE},
+        "eval_env_kwargs": {"split": "validation"},
+        "n_eval_episodes": 1,
+        **extra,
+    }
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({env_id: entry}))
+    return conf
+
+
+def _train(capsys, argv: list[str]) -> str:
+    from sb3_core.zoo import train
+
+    train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
+    return capsys.readouterr().out
+
+
+def _args(run: Path, name: str) -> dict:
+    return dict(yaml.load((run / name / "args.yml").read_text(), Loader=yaml.UnsafeLoader))
+
+
+def test_ctrl_c_then_the_printed_command_continues_the_same_run(tmp_path, capsys):
+    conf, logs = _conf(tmp_path, STOP_ID, n_timesteps=100, eval_freq=20, save_freq=40), tmp_path / "logs"
+    first, second = logs / "coresac" / f"{STOP_NAME}_1", logs / "coresac" / f"{STOP_NAME}_2"
+    CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 50, 0
+    argv = ["--algo", "coresac", "--env", STOP_ID, "-conf", str(conf), "-f", str(logs), "--seed", "7", "-P"]
+    out = _train(capsys, argv)
+    stopped = 49  # the 50th step raised before it counted
+    assert f"Interrupted at step {stopped}" in out
+    # The printed command keeps the user's flags (-P, --seed, -conf), with -i naming the run.
+    line = next(line for line in out.splitlines() if line.startswith("Resume with: "))
+    command = shlex.split(line.removeprefix("Resume with: "))
+    assert command[:3] == ["python", "-m", "sb3_core.zoo.train"]
+    assert "-P" in command and command[command.index("--seed") + 1] == "7" and command[-2:] == ["-i", str(first)]
+    assert list(np.load(first / "evaluations.npz")["timesteps"]) == [20, 40]
+
+    resumed = _train(capsys, command[3:])
+    assert f"Resuming at step {stopped}: {100 - stopped} steps left to 100" in resumed
+    args = _args(second, STOP_NAME)
+    assert args["seed"] == 7 and args["continues_run"] == f"../{STOP_NAME}_1" and args["resume_step"] == stopped
+    # Evaluations and checkpoints fall on the uninterrupted run's steps (60, 80, 100; not 69, 89), after the
+    # interrupted run's. Episodic collection ends the run with its episode: 49 + 3 x 20 = 109 steps.
+    assert list(np.load(second / "evaluations.npz")["timesteps"]) == [20, 40, 60, 80, 100]
+    assert (second / "rl_model_80_steps.zip").is_file() and not (second / "rl_model_89_steps.zip").exists()
+    # The display shows the run's position (109 of 109 steps, the total grown past 100), not this part's count.
+    assert "109/109" in resumed and "60/51" not in resumed and "109/100" not in resumed
+    # One resumable state for the whole run: the continuation's; the first part keeps its models only.
+    models = ["rl_model_40_steps.zip", f"rl_model_{stopped}_steps.zip"]
+    assert sorted(p.name for p in first.glob("rl_model_*")) == models
+    assert sorted(p.name for p in second.glob("*.pkl")) == ["replay_buffer.pkl", "rng_state.pkl"]
+
+
+def test_extending_a_finished_run_keeps_its_seed_step_and_curve(tmp_path, capsys):
+    conf = _conf(tmp_path, test_zoo_toy_env.TOY_ID, n_timesteps=60, eval_freq=20, save_freq=40)
+    logs = tmp_path / "logs"
+    first, second = logs / "coresac" / f"{NAME}_1", logs / "coresac" / f"{NAME}_2"
+    argv = ["--algo", "coresac", "--env", test_zoo_toy_env.TOY_ID, "-f", str(logs)]
+    out = _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
+    assert out.count("Wrapping the env in a VecTransposeImage.") == 1  # the training env's; not the eval env's too
+    # A finished run keeps one resumable state, next to its final model (the 40-step checkpoint's buffer is gone).
+    assert sorted(p.name for p in first.glob("*.pkl")) == ["replay_buffer.pkl", "rng_state.pkl"]
+
+    # The README's extension: the final model (its name has no step) and a larger total; no --seed, no -conf.
+    resumed = _train(capsys, [*argv, "-i", str(first / f"{NAME}.zip"), "-n", "100"])
+    assert "Resuming at step 60: 40 steps left to 100" in resumed
+    config = first / NAME / "config.yml"
+    assert f"Loading hyperparameters from: {config}\n" in resumed  # the run's config, not a temporary copy
+    args = _args(second, NAME)
+    assert args["seed"] == 7 and args["continues_run"] == f"../{NAME}_1" and args["resume_step"] == 60
+    assert list(np.load(second / "evaluations.npz")["timesteps"]) == [20, 40, 60, 80, 100]
+
+    from sb3_core import CoReSAC
+
+    model = CoReSAC.load(second / f"{NAME}.zip", device="cpu")
+    model.load_replay_buffer(second / "replay_buffer.pkl")
+    assert model.num_timesteps == 100 and model.replay_buffer.size() == 100  # the first 60 steps came along
+    assert not list(first.glob("*.pkl")), "the superseded part still holds a replay buffer"
