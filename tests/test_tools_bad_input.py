@@ -55,3 +55,20 @@ def test_wrong_type_in_the_yaml_still_names_the_file(tmp_path, capsys):
         train.main(["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")])
     line = capsys.readouterr().err.strip()
     assert "'sequence_length'" in line and "expected int" in line and "bad.yml" in line
+
+
+@pytest.mark.parametrize(
+    ("item", "accepted"),
+    [("batch_size:-3", "an integer >= 1"), ("gamma:1.5", "a number in [0, 1]"), ("learning_rate:0", "> 0")],
+)
+def test_out_of_range_params_value_fails_before_any_env_is_built(tmp_path, capsys, monkeypatch, item, accepted):
+    import rl_zoo3.exp_manager
+
+    built = []
+    original = rl_zoo3.exp_manager.ExperimentManager.create_envs
+    manager = rl_zoo3.exp_manager.ExperimentManager
+    monkeypatch.setattr(manager, "create_envs", lambda self, *a, **k: built.append(1) or original(self, *a, **k))
+    line = _error_line(tmp_path, capsys, "-params", item)
+    key, _, value = item.partition(":")
+    assert f"'{key}'" in line and "from -params" in line and accepted in line and f"got {value}" in line
+    assert built == [], "an env was built before the value was checked"

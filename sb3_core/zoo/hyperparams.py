@@ -65,6 +65,24 @@ _EVAL_KEYS = frozenset({"policy_kwargs", "replay_buffer_class", "replay_buffer_k
 #: Keys rl_zoo3 turns into schedules (``lin_<float>`` strings or numbers).
 _SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf", "delta_std"})
 
+#: Value ranges of the common numeric keys, checked before anything is built (SB3 would fail deep inside, after the
+#: envs exist, or not at all): key -> (lowest, highest, what is accepted). Other values (e.g. ``eval_freq: -1``,
+#: which disables evaluation) are the algorithm's to judge.
+VALUE_RANGES: dict[str, tuple[float, float, str]] = {
+    "n_timesteps": (1, float("inf"), "an integer >= 1"),
+    "n_envs": (1, float("inf"), "an integer >= 1"),
+    "frame_stack": (1, float("inf"), "an integer >= 1"),
+    "n_eval_episodes": (1, float("inf"), "an integer >= 1"),
+    "batch_size": (1, float("inf"), "an integer >= 1"),
+    "buffer_size": (1, float("inf"), "an integer >= 1"),
+    "learning_starts": (0, float("inf"), "an integer >= 0"),
+    "gradient_steps": (-1, float("inf"), "an integer >= 1, 0 (no updates) or -1 (as many as steps collected)"),
+    "target_update_interval": (1, float("inf"), "an integer >= 1"),
+    "sequence_length": (2, float("inf"), "an integer >= 2 (one transition)"),
+    "gamma": (0.0, 1.0, "a number in [0, 1]"),
+    "tau": (0.0, 1.0, "a number in [0, 1]"),
+}
+
 #: Algorithm name -> "module:Class". ``coresac`` and ``radsac`` (SAC+RAD) are this package's; ``sac`` is SB3's.
 ALGORITHMS: dict[str, str] = {**ZOO_ALGOS, "sac": "stable_baselines3:SAC"}
 
@@ -217,6 +235,15 @@ def check_hyperparams(
             raise ConfigError(
                 f"hyperparameter {key!r} ({source(key)}) must be an integer, got {hyperparams[key]!r}"
             )
+    for key, (lowest, highest, accepted) in VALUE_RANGES.items():
+        value = hyperparams.get(key)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and not lowest <= value <= highest:
+            raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be {accepted}, got {value!r}")
+    if isinstance(hyperparams.get("learning_rate"), (int, float)) and not hyperparams["learning_rate"] > 0:
+        raise ConfigError(
+            f"hyperparameter 'learning_rate' ({source('learning_rate')}) must be a number > 0 or 'lin_<number>', "
+            f"got {hyperparams['learning_rate']!r}"
+        )
     for key in ("env_kwargs", "eval_env_kwargs"):
         if key in hyperparams and not isinstance(hyperparams[key], (dict, type(None))):
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be a mapping, got {hyperparams[key]!r}")
