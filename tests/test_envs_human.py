@@ -14,6 +14,7 @@ import select
 import shutil
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 
 import gymnasium as gym
@@ -60,9 +61,16 @@ def xvfb(screen: str = "640x480x24", *options: str) -> Iterator[str]:
         pass_fds=(write_end,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     os.close(write_end)
-    ready, _, _ = select.select([read_end], [], [], 30)
-    number = os.read(read_end, 64).decode().strip() if ready else ""
+    # Xvfb writes the number and the newline separately, and dies (EPIPE) if the pipe closes in between: read both.
+    received = b""
+    deadline = time.monotonic() + 30
+    while not received.endswith(b"\n") and select.select([read_end], [], [], max(0.0, deadline - time.monotonic()))[0]:
+        chunk = os.read(read_end, 64)
+        if not chunk:
+            break
+        received += chunk
     os.close(read_end)
+    number = received.decode().strip()
     if not number:
         server.kill()
         pytest.fail("Xvfb did not report a display number within 30 s.")
