@@ -194,7 +194,61 @@ def test_static_distractions_draw_each_from_its_own_stream(tiny_model):
     np.testing.assert_array_equal(tiny_model.tex_data, other.tex_data)
 
 
+def test_each_distraction_reports_its_current_values(tiny_model):
+    color = ColorDistraction(tiny_model)
+    lighting = LightingDistraction(tiny_model, active_probability=1.0)
+    camera = CameraDistraction(tiny_model, ["front"])
+    distractions = StaticDistractions({"color": color, "lighting": lighting, "camera": camera})
+    distractions.seed(np.random.SeedSequence(3))
+    distractions.sample()
+    state = distractions.state()
+    assert set(state) == {
+        "color_geom_rgb", "color_material_rgb", "color_material_reflectance", "color_texture_patterns",
+        "light_pos", "light_dir", "light_diffuse", "light_specular", "light_ambient", "light_active", "camera_pos",
+        "camera_quat", "camera_fovy",
+    }  # fmt: skip
+    ball = mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_GEOM, "red_ball")
+    front = mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_CAMERA, "front")
+    np.testing.assert_allclose(state["color_geom_rgb"], tiny_model.geom_rgba[[ball], :3], atol=1e-6)
+    np.testing.assert_allclose(state["light_pos"], tiny_model.light_pos[[0]], atol=1e-6)
+    np.testing.assert_allclose(state["camera_pos"], tiny_model.cam_pos[[front]], atol=1e-6)
+    np.testing.assert_allclose(state["camera_fovy"], tiny_model.cam_fovy[[front]], atol=1e-5)
+    assert state["light_active"].tolist() == [True] and len(state["color_texture_patterns"]) == 1
+    assert state["color_texture_patterns"][0] in ("rgb", "checker", "noise", "gradient")
+    # Copies: keeping or changing them leaves the model alone, and the next draw reports other values.
+    state["camera_pos"][:] = 0.0
+    assert not np.allclose(tiny_model.cam_pos[front], 0.0)
+    distractions.sample()
+    assert not np.allclose(distractions.state()["light_pos"], state["light_pos"])
+    distractions.restore()
+    assert distractions.state()["color_texture_patterns"] == ()
+
+
 # ---------------------------------------------------------------------------------------------- the environment
+
+
+def test_info_holds_the_episodes_distraction_values():
+    env = gym.make("Robosuite/door-panda-color-lighting-camera-pixels-v0", render_size=32, render_quality="fast",
+                   horizon=3, recolor_textures=False)  # fmt: skip
+    try:
+        _, info = env.reset(seed=0)
+        for key in ("color_geom_rgb", "color_material_rgb", "light_pos", "light_dir", "light_diffuse",
+                    "light_active", "camera_pos", "camera_quat", "camera_fovy"):  # fmt: skip
+            assert key in info, sorted(info)
+        model = env.unwrapped.task.sim.model._model
+        camera = env.unwrapped._camera_id
+        np.testing.assert_allclose(info["camera_pos"], model.cam_pos[[camera]], atol=1e-6)
+        np.testing.assert_allclose(info["light_diffuse"], model.light_diffuse, atol=1e-6)
+        _, _, _, _, step_info = env.step(np.zeros(7, np.float32))
+        assert step_info["is_success"] is step_info["success"] is False
+        for key in ("color_geom_rgb", "light_pos", "camera_quat"):  # static: the same all episode
+            np.testing.assert_array_equal(step_info[key], info[key])
+        _, other = env.reset(seed=1)
+        assert not np.allclose(other["camera_pos"], info["camera_pos"])
+        assert not np.allclose(other["color_geom_rgb"], info["color_geom_rgb"])
+    finally:
+        env.close()
+
 
 
 def test_short_panda_episode_truncates_and_never_terminates():
@@ -204,7 +258,7 @@ def test_short_panda_episode_truncates_and_never_terminates():
         assert env.observation_space[PROPRIO_KEY].shape == (32,)  # robosuite <= 1.4's proprio-state, as CoRe
         global_state = np.random.get_state()[1].copy()
         obs, info = env.reset(seed=0)
-        assert obs in env.observation_space and info["success"] is False
+        assert obs in env.observation_space and info == {"success": False}  # no distraction, nothing else to report
         assert obs[IMAGE_KEY].shape == (128, 128, 3) and obs[IMAGE_KEY].dtype == np.uint8
         assert obs[PROPRIO_KEY].dtype == np.float32
         # Upright, as robosuite's own camera observable under IMAGE_CONVENTION = "opencv" (which flips OpenGL's rows).

@@ -50,6 +50,19 @@ class CameraDistraction:
     def changed_textures(self) -> tuple[int, ...]:
         return ()
 
+    def state(self) -> dict[str, np.ndarray]:
+        """The perturbed cameras' ``cam_pos`` (n, 3), ``cam_quat`` (n, 4, wxyz) and ``cam_fovy`` (n,) in the model.
+
+        These are the pose relative to the camera's parent body, as sampled; the door env's ``camera_pose()`` gives
+        the world pose the renderer uses.
+        """
+        ids = self.camera_ids
+        return {
+            "camera_pos": self.model.cam_pos[ids].astype(np.float32),
+            "camera_quat": self.model.cam_quat[ids].astype(np.float32),
+            "camera_fovy": self.model.cam_fovy[ids].astype(np.float32),
+        }
+
     def sample(self, rng: np.random.Generator) -> None:
         """Write a new pose and field of view for every camera, drawn around the defaults.
 

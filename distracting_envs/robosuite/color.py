@@ -18,6 +18,7 @@ it), which needs no upload and makes resets much cheaper, at the price of plain 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -79,6 +80,8 @@ class ColorDistraction:
         self._default_mat_rgba = model.mat_rgba[self.tinted_material_ids].copy()
         self._default_mat_scalars = {f: getattr(model, f)[self.material_ids].copy() for f in _MATERIAL_SCALARS}
         self._default_textures = {int(t): self._texture_view(int(t)).copy() for t in self.texture_ids}
+        #: The pattern family (a :data:`TEXTURE_PATTERNS` name) last drawn into each recolored texture.
+        self.texture_patterns: tuple[str, ...] = ()
 
     @property
     def changed_textures(self) -> tuple[int, ...]:
@@ -91,6 +94,17 @@ class ColorDistraction:
         start = int(m.tex_adr[tex_id])
         pixels = m.tex_data[start : start + height * width * channels].reshape(height, width, channels)
         return pixels[..., :3]
+
+    def state(self) -> dict[str, Any]:
+        """The current colors: ``color_geom_rgb`` (n geoms, 3) and ``color_material_rgb`` (n tinted materials, 3) in
+        [0, 1], ``color_material_reflectance`` (n materials,), and ``color_texture_patterns``, the pattern family
+        drawn into each recolored texture (empty with ``recolor_textures=False``, or before the first sample)."""
+        return {
+            "color_geom_rgb": self.model.geom_rgba[self.geom_ids, :3].astype(np.float32),
+            "color_material_rgb": self.model.mat_rgba[self.tinted_material_ids, :3].astype(np.float32),
+            "color_material_reflectance": self.model.mat_reflectance[self.material_ids].astype(np.float32),
+            "color_texture_patterns": self.texture_patterns,
+        }
 
     def sample(self, rng: np.random.Generator) -> None:
         """Write new colors, drawn around the defaults.
@@ -107,14 +121,17 @@ class ColorDistraction:
         for field, default in self._default_mat_scalars.items():
             getattr(m, field)[self.material_ids] = (1 - b) * default + b * rng.uniform(size=default.shape)
         c = self.texture_interpolation
+        patterns = []
         for tex_id, default in self._default_textures.items():
-            pattern = _random_pattern(rng, default.shape[0], default.shape[1])
+            kind, pattern = _random_pattern(rng, default.shape[0], default.shape[1])
+            patterns.append(kind)
             # In place on one float32 buffer: the Door textures hold about 7 M texels.
             blended = default.astype(np.float32)
             blended *= 1 - c
             blended += c * pattern
             np.rint(blended, out=blended)
             self._texture_view(tex_id)[...] = blended
+        self.texture_patterns = tuple(patterns)
 
     def restore(self) -> None:
         """Write the default colors back."""
@@ -125,24 +142,26 @@ class ColorDistraction:
             getattr(m, field)[self.material_ids] = default
         for tex_id, default in self._default_textures.items():
             self._texture_view(tex_id)[...] = default
+        self.texture_patterns = ()
 
 
-def _random_pattern(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
-    """One pattern in [0, 255], broadcastable to (height, width, 3): a flat color, checkerboard, gradient or noise."""
-    kind = TEXTURE_PATTERNS[rng.integers(len(TEXTURE_PATTERNS))]
+def _random_pattern(rng: np.random.Generator, height: int, width: int) -> tuple[str, np.ndarray]:
+    """One pattern family and its pattern in [0, 255], broadcastable to (height, width, 3): a flat color,
+    checkerboard, gradient or noise."""
+    kind = str(TEXTURE_PATTERNS[rng.integers(len(TEXTURE_PATTERNS))])
     first, second = rng.uniform(0.0, 255.0, size=(2, 3)).astype(np.float32)
     if kind == "rgb":
-        return first
+        return kind, first
     if kind == "checker":
         # Square cells sized from the width, so the six stacked faces of a cube texture get the same board.
         cell = max(1, width // int(rng.integers(2, 17)))
         rows = (np.arange(height) // cell)[:, None, None]
         cols = (np.arange(width) // cell)[None, :, None]
-        return np.where((rows + cols) % 2 == 0, first, second)
+        return kind, np.where((rows + cols) % 2 == 0, first, second)
     if kind == "gradient":
         vertical = rng.uniform() < 0.5
         weight = np.linspace(0.0, 1.0, height if vertical else width, dtype=np.float32)
         weight = weight[:, None, None] if vertical else weight[None, :, None]
     else:  # noise
         weight = rng.random((height, width, 1), dtype=np.float32)
-    return first + weight * (second - first)
+    return kind, first + weight * (second - first)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -32,6 +32,9 @@ class Distraction(Protocol):
     @property
     def changed_textures(self) -> tuple[int, ...]:
         """Texture ids whose pixels changed in ``mjModel.tex_data`` and must be re-uploaded before rendering."""
+
+    def state(self) -> dict[str, Any]:
+        """The current values this distraction owns, for ``info`` (copies, safe to keep)."""
 
 
 class StaticDistractions:
@@ -78,6 +81,13 @@ class StaticDistractions:
             distraction.restore()
             textures.update(distraction.changed_textures)
         return tuple(sorted(textures))
+
+    def state(self) -> dict[str, Any]:
+        """Every distraction's current values, in one dict (the keys are prefixed by kind, so they never clash)."""
+        state: dict[str, Any] = {}
+        for distraction in self.distractions.values():
+            state.update(distraction.state())
+        return state
 
     def __bool__(self) -> bool:
         return bool(self.distractions)

@@ -74,8 +74,12 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     Observation: with ``pixels_only=False`` a Dict of ``"image"`` (the crop of the upright frame, uint8 HWC) and
     ``"proprio"`` (float32); with ``pixels_only=True`` the image Box alone. Action: the 6-D end-effector pose delta of
     ``OSC_POSE`` (x, y, z, axis-angle) and the gripper (+1 closes), all in [-1, 1]. Reward: robosuite's shaped door
-    reward (1 when open, else reaching plus handle-turning terms, at most 0.5). ``info["success"]`` (and
-    ``info["is_success"]``, which SB3 reads) is True while the door hinge is open more than 0.3 rad.
+    reward (1 when open, else reaching plus handle-turning terms, at most 0.5). ``info["success"]`` (and, after a step,
+    ``info["is_success"]``, which SB3 reads) is True while the door hinge is open more than 0.3 rad. ``info`` also holds
+    the episode's distraction values: with color-lighting, ``color_geom_rgb``, ``color_material_rgb``,
+    ``color_material_reflectance``, ``color_texture_patterns`` and ``light_pos``, ``light_dir``, ``light_diffuse``,
+    ``light_specular``, ``light_ambient``, ``light_active``; with the camera distraction also ``camera_pos``,
+    ``camera_quat`` and ``camera_fovy`` (see each distraction's ``state()``).
 
     :param robot: ``"Panda"`` or ``"Jaco"`` (the ID arm names ``"panda"``/``"jaco"`` are accepted too).
     :param randomize_color_lighting: sample geom, material and texture colors and the lighting at each reset.
@@ -191,7 +195,7 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
             mujoco.mj_forward(raw_model(task), raw_data(task))
         robosuite_obs = task._get_observations(force_update=True)
         self._steps = 0
-        return self._observation(robosuite_obs), {"success": bool(task._check_success())}
+        return self._observation(robosuite_obs), self._info(bool(task._check_success()))
 
     def step(self, action: np.ndarray) -> tuple[DoorObs, SupportsFloat, bool, bool, dict[str, Any]]:
         """Apply one 20 Hz control step and render the next frame.
@@ -207,9 +211,9 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         action = check_action(action, self.action_space)
         robosuite_obs, reward, _, _ = task.step(action)
         self._steps += 1
-        success = bool(task._check_success())
         truncated = self._steps >= self.horizon
-        info = {"success": success, "is_success": success}
+        info = self._info(bool(task._check_success()))
+        info["is_success"] = info["success"]
         return self._observation(robosuite_obs), float(reward), False, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -252,6 +256,10 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         if self._task is None:
             raise RuntimeError("The environment is closed.")
         return self._task
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        # The episode's distraction values, as the DCS env reports its own: what this frame was drawn under.
+        return {"success": success, **self._distractions.state()}
 
     def _proprio_parts(self, robosuite_obs: dict[str, np.ndarray]) -> list[np.ndarray]:
         missing = [k for k in PROPRIO_KEYS[self.proprio] if k not in robosuite_obs]

@@ -56,6 +56,16 @@ class LightingDistraction:
     def changed_textures(self) -> tuple[int, ...]:
         return ()
 
+    def state(self) -> dict[str, np.ndarray]:
+        """The perturbed lights' position and direction (n, 3), diffuse/specular/ambient colors (n, 3) and on/off
+        state (n,), as ``light_pos``, ``light_dir``, ``light_diffuse``, ``light_specular``, ``light_ambient`` and
+        ``light_active`` (MuJoCo's field names)."""
+        ids = self.light_ids
+        fields = ("light_pos", "light_dir", *_COLOR_FIELDS)
+        state = {field: getattr(self.model, field)[ids].astype(np.float32) for field in fields}
+        state["light_active"] = self.model.light_active[ids].astype(bool)
+        return state
+
     def sample(self, rng: np.random.Generator) -> None:
         """Write new light values, drawn around the defaults.
 
