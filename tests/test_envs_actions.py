@@ -21,7 +21,7 @@ def _refused_and_untouched(env, physics_time, good_action):
         action = np.zeros(shape, np.float32)
         action[-1] = value
         before = physics_time()
-        with pytest.raises(ValueError, match=r"NaN or inf .*finite values of shape .*, clipped to the action space Box"):
+        with pytest.raises(ValueError, match=r"NaN or inf .*finite values of shape .*, clipped to the action space"):
             env.step(action)
         assert physics_time() == before
     expected = re.escape(f"has shape (3,); accepted: finite values of shape {shape}, clipped to the action space Box")
@@ -63,12 +63,16 @@ def _same_step_as_the_bound(make, out_of_range, bound):
 
 
 def test_dcs_clips_out_of_range_actions_to_the_bounds():
-    make = lambda: gym.make("DCS/cartpole-swingup-clean-v0", **SMALL_RENDER)  # noqa: E731
+    def make():
+        return gym.make("DCS/cartpole-swingup-clean-v0", **SMALL_RENDER)
+
     _same_step_as_the_bound(make, np.array([5.0], np.float32), np.array([1.0], np.float32))
 
 
 def test_door_clips_out_of_range_actions_to_the_bounds():
-    make = lambda: gym.make("Robosuite/door-panda-clean-pixels-v0", render_quality="fast", render_size=32, horizon=5)  # noqa: E731
+    def make():
+        return gym.make("Robosuite/door-panda-clean-pixels-v0", render_quality="fast", render_size=32, horizon=5)
+
     out_of_range = np.array([5.0, -3.0, 0.0, 0.0, 0.0, 2.0, -7.0], np.float32)
     _same_step_as_the_bound(make, out_of_range, np.clip(out_of_range, -1.0, 1.0))
 

@@ -101,7 +101,8 @@ def _run_human(env_id: str, kwargs: dict, display: str) -> subprocess.CompletedP
     [
         # A 40x53 render shown 12x, a 64x64 one 8x: the shorter side reaches 480 px.
         ("DCS/cartpole-swingup-dynamic-medium-v0", SMALL_RENDER, "(480, 636, 3) scale 12"),
-        ("Robosuite/door-panda-clean-pixels-v0", {"render_size": 64, "render_quality": "fast"}, "(512, 512, 3) scale 8"),
+        ("Robosuite/door-panda-clean-pixels-v0", {"render_size": 64, "render_quality": "fast"},
+         "(512, 512, 3) scale 8"),
     ],
 )
 def test_human_window_shows_the_frames_and_closes_cleanly(xvfb_display, env_id, kwargs, shape):

@@ -62,7 +62,8 @@ for env_id, env_kwargs in ids.items():
     run = out / "logs" / "sac" / f"{name}_1"
     (run / name).mkdir(parents=True)
     env = gym.make(env_id, **env_kwargs)
-    SAC("MlpPolicy", env, buffer_size=1, policy_kwargs={"net_arch": [8]}, device="cpu", seed=0).save(run / f"{name}.zip")
+    model = SAC("MlpPolicy", env, buffer_size=1, policy_kwargs={"net_arch": [8]}, device="cpu", seed=0)
+    model.save(run / f"{name}.zip")
     env.close()
     (run / name / "args.yml").write_text(yaml.safe_dump({"env_kwargs": env_kwargs}))
     shot = out / f"{name}.png"
@@ -77,12 +78,14 @@ sys.exit(1 if failed else 0)
 
 @pytest.fixture(scope="module")
 def enjoy_screenshots(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
-    """Run enjoy on each of :data:`REAL_IDS` on a fresh Xvfb screen; the folder of screenshots and the child's result."""
+    """Run enjoy on each of :data:`REAL_IDS` on a fresh Xvfb screen; the screenshots' folder and the child's result."""
     out = tmp_path_factory.mktemp("enjoy")
     environ = {**os.environ, "SDL_VIDEO_WINDOW_POS": "0,0", "PYGAME_HIDE_SUPPORT_PROMPT": "1"}
     with xvfb("800x600x24", "-br") as display:  # -br: a black root, so only the window has pixels
-        result = subprocess.run([sys.executable, "-c", CHILD, str(out), json.dumps(REAL_IDS)],
-                                env={**environ, "DISPLAY": display}, capture_output=True, text=True, timeout=300)  # fmt: skip
+        result = subprocess.run(
+            [sys.executable, "-c", CHILD, str(out), json.dumps(REAL_IDS)],
+            env={**environ, "DISPLAY": display}, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
     return out, result
 
 

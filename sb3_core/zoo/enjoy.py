@@ -4,7 +4,9 @@
 
 Every rl_zoo3 ``enjoy`` option works (``--load-best``, ``--load-checkpoint N``, ``-n``, ``--deterministic``, ...).
 Without ``--no-render`` the episode is shown in a window (``render_mode="human"``, which needs pygame, the ``human``
-extra, and a display; each missing one is one error line). ``--num-threads`` defaults to 1, right for acting.
+extra, and a display; each missing one is one error line), each frame enlarged to at least 480 px a side (see
+:mod:`distracting_envs.human`). A log folder without the run, or a run without the model, is one error line that
+says what is there and how to train one. ``--num-threads`` defaults to 1, right for acting.
 """
 
 from __future__ import annotations
@@ -45,7 +47,9 @@ def check_can_render(env_id: str) -> None:
     import gymnasium as gym
 
     spec = gym.spec(env_id)
-    creator = spec.entry_point if callable(spec.entry_point) else gym.envs.registration.load_env_creator(spec.entry_point)
+    creator = spec.entry_point
+    if not callable(creator):
+        creator = gym.envs.registration.load_env_creator(creator)
     metadata = getattr(creator, "metadata", None)
     if isinstance(metadata, dict):
         modes = list(metadata.get("render_modes") or [])
