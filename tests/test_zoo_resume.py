@@ -126,8 +126,9 @@ def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(alg
     cls = algorithm_class(algo)
     model = cls.load(second / "ZooToy-pixel-target-v0.zip", device="cpu")
     assert model.num_timesteps == STEPS
-    # The replay buffer came back: the 600-step checkpoint holds the 400 steps before the kill plus 200 after.
-    model.load_replay_buffer(second / "rl_model_replay_buffer_600_steps.pkl")
+    # The replay buffer came back: the finished run's (next to its final model) holds the 400 steps before the kill
+    # plus 200 after.
+    model.load_replay_buffer(second / "replay_buffer.pkl")
     assert model.replay_buffer.size() >= STEPS - 5
     # evaluations.npz continues the interrupted run's (200, 400) with the resumed run's 600.
     assert list(np.load(second / "evaluations.npz")["timesteps"]) == [200, 400, 600]
