@@ -150,10 +150,10 @@ def join_parts(runs: list[Run]) -> list[Run]:
     """Join the parts of each resumed run (one folder per ``train -i``) into one :class:`Run`.
 
     A part continues another when its ``args.yml`` names that folder (``continues_run``, or the ``-i`` that rl_zoo3
-    records as ``trained_agent`` in every run); for folders without that record, when both have the same seed and the later part's evaluations
-    all come after the earlier part's. The joined run has the first part's folder and seed (a resumed run once drew
-    a fresh seed), the earlier part's evaluations up to the step it was resumed from (before the later part's first
-    evaluation when that step is unknown) and the later part's from there.
+    records as ``trained_agent`` in every run); for folders without that record, when both have the same seed and
+    the later part's evaluations all come after the earlier part's. The joined run has the first part's folder and
+    seed (a resumed run once drew a fresh seed), the earlier part's evaluations up to the step it was resumed from
+    (before the later part's first evaluation when that step is unknown) and the later part's from there.
 
     :param runs: runs of one algorithm and env ID.
     :return: one run per chain of parts, in the order of their first parts.
