@@ -283,8 +283,10 @@ class CoreExperimentManager(ExperimentManager):
             if isinstance(callback, (TimingCallback, TrainingProgressCallback)):
                 callback._on_training_end()
         final_state = not self.interrupted and (self.save_freq > 0 or self.save_replay_buffer)
-        # rl_zoo3 would write replay_buffer.pkl in place (not atomically) and without the RNG states to go with it.
-        self.save_replay_buffer, asked = False, self.save_replay_buffer
+        # A finished run's replay_buffer.pkl is written below, atomically and with the RNG states that go with it
+        # (rl_zoo3 writes it in place); after Ctrl-C rl_zoo3 still writes the one --save-replay-buffer asked for.
+        asked = self.save_replay_buffer
+        self.save_replay_buffer = asked and not final_state
         try:
             super().save_trained_model(model)
         finally:
