@@ -13,7 +13,6 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-import pytest
 import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
