@@ -220,8 +220,9 @@ def test_plot_joins_a_stopped_run_and_its_continuation_into_one_curve(tmp_path, 
     # One seed, the whole curve (cartpole: 8 environment steps per agent step), the first part's 99 after its
     # checkpoint replaced by the continuation's 30.
     assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 20000 env steps: 40.0")
-    assert [line.split(",")[1:3] for line in lines[1:-1]] == [
-        ["5000", "10.00"], ["10000", "20.00"], ["15000", "30.00"], ["20000", "40.00"]
+    # One run: the band is the standard error over each evaluation's two episodes (m - 1, m + 1): sqrt(2)/sqrt(2).
+    assert [line.split(",")[1:4] for line in lines[1:-1]] == [
+        ["5000", "10.00", "1.00"], ["10000", "20.00", "1.00"], ["15000", "30.00", "1.00"], ["20000", "40.00", "1.00"]
     ]
     assert lines[-1] == "" and not any(line.endswith("\r") for line in lines)  # LF, not the csv module's CRLF
 
@@ -300,3 +301,19 @@ def test_evaluate_with_the_same_seed_gives_the_same_returns(tmp_path):
     assert second["returns"] == pytest.approx(first["returns"], abs=1e-6)
     other = evaluate.run([*argv[:-1], "4"])
     assert other["returns"] != pytest.approx(first["returns"], abs=1e-3)  # the seed matters: the check can fail
+
+
+def test_plot_draws_a_real_extended_run_as_one_seed_and_one_curve(tmp_path, capsys):
+    """The README's path: train, extend the finished run with -i, then plot RUN_*."""
+    from test_zoo_continuation import NAME, _conf, _train
+
+    conf = _conf(tmp_path, TOY_ID, n_timesteps=60, eval_freq=20, save_freq=40)
+    logs = tmp_path / "logs"
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-f", str(logs)]
+    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
+    _train(capsys, [*argv, "-i", str(logs / "coresac" / f"{NAME}_1" / f"{NAME}.zip"), "-n", "100"])
+    runs = sorted((logs / "coresac").glob(f"{NAME}_*"))
+    assert len(runs) == 2
+    legend, lines = _plotted(tmp_path, runs, capsys)
+    assert legend.startswith(f"coresac {TOY_ID} (1 seed): last at 100 env steps")  # the toy env repeats no action
+    assert [line.split(",")[1] for line in lines[1:-1]] == ["20", "40", "60", "80", "100"]

@@ -209,9 +209,10 @@ def aggregate(runs: list[Run], label: str) -> Curve:
     if len(runs) == 1:
         run = runs[0]
         n = np.isfinite(run.returns).sum(axis=1)  # NaN: episodes a joined part did not run
-        with np.errstate(invalid="ignore", divide="ignore"):
-            stderr = np.where(n > 1, np.nanstd(run.returns, axis=1, ddof=1) / np.sqrt(n), 0.0)
-        return Curve(label, run.env_steps, np.nanmean(run.returns, axis=1), stderr, 1, n_seeds)
+        mean = np.nanmean(run.returns, axis=1)
+        squares = np.nansum((run.returns - mean[:, None]) ** 2, axis=1)
+        stderr = np.where(n > 1, np.sqrt(squares / np.maximum(n - 1, 1) / n), 0.0)  # sample std / sqrt(n)
+        return Curve(label, run.env_steps, mean, stderr, 1, n_seeds)
     start = max(run.env_steps[0] for run in runs)
     end = min(run.env_steps[-1] for run in runs)
     if start > end:
