@@ -13,6 +13,9 @@ is needed.
     python benchmarks/update_throughput.py --all --threads 2     # every row below in one run; the last column is
                                                                  # the ratio to the in-run authors'-scheme row
 
+The last line also gives the update's conv FLOPs per second as a share of a 2048x2048 matmul's rate in the same
+threads and precision: how far the update is from the arithmetic limit.
+
 ``--all`` rows: the default configuration; sequential and joint in fp32 and (where the device has native bf16) bf16;
 and the **authors' scheme**: sequential, fp32, NCHW convolutions and per-tensor Adam, the structure of the authors'
 update. The last line states the default configuration's figure against that row.
@@ -135,6 +138,7 @@ def run(row: Row, args: Args) -> dict[str, float | str]:
     result["cpu_s"] = statistics.median(cpu)
     result.update({phase: statistics.median(times) for phase, times in model.phase_times.items()})
     result.update(device=str(model.device), precision=model.encoder_precision)
+    result["conv_flops"] = conv_flops_per_update(model)
     return result
 
 
@@ -151,6 +155,43 @@ def rows(args: Args, device: th.device) -> list[Row]:
 
 
 AUTHORS_SCHEME = "authors' scheme"
+
+
+def conv_flops_per_update(model: CoReSAC) -> float:
+    """FLOPs of the pixel encoder's convolutions in one update, counted from the layer shapes.
+
+    Per image, a conv's forward is ``2 * H_out * W_out * C_out * C_in * k^2`` FLOPs; its backward twice that (input
+    and weight gradients), less the first layer's input gradient (the pixels need none). The sequential update runs
+    the encoder forward and backward twice (world-model step, then the critic's step on Theta), the joint once.
+    """
+    encoder = model.policy.features_extractor.encoder
+    convs = [m for m in encoder.convs if isinstance(m, th.nn.Conv2d)]
+    shapes: list[tuple[int, ...]] = []
+    hooks = [conv.register_forward_hook(lambda mod, inp, out: shapes.append(tuple(out.shape))) for conv in convs]
+    crop = model.policy.features_extractor.crop_size
+    with th.no_grad():
+        encoder(th.zeros(1, convs[0].in_channels, crop, crop, device=model.device))
+    for hook in hooks:
+        hook.remove()
+    forward = [2.0 * out[2] * out[3] * c.out_channels * c.in_channels * c.kernel_size[0] * c.kernel_size[1]
+               for c, out in zip(convs, shapes)]  # fmt: skip
+    per_image = 3.0 * sum(forward) - forward[0]
+    passes = 2 if model.critic_model_update == "sequential" else 1
+    return passes * model.batch_size * model.sequence_length * per_image
+
+
+def matmul_flops_per_second(dtype: th.dtype = th.float32, size: int = 2048, repeats: int = 5) -> float:
+    """The rate of a ``size``-square matmul on this process's threads (the best of ``repeats``)."""
+    a, b = th.randn(size, size, dtype=dtype), th.randn(size, size, dtype=dtype)
+    a @ b  # warm-up
+    best = min(_timed(lambda: a @ b) for _ in range(repeats))
+    return 2.0 * size**3 / best
+
+
+def _timed(fn) -> float:  # type: ignore[no-untyped-def]
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
 
 
 def main() -> None:
@@ -195,6 +236,14 @@ def main() -> None:
                f"{device} with CPU capability {th.backends.cpu.get_cpu_capability()} ({features})")
     if baseline:
         summary += f"; {baseline / first['total']:.2f}x the in-run authors' scheme ({baseline:.2f} s/update)"
+    if device.type == "cpu":
+        # The distance to the limit: the update's conv FLOPs per second against a large matmul in the same threads
+        # and precision (the convolutions are most of an update's arithmetic).
+        dtype = th.bfloat16 if first["precision"] == "bf16" else th.float32
+        matmul = matmul_flops_per_second(dtype)
+        conv_rate = float(first["conv_flops"]) / float(first["total"])
+        summary += (f"; convolutions {conv_rate / 1e9:.1f} GFLOP/s = {100 * conv_rate / matmul:.0f} % of a 2048^2 "
+                    f"{str(dtype).removeprefix('torch.')} matmul ({matmul / 1e9:.1f} GFLOP/s, same threads)")
     print(summary)
 
 

@@ -1,0 +1,83 @@
+"""Seconds per CoReSAC update inside ``learn`` against a bare ``model.train()`` on the same model, same process.
+
+The CPU configuration (``coresac-cpu``) on a real DCS ID: ``learn`` fills the buffer with the warm-up episodes and
+then runs ``--phases`` training phases (one per episode, as CoRe does); each phase's updates are timed from inside
+(``update_listener``). Then ``model.train()`` alone runs the same number of updates on the same model and buffer.
+A gap between the two is time that the loop adds to the updates themselves.
+
+    python benchmarks/loop_gap.py                      # one torch thread, no progress bar
+    python benchmarks/loop_gap.py --progress-bar       # with SB3's progress bar, as train -P shows it
+    python benchmarks/loop_gap.py --threads 2
+
+The last line: seconds per update in the loop and bare, their ratio, the CPU capability torch reports and the
+load average.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import gymnasium as gym
+import torch as th
+
+import distracting_envs  # noqa: F401  (registers the IDs)
+from sb3_core import CoReSAC
+from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", default="DCS/cartpole-swingup-dynamic-medium-v0")
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1: the README's command)")
+    parser.add_argument("--phases", type=int, default=2, help="training phases (episodes) timed inside learn")
+    parser.add_argument("--updates-per-phase", type=int, default=16, help="updates per phase (sets update_ratio)")
+    parser.add_argument("--progress-bar", action="store_true", help="learn with SB3's progress bar")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+
+    th.set_num_threads(args.threads)
+    model_kwargs, run = split_hyperparams(load_hyperparams(args.env, "coresac", conf_file="coresac-cpu"))
+    env = gym.make(args.env, **run["env_kwargs"])
+    episode = env.spec.max_episode_steps or 125
+    model_kwargs["update_ratio"] = args.updates_per_phase / episode
+    model = CoReSAC(env=env, seed=args.seed, device="cpu", **model_kwargs)
+
+    in_loop: list[float] = []
+    last = [0.0]
+
+    def on_update(done: int, total: int) -> None:
+        now = time.perf_counter()
+        if done > 1:  # the first update of a phase also holds the gap since the phase began
+            in_loop.append(now - last[0])
+        last[0] = now
+
+    model.update_listener = on_update
+    start = time.perf_counter()
+    model.learn(model.learning_starts + args.phases * episode, progress_bar=args.progress_bar)
+    learn_s = time.perf_counter() - start
+    model.update_listener = None
+
+    bare: list[float] = []
+    for _ in range(args.phases):
+        model.update_listener = on_update
+        in_loop_before = len(in_loop)
+        last[0] = time.perf_counter()
+        model.train(gradient_steps=episode, batch_size=model.batch_size)
+        bare.extend(in_loop[in_loop_before:])
+        del in_loop[in_loop_before:]
+    env.close()
+
+    loop_s, bare_s = statistics.median(in_loop), statistics.median(bare)
+    print(f"learn: {learn_s:.1f} s for {model.num_timesteps} steps; updates timed in the loop {len(in_loop)}, bare {len(bare)}")
+    print(
+        f"s/update: in learn {loop_s:.3f} (median), bare train() {bare_s:.3f}, ratio {loop_s / bare_s:.2f}; "
+        f"threads {args.threads}, progress bar {args.progress_bar}; CPU {th.backends.cpu.get_cpu_capability()}, "
+        f"encoder precision {model.encoder_precision}; load average {os.getloadavg()[0]:.2f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
