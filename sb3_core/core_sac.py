@@ -387,6 +387,8 @@ class CoReSAC(SAC):
         )
         # The precision the encoder trains in here ("auto" depends on this machine, so it is resolved, not saved).
         self.encoder_precision, reason = resolve_mixed_precision(self.mixed_precision, self.device)
+        #: The one-line reason for ``encoder_precision`` (progress displays show it before the first step).
+        self.precision_reason = reason
         if self.verbose >= 1:
             print(self.replay_buffer.memory_summary())
             print(f"CoReSAC: {reason}")
@@ -409,7 +411,8 @@ class CoReSAC(SAC):
         return state_dicts, ["ent_coef_tensor"]
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_last_latent", "phase_times", "update_listener", "encoder_precision"]
+        return [*super()._excluded_save_params(), "_last_latent", "phase_times", "update_listener", "encoder_precision",
+                "precision_reason"]
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """Scale every param group's own lr by the schedule's progress (SB3's version would set them all equal)."""

@@ -47,6 +47,12 @@ def test_progress_counts_every_update_and_shows_an_estimate_with_them():
     assert callback.update_seconds > 0
     text = out.getvalue()
     assert "agent steps" in text and "updates" in text and "s/update" in text and "(steps + updates)" in text
+    # The first line says which compute path the run took: CPU kind, threads and the encoder's precision.
+    import torch as th
+
+    first = text.splitlines()[0]
+    assert first.startswith("CoReSAC: device cpu, CPU capability " + th.backends.cpu.get_cpu_capability())
+    assert "mixed_precision='auto'" in first and ("fp32" in first or "bf16" in first)
 
 
 def test_progress_estimate_during_updates_grows_with_the_update_time():

@@ -349,7 +349,23 @@ class TrainingProgressCallback(BaseCallback):
             self._updates_task = self._progress.add_task("updates", total=total, completed=updates_before, info="")
             self._updates_before = updates_before
             self.model.update_listener = self._on_update  # type: ignore[attr-defined]
+        self._progress.console.print(self.compute_path())
         self._progress.start()
+
+    def compute_path(self) -> str:
+        """The line shown above the bars: device, CPU capability and threads, and the model's training precision.
+
+        Speed differs by several times between CPU kinds (fp32 on AVX2 against bf16 on AMX), so the first lines of
+        a run say which path it took.
+        """
+        import torch as th
+
+        device = getattr(self.model, "device", None)
+        where = f"device {device}"
+        if device is None or getattr(device, "type", "cpu") == "cpu":
+            where += f", CPU capability {th.backends.cpu.get_cpu_capability()}, {th.get_num_threads()} torch threads"
+        reason = getattr(self.model, "precision_reason", None)
+        return f"{type(self.model).__name__}: {where}" + (f"; {reason}" if reason else "")
 
     def _on_step(self) -> bool:
         steps = self.model.num_timesteps
