@@ -172,16 +172,19 @@ def join_parts(runs: list[Run]) -> list[Run]:
     for run in runs:
         if id(run) in parent:
             children.setdefault(id(parent[id(run)]), []).append(run)
-    joined = []
+    joined, used = [], set()
     for run in runs:
         if id(run) in parent and len(children[id(parent[id(run)])]) == 1:
             continue  # drawn as part of its first part's chain
         chain = run
-        while len(children.get(id(run), [])) == 1:
+        used.add(id(run))
+        while len(children.get(id(run), [])) == 1 and id(children[id(run)][0]) not in used:
             (run,) = children[id(run)]
+            used.add(id(run))
             chain = _join(chain, run)
         joined.append(chain)
-    return joined
+    # Records that contradict each other (parts continuing each other in a circle) join nothing: no run is lost.
+    return joined + [run for run in runs if id(run) not in used]
 
 
 def _join(earlier: Run, later: Run) -> Run:
