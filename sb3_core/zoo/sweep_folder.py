@@ -15,7 +15,6 @@ import csv
 import dataclasses
 import json
 import math
-import os
 import re
 import zipfile
 from pathlib import Path
