@@ -53,6 +53,24 @@ def test_grid_file_makes_distinct_folders_and_passes_variant_params(tmp_path, ca
     assert not any("-params" in c for s, c in zip(states, commands) if s.startswith("coresac "))
 
 
+def test_a_variant_with_its_own_seeds_runs_those_and_seed_picks_among_them(tmp_path, capsys):
+    grid = tmp_path / "grid.yml"
+    grid.write_text(yaml.safe_dump({
+        "envs": [DYNAMIC], "seeds": [0, 1, 2],
+        "variants": {"coresac": {"algo": "coresac", "conf": "coresac-cpu"},
+                     "coresac-clean": {"algo": "coresac", "conf": "coresac-cpu", "envs": [CLEAN], "seeds": [0, 1]}},
+    }))  # fmt: skip
+
+    def cells(*extra: str) -> list[tuple[str, str]]:
+        sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run", *extra])
+        states = capsys.readouterr().out.splitlines()[::2]
+        return [(state.split()[0], state.split(" seed ")[1].split(":")[0]) for state in states]
+
+    assert cells() == [("coresac", "0"), ("coresac", "1"), ("coresac", "2"), ("coresac-clean", "0"),
+                       ("coresac-clean", "1")]  # fmt: skip
+    assert cells("--seed", "1", "2") == [("coresac", "1"), ("coresac", "2"), ("coresac-clean", "1")]
+
+
 def _progress_csv(run: Path, rows: list[tuple[int, float]]) -> None:
     """SB3's progress.csv columns that the sweep's progress reads: total steps and the attempt's steps per second."""
     lines = ["time/fps,time/total_timesteps,train/actor_loss"] + [f"{fps},{steps},0.1" for steps, fps in rows]

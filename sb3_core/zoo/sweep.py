@@ -38,6 +38,7 @@ A grid file (``--grid``) names variants, each with its algorithm, config and ext
         conf: coresac-cpu
         params: {critic_model_update: joint}     # YAML values, passed as -params
         envs: [DCS/cartpole-swingup-dynamic-medium-v0]   # only these envs for this variant
+        seeds: [0, 1]                                    # only these seeds for this variant
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ PROG = "sb3_core.zoo.sweep"
 DEFAULT_MAX_RETRIES = 3
 
 _GRID_KEYS = frozenset({"envs", "seeds", "variants", "train_args"})
-_VARIANT_KEYS = frozenset({"algo", "conf", "params", "envs"})
+_VARIANT_KEYS = frozenset({"algo", "conf", "params", "envs", "seeds"})
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
@@ -238,13 +239,16 @@ def make_cells(
     variants: Sequence[Variant],
     envs: Sequence[str],
     seeds: Sequence[int],
+    seeds_chosen: bool = False,
 ) -> list[Cell]:
     """Every cell of the grid, variant by variant, env by env, seed by seed.
 
     :param folder: the sweep folder.
     :param variants: the grid's rows.
     :param envs: the env IDs (a variant with its own ``envs`` uses those).
-    :param seeds: the seeds.
+    :param seeds: the seeds (a variant with its own ``seeds`` uses those).
+    :param seeds_chosen: ``seeds`` came from ``--seed``: a variant with its own seeds then runs those of them that
+        are in ``seeds`` (``--seed 2`` never runs a seed the grid does not have for that variant).
     :raises SweepError: a variant without env IDs, duplicate variant names, or no seeds.
     """
     root = Path(folder).resolve()  # absolute: Ray workers do not share the driver's working directory
@@ -261,7 +265,10 @@ def make_cells(
         variant_envs = variant.envs if variant.envs is not None else tuple(envs)
         if not variant_envs:
             raise SweepError(f"variant {variant.name!r} has no env IDs: give --env ID [ID ...] or 'envs'")
-        cells += [Cell(variant, env_id, int(seed), root) for env_id in variant_envs for seed in seeds]
+        variant_seeds: Sequence[int] = seeds
+        if variant.seeds is not None:
+            variant_seeds = [s for s in variant.seeds if s in seeds] if seeds_chosen else variant.seeds
+        cells += [Cell(variant, env_id, int(seed), root) for env_id in variant_envs for seed in variant_seeds]
     return cells
 
 
@@ -437,6 +444,7 @@ def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -
                 conf=None if spec.get("conf") is None else str(spec["conf"]),
                 params=tuple((spec.get("params") or {}).items()),
                 envs=None if spec.get("envs") is None else tuple(spec["envs"]),
+                seeds=None if spec.get("seeds") is None else tuple(int(seed) for seed in spec["seeds"]),
             )
             for name, spec in grid["variants"].items()
             if not args.variant or str(name) in args.variant
@@ -528,7 +536,7 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
         envs = args.env if args.env is not None else (grid or {}).get("envs") or []
         seeds = args.seed if args.seed is not None else (grid or {}).get("seeds", [0])
         train_args = [str(a) for a in (grid or {}).get("train_args") or []] + train_args
-        cells = make_cells(args.folder, variants, envs, seeds)
+        cells = make_cells(args.folder, variants, envs, seeds, seeds_chosen=args.seed is not None)
         check_cells(cells, train_args)
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")

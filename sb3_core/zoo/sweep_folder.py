@@ -50,6 +50,7 @@ class Variant:
     :param conf: the ``-conf`` value (a packaged name or a path); ``None`` for the training entry point's default.
     :param params: extra hyperparameters, passed as ``-params key:value`` (values are Python objects).
     :param envs: the env IDs of this variant; ``None`` for all of the grid's.
+    :param seeds: the seeds of this variant; ``None`` for the grid's.
     """
 
     name: str
@@ -57,6 +58,7 @@ class Variant:
     conf: str | None = None
     params: tuple[tuple[str, Any], ...] = ()
     envs: tuple[str, ...] | None = None
+    seeds: tuple[int, ...] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
