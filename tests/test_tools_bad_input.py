@@ -72,3 +72,17 @@ def test_out_of_range_params_value_fails_before_any_env_is_built(tmp_path, capsy
     key, _, value = item.partition(":")
     assert f"'{key}'" in line and "from -params" in line and accepted in line and f"got {value}" in line
     assert built == [], "an env was built before the value was checked"
+
+
+def test_a_crop_larger_than_the_frames_fails_before_any_env_is_built(tmp_path, capsys):
+    """RADSAC's crop_size (and CoReSAC's, in policy_kwargs) against the config's frame size: one line, no env."""
+    for algo, conf, item in (
+        ("radsac", "radsac-cpu", "crop_size:90"),
+        ("coresac", "coresac-cpu", "policy_kwargs:dict(features_extractor_kwargs=dict(crop_size=70))"),
+    ):
+        with pytest.raises(SystemExit):
+            train.main(["--algo", algo, "-conf", conf, "--env", "DCS/cartpole-swingup-clean-v0",
+                        "-f", str(tmp_path / "logs"), "-params", item])  # fmt: skip
+        line = capsys.readouterr().err.strip()
+        assert "crop_size (from -params) must be in [1, 64] for the 64x64 frames" in line, line
+        assert not (tmp_path / "logs").exists() or not any((tmp_path / "logs").rglob("*.zip"))

@@ -249,6 +249,27 @@ def check_hyperparams(
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be a mapping, got {hyperparams[key]!r}")
     if isinstance(hyperparams.get("policy_kwargs"), dict) and isinstance(hyperparams.get("policy"), str):
         _check_policy_kwargs(hyperparams["policy_kwargs"], algo_class, hyperparams["policy"], source("policy_kwargs"))
+    _check_crop(hyperparams, source)
+
+
+def _check_crop(hyperparams: dict[str, Any], source: Any) -> None:
+    """A crop larger than the configured frames fails here, before any env is built (RADSAC's ``crop_size``,
+    CoReSAC's ``policy_kwargs.features_extractor_kwargs.crop_size``)."""
+    env_kwargs = hyperparams.get("env_kwargs")
+    if not isinstance(env_kwargs, dict) or not all(_is_int(env_kwargs.get(k)) for k in ("height", "width")):
+        return
+    side = min(int(env_kwargs["height"]), int(env_kwargs["width"]))
+    policy_kwargs = hyperparams.get("policy_kwargs")
+    extractor = policy_kwargs.get("features_extractor_kwargs") if isinstance(policy_kwargs, dict) else None
+    crops = {"crop_size": hyperparams.get("crop_size")}
+    if isinstance(extractor, dict):
+        crops["policy_kwargs"] = extractor.get("crop_size")
+    for key, crop in crops.items():
+        if _is_int(crop) and not 0 < int(crop) <= side:
+            raise ConfigError(
+                f"hyperparameter crop_size ({source(key)}) must be in [1, {side}] for the "
+                f"{env_kwargs['height']}x{env_kwargs['width']} frames of env_kwargs, got {crop}"
+            )
 
 
 def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None, where: str) -> None:
