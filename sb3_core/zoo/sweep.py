@@ -327,7 +327,7 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
         for env_id in sorted({cell.env_id for cell in cells if cell.variant == variant}):
             if env_id not in gym.registry:
                 raise SweepError(f"{where}: unknown env ID {env_id!r} (not registered; "
-                                 "distracting_envs.list_ids() lists this project's IDs)")  # fmt: skip
+                                 "`python -m distracting_envs list` prints this project's IDs)")  # fmt: skip
             if entries is not None and env_id not in entries and "default" not in entries:
                 raise SweepError(f"{where}: no entry for env ID {env_id!r} in {conf}")
             if entries is not None and variant.algo in ALGORITHMS and isinstance(entries.get(env_id), dict):
