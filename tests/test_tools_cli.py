@@ -171,6 +171,11 @@ def test_plot_draws_each_reference_as_a_labelled_horizontal_line(tmp_path, saved
     flat = {line.get_label(): set(line.get_ydata()) for line in ax.get_lines() if len(set(line.get_ydata())) == 1}
     assert flat == {"random (119.4)": {119.4}, "best constant (175.9)": {175.9}}
     assert [t.get_text() for t in ax.get_legend().get_texts()][-2:] == ["random (119.4)", "best constant (175.9)"]
+    # The flag repeated gives every line too (argparse's nargs alone kept only the last flag's values).
+    saved_figures.clear()
+    plot.run([str(run), "-o", str(tmp_path / "d.png"), "--reference", "random=119.4", "--reference", "best=175.9"])
+    (ax,) = saved_figures[0].axes
+    assert {line.get_label() for line in ax.get_lines()} >= {"random (119.4)", "best (175.9)"}
 
 
 def test_plot_draws_every_reference_however_many(tmp_path, saved_figures):

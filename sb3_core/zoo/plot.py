@@ -361,7 +361,7 @@ def run(argv: list[str] | None = None) -> Path:
     parser.add_argument("--labels", nargs="+", default=None, help="one label per curve, in order of appearance")
     parser.add_argument("--title", default=None)
     parser.add_argument("--csv", default=None, help="also write the aggregated curves to this CSV file")
-    parser.add_argument("--reference", nargs="+", default=[], metavar="LABEL=VALUE",
+    parser.add_argument("--reference", nargs="+", action="extend", default=[], metavar="LABEL=VALUE",
                         help="dashed horizontal lines, e.g. 'random actions=119.4'")  # fmt: skip
     args = parser.parse_args(argv)
     try:
