@@ -109,6 +109,20 @@ def test_dry_run_shows_each_cells_step_last_evaluation_rate_and_time_left(tmp_pa
     ]
 
 
+def test_dry_run_rate_is_the_recent_one_not_the_attempts_average_with_its_fast_warm_up(tmp_path, capsys):
+    folder = tmp_path / "sweep"
+    name = CLEAN.replace("/", "-")
+    run = _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1000], np.array([[5.0, 7.0]]))
+    (run / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
+    # 1000 warm-up steps in 20 s, then 1000 steps with updates in 1000 s: SB3's fps (2000 / 1020 s) says 1.96 steps/s,
+    # the last two rows 1 step/s; 8000 steps are left.
+    lines = ["time/fps,time/time_elapsed,time/total_timesteps", "50,20,1000", "1,1020,2000"]
+    (run / "progress.csv").write_text("\n".join(lines) + "\n")
+    sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "0", "--dry-run"])
+    state = capsys.readouterr().out.splitlines()[0]
+    assert state.endswith("1.00 steps/s, about 2h 14m left"), state  # 8000 s
+
+
 def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
     cell = sweep.Cell(sweep.Variant("v", "coresac", params=(("policy_kwargs", {"net_arch": [16]}), ("tau", 0.01))),
                       CLEAN, 3, Path("/s"))  # fmt: skip

@@ -245,11 +245,23 @@ def _duration(seconds: float) -> str:
     return f"{hours}h {minutes:02d}m" if hours < 48 else f"{hours // 24}d {hours % 24}h"
 
 
+def _recent_rate(rows: list[dict[str, str]]) -> float | None:
+    """Steps per second between the last two rows that record both the step and the elapsed seconds."""
+    timed = [(float(r["time/total_timesteps"]), float(r["time/time_elapsed"])) for r in rows
+             if r.get("time/total_timesteps") and r.get("time/time_elapsed")]  # fmt: skip
+    if len(timed) < 2:
+        return None
+    (steps_a, time_a), (steps_b, time_b) = timed[-2], timed[-1]
+    return (steps_b - steps_a) / (time_b - time_a) if time_b > time_a and steps_b > steps_a else None
+
+
 def cell_progress(cell: Cell) -> CellProgress:
     """The step reached, newest evaluation and measured rate of a cell (see :class:`CellProgress`).
 
-    The rate is that of the newest run folder's last ``progress.csv`` row (SB3's ``time/fps``: steps since that
-    attempt started over its seconds); without one, the steps per second of the cell's attempts that ended.
+    The rate is that of the newest run folder's last two ``progress.csv`` rows (steps over seconds between them,
+    so that the fast warm-up steps before the first update do not count), else its last row's ``time/fps`` (steps
+    since that attempt started over its seconds); without either, the steps per second of the cell's attempts that
+    ended.
     """
     import numpy as np
 
@@ -258,7 +270,10 @@ def cell_progress(cell: Cell) -> CellProgress:
         target = target_timesteps(run) or target
         steps = max(steps, latest_step(run))
         rows = _progress_rows(run)
-        if rows and rows[-1].get("time/fps"):
+        recent = _recent_rate(rows)
+        if recent is not None:
+            rate = recent
+        elif rows and rows[-1].get("time/fps"):
             rate = float(rows[-1]["time/fps"]) or rate
         npz = run / "evaluations.npz"
         if npz.is_file():
