@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import io
-import os
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator
@@ -42,7 +40,7 @@ from sb3_core.policies import CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.progress import GrowingProgressBarCallback
 from sb3_core.rssm import RSSMSequence
-from sb3_core.save_util import load_checked
+from sb3_core.save_util import CheckedLoad
 from sb3_core.update import WorldModelObjective
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
@@ -77,7 +75,7 @@ def _grad_norm(parameters: Iterator[th.nn.Parameter]) -> float:
     return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0
 
 
-class CoReSAC(SAC):
+class CoReSAC(CheckedLoad, SAC):
     """CoRe: SAC on the posterior latent of a contrastively trained recurrent state-space model.
 
     The defaults compute what the authors' code (apple/ml-core, ``configs/dcs/core.yaml``) computes, update for
@@ -726,30 +724,3 @@ class CoReSAC(SAC):
         :return: actions and the new state.
         """
         return super().predict(observation, state, episode_start, deterministic)
-
-    @classmethod
-    def load(  # type: ignore[override]
-        cls: type[SelfCoReSAC],
-        path: str | os.PathLike | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs: Any,
-    ) -> SelfCoReSAC:
-        """SB3's ``load``, with the file checked first: a missing, non-zip or damaged file raises
-        :class:`~sb3_core.save_util.ModelFileError`, one line naming the file and what is accepted (SB3 names
-        ``x.zip.zip`` for a missing ``x.zip``, and gives no file name for a damaged one).
-
-        :param path: the model file (``.zip`` is appended when the path itself is not a file) or an open file.
-        :param env: the environment to act or keep training in (checked against the saved spaces).
-        :param device: where the networks go.
-        :param custom_objects: saved attributes to replace instead of loading them (as SB3's).
-        :param print_system_info: print the system info of the machine that saved the model.
-        :param force_reset: reset the env on the next ``learn`` (as SB3's).
-        :param kwargs: attributes to set on the loaded model (as SB3's).
-        :raises sb3_core.save_util.ModelFileError: the file is missing or cannot be read as a saved model.
-        """
-        return load_checked(super().load, path, env=env, device=device, custom_objects=custom_objects,
-                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)  # fmt: skip

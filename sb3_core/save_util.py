@@ -72,3 +72,41 @@ def load_checked(load: Callable[..., T], path: str | os.PathLike | io.BufferedIO
         return load(checked, **kwargs)
     except (zipfile.BadZipFile, zlib.error, EOFError) as e:
         raise ModelFileError(f"{checked} is damaged ({type(e).__name__}: {e}); {ACCEPTED}") from e
+
+
+SelfLoaded = TypeVar("SelfLoaded", bound="CheckedLoad")
+
+
+class CheckedLoad:
+    """A mixin, listed before the SB3 algorithm class, whose ``load`` checks the file first (:func:`load_checked`).
+
+    ``class CoReSAC(CheckedLoad, SAC)`` keeps SB3's ``load`` and its signature; only a missing, non-zip or damaged
+    file now raises :class:`ModelFileError` instead of SB3's ``x.zip.zip`` or nameless errors.
+    """
+
+    @classmethod
+    def load(
+        cls: type[SelfLoaded],
+        path: str | os.PathLike | io.BufferedIOBase,
+        env: Any = None,
+        device: Any = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfLoaded:
+        """SB3's ``load``, with the file checked first: a missing, non-zip or damaged file raises
+        :class:`~sb3_core.save_util.ModelFileError`, one line naming the file and what is accepted (SB3 names
+        ``x.zip.zip`` for a missing ``x.zip``, and gives no file name for a damaged one).
+
+        :param path: the model file (``.zip`` is appended when the path itself is not a file) or an open file.
+        :param env: the environment to act or keep training in (checked against the saved spaces).
+        :param device: where the networks go.
+        :param custom_objects: saved attributes to replace instead of loading them (as SB3's).
+        :param print_system_info: print the system info of the machine that saved the model.
+        :param force_reset: reset the env on the next ``learn`` (as SB3's).
+        :param kwargs: attributes to set on the loaded model (as SB3's).
+        :raises sb3_core.save_util.ModelFileError: the file is missing or cannot be read as a saved model.
+        """
+        return load_checked(super().load, path, env=env, device=device, custom_objects=custom_objects,  # type: ignore[misc]
+                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)  # fmt: skip
