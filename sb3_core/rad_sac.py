@@ -18,9 +18,7 @@ Frames are stacked outside, as for SB3's SAC (``frame_stack: 3`` in the zoo conf
 
 from __future__ import annotations
 
-import io
-import os
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
@@ -30,28 +28,24 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.type_aliases import GymEnv, ReplayBufferSamples, Schedule
+from stable_baselines3.common.type_aliases import ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.sac.policies import SACPolicy
 
-from sb3_core.augmentation import center_crop, crop_at
+from sb3_core.augmentation import center_crop, random_sequence_crop
 from sb3_core.extractor import PixelEncoder
-from sb3_core.save_util import load_checked
+from sb3_core.save_util import CheckedLoad
 
 #: RAD's crop for DMC (its ``scripts/run.sh``): 100x100 frames, 84x84 windows.
 RAD_CROP_SIZE = 84
 
-SelfRADSAC = TypeVar("SelfRADSAC", bound="RADSAC")
-
 
 def random_batch_crop(images: th.Tensor, size: int) -> th.Tensor:
-    """One random ``size x size`` window per image: ``(B, C, H, W) -> (B, C, size, size)``."""
-    batch, _, height, width = images.shape
-    if size > height or size > width:
-        raise ValueError(f"crop_size={size} is larger than the {height}x{width} observation")
-    top = th.randint(0, height - size + 1, (batch,), device=images.device)
-    left = th.randint(0, width - size + 1, (batch,), device=images.device)
-    return crop_at(images[:, None], top, left, size)[:, 0]
+    """One random ``size x size`` window per image: ``(B, C, H, W) -> (B, C, size, size)``.
+
+    CoReSAC's sequence crop with sequences of one step, so both algorithms crop with the same code.
+    """
+    return random_sequence_crop(images[:, None], size)[:, 0]
 
 
 class RandomCropReplayBuffer(ReplayBuffer):
@@ -167,7 +161,7 @@ class RADSACPolicy(SACPolicy):
         self.critic_target.set_training_mode(False)
 
 
-class RADSAC(SAC):
+class RADSAC(CheckedLoad, SAC):
     """SAC+RAD: SB3's SAC on CoRe's conv encoder, every sampled batch randomly cropped.
 
     Everything but ``crop_size`` is SB3's :class:`~stable_baselines3.SAC` (its arguments are passed through); the
@@ -250,23 +244,3 @@ class RADSAC(SAC):
             _init_setup_model=_init_setup_model,
             **kwargs,
         )
-
-    @classmethod
-    def load(  # type: ignore[override]
-        cls: type[SelfRADSAC],
-        path: str | os.PathLike | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs: Any,
-    ) -> SelfRADSAC:
-        """SB3's ``load`` (same arguments), with the file checked first: a missing, non-zip or damaged file raises
-        :class:`~sb3_core.save_util.ModelFileError`, one line naming the file and what is accepted (as
-        :meth:`sb3_core.CoReSAC.load`).
-
-        :raises sb3_core.save_util.ModelFileError: the file is missing or cannot be read as a saved model.
-        """
-        return load_checked(super().load, path, env=env, device=device, custom_objects=custom_objects,
-                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)  # fmt: skip
