@@ -17,8 +17,10 @@ The last line also gives the update's conv FLOPs per second as a share of a 2048
 threads and precision: how far the update is from the arithmetic limit.
 
 ``--all`` rows: the default configuration; sequential and joint in fp32 and (where the device has native bf16) bf16;
-and the **authors' scheme**: sequential, fp32, NCHW convolutions and per-tensor Adam, the structure of the authors'
-update. The last line states the default configuration's figure against that row.
+the default on the system's malloc (``SB3_CORE_MALLOC=system``: freed buffers go back to the kernel, see
+``sb3_core/allocator.py``); and the **authors' scheme**: sequential, fp32, NCHW convolutions, per-tensor Adam and the
+system's malloc, the structure of the authors' update. The last line states the default configuration's figure
+against that row. Each row runs in a fresh process, so no row inherits another's heap or malloc settings.
 
 Phases: ``sample`` (sequence sampling, host-to-device copy, crop), ``world_model`` (encoder + RSSM forward and the
 world-model losses; in sequential mode also their backward, the model step and the second forward), ``critic``
@@ -29,6 +31,7 @@ model and critic optimizers), ``actor`` (actor, entropy coefficient and target u
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import resource
 import statistics
@@ -44,6 +47,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.utils import get_device
 
 from sb3_core import CoReSAC
+from sb3_core.allocator import MALLOC_ENV
 from sb3_core.precision import cpu_bf16_features, has_native_bf16
 
 
@@ -73,6 +77,7 @@ class Row:
     mixed_precision: str
     channels_last: bool = True
     authors_adam: bool = False  # per-tensor Adam (the authors' optimizer) instead of the fused one
+    system_malloc: bool = False  # leave glibc's malloc as it is (SB3_CORE_MALLOC=system)
 
 
 class FrameSpecEnv(gym.Env):
@@ -107,7 +112,26 @@ def fill_buffer(model: CoReSAC, episodes: int, episode_length: int = 250) -> Non
             )
 
 
+def run_in_fresh_process(row: Row, args: Args) -> dict[str, float | str]:
+    """:func:`run` in a new interpreter: malloc's settings and heap belong to a process, so each row gets its own."""
+    saved = os.environ.get(MALLOC_ENV)
+    if row.system_malloc:
+        os.environ[MALLOC_ENV] = "system"  # read by the child when it builds its model
+    else:
+        os.environ.pop(MALLOC_ENV, None)
+    try:
+        with multiprocessing.get_context("spawn").Pool(1) as pool:
+            return pool.apply(run, (row, args))
+    finally:
+        if saved is None:
+            os.environ.pop(MALLOC_ENV, None)
+        else:
+            os.environ[MALLOC_ENV] = saved
+
+
 def run(row: Row, args: Args) -> dict[str, float | str]:
+    if args.threads:
+        th.set_num_threads(args.threads)
     th.manual_seed(0)
     policy_kwargs: dict = dict(features_extractor_kwargs=dict(channels_last=row.channels_last))
     if row.authors_adam:
@@ -139,6 +163,7 @@ def run(row: Row, args: Args) -> dict[str, float | str]:
     result.update({phase: statistics.median(times) for phase, times in model.phase_times.items()})
     result.update(device=str(model.device), precision=model.encoder_precision)
     result["conv_flops"] = conv_flops_per_update(model)
+    result["peak_rss_gib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     return result
 
 
@@ -150,7 +175,8 @@ def rows(args: Args, device: th.device) -> list[Row]:
     table = [Row("default", "sequential", "auto")]
     precisions = ["no", "bf16"] if has_native_bf16(device) else ["no"]
     table += [Row(f"{mode} {precision}", mode, precision) for mode in ("sequential", "joint") for precision in precisions]
-    table.append(Row(AUTHORS_SCHEME, "sequential", "no", channels_last=False, authors_adam=True))
+    table.append(Row("default, system malloc", "sequential", "auto", system_malloc=True))
+    table.append(Row(AUTHORS_SCHEME, "sequential", "no", channels_last=False, authors_adam=True, system_malloc=True))
     return table
 
 
@@ -212,23 +238,22 @@ def main() -> None:
         print(f"GPU: {th.cuda.get_device_name(device)}")
     print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size}x{args.frame_size} frames, paper model sizes\n")
     table = rows(args, device)
-    results = [(row, run(row, args)) for row in table]
+    results = [(row, run_in_fresh_process(row, args)) for row in table]
     baseline = next((r["total"] for row, r in results if row.label == AUTHORS_SCHEME), None)
-    header = (f"{'configuration':>16} {'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | "
-              f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'vs authors':>10}")  # fmt: skip
+    header = (f"{'configuration':>22} {'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | "
+              f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'RSS GiB':>7} | {'vs authors':>10}")  # fmt: skip
     print(header)
     print("-" * len(header))
     for row, r in results:
         layout = "NHWC" if row.channels_last else "NCHW"
         ratio = f"{baseline / r['total']:9.2f}x" if baseline else f"{'':>10}"
         print(
-            f"{row.label:>16} {row.mode:>10} {layout:>6} {r['precision']:>9} | {r['total']:8.2f} {r['total_min']:6.2f} "
-            f"{r['cpu_s']:6.2f} | {r['sample']:6.3f} {r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {ratio}"
+            f"{row.label:>22} {row.mode:>10} {layout:>6} {r['precision']:>9} | {r['total']:8.2f} {r['total_min']:6.2f} "
+            f"{r['cpu_s']:6.2f} | {r['sample']:6.3f} {r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {r['peak_rss_gib']:7.2f} | {ratio}"
         )
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     print(f"\nCPU-s: this process's CPU seconds per update; unlike wall time it barely changes when other processes "
           "share the cores, at least with --threads 1.")
-    print(f"median of {args.updates} updates after {args.warmup} warm-up; peak RSS {peak:.1f} GiB; load average after: "
+    print(f"median of {args.updates} updates after {args.warmup} warm-up; RSS: each row's peak resident memory; load average after: "
           f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")  # fmt: skip
     row, first = results[0]
     layout = "NHWC" if row.channels_last else "NCHW"

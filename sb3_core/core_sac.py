@@ -34,6 +34,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac import SAC
 
 from sb3_core import losses, update
+from sb3_core.allocator import keep_freed_memory
 from sb3_core.augmentation import random_sequence_crop
 from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
 from sb3_core.policies import CoReSACPolicy, RolloutState
@@ -365,6 +366,8 @@ class CoReSAC(CheckedLoad, SAC):
         # OffPolicyAlgorithm adds use_sde for SAC's policies; gSDE does not apply to CoReSAC's actor.
         if self.policy_kwargs.pop("use_sde", False):
             raise ValueError("CoReSAC does not support gSDE (use_sde=True)")
+        if self.device.type == "cpu":
+            keep_freed_memory()  # updates reuse their large buffers instead of page-faulting them in (allocator.py)
         super()._setup_model()
         if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
             if self.ent_coef == "auto":

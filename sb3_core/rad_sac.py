@@ -32,6 +32,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples, Schedule
 from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.sac.policies import SACPolicy
 
+from sb3_core.allocator import keep_freed_memory
 from sb3_core.augmentation import center_crop, random_sequence_crop
 from sb3_core.extractor import PixelEncoder
 from sb3_core.save_util import CheckedLoad
@@ -244,3 +245,8 @@ class RADSAC(CheckedLoad, SAC):
             _init_setup_model=_init_setup_model,
             **kwargs,
         )
+
+    def _setup_model(self) -> None:
+        if self.device.type == "cpu":
+            keep_freed_memory()  # updates reuse their large buffers instead of page-faulting them in (allocator.py)
+        super()._setup_model()
