@@ -8,6 +8,8 @@ A gap between the two is time that the loop adds to the updates themselves.
     python benchmarks/loop_gap.py                      # one torch thread, no progress bar
     python benchmarks/loop_gap.py --progress-bar       # with SB3's progress bar, as train -P shows it
     python benchmarks/loop_gap.py --threads 2
+    python benchmarks/loop_gap.py --checkpoint RUN/rl_model_7500_steps.zip   # later in a run: a checkpoint of the
+                                                                             # CPU config and its replay buffer
 
 The last line: seconds per update in the loop and bare, their ratio, the CPU capability torch reports and the
 load average.
@@ -17,8 +19,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import statistics
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import torch as th
@@ -36,6 +40,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--updates-per-phase", type=int, default=16, help="updates per phase (sets update_ratio)")
     parser.add_argument("--progress-bar", action="store_true", help="learn with SB3's progress bar")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="a coresac-cpu checkpoint zip (rl_model_N_steps.zip) to continue, with the replay buffer "
+                        "saved beside it (rl_model_replay_buffer_N_steps.pkl); default: a new model")  # fmt: skip
     args = parser.parse_args(argv)
 
     th.set_num_threads(args.threads)
@@ -43,7 +50,11 @@ def main(argv: list[str] | None = None) -> None:
     env = gym.make(args.env, **run["env_kwargs"])
     episode = env.spec.max_episode_steps or 125
     model_kwargs["update_ratio"] = args.updates_per_phase / episode
-    model = CoReSAC(env=env, seed=args.seed, device="cpu", **model_kwargs)
+    if args.checkpoint is None:
+        model = CoReSAC(env=env, seed=args.seed, device="cpu", **model_kwargs)
+    else:
+        model = CoReSAC.load(args.checkpoint, env=env, device="cpu", update_ratio=model_kwargs["update_ratio"])
+        model.load_replay_buffer(replay_buffer_beside(args.checkpoint))
 
     in_loop: list[float] = []
     last = [0.0]
@@ -56,7 +67,10 @@ def main(argv: list[str] | None = None) -> None:
 
     model.update_listener = on_update
     start = time.perf_counter()
-    model.learn(model.learning_starts + args.phases * episode, progress_bar=args.progress_bar)
+    if args.checkpoint is None:
+        model.learn(model.learning_starts + args.phases * episode, progress_bar=args.progress_bar)
+    else:
+        model.learn(args.phases * episode, progress_bar=args.progress_bar, reset_num_timesteps=False)
     learn_s = time.perf_counter() - start
     model.update_listener = None
 
@@ -77,6 +91,17 @@ def main(argv: list[str] | None = None) -> None:
         f"threads {args.threads}, progress bar {args.progress_bar}; CPU {th.backends.cpu.get_cpu_capability()}, "
         f"encoder precision {model.encoder_precision}; load average {os.getloadavg()[0]:.2f}"
     )
+
+
+def replay_buffer_beside(checkpoint: Path) -> Path:
+    """The replay buffer that the checkpoint callback saved with ``rl_model_N_steps.zip``."""
+    match = re.fullmatch(r"(.*)_(\d+)_steps\.zip", checkpoint.name)
+    if match is None:
+        raise SystemExit(f"--checkpoint {checkpoint}: expected a checkpoint named PREFIX_N_steps.zip")
+    buffer = checkpoint.with_name(f"{match[1]}_replay_buffer_{match[2]}_steps.pkl")
+    if not buffer.is_file():
+        raise SystemExit(f"--checkpoint {checkpoint}: its replay buffer {buffer.name} is not beside it")
+    return buffer
 
 
 if __name__ == "__main__":
