@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +13,7 @@ import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import enjoy, evaluate, plot, video
+from test_envs_human import xvfb
 from test_zoo_resume import _environ
 from test_zoo_toy_env import TOY_ID
 from test_zoo_train import EPISODE, TINY_SAC, _train
@@ -79,17 +77,9 @@ def test_enjoy_without_a_display_says_so_in_one_line(sac_logs):
 
 @pytest.fixture(scope="module")
 def xvfb_display():
-    """A virtual X display (.ci/run installs Xvfb; enjoy's window must open there)."""
-    binary = shutil.which("Xvfb")
-    assert binary, "Xvfb is not installed (apt-get install -y xvfb, as .ci/run does)"
-    display = f":{90 + os.getpid() % 500}"
-    server = subprocess.Popen([binary, display, "-screen", "0", "640x480x24", "-nolisten", "tcp"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    time.sleep(1.0)
-    assert server.poll() is None, "Xvfb did not start"
-    yield display
-    server.terminate()
-    server.wait(timeout=10)
+    """A virtual X display on a free number (.ci/run installs Xvfb; enjoy's window must open there)."""
+    with xvfb() as display:
+        yield display
 
 
 def test_enjoy_shows_the_episode_in_a_window(sac_logs, xvfb_display):
