@@ -251,7 +251,7 @@ def main() -> None:
             f"{row.label:>22} {row.mode:>10} {layout:>6} {r['precision']:>9} | {r['total']:8.2f} {r['total_min']:6.2f} "
             f"{r['cpu_s']:6.2f} | {r['sample']:6.3f} {r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {r['peak_rss_gib']:7.2f} | {ratio}"
         )
-    print(f"\nCPU-s: this process's CPU seconds per update; unlike wall time it barely changes when other processes "
+    print("\nCPU-s: this process's CPU seconds per update; unlike wall time it barely changes when other processes "
           "share the cores, at least with --threads 1.")
     print(f"median of {args.updates} updates after {args.warmup} warm-up; RSS: each row's peak resident memory; load average after: "
           f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")  # fmt: skip

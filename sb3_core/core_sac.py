@@ -1,18 +1,16 @@
 """CoReSAC: CoRe (Srivastava et al., "Robust Robotic Control from Pixels using Contrastive Recurrent State-Space
 Models") as a Stable-Baselines3 algorithm, a sibling of SB3's ``SAC`` and sb3-contrib's ``RecurrentPPO``.
 
-Only what is specific to CoRe lives here: the per-env rollout latent (three SB3 hooks) and ``train()``, which adds
-the world-model losses to SAC's. Networks are in :mod:`sb3_core.policies`, the RSSM in :mod:`sb3_core.rssm`, the
-losses in :mod:`sb3_core.losses`, sequence sampling in :mod:`sb3_core.buffers`.
+Only what is specific to CoRe lives here: its options, their checks, the optimizers' set-up, ``train()`` and the
+public ``learn``/``predict``. The per-env rollout latent (three SB3 hooks) is in :mod:`sb3_core.rollouts`, one
+gradient update in :mod:`sb3_core.update_step`, networks in :mod:`sb3_core.policies`, the RSSM in
+:mod:`sb3_core.rssm`, the losses in :mod:`sb3_core.losses`, sequence sampling in :mod:`sb3_core.buffers`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
-import time
 from collections import defaultdict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -21,28 +19,18 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import (
-    GymEnv,
-    MaybeCallback,
-    RolloutReturn,
-    Schedule,
-    TrainFreq,
-    TrainFrequencyUnit,
-)
-from stable_baselines3.common.utils import polyak_update
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.sac import SAC
 
-from sb3_core import losses, update
+from sb3_core import losses
 from sb3_core.allocator import keep_freed_memory
-from sb3_core.augmentation import random_sequence_crop
-from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
+from sb3_core.buffers import SequenceReplayBuffer
 from sb3_core.policies import CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.progress import GrowingProgressBarCallback
-from sb3_core.rssm import RSSMSequence
+from sb3_core.rollouts import RecurrentRollouts
 from sb3_core.save_util import CheckedLoad
-from sb3_core.update import WorldModelObjective
+from sb3_core.update_step import AUTHORS_ENT_COEF_BETAS, CoReUpdateStep
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
 
@@ -64,19 +52,7 @@ PAPER_EQUATIONS: dict[str, Any] = dict(
     kl_balance=None, free_nats=0.0, reward_loss="mse", inverse_dynamics_loss="squared"
 )
 
-#: The authors' entropy-coefficient step (``train.py``, ``configs/dcs/core.yaml``): Adam betas, gradient clip, cap.
-AUTHORS_ENT_COEF_BETAS = (0.5, 0.999)
-AUTHORS_ENT_COEF_MAX_GRAD_NORM = 1.0
-AUTHORS_MAX_LOG_ENT_COEF = 3.0
-
-
-def _grad_norm(parameters: Iterator[th.nn.Parameter]) -> float:
-    """The global L2 norm of the gradients held by ``parameters`` (those without one count as 0)."""
-    norms = [p.grad.detach().norm() for p in parameters if p.grad is not None]
-    return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0
-
-
-class CoReSAC(CheckedLoad, SAC):
+class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
     """CoRe: SAC on the posterior latent of a contrastively trained recurrent state-space model.
 
     The defaults compute what the authors' code (apple/ml-core, ``configs/dcs/core.yaml``) computes, update for
@@ -425,94 +401,6 @@ class CoReSAC(CheckedLoad, SAC):
             for group in optimizer.param_groups:
                 group["lr"] = group.get("base_lr", group["lr"]) * ratio
 
-    # ------------------------------------------------------------------------------------------ rollouts
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> tuple[int, Any]:
-        envs_reset = reset_num_timesteps or self._last_obs is None
-        if envs_reset and self.replay_buffer is not None:
-            # The envs restart: close the stored episodes so no sequence joins them to the new ones.
-            self.replay_buffer.truncate_last_steps()
-        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
-        assert self.env is not None
-        n_envs = self.env.num_envs
-        if envs_reset or self._last_latent is None or self._last_latent[0].shape[0] != n_envs:
-            self._last_latent = self.policy.initial_state(n_envs)
-            self._last_episode_starts = np.ones(n_envs, dtype=bool)
-        return result
-
-    def _sample_action(
-        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Filter the rollout latent with the newest observation, then act (uniformly during warm-up).
-
-        The latent is filtered during warm-up too, so it is valid when the policy takes over; envs whose last step
-        ended an episode are reset to the zero state first.
-        """
-        assert self._last_obs is not None and self._last_latent is not None, "call learn(), which runs _setup_learn"
-        obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
-        starts = th.as_tensor(np.asarray(self._last_episode_starts, dtype=np.float32), device=self.device)
-        with th.no_grad():
-            latent, (deter, stoch) = self.policy.features_extractor.filter_step(obs_tensor, self._last_latent, starts)
-            if self.num_timesteps < learning_starts:
-                scaled_action = self.policy.scale_action(np.array([self.action_space.sample() for _ in range(n_envs)]))
-            else:
-                scaled_action = self.actor(latent).cpu().numpy()
-        if action_noise is not None:
-            scaled_action = np.clip(scaled_action + action_noise(), -1, 1)
-        scaled_action = scaled_action.astype(np.float32)
-        self._last_latent = (deter, stoch, th.as_tensor(scaled_action, device=self.device))
-        return self.policy.unscale_action(scaled_action), scaled_action
-
-    def collect_rollouts(
-        self,
-        env: VecEnv,
-        callback: BaseCallback,
-        train_freq: TrainFreq,
-        replay_buffer: ReplayBuffer,
-        action_noise: ActionNoise | None = None,
-        learning_starts: int = 0,
-        log_interval: int | None = None,
-    ) -> RolloutReturn:
-        """SB3's rollout collection, plus episodic ``train_freq`` with several envs (SB3 asserts a single env there).
-
-        With ``n`` envs and ``(k, "episode")``, steps are collected one vectorised step at a time until ``k * n``
-        episodes have ended: one episode per env per training phase when the envs run in lock-step (DCS, door).
-        """
-        if env.num_envs == 1 or train_freq.unit != TrainFrequencyUnit.EPISODE:
-            return super().collect_rollouts(
-                env, callback, train_freq, replay_buffer, action_noise, learning_starts, log_interval
-            )
-        one_step = TrainFreq(1, TrainFrequencyUnit.STEP)
-        steps = episodes = 0
-        while episodes < train_freq.frequency * env.num_envs:
-            rollout = super().collect_rollouts(
-                env, callback, one_step, replay_buffer, action_noise, learning_starts, log_interval
-            )
-            steps += rollout.episode_timesteps
-            episodes += rollout.n_episodes
-            if not rollout.continue_training:
-                return RolloutReturn(steps, episodes, continue_training=False)
-        return RolloutReturn(steps, episodes, continue_training=True)
-
-    def _store_transition(
-        self,
-        replay_buffer: ReplayBuffer,
-        buffer_action: np.ndarray,
-        new_obs: Any,
-        reward: np.ndarray,
-        dones: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-        # new_obs of a done env is already the next episode's first observation (VecEnv autoreset).
-        self._last_episode_starts = np.asarray(dones, dtype=bool).copy()
-
     # ------------------------------------------------------------------------------------------ training
     def train(self, gradient_steps: int, batch_size: int = 32) -> None:
         """Run the updates of one training phase; ``batch_size`` is the number of sequences."""
@@ -536,133 +424,6 @@ class CoReSAC(CheckedLoad, SAC):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, values in metrics.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))
-
-    @contextlib.contextmanager
-    def _phase(self, name: str) -> Iterator[None]:
-        if self.phase_times is None:
-            yield
-            return
-        if self.device.type == "cuda":
-            th.cuda.synchronize(self.device)
-        start = time.perf_counter()
-        yield
-        if self.device.type == "cuda":
-            th.cuda.synchronize(self.device)
-        self.phase_times.setdefault(name, []).append(time.perf_counter() - start)
-
-    def _encoder_autocast(self) -> contextlib.AbstractContextManager:
-        if self.encoder_precision == "bf16":
-            return th.autocast(device_type=self.device.type, dtype=th.bfloat16)
-        return contextlib.nullcontext()
-
-    def _objective(self) -> WorldModelObjective:
-        """J_M with the current options."""
-        names = [field.name for field in dataclasses.fields(WorldModelObjective)]
-        return WorldModelObjective(**{name: getattr(self, name) for name in names})
-
-    def _encode_sequences(
-        self, batch: SequenceSamples, pixels: th.Tensor, with_prior: bool = True
-    ) -> tuple[th.Tensor, th.Tensor, RSSMSequence]:
-        """:func:`sb3_core.update.encode_sequences` with this model's extractor and encoder precision."""
-        return update.encode_sequences(
-            self.policy.features_extractor, batch, pixels, self._encoder_autocast(), with_prior
-        )
-
-    @staticmethod
-    def _pixels(crops: th.Tensor) -> th.Tensor:
-        """uint8 crops as floats in [0, 1] (converted once per update, reused by both passes)."""
-        return crops.float().div_(255.0)
-
-    def _update(self, n_sequences: int) -> dict[str, float]:
-        """One gradient update: world model (+ critic), critic, actor, entropy coefficient, target critics."""
-        policy, extractor = self.policy, self.policy.features_extractor
-        model_opt, critic_opt, actor_opt = policy.optimizers()
-        objective = self._objective()
-        with self._phase("sample"):
-            batch = self.replay_buffer.sample_sequences(n_sequences, self.sequence_length)
-            crops = random_sequence_crop(extractor.images(batch.observations), extractor.crop_size)
-        ent_coef = th.exp(self.log_ent_coef.detach()) if self.log_ent_coef is not None else self.ent_coef_tensor
-        rewards = batch.rewards.transpose(0, 1)
-
-        with self._phase("world_model"):
-            pixels = self._pixels(crops)
-            features, actions, seq = self._encode_sequences(batch, pixels)
-            terms = objective.terms(policy, features, actions, rewards, crops, seq)
-            model_loss = objective.total(terms)
-            if self.critic_model_update == "sequential":
-                model_opt.zero_grad(set_to_none=True)
-                model_loss.backward()
-                model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
-                model_opt.step()
-                model_opt.zero_grad(set_to_none=True)
-                # Re-run encoder and RSSM with the updated weights for the critic (the authors' second pass).
-                # The critic needs only [posterior mean, h]: no prior heads (their noise is still drawn).
-                features, actions, seq = self._encode_sequences(batch, pixels, with_prior=False)
-
-        with self._phase("critic"):
-            latent = extractor.latent(seq.deter, seq.posterior.mean)  # (T, N, S): [posterior mean, h]
-            target = update.td_target(self.actor, self.critic_target, latent, batch, ent_coef, self.gamma)
-            mask = batch.transition_mask.transpose(0, 1).reshape(-1)
-            critic_input = latent if self.critic_grads_into_model else latent.detach()
-            critic_loss = update.critic_loss(self.critic, critic_input, actions, target, mask)
-            critic_opt.zero_grad(set_to_none=True)
-            critic_model_grad_norm = None
-            if self.critic_model_update == "joint":
-                model_opt.zero_grad(set_to_none=True)
-                (model_loss + critic_loss).backward()
-                model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), self.model_max_grad_norm)
-                model_opt.step()
-            else:
-                critic_loss.backward()  # Theta's share is stepped by the critic optimizer's own Adam, unclipped
-                critic_model_grad_norm = _grad_norm(extractor.parameters())
-            th.nn.utils.clip_grad_norm_(self.critic.parameters(), self.critic_max_grad_norm)
-            critic_opt.step()
-
-        with self._phase("actor"):
-            actor_loss, log_prob = update.actor_loss(self.actor, self.critic, latent, ent_coef)
-            actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            th.nn.utils.clip_grad_norm_(self.actor.parameters(), self.actor_max_grad_norm)
-            actor_opt.step()
-
-            metrics = {name: value.item() for name, value in terms.items()}
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                metrics["ent_coef_loss"] = self._ent_coef_step(log_prob.detach())
-            if (self._n_updates + 1) % self.target_update_interval == 0:
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-
-        if self.representation_loss == "contrastive":
-            metrics["contrastive_chance"] = losses.contrastive_chance_level(
-                n_sequences, self.sequence_length - 1, self.contrastive_negatives == "same_sequence"
-            )
-        # World-model health: Theta's gradient by source (the model loss, the critic's own step on Theta when
-        # sequential) and how much the encoder features vary across the batch (near 0: a collapsed encoder).
-        metrics["model_grad_norm"] = float(model_grad_norm)
-        if critic_model_grad_norm is not None:
-            metrics["critic_model_grad_norm"] = critic_model_grad_norm
-        metrics["feature_std"] = float(features.detach().flatten(0, 1).std(dim=0).mean())
-        metrics.update(
-            model_loss=model_loss.item(),
-            critic_loss=critic_loss.item(),
-            actor_loss=actor_loss.item(),
-            ent_coef=float(ent_coef.item()),
-            inverse_temperature=policy.inverse_temperature.item(),
-        )
-        return metrics
-
-    def _ent_coef_step(self, log_prob: th.Tensor) -> float:
-        """One step of log alpha from the actor phase's (detached) log-probabilities; returns the loss."""
-        assert self.ent_coef_optimizer is not None and self.log_ent_coef is not None
-        loss = update.ent_coef_loss(self.log_ent_coef, log_prob, float(self.target_entropy), self.ent_coef_update)
-        self.ent_coef_optimizer.zero_grad()
-        loss.backward()
-        if self.ent_coef_update == "authors":
-            th.nn.utils.clip_grad_norm_([self.log_ent_coef], AUTHORS_ENT_COEF_MAX_GRAD_NORM)
-        self.ent_coef_optimizer.step()
-        if self.ent_coef_update == "authors":
-            with th.no_grad():
-                self.log_ent_coef.clamp_(max=AUTHORS_MAX_LOG_ENT_COEF)
-        return loss.item()
 
     def learn(
         self: SelfCoReSAC,
