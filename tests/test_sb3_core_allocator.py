@@ -18,13 +18,15 @@ import pytest
 from sb3_core.allocator import MALLOC_ENV
 
 TESTS = Path(__file__).parent
+ROUNDS = 10
+BLOCK_PAGES = 64 * 2**20 // 4096  # one 64 MiB block in 4 KiB pages
 
 pytestmark = pytest.mark.skipif(
     platform.system() != "Linux" or platform.libc_ver()[0] != "glibc", reason="mallopt is glibc's"
 )
 
-# Builds a tiny CoReSAC on the CPU, trains 3 updates, then allocates, touches and frees a 64 MiB tensor 5 times and
-# counts the page faults of those 5 rounds (one untimed round first). Prints a JSON line.
+# Builds a tiny CoReSAC on the CPU and trains it, then allocates, touches and frees a 64 MiB tensor ROUNDS times and
+# counts the page faults of those rounds (two uncounted rounds first). Prints a JSON line.
 CHILD = r"""
 import json, resource, sys
 import torch as th
@@ -41,8 +43,9 @@ def churn():
     block.fill_(1.0)
     del block
 churn()
+churn()
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-for _ in range(5):
+for _ in range(int(sys.argv[2])):
     churn()
 faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
 checksum = float(sum(p.double().sum() for p in model.policy.parameters()))
@@ -55,7 +58,7 @@ def run_child(malloc: str | None) -> dict:
     environ.pop(MALLOC_ENV, None)
     if malloc is not None:
         environ[MALLOC_ENV] = malloc
-    out = subprocess.run([sys.executable, "-c", CHILD, str(TESTS)], env=environ, capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", CHILD, str(TESTS), str(ROUNDS)], env=environ, capture_output=True, text=True,
                          timeout=300)  # fmt: skip
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -65,8 +68,9 @@ def test_freed_update_memory_is_reused_without_page_faults_and_the_arithmetic_is
     kept = run_child(None)
     system = run_child("system")
     assert kept["applied"] is True and system["applied"] is False
-    # 5 rounds of 64 MiB are 81,920 pages of 4 KiB: glibc's mmap path faults each one in again, the kept heap none.
-    assert system["faults"] > 40_000, system
-    assert kept["faults"] < 2_000, kept
+    # glibc's mmap path faults every block in again. The kept heap reuses the freed block; it may grow once more,
+    # when some other allocation lands in the freed block first, so allow up to two blocks' faults in all.
+    assert system["faults"] >= 0.8 * ROUNDS * BLOCK_PAGES, (system, kept)
+    assert kept["faults"] <= 2 * BLOCK_PAGES, (kept, system)
     # The allocator moves no arithmetic: the same seed trains to the same parameters, bit for bit.
     assert kept["checksum"] == system["checksum"]
