@@ -330,7 +330,7 @@ def test_cells_csv_sums_each_cells_attempts_counts_unended_ones_and_keeps_record
     (run.parent.parent / "sweep_attempts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     sweep_results.write_results(folder)
     expected = {"variant": "sac", "algo": "sac", "env": CLEAN, "seed": "2", "status": "finished",
-                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "hosts": "a b",
+                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "trained_s": "", "hosts": "a b",
                 **dict.fromkeys(HEALTH_COLUMNS, "")}  # fmt: skip  (SAC has no contrastive loss)
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]
@@ -378,6 +378,35 @@ def test_cells_csv_records_the_contrastive_loss_against_chance_over_a_resumed_ru
     with open(folder / "cells.csv", newline="") as f:
         (row,) = list(csv.DictReader(f))
     assert row["contrastive_50k"] == "" and row["below_0.9_chance_env_steps"] == "not by 20000"
+
+
+def test_cells_csv_counts_the_training_time_behind_a_resumed_cells_model_without_its_lost_work(tmp_path):
+    import json
+
+    folder = tmp_path / "sweep"
+    parts = [_fake_run(folder, "coresac", "coresac", CLEAN, 0, k, [1250], np.array([[1.0, 1.0]])) for k in (1, 2, 3)]
+    name = CLEAN.replace("/", "-")
+    header = "time/total_timesteps,time/time_elapsed"
+    # Part 1 was killed at 1500 steps and resumed from its 1000-step checkpoint: its last 100 s were lost. Part 2
+    # was killed at 2500 and resumed from 2000; part 3 is the newest. A row without a time (evaluation) is skipped.
+    (parts[0] / "progress.csv").write_text(f"{header}\n500,100\n1000,200\n1500,300\n")
+    (parts[1] / "progress.csv").write_text(f"{header}\n1125,50\n1250,\n2000,400\n2500,500\n")
+    (parts[2] / "progress.csv").write_text(f"{header}\n2125,10\n3000,250\n")
+    for part, previous, step in ((parts[1], parts[0], 1000), (parts[2], parts[1], 2000)):
+        with open(part / name / "args.yml", "w") as f:
+            yaml.safe_dump({"env": CLEAN, "algo": "coresac", "env_kwargs": {},
+                            "continues_run": f"../{previous.name}", "resume_step": step}, f)  # fmt: skip
+    argv = ["python", "-m", "sb3_core.zoo.train", "--algo", "coresac", "--env", CLEAN, "--seed", "0"]
+    (parts[0].parent.parent / "sweep_attempts.jsonl").write_text(json.dumps({"start": "t0", "argv": argv}) + "\n")
+    sweep_results.write_results(folder)
+    with open(folder / "cells.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["trained_s"] == f"{200 + 400 + 250:.1f}" and row["wall_s"] == "0" and row["unended"] == "1"
+    (parts[2] / "progress.csv").write_text(f"{header}\n")  # the newest part has logged no time yet
+    sweep_results.write_results(folder)
+    with open(folder / "cells.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["trained_s"] == f"{200 + 400:.1f}"
 
 
 def test_sweep_modules_import_each_other_one_way():

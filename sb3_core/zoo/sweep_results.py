@@ -12,10 +12,11 @@ Files written in the sweep folder (:func:`write_results`):
   ``std_return`` is the sample standard deviation over that evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. Finished cells
   recorded in ``{folder}/recorded/results.csv`` whose run folders are not here (a sweep continued on another
   machine from a copy of a shipped results folder, see :data:`RECORDED_DIR`) keep their rows.
-* ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, hosts``, one row per
-  cell from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over its attempts
-  that ended; ``unended``: attempts with no end record, killed with their machine or session, or still running,
-  whose time ``wall_s`` cannot hold), then the world model's health (``contrastive_chance`` = ln(N), the
+* ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, trained_s, hosts``,
+  one row per cell from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over
+  its attempts that ended; ``unended``: attempts with no end record, killed with their machine or session, or still
+  running, whose time ``wall_s`` cannot hold; ``trained_s``: the seconds behind the cell's newest model, from the
+  run folders' own logs, :func:`trained_seconds`), then the world model's health (``contrastive_chance`` = ln(N), the
   contrastive loss at 10K, 20K and 50K environment steps, the first step below 0.9 ln(N):
   :mod:`sb3_core.zoo.world_model_health`); cells of ``{folder}/recorded/cells.csv`` whose folders are not here keep
   theirs.
@@ -37,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_core.zoo import runs
 from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
 # The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
@@ -65,8 +67,8 @@ PROG = "sb3_core.zoo.sweep_results"
 SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "stderr")
 
 #: Columns of ``cells.csv``.
-CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended", "hosts",
-                *HEALTH_COLUMNS)  # fmt: skip
+CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended",
+                "trained_s", "hosts", *HEALTH_COLUMNS)  # fmt: skip
 
 SUMMARY_CSV, SUMMARY_MD = "summary.csv", "summary.md"
 
@@ -150,6 +152,7 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
             "status": ends[-1]["status"] if ends else "running or killed", "agent_steps": ends[-1]["steps"] if ends else "",
             "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
             "unended": len(starts) - len(ends),
+            "trained_s": trained_seconds(run_folders(seed_dir / algo, env)) if algo else "",
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
             **contrastive_health(run_folders(seed_dir / algo, env) if algo else [], env),
         }  # fmt: skip
@@ -161,6 +164,48 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
                 recorded = {**dict.fromkeys(CELL_COLUMNS, ""), **{k: v for k, v in row.items() if k in CELL_COLUMNS}}
                 rows.setdefault((row["variant"], row["env"], row["seed"]), recorded)
     return [rows[key] for key in sorted(rows, key=lambda k: (k[0], k[1], int(k[2])))]
+
+
+def trained_seconds(folders: Sequence[Path]) -> float | str:
+    """Training seconds behind the newest run folder's model: its own logged time, plus, along the chain of folders
+    it continues (``args.yml``'s ``continues_run``), each earlier folder's time up to the step the next one resumed
+    from. Work done after a folder's last checkpoint, lost when its attempt was killed, is not counted; an attempt's
+    ``wall_s`` is. The times are SB3's ``time/time_elapsed``, logged every few episodes, so the last minutes of a
+    folder are missing.
+
+    :param folders: a cell's run folders, oldest first.
+    :return: seconds, rounded to 0.1, or ``""`` where no folder of the chain has logged a time yet.
+    """
+    by_path = {folder.resolve(): folder for folder in folders}
+    folder, until, logged = (folders[-1] if folders else None), None, []
+    seen: set[Path] = set()
+    while folder is not None and folder.resolve() not in seen:
+        seen.add(folder.resolve())
+        elapsed = _elapsed_until(folder / "progress.csv", until)
+        if elapsed is not None:
+            logged.append(elapsed)
+        settings = runs.run_settings(folder)
+        previous, step = settings.get("continues_run"), settings.get("resume_step")
+        if not previous or step is None:
+            break
+        folder, until = by_path.get((folder / str(previous)).resolve()), int(step)
+    return round(sum(logged), 1) if logged else ""
+
+
+def _elapsed_until(progress: Path, agent_steps: int | None) -> float | None:
+    """The last ``time/time_elapsed`` of a ``progress.csv`` at or before ``agent_steps`` (all rows: ``None``)."""
+    if not progress.is_file():
+        return None
+    elapsed = None
+    with open(progress, newline="") as f:
+        for row in csv.DictReader(f):
+            steps, seconds = row.get("time/total_timesteps"), row.get("time/time_elapsed")
+            if not steps or not seconds:
+                continue
+            if agent_steps is not None and float(steps) > agent_steps:
+                break
+            elapsed = float(seconds)
+    return elapsed
 
 
 def summarize(rows: Sequence[dict[str, object]], steps: Sequence[int] | None = None) -> list[SummaryRow]:
