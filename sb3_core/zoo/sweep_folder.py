@@ -151,7 +151,7 @@ def latest_step(run: Path) -> int:
     (0 when it records none)."""
     from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
 
-    rows = _progress_rows(run)
+    rows = progress_rows(run)
     steps = [int(float(rows[-1]["time/total_timesteps"]))] if rows else []
     checkpoint = latest_checkpoint(run)
     if checkpoint is not None:
@@ -162,7 +162,8 @@ def latest_step(run: Path) -> int:
     return max(steps, default=0)
 
 
-def _progress_rows(run: Path) -> list[dict[str, str]]:
+def progress_rows(run: Path) -> list[dict[str, str]]:
+    """A run folder's ``progress.csv`` rows that record a step, oldest first (none when the file is missing)."""
     path = run / "progress.csv"
     if not path.is_file():
         return []
@@ -269,7 +270,7 @@ def cell_progress(cell: Cell) -> CellProgress:
     for run in cell.run_folders():
         target = target_timesteps(run) or target
         steps = max(steps, latest_step(run))
-        rows = _progress_rows(run)
+        rows = progress_rows(run)
         recent = _recent_rate(rows)
         if recent is not None:
             rate = recent

@@ -38,7 +38,6 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_core.zoo import runs
 from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
 # The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
@@ -55,6 +54,7 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     cell_state,
     finished_cells,
     is_finished,
+    progress_rows,
     read_results,
     recorded_finished_cells,
     relative_run_dir,
@@ -147,14 +147,15 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
         algo = argv[argv.index("--algo") + 1] if "--algo" in argv else ""
         env = argv[argv.index("--env") + 1] if "--env" in argv else seed_dir.parent.name
         key = (seed_dir.parent.parent.name, env, seed_dir.name.removeprefix("seed"))
+        folders = run_folders(seed_dir / algo, env) if algo else []
         rows[key] = {
             "variant": key[0], "algo": algo, "env": env, "seed": key[2],
             "status": ends[-1]["status"] if ends else "running or killed", "agent_steps": ends[-1]["steps"] if ends else "",
             "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
             "unended": len(starts) - len(ends),
-            "trained_s": trained_seconds(run_folders(seed_dir / algo, env)) if algo else "",
+            "trained_s": trained_seconds(folders),
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
-            **contrastive_health(run_folders(seed_dir / algo, env) if algo else [], env),
+            **contrastive_health(folders, env),
         }  # fmt: skip
     previous = root / RECORDED_DIR / CELLS_FILE
     if previous.is_file():
@@ -176,35 +177,34 @@ def trained_seconds(folders: Sequence[Path]) -> float | str:
     :param folders: a cell's run folders, oldest first.
     :return: seconds, rounded to 0.1, or ``""`` where no folder of the chain has logged a time yet.
     """
-    by_path = {folder.resolve(): folder for folder in folders}
-    folder, until, logged = (folders[-1] if folders else None), None, []
-    seen: set[Path] = set()
-    while folder is not None and folder.resolve() not in seen:
-        seen.add(folder.resolve())
-        elapsed = _elapsed_until(folder / "progress.csv", until)
+    from sb3_core.zoo.runs import run_settings
+
+    # Popped when visited, so a folder counts once even if the records name it twice.
+    unvisited = {folder.resolve(): folder for folder in folders}
+    folder = unvisited.pop(folders[-1].resolve()) if folders else None
+    until: int | None = None
+    logged: list[float] = []
+    while folder is not None:
+        elapsed = _elapsed_until(folder, until)
         if elapsed is not None:
             logged.append(elapsed)
-        settings = runs.run_settings(folder)
+        settings = run_settings(folder)
         previous, step = settings.get("continues_run"), settings.get("resume_step")
         if not previous or step is None:
             break
-        folder, until = by_path.get((folder / str(previous)).resolve()), int(step)
+        folder, until = unvisited.pop((folder / str(previous)).resolve(), None), int(step)
     return round(sum(logged), 1) if logged else ""
 
 
-def _elapsed_until(progress: Path, agent_steps: int | None) -> float | None:
-    """The last ``time/time_elapsed`` of a ``progress.csv`` at or before ``agent_steps`` (all rows: ``None``)."""
-    if not progress.is_file():
-        return None
+def _elapsed_until(run: Path, agent_steps: int | None) -> float | None:
+    """The last ``time/time_elapsed`` of a run folder's ``progress.csv`` at or before ``agent_steps`` (``None``: up
+    to its last row); ``None`` where no such row records a time."""
     elapsed = None
-    with open(progress, newline="") as f:
-        for row in csv.DictReader(f):
-            steps, seconds = row.get("time/total_timesteps"), row.get("time/time_elapsed")
-            if not steps or not seconds:
-                continue
-            if agent_steps is not None and float(steps) > agent_steps:
-                break
-            elapsed = float(seconds)
+    for row in progress_rows(run):
+        if agent_steps is not None and float(row["time/total_timesteps"]) > agent_steps:
+            break
+        if row.get("time/time_elapsed"):
+            elapsed = float(row["time/time_elapsed"])
     return elapsed
 
 
