@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import statistics
 import time
 from pathlib import Path
@@ -29,6 +28,7 @@ import torch as th
 
 import distracting_envs  # noqa: F401  (registers the IDs)
 from sb3_core import CoReSAC
+from sb3_core.zoo.checkpoint import files_of_model
 from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 
 
@@ -95,10 +95,7 @@ def main(argv: list[str] | None = None) -> None:
 
 def replay_buffer_beside(checkpoint: Path) -> Path:
     """The replay buffer that the checkpoint callback saved with ``rl_model_N_steps.zip``."""
-    match = re.fullmatch(r"(.*)_(\d+)_steps\.zip", checkpoint.name)
-    if match is None:
-        raise SystemExit(f"--checkpoint {checkpoint}: expected a checkpoint named PREFIX_N_steps.zip")
-    buffer = checkpoint.with_name(f"{match[1]}_replay_buffer_{match[2]}_steps.pkl")
+    buffer = files_of_model(checkpoint)["replay_buffer"]
     if not buffer.is_file():
         raise SystemExit(f"--checkpoint {checkpoint}: its replay buffer {buffer.name} is not beside it")
     return buffer

@@ -114,19 +114,16 @@ def fill_buffer(model: CoReSAC, episodes: int, episode_length: int = 250) -> Non
 
 def run_in_fresh_process(row: Row, args: Args) -> dict[str, float | str]:
     """:func:`run` in a new interpreter: malloc's settings and heap belong to a process, so each row gets its own."""
-    saved = os.environ.get(MALLOC_ENV)
-    if row.system_malloc:
-        os.environ[MALLOC_ENV] = "system"  # read by the child when it builds its model
+    with multiprocessing.get_context("spawn").Pool(1, initializer=_set_malloc, initargs=(row.system_malloc,)) as pool:
+        return pool.apply(run, (row, args))
+
+
+def _set_malloc(system: bool) -> None:
+    """In the row's process, before its model is built: the system's malloc, or the kept heap (the default)."""
+    if system:
+        os.environ[MALLOC_ENV] = "system"
     else:
         os.environ.pop(MALLOC_ENV, None)
-    try:
-        with multiprocessing.get_context("spawn").Pool(1) as pool:
-            return pool.apply(run, (row, args))
-    finally:
-        if saved is None:
-            os.environ.pop(MALLOC_ENV, None)
-        else:
-            os.environ[MALLOC_ENV] = saved
 
 
 def run(row: Row, args: Args) -> dict[str, float | str]:
