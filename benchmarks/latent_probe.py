@@ -5,9 +5,9 @@ random actions with the same seeds for every model, and ridge regression from th
 state (``DistractingControlEnv.task_state``: for cartpole, cart x, cos and sin of the pole angle, and both
 velocities) is fitted on training-split episodes. It is scored (R², per state feature) on new training-split
 episodes and on the same episodes over validation-split backgrounds, so that the only difference between the two
-scores is the videos. Features: CoReSAC's SAC input (posterior mean and GRU state, filtered along the episode);
-SAC's critic features (its NatureCNN on the stacked frames). A CoReSAC of the same architecture with fresh weights
-is the untrained control.
+scores is the videos. Features: CoReSAC's SAC input (posterior mean and GRU state, filtered along the episode as it
+acts, on posterior samples seeded per episode); SAC's critic features (its NatureCNN on the stacked frames). A
+CoReSAC of the same architecture with fresh weights is the untrained control.
 
     python benchmarks/latent_probe.py benchmarks/results/cpu_table/results.csv \
         --env DCS/cartpole-swingup-dynamic-medium-v0 -o benchmarks/results/cpu_table/latent_probe.csv
@@ -73,6 +73,9 @@ def collect(model: Any, env_id: str, env_kwargs: dict[str, Any], frame_stack: in
     with th.no_grad():
         for seed in seeds:
             env.seed(seed)
+            # CoReSAC acts on posterior samples by default: seeding them too makes the two splits' runs differ only
+            # in their videos (and a clean env's two runs identical).
+            th.manual_seed(seed)
             obs = env.reset()
             actions = np.random.default_rng(seed).uniform(-1, 1, (length, *env.action_space.shape)).astype(np.float32)
             for t in range(length):
