@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_core.zoo import protocol
+from sb3_core.zoo.runs import run_settings
 from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
 # The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
@@ -92,9 +94,6 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
     :param folder: the sweep folder (``{folder}/{variant}/{EnvName}/seed{S}/{algo}/{EnvName}_{k}``).
     :return: rows keyed by :data:`RESULT_COLUMNS`, sorted by variant, env, seed and step.
     """
-    from sb3_core.zoo import protocol
-    from sb3_core.zoo.runs import run_settings
-
     root = Path(folder).resolve()
     rows: list[dict[str, object]] = []
     for seed_dir in sorted(root.glob("*/*/seed*")):
@@ -177,8 +176,6 @@ def trained_seconds(folders: Sequence[Path]) -> float | str:
     :param folders: a cell's run folders, oldest first.
     :return: seconds, rounded to 0.1, or ``""`` where no folder of the chain has logged a time yet.
     """
-    from sb3_core.zoo.runs import run_settings
-
     # Popped when visited, so a folder counts once even if the records name it twice.
     unvisited = {folder.resolve(): folder for folder in folders}
     folder = unvisited.pop(folders[-1].resolve()) if folders else None
