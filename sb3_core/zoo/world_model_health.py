@@ -9,12 +9,12 @@ environment steps and when it first fell below ``0.9 * ln(N)``. ``sb3_core.zoo.s
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from sb3_core.zoo import protocol, runs
+from sb3_core.zoo.sweep_folder import progress_rows
 
 #: Environment steps at which a cell's contrastive loss is recorded.
 HEALTH_ENV_STEPS = (10_000, 20_000, 50_000)
@@ -47,19 +47,16 @@ def contrastive_curve(run_dirs: Sequence[Path], env_id: str) -> tuple[list[tuple
     """
     curve: dict[int, float] = {}
     chance = None
-    for run in run_dirs:
-        progress = Path(run) / "progress.csv"
-        if not progress.is_file():
+    for run in map(Path, run_dirs):
+        if not (run / "progress.csv").is_file():
             continue
-        settings = runs.run_settings(Path(run))
+        settings = runs.run_settings(run)
         repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))
-        with open(progress, newline="") as f:
-            for row in csv.DictReader(f):
-                loss, steps = row.get("train/contrastive_loss"), row.get("time/total_timesteps")
-                if loss and steps:
-                    curve[int(float(steps)) * repeat] = float(loss)
-                    if row.get("train/contrastive_chance"):
-                        chance = float(row["train/contrastive_chance"])
+        for row in progress_rows(run):
+            if row.get("train/contrastive_loss"):
+                curve[int(float(row["time/total_timesteps"])) * repeat] = float(row["train/contrastive_loss"])
+                if row.get("train/contrastive_chance"):
+                    chance = float(row["train/contrastive_chance"])
         if chance is None:
             chance = _chance_from_config(dict(settings.get("config") or {}))
     return sorted(curve.items()), chance
