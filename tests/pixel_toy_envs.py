@@ -1,6 +1,7 @@
 """Small synthetic pixel environments and a tiny CoReSAC configuration for the sb3_core tests.
 
-They render in microseconds, so tests exercise CoReSAC without MuJoCo.
+They render in microseconds, so tests exercise CoReSAC without MuJoCo (``TINY_DCS_KWARGS`` sizes the few that
+run a real DCS env).
 """
 
 from __future__ import annotations
@@ -30,6 +31,16 @@ TINY_POLICY = dict(
     inverse_dynamics_sizes=[32],
     features_extractor_kwargs=TINY_EXTRACTOR,
 )
+# A real DCS env at test size, for the tests that run one: 64x64 renders, 25 agent steps per episode (200 physics
+# steps at action repeat 8).
+TINY_DCS_KWARGS = dict(
+    height=64, width=64, render_height=64, render_width=64, render_quality="fast", episode_length=200
+)
+
+
+def tiny_dcs_policy_kwargs() -> dict[str, Any]:
+    """The tiny policy with a crop that fits :data:`TINY_DCS_KWARGS`' frames (a new dict: SB3 writes into it)."""
+    return dict(TINY_POLICY, features_extractor_kwargs=dict(TINY_EXTRACTOR, crop_size=56))
 
 
 def tiny_kwargs(**overrides: Any) -> dict[str, Any]:

@@ -8,7 +8,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from pixel_toy_envs import TINY_EXTRACTOR, TINY_POLICY
+from pixel_toy_envs import TINY_DCS_KWARGS, tiny_dcs_policy_kwargs
 
 import distracting_envs  # noqa: F401  (registers DCS/*)
 from sb3_core import CoReSAC
@@ -17,19 +17,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import latent_probe  # noqa: E402  (benchmarks/ is a folder of scripts, not a package)
 
 ENV_ID = "DCS/cartpole-swingup-clean-v0"
-# 64x64 renders, 25 agent steps per episode (200 physics steps at action repeat 8).
-ENV_KWARGS = dict(height=64, width=64, render_height=64, render_width=64, render_quality="fast", episode_length=200)
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_collect_repeats_its_episodes_exactly_though_coresac_acts_on_posterior_samples() -> None:
-    policy_kwargs = dict(TINY_POLICY, features_extractor_kwargs=dict(TINY_EXTRACTOR, crop_size=56))
-    model = CoReSAC("CnnPolicy", gym.make(ENV_ID, **ENV_KWARGS), policy_kwargs=policy_kwargs, buffer_size=100,
-                    seed=0, device="cpu")  # fmt: skip
+    env = gym.make(ENV_ID, **TINY_DCS_KWARGS)
+    model = CoReSAC("CnnPolicy", env, policy_kwargs=tiny_dcs_policy_kwargs(), buffer_size=100, seed=0, device="cpu")
     assert not model.policy.features_extractor.propagate_mean_when_deterministic  # so the filter draws samples
-    first, states, names = latent_probe.collect(model, ENV_ID, ENV_KWARGS, None, range(3))
-    again, states_again, _ = latent_probe.collect(model, ENV_ID, ENV_KWARGS, None, range(3))
+    first, states, names = latent_probe.collect(model, ENV_ID, TINY_DCS_KWARGS, None, range(3))
+    again, states_again, _ = latent_probe.collect(model, ENV_ID, TINY_DCS_KWARGS, None, range(3))
     assert first.shape == (75, model.policy.features_extractor.features_dim) and len(names) == states.shape[1] == 5
     np.testing.assert_array_equal(states_again, states)
     np.testing.assert_array_equal(again, first)

@@ -6,15 +6,13 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from pixel_toy_envs import TINY_EXTRACTOR, TINY_POLICY
+from pixel_toy_envs import TINY_DCS_KWARGS, tiny_dcs_policy_kwargs
 from stable_baselines3.common.logger import KVWriter, Logger
 
 import distracting_envs  # noqa: F401  (registers DCS/*)
 from sb3_core import CoReSAC
 
 ENV_ID = "DCS/cartpole-swingup-clean-v0"
-# 64x64 renders, 25 agent steps per episode (200 physics steps at action repeat 8).
-ENV_KWARGS = dict(height=64, width=64, render_height=64, render_width=64, render_quality="fast", episode_length=200)
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -32,10 +30,9 @@ class Keys(KVWriter):
 
 
 def test_short_learn_on_dcs_logs_every_loss(tmp_path) -> None:
-    env = gym.make(ENV_ID, **ENV_KWARGS)
-    policy_kwargs = dict(TINY_POLICY, features_extractor_kwargs=dict(TINY_EXTRACTOR, crop_size=56))
+    env = gym.make(ENV_ID, **TINY_DCS_KWARGS)
     model = CoReSAC(
-        "CnnPolicy", env, policy_kwargs=policy_kwargs, buffer_size=1_000, learning_starts=25, batch_size=4,
+        "CnnPolicy", env, policy_kwargs=tiny_dcs_policy_kwargs(), buffer_size=1_000, learning_starts=25, batch_size=4,
         sequence_length=8, seed=0, device="cpu",
     )  # fmt: skip
     keys = Keys()
