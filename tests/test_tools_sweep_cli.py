@@ -286,7 +286,7 @@ def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
     """A sweep continued on another machine from a copy of a shipped results folder (``recorded/``): its finished
     cells are neither rerun nor dropped from the results; a recorded unfinished cell runs; the sweep's own last
     results.csv never counts (a run folder moved away here is not finished)."""
-    from sb3_core.zoo.sweep import Cell, Variant, cell_state
+    from sb3_core.zoo.sweep import Cell, Variant, cell_progress, cell_state
 
     folder = tmp_path / "sweep"
     _fake_run(folder, "coresac", "coresac", CLEAN, 0, 1, [1250], np.array([[10.0, 12.0]]))
@@ -311,6 +311,10 @@ def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
 
     assert state(3).finished == Path(elsewhere) and state(3).steps == 2500 and state(3).resume_from is None
     assert state(4).finished is None and state(5).finished is None
+    # The dry run reports the recorded cell's steps and last return, not "step 0, no evaluation yet".
+    progress = cell_progress(Cell(Variant("sac", "sac"), CLEAN, 3, folder.resolve()))
+    assert (progress.steps, progress.target, progress.last_eval) == (2500, 2500, (2500, float(rows[0]["mean_return"])))
+    assert progress.describe() == f"step 2500/2500 (100.0%), last evaluation at step 2500: {progress.last_eval[1]:.1f}"
 
     sweep_results.write_results(folder)
     kept = [(r["variant"], r["seed"], r["agent_steps"]) for r in sweep_results.read_results(folder / "results.csv")]

@@ -231,7 +231,8 @@ class CellProgress:
         else:
             parts.append(f"last evaluation at step {self.last_eval[0]}: {self.last_eval[1]:.1f}")
         if self.rate is None:
-            parts.append("no measured rate yet")
+            if not (self.target and self.steps >= self.target):  # a finished cell needs no rate
+                parts.append("no measured rate yet")
         else:
             left = self.seconds_left
             parts.append(f"{self.rate:.2f} steps/s" + (f", about {_duration(left)} left" if left else ""))
@@ -262,7 +263,7 @@ def cell_progress(cell: Cell) -> CellProgress:
     The rate is that of the newest run folder's last two ``progress.csv`` rows (steps over seconds between them,
     so that the fast warm-up steps before the first update do not count), else its last row's ``time/fps`` (steps
     since that attempt started over its seconds); without either, the steps per second of the cell's attempts that
-    ended.
+    ended. A cell finished elsewhere (:func:`recorded_finished_cells`) reports its recorded steps and last return.
     """
     import numpy as np
 
@@ -281,6 +282,11 @@ def cell_progress(cell: Cell) -> CellProgress:
             data = np.load(npz)
             if len(data["timesteps"]):
                 last_eval = (int(data["timesteps"][-1]), float(np.mean(data["results"][-1])))
+    recorded = recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
+    if recorded and last_eval is None:  # finished elsewhere (its run folder is not here): its recorded rows stand
+        newest = max(recorded, key=lambda row: int(row["agent_steps"]))  # type: ignore[call-overload]
+        last_eval = (int(newest["agent_steps"]), float(newest["mean_return"]))  # type: ignore[call-overload,arg-type]
+        steps, target = max(steps, last_eval[0]), target or last_eval[0]
     if rate is None:
         records = attempts(cell)
         starts = [r for r in records if "argv" in r]
