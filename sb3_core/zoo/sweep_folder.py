@@ -282,8 +282,10 @@ def cell_progress(cell: Cell) -> CellProgress:
             data = np.load(npz)
             if len(data["timesteps"]):
                 last_eval = (int(data["timesteps"][-1]), float(np.mean(data["results"][-1])))
-    recorded = recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
-    if recorded and last_eval is None:  # finished elsewhere (its run folder is not here): its recorded rows stand
+    # Finished elsewhere (its run folder is not here): its recorded rows stand. Read only when no evaluation is here.
+    recorded = (recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
+                if last_eval is None else None)  # fmt: skip
+    if recorded:
         newest = max(recorded, key=lambda row: int(row["agent_steps"]))  # type: ignore[call-overload]
         last_eval = (int(newest["agent_steps"]), float(newest["mean_return"]))  # type: ignore[call-overload,arg-type]
         steps, target = max(steps, last_eval[0]), target or last_eval[0]
