@@ -53,6 +53,24 @@ def test_grid_file_makes_distinct_folders_and_passes_variant_params(tmp_path, ca
     assert not any("-params" in c for s, c in zip(states, commands) if s.startswith("coresac "))
 
 
+def test_command_line_params_reach_every_grid_cell_over_the_variants_own(tmp_path, capsys):
+    grid = tmp_path / "grid.yml"
+    grid.write_text(yaml.safe_dump({
+        "envs": [DYNAMIC],
+        "variants": {"coresac": {"algo": "coresac", "conf": "coresac-cpu"},
+                     "coresac-joint": {"algo": "coresac", "conf": "coresac-cpu",
+                                       "params": {"critic_model_update": "joint", "tau": 0.01}}},
+    }))  # fmt: skip
+    argv = ["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"]
+    sweep.run([*argv, "-params", "mixed_precision:'no'", "tau:0.02"])
+    commands = capsys.readouterr().out.splitlines()[1::2]
+    params = [shlex.split(command) for command in commands]
+    params = [words[words.index("-params") + 1 : words.index("--num-threads")] for words in params]
+    assert params == [["mixed_precision:'no'", "tau:0.02"],
+                      ["critic_model_update:'joint'", "tau:0.02", "mixed_precision:'no'"]]  # fmt: skip
+    assert "give either -conf or --grid" in _error(capsys, [*argv, "-conf", "coresac-cpu"])
+
+
 def test_a_variant_with_its_own_seeds_runs_those_and_seed_picks_among_them(tmp_path, capsys):
     grid = tmp_path / "grid.yml"
     grid.write_text(yaml.safe_dump({

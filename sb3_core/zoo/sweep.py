@@ -432,6 +432,11 @@ def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -
         raise SweepError("give either --algo or --grid (the grid file names its variants)")
     if args.variant and grid is None:
         raise SweepError("--variant selects variants of a --grid file")
+    if grid is not None and args.conf:
+        raise SweepError("give either -conf or --grid (the grid file names each variant's conf)")
+    # -params applies to every cell, a grid's too; a key the variant also sets takes the command line's value, as
+    # rl_zoo3's -params does over its config file.
+    params = dict(_read_params(args.params or []))
     if grid is not None:
         unknown = sorted(set(args.variant or ()) - set(map(str, grid["variants"])))
         if unknown:
@@ -442,7 +447,7 @@ def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -
                 name=str(name),
                 algo=str(spec["algo"]),
                 conf=None if spec.get("conf") is None else str(spec["conf"]),
-                params=tuple((spec.get("params") or {}).items()),
+                params=tuple({**(spec.get("params") or {}), **params}.items()),
                 envs=None if spec.get("envs") is None else tuple(spec["envs"]),
                 seeds=None if spec.get("seeds") is None else tuple(int(seed) for seed in spec["seeds"]),
             )
@@ -452,8 +457,7 @@ def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -
     if not args.algo:
         raise SweepError("give --algo ALGO [ALGO ...] or --grid FILE")
     confs = _conf_by_algo(args.conf or [], args.algo)
-    params = tuple(_read_params(args.params or []))
-    return [Variant(name=algo, algo=algo, conf=confs.get(algo), params=params) for algo in args.algo]
+    return [Variant(name=algo, algo=algo, conf=confs.get(algo), params=tuple(params.items())) for algo in args.algo]
 
 
 def _conf_by_algo(items: list[str], algos: list[str]) -> dict[str, str]:
@@ -500,7 +504,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-conf", "--conf-file", dest="conf", nargs="+", default=None,
                         help="config for one algorithm (packaged name or path), or ALGO=CONF per algorithm")
     parser.add_argument("-params", "--hyperparams", dest="params", nargs="+", default=None,
-                        help="extra hyperparameters for every cell, key:value as in sb3_core.zoo.train")
+                        help="extra hyperparameters for every cell, key:value as in sb3_core.zoo.train (with --grid: "
+                             "added to each variant's params, over the same key)")
     parser.add_argument("--grid", default=None, help="grid YAML file: variants (algo, conf, params, envs), envs, seeds")
     parser.add_argument("--variant", nargs="+", default=None, help="run only these variants of the grid file")
     parser.add_argument("--cpus-per-run", type=float, default=1, help="CPUs each run holds (default 1)")
