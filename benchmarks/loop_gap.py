@@ -8,6 +8,7 @@ A gap between the two is time that the loop adds to the updates themselves.
     python benchmarks/loop_gap.py                      # one torch thread, no progress bar
     python benchmarks/loop_gap.py --progress-bar       # with SB3's progress bar, as train -P shows it
     python benchmarks/loop_gap.py --threads 2
+    python benchmarks/loop_gap.py --mixed-precision no     # fp32 (or bf16) instead of what "auto" picks here
     python benchmarks/loop_gap.py --checkpoint RUN/rl_model_7500_steps.zip   # later in a run: a checkpoint of the
                                                                              # CPU config and its replay buffer
 
@@ -28,6 +29,7 @@ import torch as th
 
 import distracting_envs  # noqa: F401  (registers the IDs)
 from sb3_core import CoReSAC
+from sb3_core.precision import MIXED_PRECISION_CHOICES
 from sb3_core.zoo.checkpoint import files_of_model
 from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 
@@ -40,6 +42,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--updates-per-phase", type=int, default=16, help="updates per phase (sets update_ratio)")
     parser.add_argument("--progress-bar", action="store_true", help="learn with SB3's progress bar")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mixed-precision", choices=MIXED_PRECISION_CHOICES, default="auto",
+                        help="the encoder's precision (default: auto, as coresac-cpu trains)")
     parser.add_argument("--checkpoint", type=Path, default=None,
                         help="a coresac-cpu checkpoint zip (rl_model_N_steps.zip) to continue, with the replay buffer "
                         "saved beside it (rl_model_replay_buffer_N_steps.pkl); default: a new model")  # fmt: skip
@@ -50,10 +54,12 @@ def main(argv: list[str] | None = None) -> None:
     env = gym.make(args.env, **run["env_kwargs"])
     episode = env.spec.max_episode_steps or 125
     model_kwargs["update_ratio"] = args.updates_per_phase / episode
+    model_kwargs["mixed_precision"] = args.mixed_precision
     if args.checkpoint is None:
         model = CoReSAC(env=env, seed=args.seed, device="cpu", **model_kwargs)
     else:
-        model = CoReSAC.load(args.checkpoint, env=env, device="cpu", update_ratio=model_kwargs["update_ratio"])
+        model = CoReSAC.load(args.checkpoint, env=env, device="cpu", update_ratio=model_kwargs["update_ratio"],
+                             mixed_precision=args.mixed_precision)
         model.load_replay_buffer(replay_buffer_beside(args.checkpoint))
 
     in_loop: list[float] = []
