@@ -453,3 +453,27 @@ def test_sweep_modules_import_each_other_one_way():
 
     for i, module in enumerate(order):
         assert imported(module) <= set(order[i + 1 :]), (module, imported(module))
+
+
+@pytest.mark.parametrize("grid", sorted((Path(__file__).parents[1] / "benchmarks" / "grids").glob("*.yml")),
+                         ids=lambda path: path.name)  # fmt: skip
+def test_shipped_grid_files_check_and_list_every_cell(tmp_path, capsys, grid):
+    spec = yaml.safe_load(grid.read_text())
+    expected = sum(len(variant.get("envs", spec["envs"])) * len(variant.get("seeds", spec["seeds"]))
+                   for variant in spec["variants"].values())  # fmt: skip
+    sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
+    lines = capsys.readouterr().out.splitlines()
+    states, commands = lines[::2], lines[1::2]
+    assert len(states) == expected and all(": new; step 0" in state for state in states), states
+    for (name, variant), rows in zip(spec["variants"].items(), _by_variant(states, commands, spec)):
+        for command in rows:
+            words = shlex.split(command)
+            assert words[words.index("--algo") + 1] == variant["algo"], command
+            for key in variant.get("params", {}):
+                assert any(word.startswith(f"{key}:") for word in words), (name, key, command)
+
+
+def _by_variant(states: list[str], commands: list[str], spec: dict) -> list[list[str]]:
+    """Each variant's printed commands, in the grid's variant order."""
+    return [[command for state, command in zip(states, commands) if state.split()[0] == name]
+            for name in spec["variants"]]  # fmt: skip

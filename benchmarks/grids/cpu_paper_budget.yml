@@ -14,12 +14,15 @@ seeds: [0, 1, 2]
 train_args: [-n, "62500", --eval-freq, "1250"]
 # buffer_size 62500: the whole run fits, as the paper's 100K-step buffer holds its 62,500 agent steps (CoReSAC
 # 0.8 GB of 64x64 frames; SAC+RAD stores obs and next_obs of 3 stacked frames, 4.6 GB).
+# mixed_precision 'no': every CoReSAC cell trains in fp32 whichever machine runs it, as the second table's did
+# ("auto" would pick bf16 on an AMX or AVX-512-BF16 CPU and fp32 on an AVX2 one, so seeds run on different machines
+# would differ in arithmetic). SAC+RAD trains in fp32 everywhere.
 variants:
-  coresac: {algo: coresac, conf: coresac-cpu, params: {buffer_size: 62500}}
+  coresac: {algo: coresac, conf: coresac-cpu, params: {buffer_size: 62500, mixed_precision: "no"}}
   radsac: {algo: radsac, conf: radsac-cpu, params: {buffer_size: 62500}}
   coresac-clean:
     algo: coresac
     conf: coresac-cpu
-    params: {buffer_size: 62500}
+    params: {buffer_size: 62500, mixed_precision: "no"}
     envs: [DCS/cartpole-swingup-clean-v0]
     seeds: [0, 1]
