@@ -64,8 +64,8 @@ def test_command_line_params_reach_every_grid_cell_over_the_variants_own(tmp_pat
     argv = ["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"]
     sweep.run([*argv, "-params", "mixed_precision:'no'", "tau:0.02"])
     commands = capsys.readouterr().out.splitlines()[1::2]
-    params = [shlex.split(command) for command in commands]
-    params = [words[words.index("-params") + 1 : words.index("--num-threads")] for words in params]
+    words = [shlex.split(command) for command in commands]
+    params = [cell[cell.index("-params") + 1 : cell.index("--num-threads")] for cell in words]
     assert params == [["mixed_precision:'no'", "tau:0.02"],
                       ["critic_model_update:'joint'", "tau:0.02", "mixed_precision:'no'"]]  # fmt: skip
     assert "give either -conf or --grid" in _error(capsys, [*argv, "-conf", "coresac-cpu"])
@@ -465,15 +465,9 @@ def test_shipped_grid_files_check_and_list_every_cell(tmp_path, capsys, grid):
     lines = capsys.readouterr().out.splitlines()
     states, commands = lines[::2], lines[1::2]
     assert len(states) == expected and all(": new; step 0" in state for state in states), states
-    for (name, variant), rows in zip(spec["variants"].items(), _by_variant(states, commands, spec)):
-        for command in rows:
-            words = shlex.split(command)
-            assert words[words.index("--algo") + 1] == variant["algo"], command
-            for key in variant.get("params", {}):
-                assert any(word.startswith(f"{key}:") for word in words), (name, key, command)
-
-
-def _by_variant(states: list[str], commands: list[str], spec: dict) -> list[list[str]]:
-    """Each variant's printed commands, in the grid's variant order."""
-    return [[command for state, command in zip(states, commands) if state.split()[0] == name]
-            for name in spec["variants"]]  # fmt: skip
+    for state, command in zip(states, commands):
+        variant = spec["variants"][state.split()[0]]
+        words = shlex.split(command)
+        assert words[words.index("--algo") + 1] == variant["algo"], command
+        for key in variant.get("params", {}):
+            assert any(word.startswith(f"{key}:") for word in words), (key, command)
