@@ -331,13 +331,15 @@ def plot(
     ax.set_xlabel("environment steps")
     ax.set_ylabel("evaluation return (mean ± s.e.)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
     if title:
         ax.set_title(title)
     fig.tight_layout()
+    # Beside the axes, not on them: a table's nine curves and two floors would cover the lines they name. Placed
+    # after tight_layout, which would otherwise shrink the axes to make room for it.
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
+    fig.savefig(out, bbox_inches="tight")  # widened to hold the legend
     plt.close(fig)
     return out
 
