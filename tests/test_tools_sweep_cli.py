@@ -471,3 +471,20 @@ def test_shipped_grid_files_check_and_list_every_cell(tmp_path, capsys, grid):
         assert words[words.index("--algo") + 1] == variant["algo"], command
         for key in variant.get("params", {}):
             assert any(word.startswith(f"{key}:") for word in words), (key, command)
+
+
+def test_summary_table_keeps_the_asked_steps_before_any_run_reaches_them(tmp_path):
+    """A long grid's first stops: the 250K and 500K columns are there, filled with "–", and an empty table says so."""
+    folder = tmp_path / "sweep"
+    _fake_run(folder, "coresac", "coresac", CLEAN, 0, 1, [1250, 12500], np.array([[10.0, 12.0], [20.0, 24.0]]))
+    sweep_results.write_results(folder, steps=[100_000, 500_000])
+    lines = (folder / "summary.md").read_text().splitlines()
+    assert lines[:3] == [
+        "| variant | algo | env | 100K env steps | 500K env steps |",
+        "|---|---|---|---|---|",
+        f"| coresac | coresac | `{CLEAN}` | 22.0 (1 seed) | – |",
+    ]
+    empty = sweep_results.summary_markdown([], [250_000, 500_000]).splitlines()
+    assert empty[:2] == ["| variant | algo | env | 250K env steps | 500K env steps |", "|---|---|---|---|---|"]
+    assert empty[-1] == "No run has an evaluation at these steps yet."
+    assert sweep_results.summary_markdown([]).splitlines()[:2] == ["| variant | algo | env |", "|---|---|---|"]

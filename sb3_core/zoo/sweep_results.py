@@ -234,13 +234,18 @@ def summarize(rows: Sequence[dict[str, object]], steps: Sequence[int] | None = N
     return summary
 
 
-def summary_markdown(summary: Sequence[SummaryRow]) -> str:
-    """The summary as a Markdown table: a row per (variant, env), a column per environment step."""
-    steps = sorted({row.env_steps for row in summary})
+def summary_markdown(summary: Sequence[SummaryRow], steps: Sequence[int] | None = None) -> str:
+    """The summary as a Markdown table: a row per (variant, env), a column per environment step.
+
+    :param summary: :func:`summarize`'s rows.
+    :param steps: the columns; default: the steps the rows hold. A step no seed has reached yet keeps its column,
+        filled with "–", and a table no run has reached yet says so under its header.
+    """
+    steps = sorted(set(steps) if steps else {row.env_steps for row in summary})
     cells: dict[tuple[str, str, str], dict[int, SummaryRow]] = {}
     for row in summary:
         cells.setdefault((row.variant, row.algo, row.env), {})[row.env_steps] = row
-    header = "| variant | algo | env | " + " | ".join(f"{_steps_label(s)} env steps" for s in steps) + " |"
+    header = "| variant | algo | env |" + "".join(f" {_steps_label(s)} env steps |" for s in steps)
     lines = [header, "|" + "---|" * (3 + len(steps))]
     for (variant, algo, env), by_step in cells.items():
         values = []
@@ -253,6 +258,8 @@ def summary_markdown(summary: Sequence[SummaryRow]) -> str:
             else:
                 values.append(f"{row.mean:.1f} ± {row.stderr:.1f} ({row.n_seeds} seeds)")
         lines.append(f"| {variant} | {algo} | `{env}` | " + " | ".join(values) + " |")
+    if not cells:
+        lines.append("\nNo run has an evaluation at these steps yet.")
     return "\n".join(lines) + "\n"
 
 
@@ -291,7 +298,7 @@ def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> lis
             stderr = "" if math.isnan(s.stderr) else f"{s.stderr:.3f}"
             writer.writerow([s.algo, s.variant, s.env, s.env_steps, s.n_seeds, f"{s.mean:.3f}", stderr])
     summary_md = folder / SUMMARY_MD
-    summary_md.write_text(summary_markdown(summary))
+    summary_md.write_text(summary_markdown(summary, steps))
     return [results, cells, summary_csv, summary_md]
 
 
