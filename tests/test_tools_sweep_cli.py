@@ -432,12 +432,12 @@ def test_cells_csv_counts_the_training_time_behind_a_resumed_cells_model_without
 
 
 def test_sweep_modules_import_each_other_one_way():
-    """sweep -> sweep_results -> plot -> sweep_folder, at module level or inside functions: no circle."""
+    """sweep -> sweep_results -> window_means -> plot -> sweep_folder, at module level or inside functions: no circle."""
     import ast
 
     import sb3_core.zoo
 
-    order = ["sweep", "sweep_results", "plot", "sweep_folder"]
+    order = ["sweep", "sweep_results", "window_means", "plot", "sweep_folder"]
 
     def imported(module: str) -> set[str]:
         tree = ast.parse((Path(sb3_core.zoo.__file__).parent / f"{module}.py").read_text())
@@ -488,3 +488,44 @@ def test_summary_table_keeps_the_asked_steps_before_any_run_reaches_them(tmp_pat
     assert empty[:2] == ["| variant | algo | env | 250K env steps | 500K env steps |", "|---|---|---|---|---|"]
     assert empty[-1] == "No run has an evaluation at these steps yet."
     assert sweep_results.summary_markdown([]).splitlines()[:2] == ["| variant | algo | env |", "|---|---|---|"]
+
+
+def test_window_means_average_each_cells_evaluations_per_window_and_mark_partial_ones(tmp_path, capsys):
+    """A long run's curve per 100K steps: (start, end] windows, step 0 in none, a running cell's short last window
+    says how many evaluations it holds."""
+    from sb3_core.zoo import window_means
+
+    def row(variant: str, seed: int, step: int, value: float, finished: object) -> dict[str, object]:
+        return {"algo": variant, "variant": variant, "env": DYNAMIC, "seed": seed, "env_steps": step,
+                "mean_return": value, "finished": finished}  # fmt: skip
+
+    rows = [row("coresac", 0, 0, 1000.0, True)]  # before training: in no window
+    rows += [row("coresac", 0, step, step / 1000, True) for step in range(50_000, 200_001, 50_000)]
+    rows += [row("coresac", 1, 50_000, 7.0, "False"), row("coresac", 1, 100_000, 9.0, "False"),
+             row("coresac", 1, 150_000, 11.0, "False")]  # fmt: skip
+    means = window_means.window_means(rows, 100_000)
+    assert [(m.seed, m.window_start, m.window_end, m.n_evals, m.mean, m.finished) for m in means] == [
+        (0, 0, 100_000, 2, 75.0, True), (0, 100_000, 200_000, 2, 175.0, True),
+        (1, 0, 100_000, 2, 8.0, False), (1, 100_000, 200_000, 1, 11.0, False),
+    ]  # fmt: skip
+    table = window_means.windows_markdown(means).splitlines()
+    assert table[0] == "| variant | algo | env | seed | 0–100K | 100K–200K |"
+    assert table[2] == f"| coresac | coresac | `{DYNAMIC}` | 0 | 75.0 | 175.0 |"
+    assert table[3] == f"| coresac | coresac | `{DYNAMIC}` | 1 (unfinished) | 8.0 | 11.0 (1 of 2 evals) |"
+    with pytest.raises(ValueError, match="positive"):
+        window_means.window_means(rows, 0)
+
+    # From a sweep folder, by write_results and the command line; a bad width is one error line, no files.
+    folder = tmp_path / "sweep"
+    _fake_run(folder, "coresac", "coresac", DYNAMIC, 0, 1, [1250, 2500, 3750], np.array([[1.0, 3.0], [4.0, 6.0],
+                                                                                           [8.0, 8.0]]))  # fmt: skip
+    with pytest.raises(SystemExit) as exit_info:
+        sweep_results.main([str(folder), "--window-steps", "-5"])
+    assert exit_info.value.code == 2 and "--window-steps must be a positive" in capsys.readouterr().err
+    assert not (folder / "results.csv").exists()
+    sweep_results.main([str(folder), "--window-steps", "20000"])
+    assert "windows.csv" in capsys.readouterr().out
+    with open(folder / "windows.csv", newline="") as f:
+        written = [(r["window_end"], r["n_evals"], r["mean"]) for r in csv.DictReader(f)]
+    assert written == [("20000", "2", "3.500"), ("40000", "1", "8.000")]
+    assert "| 0 (unfinished) | 3.5 | 8.0 |" in (folder / "windows.md").read_text()

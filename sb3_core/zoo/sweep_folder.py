@@ -336,6 +336,11 @@ def read_results(path: str | Path, folder: str | Path | None = None) -> list[dic
     return rows
 
 
+def steps_label(steps: int) -> str:
+    """A step count as tables head it: ``100000`` as ``100K``, ``1250`` as it is."""
+    return f"{steps // 1000}K" if steps % 1000 == 0 and steps >= 1000 else str(steps)
+
+
 def is_finished(row: dict[str, object]) -> bool:
     """Whether a results row belongs to a finished cell (a bool from collecting, a string read back)."""
     return row["finished"] in (True, "True")

@@ -23,6 +23,8 @@ Files written in the sweep folder (:func:`write_results`):
 * ``summary.csv`` and ``summary.md``: per (variant, env) at the chosen environment steps, the mean across seeds of
   each seed's mean return and its standard error (sample std / sqrt(seeds)), as the paper reports; a seed
   without an evaluation at that exact step is left out (``n_seeds`` says how many count).
+* with ``--window-steps W``, ``windows.csv`` and ``windows.md``: each cell's mean return over its evaluations in
+  each window of W environment steps (:mod:`sb3_core.zoo.window_means`).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ import numpy as np
 
 from sb3_core.zoo import protocol
 from sb3_core.zoo.runs import run_settings
+from sb3_core.zoo.window_means import write_windows
 from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
 # The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
@@ -61,6 +64,7 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     recorded_finished_cells,
     relative_run_dir,
     run_folders,
+    steps_label,
 )
 
 PROG = "sb3_core.zoo.sweep_results"
@@ -245,7 +249,7 @@ def summary_markdown(summary: Sequence[SummaryRow], steps: Sequence[int] | None 
     cells: dict[tuple[str, str, str], dict[int, SummaryRow]] = {}
     for row in summary:
         cells.setdefault((row.variant, row.algo, row.env), {})[row.env_steps] = row
-    header = "| variant | algo | env |" + "".join(f" {_steps_label(s)} env steps |" for s in steps)
+    header = "| variant | algo | env |" + "".join(f" {steps_label(s)} env steps |" for s in steps)
     lines = [header, "|" + "---|" * (3 + len(steps))]
     for (variant, algo, env), by_step in cells.items():
         values = []
@@ -263,17 +267,21 @@ def summary_markdown(summary: Sequence[SummaryRow], steps: Sequence[int] | None 
     return "\n".join(lines) + "\n"
 
 
-def _steps_label(steps: int) -> str:
-    return f"{steps // 1000}K" if steps % 1000 == 0 and steps >= 1000 else str(steps)
-
-
-def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> list[Path]:
-    """Write ``results.csv``, ``cells.csv``, ``summary.csv`` and ``summary.md`` into the sweep folder.
+def write_results(
+    folder: str | Path, steps: Sequence[int] | None = None, window_steps: int | None = None
+) -> list[Path]:
+    """Write ``results.csv``, ``cells.csv``, ``summary.csv`` and ``summary.md`` into the sweep folder, and with
+    ``window_steps`` each cell's mean return per window too (``windows.csv``, ``windows.md``:
+    :mod:`sb3_core.zoo.window_means`).
 
     :param folder: the sweep folder.
     :param steps: environment steps of the summary (see :func:`summarize`).
+    :param window_steps: the windows' width in environment steps; ``None``: no window files.
     :return: the paths written.
+    :raises ValueError: ``window_steps`` is not positive (checked before any file is written).
     """
+    if window_steps is not None and window_steps <= 0:
+        raise ValueError(f"--window-steps must be a positive number of environment steps, got {window_steps}")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     rows = collect(folder)
@@ -299,7 +307,10 @@ def write_results(folder: str | Path, steps: Sequence[int] | None = None) -> lis
             writer.writerow([s.algo, s.variant, s.env, s.env_steps, s.n_seeds, f"{s.mean:.3f}", stderr])
     summary_md = folder / SUMMARY_MD
     summary_md.write_text(summary_markdown(summary, steps))
-    return [results, cells, summary_csv, summary_md]
+    written = [results, cells, summary_csv, summary_md]
+    if window_steps is not None:
+        written += write_windows(folder, rows, window_steps)
+    return written
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -308,11 +319,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("folder", help="the sweep folder (-f of sb3_core.zoo.sweep)")
     parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
                         help="environment steps of the summary table (default: each row's last common step)")
+    parser.add_argument("--window-steps", type=int, default=None,
+                        help="also write each cell's mean return per window of this many environment steps "
+                             "(windows.csv, windows.md)")  # fmt: skip
     parser.add_argument("-o", "--plot", default=None, help="also draw results.csv to this figure")  # fmt: skip
     args = parser.parse_args(argv)
     if not Path(args.folder).is_dir():
         parser.exit(2, f"{PROG}: error: {args.folder} is not a folder\n")
-    written = write_results(args.folder, args.summary_steps)
+    if args.window_steps is not None and args.window_steps <= 0:
+        parser.exit(2, f"{PROG}: error: --window-steps must be a positive number of environment steps, "
+                       f"got {args.window_steps}\n")  # fmt: skip
+    written = write_results(args.folder, args.summary_steps, args.window_steps)
     if args.plot:
         try:
             written.append(plot_results(written[0], args.plot))
