@@ -23,9 +23,6 @@ import numpy as np
 
 from sb3_core.zoo.sweep_folder import is_finished, steps_label
 
-#: Columns of ``windows.csv``.
-WINDOW_COLUMNS = ("algo", "variant", "env", "seed", "finished", "window_start", "window_end", "n_evals", "mean")
-
 WINDOWS_CSV, WINDOWS_MD = "windows.csv", "windows.md"
 
 
@@ -42,6 +39,10 @@ class WindowMean:
     window_end: int
     n_evals: int
     mean: float
+
+
+#: Columns of ``windows.csv``: :class:`WindowMean`'s fields.
+WINDOW_COLUMNS = tuple(field.name for field in dataclasses.fields(WindowMean))
 
 
 def window_means(rows: Sequence[dict[str, object]], width: int) -> list[WindowMean]:
@@ -120,8 +121,7 @@ def write_windows(folder: Path, rows: Sequence[dict[str, object]], width: int) -
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(WINDOW_COLUMNS)
         for m in means:
-            writer.writerow([m.algo, m.variant, m.env, m.seed, m.finished, m.window_start, m.window_end, m.n_evals,
-                             f"{m.mean:.3f}"])  # fmt: skip
+            writer.writerow([*dataclasses.astuple(m)[:-1], f"{m.mean:.3f}"])  # mean, the last field, to 3 places
     windows_md = folder / WINDOWS_MD
     windows_md.write_text(windows_markdown(means))
     return [windows_csv, windows_md]
