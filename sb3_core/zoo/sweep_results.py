@@ -326,10 +326,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if not Path(args.folder).is_dir():
         parser.exit(2, f"{PROG}: error: {args.folder} is not a folder\n")
-    if args.window_steps is not None and args.window_steps <= 0:
-        parser.exit(2, f"{PROG}: error: --window-steps must be a positive number of environment steps, "
-                       f"got {args.window_steps}\n")  # fmt: skip
-    written = write_results(args.folder, args.summary_steps, args.window_steps)
+    try:
+        written = write_results(args.folder, args.summary_steps, args.window_steps)
+    except ValueError as e:  # a bad --window-steps, refused before any file is written
+        parser.exit(2, f"{PROG}: error: {e}\n")
     if args.plot:
         try:
             written.append(plot_results(written[0], args.plot))
