@@ -8,8 +8,9 @@
 #       --cpus-per-run 1 --num-cpus 2
 #   python -m sb3_core.zoo.sweep_results benchmarks/results/cpu_paper_budget_runs --summary-steps 100000 250000 500000 \
 #       --window-steps 100000
-# and copy results.csv, cells.csv, summary.*, windows.* and the curves into benchmarks/results/cpu_paper_budget/ after every
-# finished cell. On another machine, first copy that folder in as recorded/ (docs/sweeps.md, "On another machine").
+# and copy results.csv, cells.csv, summary.*, windows.* and the curves into benchmarks/results/cpu_paper_budget/
+# after every finished cell. On another machine, first copy that folder in as recorded/ (docs/sweeps.md, "On another
+# machine").
 envs: [DCS/cartpole-swingup-dynamic-medium-v0]
 seeds: [0, 1, 2]
 train_args: [-n, "62500", --eval-freq, "1250"]

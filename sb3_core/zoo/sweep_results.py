@@ -42,7 +42,7 @@ import numpy as np
 
 from sb3_core.zoo import protocol
 from sb3_core.zoo.runs import run_settings
-from sb3_core.zoo.window_means import write_windows
+from sb3_core.zoo.window_means import window_means, write_windows
 from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
 # The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
@@ -280,11 +280,11 @@ def write_results(
     :return: the paths written.
     :raises ValueError: ``window_steps`` is not positive (checked before any file is written).
     """
-    if window_steps is not None and window_steps <= 0:
-        raise ValueError(f"--window-steps must be a positive number of environment steps, got {window_steps}")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     rows = collect(folder)
+    # Before any file is written, so that a bad width leaves the folder as it was.
+    means = window_means(rows, window_steps) if window_steps is not None else None
     results = folder / RESULTS_FILE
     with open(results, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS, lineterminator="\n")
@@ -308,8 +308,8 @@ def write_results(
     summary_md = folder / SUMMARY_MD
     summary_md.write_text(summary_markdown(summary, steps))
     written = [results, cells, summary_csv, summary_md]
-    if window_steps is not None:
-        written += write_windows(folder, rows, window_steps)
+    if means is not None:
+        written += write_windows(folder, means)
     return written
 
 

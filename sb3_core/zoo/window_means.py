@@ -55,7 +55,8 @@ def window_means(rows: Sequence[dict[str, object]], width: int) -> list[WindowMe
     :raises ValueError: ``width`` is not a positive number of steps.
     """
     if width <= 0:
-        raise ValueError(f"window width must be a positive number of environment steps, got {width}")
+        raise ValueError(f"--window-steps must be a positive number of environment steps (the window width), "
+                         f"got {width}")
     cells: dict[tuple[str, str, int, str], dict[int, list[float]]] = {}
     finished: dict[tuple[str, str, int, str], bool] = {}
     for row in rows:
@@ -63,7 +64,8 @@ def window_means(rows: Sequence[dict[str, object]], width: int) -> list[WindowMe
         if step <= 0:
             continue
         key = (str(row["variant"]), str(row["env"]), int(row["seed"]), str(row["algo"]))  # type: ignore[call-overload]
-        cells.setdefault(key, {}).setdefault((step - 1) // width, []).append(float(row["mean_return"]))  # type: ignore[arg-type]
+        window_returns = cells.setdefault(key, {}).setdefault((step - 1) // width, [])
+        window_returns.append(float(row["mean_return"]))  # type: ignore[arg-type]
         finished[key] = is_finished(row)
     means = []
     for key in sorted(cells):
@@ -107,15 +109,13 @@ def windows_markdown(means: Sequence[WindowMean]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_windows(folder: Path, rows: Sequence[dict[str, object]], width: int) -> list[Path]:
+def write_windows(folder: Path, means: Sequence[WindowMean]) -> list[Path]:
     """Write ``windows.csv`` and ``windows.md`` into a sweep folder.
 
     :param folder: the sweep folder.
-    :param rows: its results rows.
-    :param width: the window's width in environment steps.
+    :param means: :func:`window_means` of its results rows.
     :return: the paths written.
     """
-    means = window_means(rows, width)
     windows_csv = folder / WINDOWS_CSV
     with open(windows_csv, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
