@@ -141,6 +141,25 @@ def test_dry_run_rate_is_the_recent_one_not_the_attempts_average_with_its_fast_w
     assert state.endswith("1.00 steps/s, about 2h 14m left"), state  # 8000 s
 
 
+def test_dry_run_rate_is_the_median_of_recent_intervals_so_one_slow_stretch_does_not_swing_it(tmp_path, capsys):
+    folder = tmp_path / "sweep"
+    name = CLEAN.replace("/", "-")
+    run = _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1000], np.array([[5.0, 7.0]]))
+    (run / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
+    # Twelve intervals of 500 steps: the oldest two at 1 step/s fall outside the newest ten, which take 125 s (4
+    # steps/s) except the last, at 250 s (2 steps/s, another job on the core). The median of the ten is 4 steps/s;
+    # the last interval alone would say 2. 3500 steps are left: 875 s at 4 steps/s.
+    seconds = [500.0, 500.0] + [125.0] * 9 + [250.0]
+    times = np.cumsum([0.0] + seconds)
+    lines = ["time/fps,time/time_elapsed,time/total_timesteps"]
+    lines += [f"3,{t:.0f},{500 * (k + 1)}" for k, t in enumerate(times)]
+    (run / "progress.csv").write_text("\n".join(lines) + "\n")
+    sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "0", "--dry-run"])
+    state = capsys.readouterr().out.splitlines()[0]
+    assert "step 6500/10000" in state, state
+    assert state.endswith("4.00 steps/s, about 15m left"), state  # 875 s, to the nearest minute
+
+
 def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
     cell = sweep.Cell(sweep.Variant("v", "coresac", params=(("policy_kwargs", {"net_arch": [16]}), ("tau", 0.01))),
                       CLEAN, 3, Path("/s"))  # fmt: skip

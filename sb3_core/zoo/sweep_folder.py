@@ -247,23 +247,35 @@ def _duration(seconds: float) -> str:
     return f"{hours}h {minutes:02d}m" if hours < 48 else f"{hours // 24}d {hours % 24}h"
 
 
+#: How many of the newest ``progress.csv`` intervals the measured rate is the median of.
+RATE_INTERVALS = 10
+
+
 def _recent_rate(rows: list[dict[str, str]]) -> float | None:
-    """Steps per second between the last two rows that record both the step and the elapsed seconds."""
+    """The median steps per second over the newest :data:`RATE_INTERVALS` intervals between rows that record both the
+    step and the elapsed seconds.
+
+    The median, not the last interval alone, so that one slow stretch (another job sharing the core for a few
+    minutes) or the fast warm-up steps before the first update do not make the estimate of the time left swing.
+    """
+    import numpy as np
+
     timed = [(float(r["time/total_timesteps"]), float(r["time/time_elapsed"])) for r in rows
              if r.get("time/total_timesteps") and r.get("time/time_elapsed")]  # fmt: skip
-    if len(timed) < 2:
-        return None
-    (steps_a, time_a), (steps_b, time_b) = timed[-2], timed[-1]
-    return (steps_b - steps_a) / (time_b - time_a) if time_b > time_a and steps_b > steps_a else None
+    newest = timed[-RATE_INTERVALS - 1 :]
+    rates = [(steps_b - steps_a) / (time_b - time_a) for (steps_a, time_a), (steps_b, time_b) in zip(newest, newest[1:])
+             if time_b > time_a and steps_b > steps_a]  # fmt: skip
+    return float(np.median(rates)) if rates else None
 
 
 def cell_progress(cell: Cell) -> CellProgress:
     """The step reached, newest evaluation and measured rate of a cell (see :class:`CellProgress`).
 
-    The rate is that of the newest run folder's last two ``progress.csv`` rows (steps over seconds between them,
-    so that the fast warm-up steps before the first update do not count), else its last row's ``time/fps`` (steps
-    since that attempt started over its seconds); without either, the steps per second of the cell's attempts that
-    ended. A cell finished elsewhere (:func:`recorded_finished_cells`) reports its recorded steps and last return.
+    The rate is the median over the newest run folder's last ``progress.csv`` intervals (see :func:`_recent_rate`:
+    neither the fast warm-up steps before the first update nor one slow stretch count), else its last row's
+    ``time/fps`` (steps since that attempt started over its seconds); without either, the steps per second of the
+    cell's attempts that ended. A cell finished elsewhere (:func:`recorded_finished_cells`) reports its recorded steps
+    and last return.
     """
     import numpy as np
 
