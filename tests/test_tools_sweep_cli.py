@@ -160,6 +160,21 @@ def test_dry_run_rate_is_the_median_of_recent_intervals_so_one_slow_stretch_does
     assert state.endswith("4.00 steps/s, about 15m left"), state  # 875 s, to the nearest minute
 
 
+def test_dry_run_rate_leaves_out_warm_up_rows_logged_before_the_first_update(tmp_path, capsys):
+    folder = tmp_path / "sweep"
+    name = CLEAN.replace("/", "-")
+    run = _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1000], np.array([[5.0, 7.0]]))
+    (run / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
+    # Three warm-up rows (no train/ value) 500 steps apart at 100 steps/s, then two rows with updates at 2 steps/s:
+    # the median of all four intervals would be 100 steps/s; of those after the first update, 2. 8000 steps left.
+    lines = ["time/fps,time/time_elapsed,time/total_timesteps,train/actor_loss",
+             "100,5,500,", "100,10,1000,", "100,15,1500,", "50,20,1600,0.1", "10,220,2000,0.2"]  # fmt: skip
+    (run / "progress.csv").write_text("\n".join(lines) + "\n")
+    sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "0", "--dry-run"])
+    state = capsys.readouterr().out.splitlines()[0]
+    assert state.endswith("2.00 steps/s, about 1h 07m left"), state  # 4000 s
+
+
 def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
     cell = sweep.Cell(sweep.Variant("v", "coresac", params=(("policy_kwargs", {"net_arch": [16]}), ("tau", 0.01))),
                       CLEAN, 3, Path("/s"))  # fmt: skip

@@ -260,7 +260,9 @@ def _recent_rate(rows: list[dict[str, str]]) -> float | None:
     """
     import numpy as np
 
-    timed = [(float(r["time/total_timesteps"]), float(r["time/time_elapsed"])) for r in rows
+    # Rows before the first one with a train/ value were logged in the warm-up, before any gradient step.
+    updating = next((k for k, r in enumerate(rows) if any(v for key, v in r.items() if key.startswith("train/"))), 0)
+    timed = [(float(r["time/total_timesteps"]), float(r["time/time_elapsed"])) for r in rows[updating:]
              if r.get("time/total_timesteps") and r.get("time/time_elapsed")]  # fmt: skip
     newest = timed[-RATE_INTERVALS - 1 :]
     rates = [(steps_b - steps_a) / (time_b - time_a) for (steps_a, time_a), (steps_b, time_b) in zip(newest, newest[1:])
