@@ -166,7 +166,8 @@ def test_dry_run_rate_leaves_out_warm_up_rows_logged_before_the_first_update(tmp
     run = _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1000], np.array([[5.0, 7.0]]))
     (run / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
     # Three warm-up rows (no train/ value) 500 steps apart at 100 steps/s, then two rows with updates at 2 steps/s:
-    # the median of all four intervals would be 100 steps/s; of those after the first update, 2. 8000 steps left.
+    # the median of all four intervals would be 100 steps/s; of those after the first update, 2. 8000 steps are
+    # left.
     lines = ["time/fps,time/time_elapsed,time/total_timesteps,train/actor_loss",
              "100,5,500,", "100,10,1000,", "100,15,1500,", "50,20,1600,0.1", "10,220,2000,0.2"]  # fmt: skip
     (run / "progress.csv").write_text("\n".join(lines) + "\n")
