@@ -253,10 +253,11 @@ RATE_INTERVALS = 10
 
 def _recent_rate(rows: list[dict[str, str]]) -> float | None:
     """The median steps per second over the newest :data:`RATE_INTERVALS` intervals between rows that record both the
-    step and the elapsed seconds.
+    step and the elapsed seconds, from the first row with a ``train/`` value on (all rows if none has one yet).
 
     The median, not the last interval alone, so that one slow stretch (another job sharing the core for a few
-    minutes) or the fast warm-up steps before the first update do not make the estimate of the time left swing.
+    minutes) does not make the estimate of the time left swing; the warm-up rows are left out because their steps,
+    taken before any gradient step, are many times faster than the rest.
     """
     import numpy as np
 
