@@ -467,13 +467,13 @@ def test_cells_csv_counts_the_training_time_behind_a_resumed_cells_model_without
 
 
 def test_sweep_modules_import_each_other_one_way():
-    """sweep -> sweep_results -> window_means -> plot -> sweep_folder, at module level or inside functions: no
-    circle."""
+    """sweep -> sweep_results -> variant_gap -> window_means -> plot -> sweep_folder, at module level or inside
+    functions: no circle."""
     import ast
 
     import sb3_core.zoo
 
-    order = ["sweep", "sweep_results", "window_means", "plot", "sweep_folder"]
+    order = ["sweep", "sweep_results", "variant_gap", "window_means", "plot", "sweep_folder"]
 
     def imported(module: str) -> set[str]:
         tree = ast.parse((Path(sb3_core.zoo.__file__).parent / f"{module}.py").read_text())

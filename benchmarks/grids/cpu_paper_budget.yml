@@ -7,8 +7,9 @@
 #   python -m sb3_core.zoo.sweep -f benchmarks/results/cpu_paper_budget_runs --grid benchmarks/grids/cpu_paper_budget.yml \
 #       --cpus-per-run 1 --num-cpus 2
 #   python -m sb3_core.zoo.sweep_results benchmarks/results/cpu_paper_budget_runs --summary-steps 100000 250000 500000 \
-#       --window-steps 100000
-# and copy results.csv, cells.csv, summary.*, windows.* and the curves into benchmarks/results/cpu_paper_budget/
+#       --window-steps 100000 --compare coresac radsac
+# and copy results.csv, cells.csv, summary.*, windows.*, comparison.* and the curves into
+# benchmarks/results/cpu_paper_budget/
 # after every finished cell. On another machine, first copy that folder in as recorded/ (docs/sweeps.md, "On another
 # machine").
 envs: [DCS/cartpole-swingup-dynamic-medium-v0]

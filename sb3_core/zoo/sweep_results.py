@@ -25,6 +25,8 @@ Files written in the sweep folder (:func:`write_results`):
   without an evaluation at that exact step is left out (``n_seeds`` says how many count).
 * with ``--window-steps W``, ``windows.csv`` and ``windows.md``: each cell's mean return over its evaluations in
   each window of W environment steps (:mod:`sb3_core.zoo.window_means`).
+* with ``--compare A B``, ``comparison.csv`` and ``comparison.md``: variant A's mean minus variant B's at each summary
+  step of each environment both ran, and that gap in standard errors (:mod:`sb3_core.zoo.variant_gap`).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ import numpy as np
 
 from sb3_core.zoo import protocol
 from sb3_core.zoo.runs import run_settings
+from sb3_core.zoo.variant_gap import variant_gaps, write_comparison
 from sb3_core.zoo.window_means import window_means, write_windows
 from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
@@ -268,23 +271,31 @@ def summary_markdown(summary: Sequence[SummaryRow], steps: Sequence[int] | None 
 
 
 def write_results(
-    folder: str | Path, steps: Sequence[int] | None = None, window_steps: int | None = None
+    folder: str | Path,
+    steps: Sequence[int] | None = None,
+    window_steps: int | None = None,
+    compare: tuple[str, str] | None = None,
 ) -> list[Path]:
-    """Write ``results.csv``, ``cells.csv``, ``summary.csv`` and ``summary.md`` into the sweep folder, and with
+    """Write ``results.csv``, ``cells.csv``, ``summary.csv`` and ``summary.md`` into the sweep folder, with
     ``window_steps`` each cell's mean return per window too (``windows.csv``, ``windows.md``:
-    :mod:`sb3_core.zoo.window_means`).
+    :mod:`sb3_core.zoo.window_means`), and with ``compare`` the gap between two variants in standard errors
+    (``comparison.csv``, ``comparison.md``: :mod:`sb3_core.zoo.variant_gap`).
 
     :param folder: the sweep folder.
     :param steps: environment steps of the summary (see :func:`summarize`).
     :param window_steps: the windows' width in environment steps; ``None``: no window files.
+    :param compare: two variant names ``(a, b)``: the gap ``a - b`` at each summary step; ``None``: no comparison.
     :return: the paths written.
-    :raises ValueError: ``window_steps`` is not positive (checked before any file is written).
+    :raises ValueError: ``window_steps`` is not positive, or ``compare`` names no two variants of the results that
+        share an environment (checked before any file is written).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     rows = collect(folder)
-    # Before any file is written, so that a bad width leaves the folder as it was.
+    # Before any file is written, so that a bad width or variant name leaves the folder as it was.
     means = window_means(rows, window_steps) if window_steps is not None else None
+    summary = summarize(rows, steps)
+    gaps = variant_gaps(summary, *compare) if compare is not None else None
     results = folder / RESULTS_FILE
     with open(results, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS, lineterminator="\n")
@@ -297,7 +308,6 @@ def write_results(
         writer = csv.DictWriter(f, fieldnames=CELL_COLUMNS, lineterminator="\n")
         writer.writeheader()
         writer.writerows(cell_rows)
-    summary = summarize(rows, steps)
     summary_csv = folder / SUMMARY_CSV
     with open(summary_csv, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
@@ -310,6 +320,8 @@ def write_results(
     written = [results, cells, summary_csv, summary_md]
     if means is not None:
         written += write_windows(folder, means)
+    if gaps is not None:
+        written += write_comparison(folder, gaps)
     return written
 
 
@@ -322,13 +334,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--window-steps", type=int, default=None,
                         help="also write each cell's mean return per window of this many environment steps "
                              "(windows.csv, windows.md)")  # fmt: skip
+    parser.add_argument("--compare", nargs=2, metavar=("VARIANT_A", "VARIANT_B"), default=None,
+                        help="also write the gap VARIANT_A - VARIANT_B at each summary step, in standard errors "
+                             "(comparison.csv, comparison.md)")  # fmt: skip
     parser.add_argument("-o", "--plot", default=None, help="also draw results.csv to this figure")  # fmt: skip
     args = parser.parse_args(argv)
     if not Path(args.folder).is_dir():
         parser.exit(2, f"{PROG}: error: {args.folder} is not a folder\n")
     try:
-        written = write_results(args.folder, args.summary_steps, args.window_steps)
-    except ValueError as e:  # a bad --window-steps, refused before any file is written
+        written = write_results(args.folder, args.summary_steps, args.window_steps, args.compare)
+    except ValueError as e:  # a bad --window-steps or --compare, refused before any file is written
         parser.exit(2, f"{PROG}: error: {e}\n")
     if args.plot:
         try:
