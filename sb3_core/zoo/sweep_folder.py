@@ -356,6 +356,12 @@ def steps_label(steps: int) -> str:
     return f"{steps // 1000}K" if steps % 1000 == 0 and steps >= 1000 else str(steps)
 
 
+def seeds_mean_label(mean: float, stderr: float, n_seeds: int) -> str:
+    """A mean over seeds as the tables write it: ``323.4 ± 83.0 (2 seeds)``, or ``240.4 (1 seed)`` where the
+    standard error is NaN (a single seed)."""
+    return f"{mean:.1f} (1 seed)" if math.isnan(stderr) else f"{mean:.1f} ± {stderr:.1f} ({n_seeds} seeds)"
+
+
 def is_finished(row: dict[str, object]) -> bool:
     """Whether a results row belongs to a finished cell (a bool from collecting, a string read back)."""
     return row["finished"] in (True, "True")

@@ -67,6 +67,7 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     recorded_finished_cells,
     relative_run_dir,
     run_folders,
+    seeds_mean_label,
     steps_label,
 )
 
@@ -258,12 +259,7 @@ def summary_markdown(summary: Sequence[SummaryRow], steps: Sequence[int] | None 
         values = []
         for step in steps:
             row = by_step.get(step)
-            if row is None:
-                values.append("–")
-            elif math.isnan(row.stderr):
-                values.append(f"{row.mean:.1f} (1 seed)")
-            else:
-                values.append(f"{row.mean:.1f} ± {row.stderr:.1f} ({row.n_seeds} seeds)")
+            values.append("–" if row is None else seeds_mean_label(row.mean, row.stderr, row.n_seeds))
         lines.append(f"| {variant} | {algo} | `{env}` | " + " | ".join(values) + " |")
     if not cells:
         lines.append("\nNo run has an evaluation at these steps yet.")

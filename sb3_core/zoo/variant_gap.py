@@ -21,7 +21,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from sb3_core.zoo.sweep_folder import steps_label
+from sb3_core.zoo.sweep_folder import seeds_mean_label, steps_label
 
 COMPARISON_CSV, COMPARISON_MD = "comparison.csv", "comparison.md"
 
@@ -100,8 +100,10 @@ def comparison_markdown(gaps: Sequence[VariantGap]) -> str:
     for gap in gaps:
         z = "–" if math.isnan(gap.gap_in_stderrs) else f"{gap.gap_in_stderrs:.1f}"
         spread = "–" if math.isnan(gap.gap_stderr) else f"{gap.gap_stderr:.1f}"
-        lines.append(f"| `{gap.env}` | {steps_label(gap.env_steps)} | {_mean(gap.mean_a, gap.stderr_a, gap.n_seeds_a)}"
-                     f" | {_mean(gap.mean_b, gap.stderr_b, gap.n_seeds_b)} | {gap.gap:.1f} | {spread} | {z} |")
+        mean_a = seeds_mean_label(gap.mean_a, gap.stderr_a, gap.n_seeds_a)
+        mean_b = seeds_mean_label(gap.mean_b, gap.stderr_b, gap.n_seeds_b)
+        step = steps_label(gap.env_steps)
+        lines.append(f"| `{gap.env}` | {step} | {mean_a} | {mean_b} | {gap.gap:.1f} | {spread} | {z} |")
     lines.append("\nThe gap's standard error is sqrt(s.e.² + s.e.²) of the two means (independent seeds).")
     return "\n".join(lines) + "\n"
 
@@ -124,10 +126,6 @@ def write_comparison(folder: str | Path, gaps: Sequence[VariantGap]) -> list[Pat
     markdown = folder / COMPARISON_MD
     markdown.write_text(comparison_markdown(gaps))
     return [table, markdown]
-
-
-def _mean(mean: float, stderr: float, n_seeds: int) -> str:
-    return f"{mean:.1f} (1 seed)" if math.isnan(stderr) else f"{mean:.1f} ± {stderr:.1f} ({n_seeds} seeds)"
 
 
 def _cell(value: object) -> object:
