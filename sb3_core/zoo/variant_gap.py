@@ -122,11 +122,14 @@ def write_comparison(folder: str | Path, gaps: Sequence[VariantGap]) -> list[Pat
         writer.writerow(COMPARISON_COLUMNS)
         for gap in gaps:
             values = [*dataclasses.astuple(gap), gap.gap, gap.gap_stderr, gap.gap_in_stderrs]
-            writer.writerow(["" if isinstance(v, float) and math.isnan(v) else _cell(v) for v in values])
+            writer.writerow([_cell(value) for value in values])
     markdown = folder / COMPARISON_MD
     markdown.write_text(comparison_markdown(gaps))
     return [table, markdown]
 
 
 def _cell(value: object) -> object:
-    return f"{value:.3f}" if isinstance(value, float) else value
+    """A CSV cell: floats to 3 decimals, NaN (a single seed's unknown error) blank, the rest as they are."""
+    if not isinstance(value, float):
+        return value
+    return "" if math.isnan(value) else f"{value:.3f}"
