@@ -144,3 +144,17 @@ def test_site_builds_strictly(tmp_path: Path) -> None:
     # The docstring's RST defaults table is an HTML table, not a preformatted block cut off at the page width.
     table = api[api.index("critic gradient into Theta") - 3000 : api.index("critic gradient into Theta")]
     assert "<table>" in table and "<pre" not in table[table.rindex("<table>") :]
+
+
+def test_page_figures_are_the_results_they_copy() -> None:
+    """``docs/images/<folder>_curves.png`` is a copy of ``benchmarks/results/<folder>/curves.png``, there because
+    ``mkdocs --strict`` serves only ``docs/``: a stop that refreshes the results figure and not its copy fails here."""
+    copies = sorted((DOCS / "images").glob("*_curves.png"))
+    assert copies, "no results figure under docs/images/"
+    for copy in copies:
+        source = ROOT / "benchmarks" / "results" / copy.name.removesuffix("_curves.png") / "curves.png"
+        missing = f"{copy.relative_to(ROOT)} names no results folder: {source.relative_to(ROOT)} is missing"
+        assert source.is_file(), missing
+        assert copy.read_bytes() == source.read_bytes(), (
+            f"{copy.relative_to(ROOT)} differs from {source.relative_to(ROOT)}: copy the results figure over it"
+        )
