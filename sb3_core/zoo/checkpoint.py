@@ -15,7 +15,9 @@ by the next :func:`prune_checkpoints`.
 
 A finished run's resumable state sits next to its final model, under rl_zoo3's ``--save-replay-buffer`` name:
 ``replay_buffer.pkl`` and ``rng_state.pkl`` (:func:`save_final_state`), so ``train -i RUN/{ID}.zip -n MORE``
-continues it exactly.
+continues it. A continuation restores all of the above but not the envs: they are made afresh and seeded
+``seed + step`` (:mod:`sb3_core.zoo.experiment`), so the episode in progress restarts and the continued run is not
+bit-identical to an uninterrupted one (``learn(..., reset_num_timesteps=False)`` in one process is).
 """
 
 from __future__ import annotations
