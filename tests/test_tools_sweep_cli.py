@@ -381,13 +381,16 @@ def test_cells_csv_sums_each_cells_attempts_counts_unended_ones_and_keeps_record
     folder = tmp_path / "sweep"
     run = _fake_run(folder, "sac", "sac", CLEAN, 2, 2, [1250], np.array([[1.0, 1.0]]))
     argv = ["python", "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", CLEAN, "--seed", "2"]
+    # The first attempt was recorded before the sweep wrote the machine fields.
     records = [{"start": "t0", "host": "a", "argv": argv},  # killed: no end record, Ray ran it again
-               {"start": "t1", "host": "b", "argv": argv},
+               {"start": "t1", "host": "b", "argv": argv, "commit": "abc123", "precision": "fp32",
+                "cpu_capability": "AVX512"},
                {"status": "finished", "exit_code": 0, "steps": 2500, "wall_s": 10.5}]
     (run.parent.parent / "sweep_attempts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     sweep_results.write_results(folder)
     expected = {"variant": "sac", "algo": "sac", "env": CLEAN, "seed": "2", "status": "finished",
                 "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "trained_s": "", "hosts": "a b",
+                "commits": "? abc123", "precisions": "? fp32", "cpu_capabilities": "? AVX512",
                 **dict.fromkeys(HEALTH_COLUMNS, "")}  # fmt: skip  (SAC has no contrastive loss)
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]
@@ -565,3 +568,24 @@ def test_window_means_average_each_cells_evaluations_per_window_and_mark_partial
         written = [(r["window_end"], r["n_evals"], r["mean"]) for r in csv.DictReader(f)]
     assert written == [("20000", "2", "3.500"), ("40000", "1", "8.000")]
     assert "| 0 (unfinished) | 3.5 | 8.0 |" in (folder / "windows.md").read_text()
+
+
+def test_each_attempt_records_the_commit_the_precision_and_torchs_cpu_capability(tmp_path):
+    import subprocess
+
+    import torch as th
+
+    from sb3_core.zoo.sweep_folder import Cell, Variant
+
+    def record(variant: Variant) -> dict[str, str]:
+        return sweep.machine_record(Cell(variant, DYNAMIC, 0, tmp_path))
+
+    fp32 = record(Variant("coresac-fp32", "coresac", params=(("mixed_precision", "no"),)))
+    bf16 = record(Variant("coresac-bf16", "coresac", params=(("mixed_precision", "bf16"),)))
+    radsac = record(Variant("radsac", "radsac", params=(("mixed_precision", "bf16"),)))
+    assert (fp32["precision"], bf16["precision"], radsac["precision"]) == ("fp32", "bf16", "fp32")
+    assert fp32["cpu_capability"] == th.backends.cpu.get_cpu_capability()
+    root = Path(sweep.__file__).resolve().parents[2]
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True)
+    expected = head.stdout.strip() if head.returncode == 0 else ""
+    assert fp32["commit"].removesuffix("-dirty") == expected

@@ -142,6 +142,7 @@ def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
         "resume_from": str(state.resume_from) if state.resume_from else None,
         "resume_step": state.steps,
         "argv": ["python", "-m", "sb3_core.zoo.train", *argv],
+        **machine_record(cell),
     }
     _append_json(cell.log_folder / ATTEMPTS_FILE, attempt)
     start = time.monotonic()
@@ -157,6 +158,41 @@ def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
                            f"log {cell.log_folder / LOG_FILE}:\n{tail}")  # fmt: skip
     return {"cell": cell.label, "run_dir": str(after.finished), "steps": after.steps, "wall_s": wall,
             "status": "finished"}  # fmt: skip
+
+
+def machine_record(cell: Cell) -> dict[str, str]:
+    """What an attempt ran on, for ``cells.csv``: the package's git commit (``-dirty`` with uncommitted changes to
+    tracked files), torch's CPU capability, and the precision the cell's algorithm trains in on this machine.
+
+    :param cell: the cell about to run.
+    """
+    import torch as th
+
+    from sb3_core.precision import resolve_mixed_precision
+
+    if cell.variant.algo == "coresac":
+        # The class default is "auto"; the packaged configs leave it unset, so -params is the only way to change it.
+        choice = str(dict(cell.variant.params).get("mixed_precision", "auto"))
+        precision = {"no": "fp32", "bf16": "bf16"}[resolve_mixed_precision(choice, th.device("cpu"))[0]]
+    else:
+        precision = "fp32"  # the SAC baselines have no mixed-precision option
+    return {"commit": source_commit(), "cpu_capability": str(th.backends.cpu.get_cpu_capability()),
+            "precision": precision}  # fmt: skip
+
+
+def source_commit() -> str:
+    """The git commit of the checkout ``sb3_core`` is imported from, ``""`` where it is not a git checkout."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                check=True, timeout=10).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True, timeout=10).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return commit + ("-dirty" if dirty else "")
 
 
 def _train_logged(argv: list[str], log: Path) -> int:

@@ -12,7 +12,8 @@ Files written in the sweep folder (:func:`write_results`):
   ``std_return`` is the sample standard deviation over that evaluation's episodes; ``env_steps`` are environment (physics) steps, ``agent_steps`` rl_zoo3's. Finished cells
   recorded in ``{folder}/recorded/results.csv`` whose run folders are not here (a sweep continued on another
   machine from a copy of a shipped results folder, see :data:`RECORDED_DIR`) keep their rows.
-* ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, trained_s, hosts``,
+* ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, trained_s, hosts,
+  commits, precisions, cpu_capabilities`` (the last three per attempt, in order),
   one row per cell from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over
   its attempts that ended; ``unended``: attempts with no end record, killed with their machine or session, or still
   running, whose time ``wall_s`` cannot hold; ``trained_s``: the seconds behind the cell's newest model, from the
@@ -78,7 +79,7 @@ SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "st
 
 #: Columns of ``cells.csv``.
 CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended",
-                "trained_s", "hosts", *HEALTH_COLUMNS)  # fmt: skip
+                "trained_s", "hosts", "commits", "precisions", "cpu_capabilities", *HEALTH_COLUMNS)  # fmt: skip
 
 SUMMARY_CSV, SUMMARY_MD = "summary.csv", "summary.md"
 
@@ -162,6 +163,9 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
             "unended": len(starts) - len(ends),
             "trained_s": trained_seconds(folders),
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
+            # Per attempt, in order ("?" for an attempt recorded before the sweep wrote the field).
+            **{column: " ".join(str(r.get(field) or "?") for r in starts) for column, field in
+               (("commits", "commit"), ("precisions", "precision"), ("cpu_capabilities", "cpu_capability"))},
             **contrastive_health(folders, env),
         }  # fmt: skip
     previous = root / RECORDED_DIR / CELLS_FILE
