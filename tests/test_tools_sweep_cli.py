@@ -193,7 +193,7 @@ def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
         (["--algo", "sacc", "--env", CLEAN], "unknown algo 'sacc'"),
         (["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v9"], "unknown env ID"),
         (["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"], "config 'coresac-cpux' is not a file"),
-        (["--algo", "coresac", "--env", "DCS/cheetah-run-clean-v0", "-conf", "coresac-cpu"], "no entry for env ID"),
+        (["--algo", "coresac", "--env", "DCS/cheetah-run-dynamic-easy-v0", "-conf", "coresac-cpu"], "no entry for env ID"),
         (["--algo", "coresac", "sac", "--env", CLEAN, "-conf", "coresac-cpu"], "give -conf ALGO=CONF"),
         (["--algo", "coresac", "--env", CLEAN, "-params", "tau:0.0.1"], "-params tau:0.0.1"),
         (["--algo", "coresac", "--env", CLEAN, "-params", "taux:0.1"], "unknown hyperparameter 'taux'"),
@@ -589,3 +589,60 @@ def test_each_attempt_records_the_commit_the_precision_and_torchs_cpu_capability
     head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True)
     expected = head.stdout.strip() if head.returncode == 0 else ""
     assert fp32["commit"].removesuffix("-dirty") == expected
+
+
+def test_share_idle_cores_gives_a_grids_last_cells_the_cores_that_no_queued_cell_waits_for(tmp_path):
+    from sb3_core.zoo.sweep_folder import Cell, Variant
+
+    cells = [Cell(Variant("sac", "sac"), CLEAN, seed, tmp_path) for seed in range(3)]
+
+    def written(cell: Cell) -> int:
+        return int((cell.log_folder / sweep.UPDATE_THREADS_FILE).read_text())
+
+    # More cells than cores: each keeps the one core it holds, also the queued one.
+    assert sweep.share_idle_cores(cells, 2, 1) == dict.fromkeys(cells, 1)
+    assert [written(c) for c in cells] == [1, 1, 1]
+    # One cell left on two cores takes both; on three cores two cells split them, the first taking the odd one.
+    assert sweep.share_idle_cores(cells[2:], 2, 1) == {cells[2]: 2} and written(cells[2]) == 2
+    assert sweep.share_idle_cores(cells[:2], 3, 1) == {cells[0]: 2, cells[1]: 1}
+    assert not list(tmp_path.rglob("*.partial"))
+
+
+def test_update_threads_callback_trains_with_the_files_threads_and_acts_with_the_runs_own(tmp_path):
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_core.zoo.callbacks import UpdateThreadsCallback
+
+    seen: dict[str, list[int]] = {"train": [], "act": []}
+
+    class ThreadsSeenSAC(SAC):
+        def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+            seen["train"].append(th.get_num_threads())
+            super().train(gradient_steps, batch_size)
+
+    class ActingThreads(BaseCallback):
+        def _on_step(self) -> bool:
+            seen["act"].append(th.get_num_threads())
+            return True
+
+    threads_file = tmp_path / "update_threads"
+    threads_file.write_text("2\n")
+    before = th.get_num_threads()
+    th.set_num_threads(1)
+    try:
+        env = gym.make("Pendulum-v1", max_episode_steps=20)
+        model = SAC("MlpPolicy", env, learning_starts=10, train_freq=(1, "episode"), gradient_steps=1,
+                    policy_kwargs={"net_arch": [8]}, seed=0)  # fmt: skip
+        model.__class__ = ThreadsSeenSAC
+        model.learn(60, callback=[UpdateThreadsCallback(threads_file), ActingThreads()])
+        assert seen["train"] and set(seen["train"]) == {2}
+        assert set(seen["act"]) == {1}
+        threads_file.write_text("not a number")  # unreadable: the updates go back to the run's own threads
+        seen["train"].clear()
+        model.learn(40, callback=[UpdateThreadsCallback(threads_file)], reset_num_timesteps=False)
+        assert seen["train"] and set(seen["train"]) == {1}
+    finally:
+        th.set_num_threads(before)

@@ -56,6 +56,58 @@ class CSVLoggerCallback(BaseCallback):
             self._output = None
 
 
+class UpdateThreadsCallback(BaseCallback):
+    """Train with the number of torch threads a file names, read before each training phase; act with the run's own.
+
+    A sweep that has more cores than running cells writes the cores each cell may use into this file
+    (:func:`sb3_core.zoo.sweep.share_idle_cores`), so the last cells of a grid do not leave cores idle. Only the
+    updates take the extra threads: collection and evaluation act on one observation at a time, where a second
+    thread gains nothing and slows down a busy machine, so they keep the threads the run started with.
+
+    :param path: a text file holding a positive integer; missing or unreadable means "the run's own threads".
+    """
+
+    def __init__(self, path: str | os.PathLike, verbose: int = 0):
+        super().__init__(verbose)
+        self.path = Path(path)
+        self._acting_threads = 1
+        self._granted: int | None = None
+
+    def _on_training_start(self) -> None:
+        import torch as th
+
+        self._acting_threads = th.get_num_threads()
+
+    def _read(self) -> int | None:
+        try:
+            value = int(self.path.read_text().strip())
+        except (OSError, ValueError):
+            return None
+        return value if value > 0 else None
+
+    def _on_rollout_end(self) -> None:
+        import torch as th
+
+        granted = self._read() or self._acting_threads
+        if granted != self._granted:
+            # One line per change, so the cell's log says when it took the idle cores.
+            print(f"update threads: {granted} (from {self.path})", flush=True)
+            self._granted = granted
+        th.set_num_threads(granted)
+
+    def _on_rollout_start(self) -> None:
+        import torch as th
+
+        th.set_num_threads(self._acting_threads)
+
+    def _on_training_end(self) -> None:
+        # The final evaluation, the save and a later learn() act with the run's own threads again.
+        self._on_rollout_start()
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class TimingCallback(BaseCallback):
     """Log where wall time goes, cumulated since training started.
 

@@ -25,6 +25,8 @@ What it changes, and why:
 * ``config.yml``/``args.yml`` record the ``n_timesteps``, ``eval_freq``, ``n_eval_episodes`` and ``save_freq`` the
   run used (rl_zoo3 records its CLI defaults, e.g. ``eval_freq: 25000`` where the YAML said 1250).
 * ``-P`` shows :class:`~sb3_core.zoo.callbacks.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
+* ``--update-threads-file FILE`` (written by the sweep): the updates take the torch threads the file names
+  (:class:`~sb3_core.zoo.callbacks.UpdateThreadsCallback`).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ from sb3_core.zoo.callbacks import (
     ResumableCheckpointCallback,
     TimingCallback,
     TrainingProgressCallback,
+    UpdateThreadsCallback,
     preload_evaluations,
 )
 from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
@@ -83,6 +86,9 @@ class CoreExperimentManager(ExperimentManager):
     #: The command line as the user typed it (without the program), for the printed resume command; set by
     #: ``sb3_core.zoo.train``.
     user_argv: tuple[str, ...] = ()
+    #: ``--update-threads-file``: the file that sets the updates' torch threads as the run goes; set by
+    #: ``sb3_core.zoo.train``.
+    update_threads_file: str | None = None
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -225,6 +231,8 @@ class CoreExperimentManager(ExperimentManager):
                     print(f"Continuing {previous}: {copied} evaluations up to step {self.resume_step}")
         timed = [c for c in self.callbacks if isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
         self.callbacks += [CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")), TimingCallback(timed)]
+        if self.update_threads_file:
+            self.callbacks.append(UpdateThreadsCallback(self.update_threads_file))
 
     # ------------------------------------------------------------------------------------------------ resume
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:

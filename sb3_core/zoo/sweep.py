@@ -74,6 +74,9 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
 
 PROG = "sb3_core.zoo.sweep"
 
+#: In each cell folder: the torch threads its updates may use, written by :func:`share_idle_cores`.
+UPDATE_THREADS_FILE = "update_threads"
+
 #: Ray re-runs a cell whose worker died this many times by default (each re-run resumes from the checkpoint).
 DEFAULT_MAX_RETRIES = 3
 
@@ -118,7 +121,35 @@ def with_threads(train_args: Sequence[str], cpus_per_run: float) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------------- the Ray task
-def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
+def share_idle_cores(cells: Sequence[Cell], total_cpus: int, cpus_per_run: int) -> dict[Cell, int]:
+    """Give the cells still running the cores no queued cell waits for: write each one's update threads file.
+
+    With as many cells as cores or more, each keeps ``cpus_per_run`` threads; with fewer (the end of a grid), the
+    cores are shared out among them, the first cells taking what does not divide evenly.
+
+    :param cells: the unfinished cells (running, or queued by Ray), in submission order.
+    :param total_cpus: the CPUs of this machine's Ray instance.
+    :param cpus_per_run: the CPUs each cell holds.
+    :return: the threads written per cell.
+    """
+    shares: dict[Cell, int] = {}
+    if not cells:
+        return shares
+    if len(cells) * cpus_per_run >= total_cpus:
+        shares = dict.fromkeys(cells, cpus_per_run)
+    else:
+        each, extra = divmod(total_cpus, len(cells))
+        shares = {cell: each + (i < extra) for i, cell in enumerate(cells)}
+    for cell, threads in shares.items():
+        path = cell.log_folder / UPDATE_THREADS_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(path.name + ".partial")
+        partial.write_text(f"{threads}\n")
+        os.replace(partial, path)  # a run never reads half a number
+    return shares
+
+
+def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False) -> dict[str, Any]:
     """Train one cell to its full step count, resuming from its newest checkpoint; skip it when finished.
 
     This is the body of each Ray task: Ray re-runs it when its worker process dies, and it then resumes. Training
@@ -126,6 +157,8 @@ def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
 
     :param cell: the cell.
     :param train_args: extra ``sb3_core.zoo.train`` options.
+    :param share_threads: let the updates take the threads the sweep writes into the cell's
+        :data:`UPDATE_THREADS_FILE` (:func:`share_idle_cores`).
     :return: ``{"cell", "run_dir", "steps", "wall_s", "status"}``.
     :raises RuntimeError: the training run failed, or ended before its ``n_timesteps``.
     """
@@ -134,6 +167,8 @@ def run_cell(cell: Cell, train_args: Sequence[str]) -> dict[str, Any]:
         return {"cell": cell.label, "run_dir": str(state.finished), "steps": state.steps, "wall_s": 0.0,
                 "status": "skipped"}  # fmt: skip
     argv = train_argv(cell, train_args, state.resume_from)
+    if share_threads:
+        argv += ["--update-threads-file", str(cell.log_folder / UPDATE_THREADS_FILE)]
     cell.log_folder.mkdir(parents=True, exist_ok=True)
     attempt = {
         "start": datetime.datetime.now().isoformat(timespec="seconds"),
@@ -418,6 +453,9 @@ def run_sweep(
             todo.append(cell)
     if not todo:
         return results
+    # On this machine's own Ray instance, the cores that finished cells free go to the running ones; not on a
+    # cluster (its CPUs are on other machines) nor when the user chose the threads.
+    share_threads = address is None and "--num-threads" not in train_args and cpus_per_run >= 1
     train_args = with_threads(train_args, cpus_per_run)
     try:
         import ray
@@ -440,7 +478,10 @@ def run_sweep(
             retry_exceptions=False,  # a failed run (bad config, crash in training) would fail again
             max_calls=1,  # a fresh process per cell: nothing of one run's global state leaks into the next
         )(run_cell)
-        pending = {task.remote(cell, train_args): cell for cell in todo}
+        total_cpus = int(resources.get("CPU", 0))
+        if share_threads:
+            share_idle_cores(todo, total_cpus, int(cpus_per_run))
+        pending = {task.remote(cell, train_args, share_threads): cell for cell in todo}
         for cell in todo:
             state = cell_state(cell)
             how = f"resuming from step {state.steps} ({state.resume_from})" if state.resume_from else "new"
@@ -458,6 +499,10 @@ def run_sweep(
                 result = {"cell": cell.label, "run_dir": None, "steps": cell_state(cell).steps, "wall_s": 0.0,
                           "status": "failed", "error": message}  # fmt: skip
             results.append(result)
+            if share_threads:
+                for running, threads in share_idle_cores(list(pending.values()), total_cpus, int(cpus_per_run)).items():
+                    if threads > cpus_per_run:
+                        print(f"{PROG}: {running.label}: its updates now take {threads} threads (idle cores)")
     finally:
         ray.shutdown()
     return results

@@ -14,6 +14,9 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
   the resumed run's own ``config.yml`` is the config, so a run made with ``-conf coresac-cpu`` resumes as it was;
   without ``--seed`` the run's own seed (its ``args.yml``), so a continuation is the same seed, not a new one;
 * ``--num-threads`` defaults to 1 (rl_zoo3: torch's default), right for collecting on a shared CPU;
+* ``--update-threads-file FILE``: the updates run with the number of torch threads the file holds, read before
+  each training phase (the sweep writes it to give a grid's last cells the idle cores); acting keeps
+  ``--num-threads``;
 * ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
 * a start that fails or is interrupted before its first episode leaves no empty run folder behind;
 * the protocol of :mod:`sb3_core.zoo.experiment` (validation-split evaluation, CSV and timing logs, resumable
@@ -157,6 +160,7 @@ def main(argv: list[str] | None = None) -> None:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     CoreExperimentManager.user_argv = tuple(argv)
+    argv, CoreExperimentManager.update_threads_file = take_update_threads_file(argv)
     cli.register_algorithms()
     argv, CoreExperimentManager.explicit_cli, CoreExperimentManager.run_config = prepare_argv(argv)
     CoreExperimentManager.last_save_path = None
@@ -177,6 +181,19 @@ def main(argv: list[str] | None = None) -> None:
         raise
     finally:
         sys.argv = saved_argv
+
+
+def take_update_threads_file(argv: list[str]) -> tuple[list[str], str | None]:
+    """``argv`` without ``--update-threads-file FILE`` (rl_zoo3 does not know it), and its value (``None`` if absent).
+
+    :param argv: the command line.
+    """
+    if "--update-threads-file" not in argv:
+        return argv, None
+    i = argv.index("--update-threads-file")
+    if i + 1 >= len(argv) or argv[i + 1].startswith("-"):
+        cli.fail(PROG, "--update-threads-file: expected a file path")
+    return argv[:i] + argv[i + 2 :], argv[i + 1]
 
 
 def _seed_given(argv: list[str]) -> str | None:
