@@ -148,3 +148,24 @@ def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
         shared = ("env_kwargs", "eval_env_kwargs", "n_timesteps", "eval_freq", "n_eval_episodes", "buffer_size",
                   "learning_starts", "save_freq")  # fmt: skip
         assert {key: sac[env_id][key] for key in shared} == {key: coresac[env_id][key] for key in shared}
+
+
+@pytest.mark.parametrize("name", ["coresac-cpu", "radsac-cpu", "sac-cpu"])
+def test_cpu_configs_cover_the_six_tasks_at_100k_environment_steps_with_the_whole_run_in_the_buffer(name):
+    entries = _entries(name)
+    tasks = {env_id.removeprefix("DCS/").removesuffix("-clean-v0").removesuffix("-dynamic-medium-v0")
+             for env_id in entries}  # fmt: skip
+    assert tasks == {"ball_in_cup-catch", "cartpole-swingup", "cheetah-run", "finger-spin", "reacher-easy",
+                     "walker-walk"}  # fmt: skip
+    assert {env_id.split("-", 2)[-1] for env_id in entries} == {"clean-v0", "dynamic-medium-v0"}
+    repeats = {"cartpole": 8, "ball_in_cup": 4, "cheetah": 4, "reacher": 4, "finger": 2, "walker": 2}
+    for env_id, entry in entries.items():
+        repeat = repeats[env_id.removeprefix("DCS/").split("-")[0]]
+        assert protocol.action_repeat(env_id) == repeat
+        assert entry["n_timesteps"] * repeat == 100_000 and entry["buffer_size"] == entry["n_timesteps"], env_id
+        assert entry["eval_freq"] * repeat == 10_000 and entry["eval_env_kwargs"] == {"split": "validation"}
+    # Everything but the schedule and the buffer is the cartpole entry's.
+    schedule = ("n_timesteps", "eval_freq", "save_freq", "buffer_size")
+    cartpole = {k: v for k, v in entries["DCS/cartpole-swingup-dynamic-medium-v0"].items() if k not in schedule}
+    for env_id, entry in entries.items():
+        assert {k: v for k, v in entry.items() if k not in schedule} == cartpole, env_id

@@ -284,18 +284,22 @@ SAC = ConfigSpec(
     per_group=_group,
 )
 
-#: IDs of the CPU-sized configuration.
-CPU_IDS = ("DCS/cartpole-swingup-clean-v0", "DCS/cartpole-swingup-dynamic-medium-v0")
-#: Training budget of the CPU configuration, in environment steps (a fifth of the paper's).
+#: Settings of the CPU-sized configuration: each of the six DCS tasks clean and under dynamic-medium distractions.
+CPU_SETTINGS = ("clean", "dynamic-medium")
+#: IDs of the CPU-sized configuration, in the registry's order (cartpole first: the cheapest task).
+CPU_IDS = tuple(sorted((e.id for e in all_envs() if e.family == "dcs" and
+                        any(e.id.endswith(f"-{setting}-v0") for setting in CPU_SETTINGS)),
+                       key=lambda env_id: (not env_id.startswith("DCS/cartpole"), env_id)))  # fmt: skip
+#: Training budget of the CPU configuration, in environment steps (a fifth of the paper's, the field's "100K").
 CPU_ENV_STEPS = 100_000
 
 #: CPU-sized CoReSAC: learns cartpole swingup within about an hour on 2 cores. Against the paper: 64x64 renders
-#: cropped to 56x56, 16 sequences of 16 steps, half-width RSSM and 256-wide heads, 100K environment steps.
+#: cropped to 56x56, 16 sequences of 16 steps, half-width RSSM and 256-wide heads, 100K environment steps. The
+#: same for every task; only the schedule and the buffer follow the task's action repeat (:func:`_cpu_group`).
 CORESAC_CPU: dict[str, Any] = {
     **CORESAC_AUTHORS,
     "env_kwargs": {"height": 64, "width": 64, "render_height": 64, "render_width": 64, "render_quality": "fast"},
     "n_eval_episodes": 5,
-    "buffer_size": CPU_ENV_STEPS // 8,  # the whole run fits: nothing is evicted
     "batch_size": 16,
     "sequence_length": 16,
     "policy_kwargs": {
@@ -319,6 +323,8 @@ CORESAC_CPU: dict[str, Any] = {
 def _cpu_group(entry: RegisteredEnv) -> dict[str, Any]:
     return {
         **schedule(entry, CPU_ENV_STEPS),
+        # The whole run fits (100K environment steps / the action repeat): nothing is evicted.
+        "buffer_size": protocol.env_steps_to_agent_steps(CPU_ENV_STEPS, entry.id),
         "eval_freq": protocol.env_steps_to_agent_steps(protocol.EVAL_EVERY_ENV_STEPS, entry.id),
         "save_freq": protocol.env_steps_to_agent_steps(20_000, entry.id),
     }
@@ -326,13 +332,14 @@ def _cpu_group(entry: RegisteredEnv) -> dict[str, Any]:
 
 def _cpu_spec(name: str, title: str, algo: str, keys: dict[str, Any]) -> ConfigSpec:
     """A config of the CPU-sized protocol: the CPU IDs, budget and schedule, with ``keys`` in every entry."""
-    header = _HEADER.format(title=title, algo=f"{algo} -conf {name}", env=CPU_IDS[0]).replace(
+    header = _HEADER.format(title=title, algo=f"{algo} -conf {name}", env=CPU_IDS[1]).replace(
         "so n_timesteps = 500000 // action_repeat", "here n_timesteps = 100000 // action_repeat (paper: 500000)"
     )
     return ConfigSpec(
         name=name,
         header=header,
-        common=lambda entry: dict(keys),
+        # The buffer is per task (_cpu_group): the paper configs' one-size value would only be overridden.
+        common=lambda entry: {key: value for key, value in keys.items() if key != "buffer_size"},
         per_group=_cpu_group,
         ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
     )
@@ -340,17 +347,16 @@ def _cpu_spec(name: str, title: str, algo: str, keys: dict[str, Any]) -> ConfigS
 
 CORESAC_CPU_SPEC = _cpu_spec(
     "coresac-cpu",
-    "CoReSAC sized for a 2-core CPU (about an hour): cartpole swingup, clean and dynamic-medium.",
+    "CoReSAC sized for a 2-core CPU: the six DCS tasks, clean and dynamic-medium, 100K environment steps.",
     "coresac",
     CORESAC_CPU,
 )
 
 #: Pixel SAC on the CPU-sized protocol: the same 64x64 frames, budget, buffer, warm-up and evaluation as
 #: coresac-cpu.yml (no crop: SB3's NatureCNN sees the whole frame), SB3's SAC with CoRe's 0.5 updates per step and
-#: three stacked frames (replay: 2 x 12.5K x 64x64x9 uint8 = 0.9 GB).
+#: three stacked frames (replay: 2 x 12.5K x 64x64x9 uint8 = 0.9 GB on cartpole, 3.7 GB at action repeat 2).
 SAC_CPU: dict[str, Any] = {
     **SAC_BASELINE,
-    "buffer_size": CORESAC_CPU["buffer_size"],
     "env_kwargs": dict(CORESAC_CPU["env_kwargs"]),
     "n_eval_episodes": CORESAC_CPU["n_eval_episodes"],
 }
@@ -377,11 +383,10 @@ RADSAC = ConfigSpec(
 #: SAC+RAD on the CPU-sized protocol, scaled as coresac-cpu.yml scales CoReSAC: the same 64x64 frames cropped to
 #: 56x56 (RAD: 84 of 100), half RAD's batch (64 of 128, as coresac-cpu halves the sequences), 256-wide heads (RAD
 #: 1024, coresac-cpu 256), the same budget, buffer, warm-up and evaluation (replay: 2 x 12.5K x 64x64x9 uint8 =
-#: 0.9 GB).
+#: 0.9 GB on cartpole, 3.7 GB at action repeat 2).
 RADSAC_CPU: dict[str, Any] = {
     **RADSAC_BASELINE,
     "crop_size": CORESAC_CPU["policy_kwargs"]["features_extractor_kwargs"]["crop_size"],
-    "buffer_size": CORESAC_CPU["buffer_size"],
     "batch_size": 64,
     "policy_kwargs": {"net_arch": [256, 256]},
     "env_kwargs": dict(CORESAC_CPU["env_kwargs"]),

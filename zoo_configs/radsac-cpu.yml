@@ -7,14 +7,13 @@
 # finger/walker 2; the Robosuite door task has no action repeat).
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
-# Train: python -m sb3_core.zoo.train --algo radsac -conf radsac-cpu --env DCS/cartpole-swingup-clean-v0 --seed 0 -f logs
+# Train: python -m sb3_core.zoo.train --algo radsac -conf radsac-cpu --env DCS/cartpole-swingup-dynamic-medium-v0 --seed 0 -f logs
 
 
 x-radsac-cpu-dcs: &radsac-cpu-dcs
   policy: CnnPolicy
   frame_stack: 3
   crop_size: 56
-  buffer_size: 12500
   learning_starts: 1000
   batch_size: 64
   learning_rate: 0.001
@@ -30,11 +29,62 @@ x-radsac-cpu-dcs: &radsac-cpu-dcs
   n_eval_episodes: 5
   eval_env_kwargs: {split: validation}
 
+x-radsac-cpu-ball_in_cup-catch: &radsac-cpu-ball_in_cup-catch
+  <<: *radsac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 4
+  n_timesteps: 25000
+  eval_freq: 2500
+  save_freq: 5000
+  buffer_size: 25000
+DCS/ball_in_cup-catch-clean-v0: *radsac-cpu-ball_in_cup-catch
+DCS/ball_in_cup-catch-dynamic-medium-v0: *radsac-cpu-ball_in_cup-catch
+
 x-radsac-cpu-cartpole-swingup: &radsac-cpu-cartpole-swingup
   <<: *radsac-cpu-dcs
   # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 8
   n_timesteps: 12500
   eval_freq: 1250
   save_freq: 2500
+  buffer_size: 12500
 DCS/cartpole-swingup-clean-v0: *radsac-cpu-cartpole-swingup
 DCS/cartpole-swingup-dynamic-medium-v0: *radsac-cpu-cartpole-swingup
+
+x-radsac-cpu-cheetah-run: &radsac-cpu-cheetah-run
+  <<: *radsac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 4
+  n_timesteps: 25000
+  eval_freq: 2500
+  save_freq: 5000
+  buffer_size: 25000
+DCS/cheetah-run-clean-v0: *radsac-cpu-cheetah-run
+DCS/cheetah-run-dynamic-medium-v0: *radsac-cpu-cheetah-run
+
+x-radsac-cpu-finger-spin: &radsac-cpu-finger-spin
+  <<: *radsac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 2
+  n_timesteps: 50000
+  eval_freq: 5000
+  save_freq: 10000
+  buffer_size: 50000
+DCS/finger-spin-clean-v0: *radsac-cpu-finger-spin
+DCS/finger-spin-dynamic-medium-v0: *radsac-cpu-finger-spin
+
+x-radsac-cpu-reacher-easy: &radsac-cpu-reacher-easy
+  <<: *radsac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 4
+  n_timesteps: 25000
+  eval_freq: 2500
+  save_freq: 5000
+  buffer_size: 25000
+DCS/reacher-easy-clean-v0: *radsac-cpu-reacher-easy
+DCS/reacher-easy-dynamic-medium-v0: *radsac-cpu-reacher-easy
+
+x-radsac-cpu-walker-walk: &radsac-cpu-walker-walk
+  <<: *radsac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 2
+  n_timesteps: 50000
+  eval_freq: 5000
+  save_freq: 10000
+  buffer_size: 50000
+DCS/walker-walk-clean-v0: *radsac-cpu-walker-walk
+DCS/walker-walk-dynamic-medium-v0: *radsac-cpu-walker-walk

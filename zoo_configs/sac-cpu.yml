@@ -7,13 +7,12 @@
 # finger/walker 2; the Robosuite door task has no action repeat).
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
-# Train: python -m sb3_core.zoo.train --algo sac -conf sac-cpu --env DCS/cartpole-swingup-clean-v0 --seed 0 -f logs
+# Train: python -m sb3_core.zoo.train --algo sac -conf sac-cpu --env DCS/cartpole-swingup-dynamic-medium-v0 --seed 0 -f logs
 
 
 x-sac-cpu-dcs: &sac-cpu-dcs
   policy: CnnPolicy
   frame_stack: 3
-  buffer_size: 12500
   learning_starts: 1000
   batch_size: 256
   learning_rate: 0.0003
@@ -26,11 +25,62 @@ x-sac-cpu-dcs: &sac-cpu-dcs
   n_eval_episodes: 5
   eval_env_kwargs: {split: validation}
 
+x-sac-cpu-ball_in_cup-catch: &sac-cpu-ball_in_cup-catch
+  <<: *sac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 4
+  n_timesteps: 25000
+  eval_freq: 2500
+  save_freq: 5000
+  buffer_size: 25000
+DCS/ball_in_cup-catch-clean-v0: *sac-cpu-ball_in_cup-catch
+DCS/ball_in_cup-catch-dynamic-medium-v0: *sac-cpu-ball_in_cup-catch
+
 x-sac-cpu-cartpole-swingup: &sac-cpu-cartpole-swingup
   <<: *sac-cpu-dcs
   # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 8
   n_timesteps: 12500
   eval_freq: 1250
   save_freq: 2500
+  buffer_size: 12500
 DCS/cartpole-swingup-clean-v0: *sac-cpu-cartpole-swingup
 DCS/cartpole-swingup-dynamic-medium-v0: *sac-cpu-cartpole-swingup
+
+x-sac-cpu-cheetah-run: &sac-cpu-cheetah-run
+  <<: *sac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 4
+  n_timesteps: 25000
+  eval_freq: 2500
+  save_freq: 5000
+  buffer_size: 25000
+DCS/cheetah-run-clean-v0: *sac-cpu-cheetah-run
+DCS/cheetah-run-dynamic-medium-v0: *sac-cpu-cheetah-run
+
+x-sac-cpu-finger-spin: &sac-cpu-finger-spin
+  <<: *sac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 2
+  n_timesteps: 50000
+  eval_freq: 5000
+  save_freq: 10000
+  buffer_size: 50000
+DCS/finger-spin-clean-v0: *sac-cpu-finger-spin
+DCS/finger-spin-dynamic-medium-v0: *sac-cpu-finger-spin
+
+x-sac-cpu-reacher-easy: &sac-cpu-reacher-easy
+  <<: *sac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 4
+  n_timesteps: 25000
+  eval_freq: 2500
+  save_freq: 5000
+  buffer_size: 25000
+DCS/reacher-easy-clean-v0: *sac-cpu-reacher-easy
+DCS/reacher-easy-dynamic-medium-v0: *sac-cpu-reacher-easy
+
+x-sac-cpu-walker-walk: &sac-cpu-walker-walk
+  <<: *sac-cpu-dcs
+  # n_timesteps, eval_freq, save_freq: agent steps (what rl_zoo3 counts) = environment steps / 2
+  n_timesteps: 50000
+  eval_freq: 5000
+  save_freq: 10000
+  buffer_size: 50000
+DCS/walker-walk-clean-v0: *sac-cpu-walker-walk
+DCS/walker-walk-dynamic-medium-v0: *sac-cpu-walker-walk
