@@ -31,6 +31,7 @@ model and critic optimizers), ``actor`` (actor, entropy coefficient and target u
 from __future__ import annotations
 
 import argparse
+import contextlib
 import multiprocessing
 import os
 import resource
@@ -56,13 +57,15 @@ from sb3_core.precision import cpu_bf16_features, has_native_bf16
 class Args:
     """Command-line options."""
 
+    config: str = "paper"  # "paper" (appendix A sizes, 32 x 32) or "cpu" (coresac-cpu's cartpole entry, 16 x 16)
     mode: str = "sequential"  # "sequential" (CoReSAC default, the authors' two-pass update) or "joint"
     mixed_precision: str = "auto"  # "auto" (default), "no" or "bf16"
     nchw: bool = False  # NCHW convolutions (the authors' layout) instead of channels-last
-    updates: int = 5  # timed updates (after the warm-up ones)
+    updates: int = 5  # timed updates (after the warm-up ones); with --config cpu, updates per timed block
+    blocks: int = 3  # --config cpu: timed blocks of --updates updates; the fastest block counts
     warmup: int = 2  # untimed updates first (allocator and oneDNN caches)
-    frame_size: int = 100  # rendered frame side; 84x84 crops are taken from it
-    episodes: int = 8  # synthetic episodes of 250 steps in the buffer
+    frame_size: int = 0  # rendered frame side; 0: the config's (paper 100, crops 84; cpu 64, crops 56)
+    episodes: int = 8  # synthetic episodes in the buffer (paper: 250 steps, cpu: 125)
     device: str = "auto"
     threads: int = 0  # torch threads; 0 keeps torch's default
     all: bool = False  # every row of the module docstring
@@ -81,11 +84,12 @@ class Row:
 
 
 class FrameSpecEnv(gym.Env):
-    """Only the spaces of a DCS cheetah env (100x100 RGB, 6-d action); never stepped by the benchmark."""
+    """Only the spaces of a DCS env (cheetah: 100x100 RGB, 6-d action; cartpole at the CPU config: 64x64, 1-d);
+    never stepped by the benchmark."""
 
-    def __init__(self, size: int):
+    def __init__(self, size: int, action_dim: int = 6):
         self.observation_space = spaces.Box(0, 255, (size, size, 3), dtype=np.uint8)
-        self.action_space = spaces.Box(-1.0, 1.0, (6,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (action_dim,), dtype=np.float32)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -99,13 +103,14 @@ def fill_buffer(model: CoReSAC, episodes: int, episode_length: int = 250) -> Non
     rng = np.random.default_rng(0)
     buffer = model.replay_buffer
     obs_shape = buffer.observations.shape[2:]
+    action_dim = model.action_space.shape[0]
     for _ in range(episodes):
         for t in range(episode_length):
             done = np.array([t == episode_length - 1])
             buffer.add(
                 rng.integers(0, 256, (1, *obs_shape), dtype=np.uint8),
                 None,
-                rng.uniform(-1, 1, (1, 6)).astype(np.float32),
+                rng.uniform(-1, 1, (1, action_dim)).astype(np.float32),
                 rng.normal(size=1).astype(np.float32),
                 done,
                 [{"TimeLimit.truncated": bool(done[0])}],
@@ -126,42 +131,112 @@ def _set_malloc(system: bool) -> None:
         os.environ.pop(MALLOC_ENV, None)
 
 
+#: The CPU config's env entry (``zoo_configs/coresac-cpu.yml``) and its episode length at action repeat 8.
+CPU_CONFIG_ENV, CPU_EPISODE_STEPS, CPU_ACTION_DIM = "DCS/cartpole-swingup-dynamic-medium-v0", 125, 1
+
+
+def build_model(row: Row, args: Args) -> CoReSAC:
+    """The model of a row: the paper's sizes on cheetah's spaces, or ``coresac-cpu``'s cartpole entry."""
+    policy_kwargs: dict = dict(features_extractor_kwargs=dict(channels_last=row.channels_last))
+    if row.authors_adam:
+        policy_kwargs["optimizer_kwargs"] = dict(foreach=False)
+    common = dict(critic_model_update=row.mode, mixed_precision=row.mixed_precision, device=args.device, seed=0)
+    if args.config == "paper":
+        return CoReSAC("CnnPolicy", FrameSpecEnv(args.frame_size or 100), policy_kwargs=policy_kwargs,
+                       buffer_size=args.episodes * 250, gradient_steps=1, **common)  # fmt: skip
+    from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
+
+    kwargs, run_settings = split_hyperparams(load_hyperparams(CPU_CONFIG_ENV, "coresac", conf_file="coresac-cpu"))
+    size = args.frame_size or int(run_settings["env_kwargs"]["height"])
+    configured = kwargs.pop("policy_kwargs", {})
+    extractor_kwargs = {**configured.get("features_extractor_kwargs", {}), **policy_kwargs["features_extractor_kwargs"]}
+    policy_kwargs = {**configured, **policy_kwargs, "features_extractor_kwargs": extractor_kwargs}
+    kwargs.update(common, buffer_size=args.episodes * CPU_EPISODE_STEPS)
+    return CoReSAC(env=FrameSpecEnv(size, CPU_ACTION_DIM), policy_kwargs=policy_kwargs, **kwargs)
+
+
 def run(row: Row, args: Args) -> dict[str, float | str]:
     if args.threads:
         th.set_num_threads(args.threads)
     th.manual_seed(0)
-    policy_kwargs: dict = dict(features_extractor_kwargs=dict(channels_last=row.channels_last))
-    if row.authors_adam:
-        policy_kwargs["optimizer_kwargs"] = dict(foreach=False)
-    model = CoReSAC(
-        "CnnPolicy",
-        FrameSpecEnv(args.frame_size),
-        policy_kwargs=policy_kwargs,
-        buffer_size=args.episodes * 250,
-        gradient_steps=1,
-        critic_model_update=row.mode,
-        mixed_precision=row.mixed_precision,
-        device=args.device,
-        seed=0,
-    )
-    fill_buffer(model, args.episodes)
+    model = build_model(row, args)
+    fill_buffer(model, args.episodes, 250 if args.config == "paper" else CPU_EPISODE_STEPS)
     model.set_logger(configure(None, []))
+    batch = model.batch_size if args.config == "cpu" else 32
+    # train(n) runs update_ratio * n updates under gradient_steps=-1 (CoRe's ratio): ask for what gives one block,
+    # and count the updates really made by _n_updates.
+    per_call = 1 if model.gradient_steps > 0 else 1.0 / model.update_ratio
+    block = args.updates if args.config == "cpu" else 1
+    calls = int(round(block * per_call)) if model.gradient_steps < 0 else block
     for _ in range(args.warmup):
-        model.train(gradient_steps=1, batch_size=32)
+        model.train(gradient_steps=int(round(per_call)), batch_size=batch)
     model.phase_times = {}
     wall, cpu = [], []
-    for _ in range(args.updates):
+    for _ in range(args.blocks if args.config == "cpu" else args.updates):
+        before = model._n_updates
         start_wall, start_cpu = time.perf_counter(), time.process_time()
-        model.train(gradient_steps=1, batch_size=32)
-        wall.append(time.perf_counter() - start_wall)
-        cpu.append(time.process_time() - start_cpu)
-    result: dict[str, float | str] = {"total": statistics.median(wall), "total_min": min(wall)}
-    result["cpu_s"] = statistics.median(cpu)
+        model.train(gradient_steps=calls, batch_size=batch)
+        made = model._n_updates - before
+        wall.append((time.perf_counter() - start_wall) / made)
+        cpu.append((time.process_time() - start_cpu) / made)
+    if args.config == "cpu":
+        # The fastest block: the least disturbed by other processes.
+        result: dict[str, float | str] = {"total": min(wall), "total_min": min(wall), "cpu_s": min(cpu)}
+    else:
+        result = {"total": statistics.median(wall), "total_min": min(wall), "cpu_s": statistics.median(cpu)}
     result.update({phase: statistics.median(times) for phase, times in model.phase_times.items()})
     result.update(device=str(model.device), precision=model.encoder_precision)
     result["conv_flops"] = conv_flops_per_update(model)
+    result["layers"] = conv_layer_profile(model)  # type: ignore[assignment]
+    result["passes"] = 2 if model.critic_model_update == "sequential" else 1
     result["peak_rss_gib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     return result
+
+
+def conv_layer_profile(model: CoReSAC, repeats: int = 3) -> list[dict[str, float | str]]:
+    """Each encoder convolution alone on one update's crops (``batch_size * sequence_length`` images), in the
+    model's layout and precision: forward and backward seconds (the best of ``repeats``) and their FLOPs.
+
+    The backward is the input gradient plus the weight gradient (each a forward's FLOPs); the first layer's input
+    needs no gradient, as in the update.
+    """
+    extractor = model.policy.features_extractor
+    encoder = extractor.encoder
+    convs = [m for m in encoder.convs if isinstance(m, th.nn.Conv2d)]
+    images = model.batch_size * model.sequence_length
+    side, channels = extractor.crop_size, convs[0].in_channels
+    autocast = (th.autocast(device_type=model.device.type, dtype=th.bfloat16) if model.encoder_precision == "bf16"
+                else contextlib.nullcontext())  # fmt: skip
+    profile: list[dict[str, float | str]] = []
+    for index, conv in enumerate(convs):
+        x = th.rand(images, channels, side, side, device=model.device).contiguous(memory_format=encoder.memory_format)
+        x.requires_grad_(index > 0)
+        with autocast:
+            out = conv(x)
+        forward_flops = 2.0 * out[0].numel() * conv.in_channels * conv.kernel_size[0] * conv.kernel_size[1]
+        forward_flops *= images
+        grad = th.randn_like(out)
+
+        def forward() -> th.Tensor:
+            with autocast:
+                return conv(x)
+
+        forward_s = min(_timed(forward) for _ in range(repeats))
+        backward_s = min(_timed_backward(forward, grad) for _ in range(repeats))
+        backward_flops = forward_flops * (2.0 if index > 0 else 1.0)
+        profile.append({"layer": f"conv{index} {channels}->{conv.out_channels} s{conv.stride[0]} {side}->{out.shape[-1]}",
+                        "forward_flops": forward_flops, "forward_s": forward_s,
+                        "backward_flops": backward_flops, "backward_s": backward_s})  # fmt: skip
+        conv.zero_grad(set_to_none=True)
+        side, channels = out.shape[-1], conv.out_channels
+    return profile
+
+
+def _timed_backward(forward, grad: th.Tensor) -> float:  # type: ignore[no-untyped-def]
+    out = forward()
+    start = time.perf_counter()
+    out.backward(grad)
+    return time.perf_counter() - start
 
 
 def rows(args: Args, device: th.device) -> list[Row]:
@@ -233,7 +308,12 @@ def main() -> None:
           f"({features}), {os.cpu_count()} CPUs, device {device}, load average before: {os.getloadavg()[0]:.2f}")  # fmt: skip
     if device.type == "cuda":
         print(f"GPU: {th.cuda.get_device_name(device)}")
-    print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size}x{args.frame_size} frames, paper model sizes\n")
+    if args.config == "paper":
+        print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size or 100}x{args.frame_size or 100} frames, "
+              "paper model sizes\n")  # fmt: skip
+    else:
+        print(f"coresac-cpu ({CPU_CONFIG_ENV}): its batch, sequence length, crops and model sizes; s/update and CPU-s "
+              f"from the fastest of {args.blocks} blocks of {args.updates} updates, counted by _n_updates\n")  # fmt: skip
     table = rows(args, device)
     results = [(row, run_in_fresh_process(row, args)) for row in table]
     baseline = next((r["total"] for row, r in results if row.label == AUTHORS_SCHEME), None)
@@ -253,20 +333,55 @@ def main() -> None:
     print(f"median of {args.updates} updates after {args.warmup} warm-up; RSS: each row's peak resident memory; load average after: "
           f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")  # fmt: skip
     row, first = results[0]
+    print_layers(first)
     layout = "NHWC" if row.channels_last else "NCHW"
-    summary = (f"{row.label}: {first['total']:.2f} s/update ({row.mode}, {first['precision']}, {layout}) on "
-               f"{device} with CPU capability {th.backends.cpu.get_cpu_capability()} ({features})")
+    summary = (f"{row.label}: {first['total']:.2f} s/update ({first['cpu_s']:.2f} CPU-s; {row.mode}, {first['precision']}, "
+               f"{layout}, --config {args.config}) on {device} with CPU capability "
+               f"{th.backends.cpu.get_cpu_capability()} ({features}), load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     if baseline:
         summary += f"; {baseline / first['total']:.2f}x the in-run authors' scheme ({baseline:.2f} s/update)"
     if device.type == "cpu":
-        # The distance to the limit: the update's conv FLOPs per second against a large matmul in the same threads
+        # The distance to the limit: the convolutions' FLOPs per second against a large matmul in the same threads
         # and precision (the convolutions are most of an update's arithmetic).
         dtype = th.bfloat16 if first["precision"] == "bf16" else th.float32
         matmul = matmul_flops_per_second(dtype)
-        conv_rate = float(first["conv_flops"]) / float(first["total"])
-        summary += (f"; convolutions {conv_rate / 1e9:.1f} GFLOP/s = {100 * conv_rate / matmul:.0f} % of a 2048^2 "
-                    f"{str(dtype).removeprefix('torch.')} matmul ({matmul / 1e9:.1f} GFLOP/s, same threads)")
+        conv_s, conv_flops = conv_seconds(first)
+        summary += (f"; convolutions {conv_flops / 1e9:.1f} GFLOP in {conv_s:.3f} s = {conv_flops / conv_s / 1e9:.1f} "
+                    f"GFLOP/s = {100 * conv_flops / conv_s / matmul:.0f} % of a 2048^2 "
+                    f"{str(dtype).removeprefix('torch.')} matmul ({matmul / 1e9:.1f} GFLOP/s, same threads); "
+                    f"{100 * conv_s / float(first['total']):.0f} % of the update's time")  # fmt: skip
     print(summary)
+
+
+def conv_seconds(result: dict) -> tuple[float, float]:  # type: ignore[type-arg]
+    """The update's convolution seconds and FLOPs from the per-layer profile: every pass's forward and backward."""
+    layers, passes = result["layers"], int(result["passes"])
+    seconds = passes * sum(layer["forward_s"] + layer["backward_s"] for layer in layers)
+    flops = passes * sum(layer["forward_flops"] + layer["backward_flops"] for layer in layers)
+    return seconds, flops
+
+
+def print_layers(result: dict) -> None:  # type: ignore[type-arg]
+    """The first row's convolutions layer by layer, and what of each phase is not convolution."""
+    print(f"\nconvolutions of the first row, alone on one update's crops ({result['precision']}):")
+    print(f"{'layer':>26} | {'fwd GFLOP':>9} {'ms':>7} {'GFLOP/s':>7} | {'bwd GFLOP':>9} {'ms':>7} {'GFLOP/s':>7}")
+    for layer in result["layers"]:
+        print(f"{layer['layer']:>26} | {layer['forward_flops'] / 1e9:9.2f} {1e3 * layer['forward_s']:7.1f} "
+              f"{layer['forward_flops'] / layer['forward_s'] / 1e9:7.1f} | {layer['backward_flops'] / 1e9:9.2f} "
+              f"{1e3 * layer['backward_s']:7.1f} {layer['backward_flops'] / layer['backward_s'] / 1e9:7.1f}")  # fmt: skip
+    forward = sum(layer["forward_s"] for layer in result["layers"])
+    backward = sum(layer["backward_s"] for layer in result["layers"])
+    # Where the conv passes fall: both forwards and the model loss's backward in world_model (sequential), the
+    # critic loss's backward through Theta in critic; the joint update's one backward is in critic.
+    conv_in = ({"world_model": 2 * forward + backward, "critic": backward} if result["passes"] == 2
+               else {"world_model": forward, "critic": backward})  # fmt: skip
+    parts = []
+    for phase in ("sample", "world_model", "critic", "actor"):
+        rest = float(result[phase]) - conv_in.get(phase, 0.0)
+        parts.append(f"{phase} {rest:.3f}")
+    total = sum(float(result[phase]) for phase in ("sample", "world_model", "critic", "actor"))
+    print(f"non-conv remainder by phase (phase time less its convolutions), s: {', '.join(parts)}; "
+          f"sum {total - conv_seconds(result)[0]:.3f} of {total:.3f}\n")
 
 
 if __name__ == "__main__":
