@@ -21,6 +21,7 @@ _EXPORTS = {
     "CoReFeaturesExtractor": "sb3_core.extractor",
     "SequenceReplayBuffer": "sb3_core.buffers",
     "RADSAC": "sb3_core.rad_sac",
+    "safe_custom_objects": "sb3_core.save_util",
 }
 
 __all__ = list(_EXPORTS)

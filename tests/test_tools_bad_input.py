@@ -40,7 +40,7 @@ def test_unknown_key_in_params_is_not_blamed_on_the_config_file(tmp_path, capsys
 
 def test_params_value_that_is_not_python(tmp_path, capsys):
     line = _error_line(tmp_path, capsys, "-params", "policy:CnnPolicyy")
-    assert "-params policy:CnnPolicyy" in line and "not a Python expression" in line and "quotes" in line
+    assert "-params policy:CnnPolicyy" in line and "is not a literal value" in line and "quotes" in line
 
 
 def test_env_kwarg_typo_on_the_command_line_names_the_flag(tmp_path, capsys):

@@ -36,6 +36,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle
+
 _ZIP_PATTERN = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 
 
@@ -107,13 +109,14 @@ def rng_state(model: BaseAlgorithm) -> dict[str, Any]:
     state: dict[str, Any] = {
         "python": random.getstate(),
         "numpy": np.random.get_state(),
-        "torch": th.get_rng_state(),
+        # As arrays, not tensors: a pickled torch tensor is rebuilt through a loader that runs arbitrary code.
+        "torch": th.get_rng_state().numpy(),
         "num_timesteps": model.num_timesteps,
         "n_updates": getattr(model, "_n_updates", 0),
         "episode_num": model._episode_num,
     }
     if th.cuda.is_available():
-        state["cuda"] = th.cuda.get_rng_state_all()
+        state["cuda"] = [cuda_state.numpy() for cuda_state in th.cuda.get_rng_state_all()]
     # Warm-up actions come from action_space.sample(), which has its own generator.
     if model.action_space is not None and model.action_space._np_random is not None:
         state["action_space"] = model.action_space.np_random.bit_generator.state
@@ -124,11 +127,33 @@ def restore_rng_state(model: BaseAlgorithm, state: dict[str, Any]) -> None:
     """Put back the RNG states saved by :func:`rng_state` (after ``load``, which reseeds everything)."""
     random.setstate(state["python"])
     np.random.set_state(state["numpy"])
-    th.set_rng_state(state["torch"])
+    th.set_rng_state(_byte_tensor(state["torch"]))  # an array (or, in older files, a tensor)
     if "cuda" in state and th.cuda.is_available():
-        th.cuda.set_rng_state_all(state["cuda"])
+        th.cuda.set_rng_state_all([_byte_tensor(cuda_state) for cuda_state in state["cuda"]])
     if "action_space" in state and model.action_space is not None:
         model.action_space.np_random.bit_generator.state = state["action_space"]
+
+
+def _byte_tensor(value: Any) -> th.Tensor:
+    return value if isinstance(value, th.Tensor) else th.from_numpy(np.asarray(value, dtype=np.uint8).copy())
+
+
+def load_replay_buffer(model: BaseAlgorithm, path: str | os.PathLike) -> None:
+    """``model.load_replay_buffer(path)`` without running code the pickle may carry: only the classes a replay
+    buffer is made of are unpickled (:func:`sb3_core.zoo.safe_files.load_pickle`).
+
+    :raises UnsafeFileError: the file names anything else; nothing of it ran.
+    """
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    buffer = load_pickle(path, "replay buffer")
+    if not isinstance(buffer, ReplayBuffer):
+        raise UnsafeFileError(f"{path}: not a replay buffer (a {type(buffer).__name__})")
+    model.replay_buffer = buffer  # type: ignore[attr-defined]
+    if not hasattr(buffer, "handle_timeout_termination"):  # as SB3's load_replay_buffer: files of older SB3
+        buffer.handle_timeout_termination = False
+        buffer.timeouts = np.zeros_like(buffer.dones)
+    buffer.device = model.device  # a buffer saved on another device, as SB3 does
 
 
 def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, prefix: str = "rl_model") -> dict[str, Path]:
@@ -209,7 +234,7 @@ def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, ver
     if buffer is not None and (buffer.size() == 0 or own_buffer) and files["replay_buffer"].is_file():
         if verbose:
             print(f"Loading replay buffer {files['replay_buffer']}")
-        model.load_replay_buffer(files["replay_buffer"])  # type: ignore[attr-defined]
+        load_replay_buffer(model, files["replay_buffer"])
         buffer = model.replay_buffer  # type: ignore[attr-defined]
     elif buffer is not None and buffer.size() == 0 and verbose:
         print(f"WARNING: no replay buffer next to {model_path}: resuming with an empty buffer")
@@ -218,8 +243,7 @@ def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, ver
         buffer.truncate_last_steps()
     if not files["rng_state"].is_file():
         return None
-    with open(files["rng_state"], "rb") as f:
-        state = pickle.load(f)
+    state = load_pickle(files["rng_state"], "RNG state")
     restore_rng_state(model, state)
     if verbose:
         print(f"Restored RNG states from {files['rng_state']} (step {state['num_timesteps']})")

@@ -156,6 +156,24 @@ def is_number_text(word: str) -> bool:
     return True
 
 
+def remove_option(argv: list[str], names: tuple[str, ...]) -> list[str]:
+    """``argv`` without every occurrence of ``names`` and their values (``--name=value`` or the words after it)."""
+    out: list[str] = []
+    skipping = False
+    for word in argv:
+        if word in names:
+            skipping = True
+            continue
+        if word.startswith(tuple(f"{name}=" for name in names)):
+            skipping = False
+            continue
+        if skipping and (not word.startswith("-") or is_number_text(word)):
+            continue
+        skipping = False
+        out.append(word)
+    return out
+
+
 def replace_option(argv: list[str], names: tuple[str, ...], value: str) -> list[str]:
     """``argv`` with the value of the first of ``names`` replaced by ``value`` (or the option appended)."""
     out = list(argv)

@@ -29,13 +29,42 @@ HUB_FOLDER = "rl-trained-agents"
 
 
 def _inference_class(cls: type) -> type:
-    """``cls`` whose ``load`` defaults to a tiny replay buffer: enjoy never trains, so do not allocate GBs."""
+    """``cls`` whose ``load`` defaults to a tiny replay buffer (enjoy never trains, so do not allocate GBs) and
+    unpickles nothing of the zip (:func:`sb3_core.save_util.safe_custom_objects`: it may be someone else's)."""
 
     def load(klass, path, *args, **kwargs):  # type: ignore[no-untyped-def]
+        from sb3_core.save_util import ModelFileError, safe_custom_objects
+
         kwargs.setdefault("buffer_size", INFERENCE_BUFFER_SIZE)
+        try:
+            safe = safe_custom_objects(path, cls)
+        except ModelFileError as e:
+            cli.fail(PROG, str(e))
+        # rl_zoo3's own stand-ins (learning rate 0 and so on) win: enjoy does not train.
+        kwargs["custom_objects"] = {**safe, **(kwargs.get("custom_objects") or {})}
         return cls.load.__func__(klass, path, *args, **kwargs)
 
     return type(cls.__name__, (cls,), {"load": classmethod(load), "__module__": cls.__module__})
+
+
+def check_run_files(folder: str, algo: str, env_id: str) -> None:
+    """One error line when a run's ``config.yml`` or ``args.yml`` holds more than data: rl_zoo3's ``enjoy`` reads
+    them with yaml's full loader, which would run the code a tag names. Files that pass
+    :func:`sb3_core.zoo.safe_files.load_yaml` hold only plain values and OrderedDicts, so that read is harmless.
+
+    :param folder: ``-f``, the log folder; ``algo``, ``env_id``: the run's, naming its folders.
+    """
+    from sb3_core.zoo.runs import env_name
+    from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
+
+    name = env_name(env_id)
+    for path in sorted(Path(folder, algo).glob(f"{name}_*/{name}/*.yml")):
+        try:
+            load_yaml(path)
+        except UnsafeFileError as e:
+            cli.fail(PROG, str(e))
+        except Exception:  # unreadable or not YAML: rl_zoo3 says so itself
+            continue
 
 
 def check_can_render(env_id: str) -> None:
@@ -159,6 +188,8 @@ def main(argv: list[str] | None = None) -> None:
         if args.env is not None and HUB_FOLDER not in run.folder and re.fullmatch(r"-?\d+", run.exp_id):
             check_run(run.folder, args.algo, args.env, int(run.exp_id), run.load_best, run.load_checkpoint,
                       run.load_last_checkpoint)  # fmt: skip
+        if args.env is not None:
+            check_run_files(run.folder, args.algo, args.env)
         if not args.no_render:
             check_can_render(args.env)
         if args.num_threads is None:

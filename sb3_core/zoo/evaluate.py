@@ -27,7 +27,7 @@ import numpy as np
 from sb3_core.zoo import protocol
 from sb3_core.zoo.hyperparams import ConfigError
 from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
-from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_settings
+from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_policy_kwargs, run_settings
 
 PROG = "sb3_core.zoo.evaluate"
 
@@ -155,7 +155,7 @@ def run(argv: list[str] | None = None) -> dict[str, Any]:
             raise ConfigError(f"--split {args.split}: {args.env} has no video splits")
         if has_split:
             env_kwargs["split"] = args.split or protocol.EVAL_SPLIT
-        model = load_model(args.algo, model_path, args.device)
+        model = load_model(args.algo, model_path, args.device, run_policy_kwargs(settings))
     except ConfigError as e:
         fail(PROG, str(e))
     summary = evaluate(

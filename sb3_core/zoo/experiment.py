@@ -33,9 +33,9 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import inspect
 import io
 import os
-import pickle
 import shlex
 import tempfile
 from typing import Any
@@ -49,6 +49,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback,
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.zoo import protocol
+from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, load_yaml, parse_literal
 from sb3_core.zoo.callbacks import (
     CSVLoggerCallback,
     ResumableCheckpointCallback,
@@ -68,6 +69,9 @@ from sb3_core.zoo.checkpoint import (
     save_final_state,
     saved_step,
 )
+
+#: Keys whose string values rl_zoo3 ``eval``s (``exp_manager._preprocess_hyperparams``): read as literals instead.
+LITERAL_KEYS = ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs", "normalize", "monitor_kwargs")
 
 #: CLI flag (as an argparse dest) -> the YAML key that gives its default (also the ExperimentManager attribute).
 _CLI_DEFAULTS = {"eval_freq": "eval_freq", "eval_episodes": "n_eval_episodes", "save_freq": "save_freq"}
@@ -89,8 +93,18 @@ class CoreExperimentManager(ExperimentManager):
     #: ``--update-threads-file``: the file that sets the updates' torch threads as the run goes; set by
     #: ``sb3_core.zoo.train``.
     update_threads_file: str | None = None
+    #: ``-params``, ``--env-kwargs`` and ``--eval-env-kwargs`` read as data by ``sb3_core.zoo.train``
+    #: (``take_dict_options``), given to rl_zoo3's manager in place of its ``eval``ed ones.
+    cli_dicts: dict[str, dict[str, Any] | None] = {}
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
+        if any(value is not None for value in self.cli_dicts.values()):
+            bound = inspect.signature(ExperimentManager.__init__).bind(self, *args, **kwargs)
+            for name, value in self.cli_dicts.items():
+                if value is not None:
+                    bound.arguments[name] = value
+                    setattr(bound.arguments["args"], name, value)  # what args.yml records
+            args, kwargs = bound.args[1:], bound.kwargs
         super().__init__(*args, **kwargs)
         CoreExperimentManager.last_save_path = self.save_path
         #: Whether training was stopped with Ctrl-C (a resumable checkpoint is then written).
@@ -100,8 +114,10 @@ class CoreExperimentManager(ExperimentManager):
         if self.continue_training:
             rng_path = files_of_model(self.trained_agent)["rng_state"]
             if rng_path.is_file():
-                with open(rng_path, "rb") as f:
-                    self._resume_state = pickle.load(f)
+                try:
+                    self._resume_state = load_pickle(rng_path, "RNG state")
+                except UnsafeFileError as e:
+                    raise ConfigError(str(e)) from None
             # args.yml records the continuation, so the parts of one run can be joined (seed, curve, steps).
             previous = os.path.dirname(os.path.abspath(self.trained_agent))
             self.args.continues_run = _relative_to(previous, self.save_path)
@@ -131,10 +147,9 @@ class CoreExperimentManager(ExperimentManager):
         """Read a run's ``config.yml`` (one entry, with rl_zoo3's OrderedDict tags) as a one-ID config file."""
         run_config = self.config
         try:
-            with open(run_config) as f:
-                # Written by rl_zoo3 with yaml.dump for a run of ours: the full loader reads its OrderedDict tags.
-                entry = _plain(yaml.load(f, Loader=yaml.UnsafeLoader))
-        except (OSError, yaml.YAMLError) as e:
+            # Written by rl_zoo3 with yaml.dump (OrderedDict tags); read as data, never as code.
+            entry = _plain(load_yaml(run_config))
+        except (OSError, yaml.YAMLError, UnsafeFileError) as e:
             raise ConfigError(f"cannot read the resumed run's config {run_config}: {e}") from None
         if not isinstance(entry, dict):
             raise ConfigError(f"the resumed run's config {run_config} is not a mapping of hyperparameters")
@@ -157,6 +172,14 @@ class CoreExperimentManager(ExperimentManager):
         # Keep rl_zoo3 from replacing the YAML env_kwargs with the CLI ones: merge them ourselves below.
         cli_env_kwargs, self.env_kwargs = self.env_kwargs, {}
         hyperparams, saved = super().read_hyperparameters()
+        for key in LITERAL_KEYS:
+            # rl_zoo3 eval()s these when they are strings (a config's `policy_kwargs: "dict(...)"`): read them as
+            # data here, so it is handed the value and evaluates nothing.
+            if isinstance(hyperparams.get(key), str):
+                try:
+                    hyperparams[key] = parse_literal(hyperparams[key])
+                except UnsafeFileError as e:
+                    raise ConfigError(f"{key} ({where}): {e}") from None
         cli_keys = frozenset(self.custom_hyperparams or ())
         check_hyperparams(hyperparams, ALGOS[self.algo], where, cli_keys=cli_keys)
 
@@ -236,8 +259,26 @@ class CoreExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------------------------------------ resume
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
-        model = super()._load_pretrained_agent(hyperparams, env)
-        load_training_state(model, self.trained_agent, verbose=self.verbose)
+        # rl_zoo3's, without unpickling anything of the zip or of replay_buffer.pkl: the run's hyperparameters
+        # (passed to load) stand in for the zip's pickled entries (schedules, train_freq), the env for its spaces.
+        from sb3_core.save_util import ModelFileError, safe_custom_objects
+
+        print("Loading pretrained agent")
+        del hyperparams["policy"]
+        policy_kwargs = hyperparams.pop("policy_kwargs", None)
+        cls = ALGOS[self.algo]
+        try:
+            custom_objects = safe_custom_objects(self.trained_agent, cls, env.observation_space, env.action_space,
+                                                 policy_kwargs=policy_kwargs)  # fmt: skip
+        except ModelFileError as e:
+            raise ConfigError(str(e)) from None
+        model = cls.load(self.trained_agent, env=env, seed=self.seed, tensorboard_log=self.tensorboard_log,
+                         verbose=self.verbose, device=self.device, custom_objects=custom_objects,
+                         **hyperparams)  # fmt: skip
+        try:  # the replay buffer (a final model's replay_buffer.pkl too) and RNG states, unpickled safely
+            load_training_state(model, self.trained_agent, verbose=self.verbose)
+        except UnsafeFileError as e:
+            raise ConfigError(str(e)) from None
         # The loaded _last_obs belongs to the killed process's envs: reset the new ones at learn().
         model._last_obs = None  # type: ignore[assignment]
         return model

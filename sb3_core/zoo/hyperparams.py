@@ -59,7 +59,7 @@ RUN_KEYS = frozenset({"eval_env_kwargs", "eval_freq", "n_eval_episodes", "save_f
 #: Constructor arguments rl_zoo3 passes itself; a YAML entry must not set them.
 _MANAGED_ARGS = frozenset({"env", "tensorboard_log", "seed", "verbose", "device", "_init_setup_model"})
 
-#: Keys rl_zoo3 ``eval()``s when they are strings.
+#: Keys rl_zoo3 ``eval()``s when they are strings (read as literals here instead).
 _EVAL_KEYS = frozenset({"policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"})
 
 #: Keys rl_zoo3 turns into schedules (``lin_<float>`` strings or numbers).
@@ -366,7 +366,15 @@ def _check_policy_kwargs(policy_kwargs: dict[str, Any], algo_class: type, policy
 
 def _check_value(key: str, value: Any, annotation: Any, where: str) -> None:
     if key in _EVAL_KEYS and isinstance(value, str):
-        return  # rl_zoo3 eval()s it; errors surface there
+        # rl_zoo3 would eval() it; the manager reads it as a literal instead (sb3_core.zoo.safe_files): check that
+        # here, so a grid's or config's bad value fails before anything is built.
+        from sb3_core.zoo.safe_files import UnsafeFileError, parse_literal
+
+        try:
+            parse_literal(value)
+        except UnsafeFileError as e:
+            raise ConfigError(f"hyperparameter {key!r} ({where}): {e}") from None
+        return
     if key in _SCHEDULE_KEYS and isinstance(value, str):
         kind, _, number = value.partition("_")
         if kind == "lin" and is_number_text(number):

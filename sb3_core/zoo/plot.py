@@ -408,7 +408,13 @@ def run(argv: list[str] | None = None) -> Path:
 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point (``coresac-plot``)."""
-    run(argv)
+    from sb3_core.zoo.cli import fail
+    from sb3_core.zoo.hyperparams import ConfigError
+
+    try:
+        run(argv)
+    except ConfigError as e:  # e.g. a run file that holds more than data
+        fail(PROG, str(e))
 
 
 if __name__ == "__main__":

@@ -13,9 +13,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from sb3_core.zoo.hyperparams import ConfigError, algorithm_class
+from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
 
 #: Replay capacity when a model is loaded only to act.
 INFERENCE_BUFFER_SIZE = 64
@@ -87,9 +86,11 @@ def run_settings(run: Path) -> dict[str, Any]:
         for name in ("config.yml", "args.yml"):
             path = sub / name
             if path.is_file():
-                with open(path) as f:
-                    # Written by rl_zoo3 with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
-                    data = dict(yaml.load(f, Loader=yaml.UnsafeLoader) or {})
+                # rl_zoo3's yaml.dump output (OrderedDict tags), read as data: the folder may be someone else's.
+                try:
+                    data = dict(load_yaml(path) or {})
+                except UnsafeFileError as e:
+                    raise ConfigError(str(e)) from None
                 for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs", "frame_stack", "eval_freq",
                             "trained_agent", "continues_run", "resume_step"):
                     if data.get(key) is not None:
@@ -129,18 +130,39 @@ def accepts_kwarg(env_id: str, name: str) -> bool:
     return name in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
 
-def load_model(algo: str, path: str | os.PathLike, device: str = "auto") -> Any:
-    """Load a model to act with: a tiny replay buffer and no learning-rate schedule (neither is needed).
+def run_policy_kwargs(settings: dict[str, Any]) -> dict[str, Any] | None:
+    """The ``policy_kwargs`` a run's ``config.yml`` records (:func:`run_settings`), a string parsed as a literal."""
+    from sb3_core.zoo.safe_files import UnsafeFileError, parse_literal
 
-    :raises ConfigError: the file is missing, not a zip or damaged (one line naming it), for every algorithm.
+    value = (settings.get("config") or {}).get("policy_kwargs")
+    if isinstance(value, str):
+        try:
+            value = parse_literal(value)
+        except UnsafeFileError as e:
+            raise ConfigError(f"policy_kwargs in the run's config.yml: {e}") from None
+    return dict(value) if isinstance(value, dict) else None
+
+
+def load_model(algo: str, path: str | os.PathLike, device: str = "auto",
+               policy_kwargs: dict[str, Any] | None = None) -> Any:  # fmt: skip
+    """Load a model to act with: a tiny replay buffer and no learning-rate schedule (neither is needed), and
+    nothing of the zip unpickled (:func:`sb3_core.save_util.safe_custom_objects`): the file may be someone else's.
+
+    :param policy_kwargs: the run's ``policy_kwargs``, used where the zip pickled them (they held a class).
+    :raises ConfigError: the file is missing, not a zip or damaged, or holds a pickled entry that cannot be
+        replaced (one line naming it), for every algorithm.
     """
-    from sb3_core.save_util import ModelFileError, load_checked
+    from sb3_core.save_util import ModelFileError, load_checked, safe_custom_objects
 
     cls = algorithm_class(algo)
     kwargs: dict[str, Any] = {"verbose": 0}
     if "buffer_size" in inspect.signature(cls.__init__).parameters:
         kwargs["buffer_size"] = INFERENCE_BUFFER_SIZE
-    custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0}
+    try:
+        custom_objects = safe_custom_objects(path, cls, policy_kwargs=policy_kwargs)
+    except ModelFileError as e:
+        raise ConfigError(str(e)) from None
+    custom_objects.update(learning_rate=0.0, lr_schedule=lambda _: 0.0)
     try:
         # SB3's own classes (sac, ...) have no checked load: check here, for them as for CoReSAC.
         return load_checked(cls.load, path, device=device, custom_objects=custom_objects, **kwargs)

@@ -58,6 +58,8 @@ from typing import Any
 
 import yaml
 
+from sb3_core.zoo.safe_files import UnsafeFileError, parse_literal
+
 # The cells and their state live in sweep_folder, shared with sweep_results and plot; re-exported here.
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
     ATTEMPTS_FILE,
@@ -103,7 +105,7 @@ def train_argv(cell: Cell, train_args: Sequence[str], resume_from: Path | None =
         # Given on resume as well, so the run continues with the same config whatever -i's default is.
         argv += ["-conf", cell.variant.conf]
     if cell.variant.params:
-        # rl_zoo3 eval()s each -params value: repr() writes a Python object so that eval() gives it back.
+        # sb3_core.zoo.train reads each -params value as a literal: repr() writes one that reads back the same.
         argv += ["-params", *(f"{key}:{value!r}" for key, value in cell.variant.params)]
     argv += list(train_args)
     if resume_from is not None:
@@ -381,8 +383,8 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
             raise SweepError(f"{where}: unknown algo {variant.algo!r}; known: {', '.join(sorted(rl_zoo3.ALGOS))}")
         for key, value in variant.params:
             try:
-                eval(repr(value), {})  # what rl_zoo3 does with each -params value
-            except Exception:
+                parse_literal(repr(value))  # what sb3_core.zoo.train reads back from the -params word
+            except UnsafeFileError:
                 raise SweepError(f"{where}: params {key}: {value!r} cannot be passed as a -params value") from None
         conf = None
         if variant.conf is not None or (config_dir() / f"{variant.algo}.yml").is_file():
@@ -557,17 +559,16 @@ def _conf_by_algo(items: list[str], algos: list[str]) -> dict[str, str]:
 
 
 def _read_params(items: list[str]) -> list[tuple[str, Any]]:
-    """``key:value`` words, each value a Python expression as rl_zoo3 reads it."""
+    """``key:value`` words, each value a literal read as data (:func:`~sb3_core.zoo.safe_files.parse_literal`)."""
     params = []
     for item in items:
         key, sep, value = item.partition(":")
         if not sep or not key:
             raise SweepError(f"-params {item}: expected key:value")
         try:
-            params.append((key, eval(value, {})))
-        except Exception as e:
-            raise SweepError(f"-params {item}: {value!r} is not a Python expression ({e}); text needs quotes: "
-                             f"{key}:\"'text'\"") from None  # fmt: skip
+            params.append((key, parse_literal(value)))
+        except UnsafeFileError as e:
+            raise SweepError(f"-params {item}: {e}; e.g. {key}:\"'text'\"") from None
     return params
 
 

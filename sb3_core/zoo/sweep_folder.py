@@ -20,7 +20,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-import yaml
+from sb3_core.zoo.safe_files import load_yaml
 
 #: Per-cell files in the cell folder: one JSON line per attempt, and the attempts' training output.
 ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
@@ -137,9 +137,8 @@ def target_timesteps(run: Path) -> int | None:
     recorded: dict[str, Any] = {}
     for name in ("config.yml", "args.yml"):  # args.yml last: a -n given on the command line wins
         for path in run.glob(f"*/{name}"):
-            with open(path) as f:
-                # rl_zoo3 writes these with yaml.dump (OrderedDict tags): our own files, so the full loader is fine.
-                data = yaml.load(f, Loader=yaml.UnsafeLoader) or {}
+            # rl_zoo3's yaml.dump output (OrderedDict tags), read as data: the folder may be someone else's.
+            data = load_yaml(path) or {}
             value = data.get("n_timesteps")
             if value is not None and int(float(value)) > 0:
                 recorded[name] = int(float(value))

@@ -29,6 +29,7 @@ import os
 import shutil
 import sys
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -36,6 +37,7 @@ from sb3_core.zoo import cli
 from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint, saved_step
 from sb3_core.zoo.runs import env_name, is_empty_run
+from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml, parse_literal
 
 PROG = "sb3_core.zoo.train"
 
@@ -52,7 +54,8 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
         return argv, frozenset(), None
     cli.check_algo(PROG, args.algo)
     cli.check_env_id(PROG, args.env, args.gym_packages)
-    check_params(cli.option_values(argv, ("-params", "--hyperparams")))
+    for names in DICT_OPTIONS.values():
+        check_params(cli.option_values(argv, names), names[0])
     run_config = None
     if args.trained_agent:
         trained_agent, run_config = resolve_trained_agent(args.trained_agent, args.env, args.conf_file is None)
@@ -120,8 +123,8 @@ def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[st
     :param args_file: the resumed run's ``{ID}/args.yml``.
     """
     try:
-        recorded = yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader).get("seed")  # rl_zoo3's OrderedDict
-    except (OSError, yaml.YAMLError, AttributeError):
+        recorded = load_yaml(args_file).get("seed")  # rl_zoo3's OrderedDict, read as data
+    except (OSError, yaml.YAMLError, UnsafeFileError, AttributeError):
         return argv  # an older or foreign run folder: rl_zoo3's default
     if recorded is None:
         return argv
@@ -133,23 +136,49 @@ def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[st
     return argv
 
 
-def check_params(items: list[str]) -> None:
-    """One error line for a ``-params key:value`` whose value rl_zoo3 could not read (it ``eval``s each value).
+#: rl_zoo3's ``key:value`` options (its StoreDict ``eval``s each value), by the ExperimentManager argument they fill.
+DICT_OPTIONS = {"hyperparams": ("-params", "--hyperparams"), "env_kwargs": ("--env-kwargs",),
+                "eval_env_kwargs": ("--eval-env-kwargs",)}  # fmt: skip
 
-    :param items: the ``key:value`` words after ``-params``.
+
+def check_params(items: list[str], option: str = "-params") -> dict[str, Any]:
+    """Read ``key:value`` words as data (:func:`~sb3_core.zoo.safe_files.parse_literal`; rl_zoo3 would ``eval``
+    them): one error line for a word that is not ``key:value`` or whose value is not a literal.
+
+    :param items: the ``key:value`` words after ``option``.
+    :param option: the option, for the message.
+    :return: the mapping, values as Python objects.
     """
+    mapping: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition(":")
         if not sep or not key:
-            cli.fail(PROG, f"-params {item}: expected key:value")
+            cli.fail(PROG, f"{option} {item}: expected key:value")
         try:
-            eval(value, {})  # what rl_zoo3's StoreDict does with it, so the same values pass
-        except Exception as e:
-            cli.fail(
-                PROG,
-                f"-params {item}: the value {value!r} is not a Python expression ({type(e).__name__}: {e}); "
-                f"numbers, True/False, lists and dict(...) are read as such, text needs quotes: {key}:\"'text'\"",
-            )
+            mapping[key] = parse_literal(value)
+        except UnsafeFileError as e:
+            cli.fail(PROG, f"{option} {item}: {e}; e.g. {key}:\"'text'\"")
+    return mapping
+
+
+def take_dict_options(argv: list[str]) -> tuple[list[str], dict[str, dict[str, Any] | None]]:
+    """``argv`` without ``-params``, ``--env-kwargs`` and ``--eval-env-kwargs``, and their values read as data
+    (``None`` for an option not given), for :class:`~sb3_core.zoo.experiment.CoreExperimentManager` to use instead
+    of rl_zoo3's ``eval``.
+
+    :param argv: the command line.
+    """
+    values: dict[str, dict[str, Any] | None] = {}
+    for dest, names in DICT_OPTIONS.items():
+        given = [arg for arg in argv if arg in names or arg.startswith(tuple(f"{n}=" for n in names))]
+        if not given:
+            values[dest] = None
+            continue
+        last = given[-1]
+        items = [last.partition("=")[2]] if "=" in last else cli.option_values(argv, names)
+        values[dest] = check_params(items, last.partition("=")[0])
+        argv = cli.remove_option(argv, names)
+    return argv, values
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -163,6 +192,7 @@ def main(argv: list[str] | None = None) -> None:
     argv, CoreExperimentManager.update_threads_file = take_update_threads_file(argv)
     cli.register_algorithms()
     argv, CoreExperimentManager.explicit_cli, CoreExperimentManager.run_config = prepare_argv(argv)
+    argv, CoreExperimentManager.cli_dicts = take_dict_options(argv)
     CoreExperimentManager.last_save_path = None
     rl_zoo3.train.ExperimentManager = CoreExperimentManager  # type: ignore[misc]
     saved_argv, sys.argv = sys.argv, [PROG, *argv]

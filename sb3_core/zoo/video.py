@@ -23,7 +23,7 @@ import numpy as np
 from sb3_core.zoo import protocol
 from sb3_core.zoo.hyperparams import ConfigError
 from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
-from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_settings
+from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_policy_kwargs, run_settings
 
 PROG = "sb3_core.zoo.video"
 #: Smallest panel height of the video.
@@ -214,7 +214,7 @@ def run(argv: list[str] | None = None) -> Path:
             raise ConfigError(f"--split {args.split}: {args.env} has no video splits")
         if accepts_kwarg(args.env, "split"):
             env_kwargs["split"] = args.split or protocol.EVAL_SPLIT
-        model = load_model(args.algo, model_path, args.device)
+        model = load_model(args.algo, model_path, args.device, run_policy_kwargs(settings))
         frames, total, fps = record_episode(
             model, args.env, env_kwargs, args.seed, args.max_steps, not args.stochastic, settings["frame_stack"],
             progress=not args.no_progress,

@@ -1,0 +1,138 @@
+"""What "learning nothing" scores on each task: the uniform-random and the best-constant-action returns.
+
+Each ``--env`` ID is made with the CPU config's observation settings (``coresac-cpu``: 64x64 frames, fast
+rendering) on the validation video split, as every evaluation of the grids is, and played by policies that ignore
+what they see:
+
+* ``random``: an action drawn uniformly from the action box at every step, ``-n`` episodes;
+* ``constant v``: the same action ``v`` on every dimension at every step, for ``v`` in ``--constants`` (default
+  -1 to 1 in steps of 0.25), ``--probe-episodes`` episodes each; the best of them (by mean return) is played
+  until it too has ``-n`` episodes, and that figure is the floor. (Choosing the best on a few episodes favours
+  a lucky constant a little; the rerun on fresh episodes corrects most of it.)
+
+    python benchmarks/floors.py -o benchmarks/results/cpu_six_tasks/floor_episodes.csv \
+        --summary benchmarks/results/cpu_six_tasks/floors.csv
+
+Episodes already in ``-o`` are not played again, so an interrupted run continues. ``--summary`` writes one row per
+(env, floor): the mean return over its episodes and its standard error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
+from appended_csv import appended_rows  # benchmarks/, beside this script
+from sb3_core.zoo import evaluate, protocol
+from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
+
+#: The six tasks of the paper's table, under dynamic-medium distractions.
+SIX_TASKS = tuple(f"DCS/{task}-dynamic-medium-v0" for task in ("ball_in_cup-catch", "cartpole-swingup",
+                                                                 "cheetah-run", "finger-spin", "reacher-easy",
+                                                                 "walker-walk"))  # fmt: skip
+COLUMNS = ("env", "policy", "episode", "return", "steps")
+SUMMARY_COLUMNS = ("env", "floor", "policy", "n_episodes", "mean", "stderr")
+
+
+def play(env, policy: str, seed: int) -> tuple[float, int]:  # type: ignore[no-untyped-def]
+    """One episode of ``policy`` (``random`` or ``constant v``) on a one-env VecEnv reset with ``seed``; the random
+    actions come from a generator of the same seed, so every episode is reproducible on its own."""
+    low, high = env.action_space.low, env.action_space.high
+    rng = np.random.default_rng(seed)
+    env.seed(seed)
+    env.reset()
+    total, steps, done = 0.0, 0, False
+    while not done:
+        if policy == "random":
+            action = rng.uniform(low, high)[None].astype(np.float32)
+        else:
+            action = np.full((1, *low.shape), float(policy.split()[1]), dtype=np.float32)
+        _, reward, dones, _ = env.step(action)
+        total, steps, done = total + float(reward[0]), steps + 1, bool(dones[0])
+    return total, steps
+
+
+def summarize(rows: list[dict[str, str]]) -> list[dict[str, object]]:
+    """Per env: the random floor and the best constant's, from the episodes recorded."""
+    out: list[dict[str, object]] = []
+    for env_id in sorted({row["env"] for row in rows}):
+        returns: dict[str, list[float]] = {}
+        for row in rows:
+            if row["env"] == env_id:
+                returns.setdefault(row["policy"], []).append(float(row["return"]))
+        constants = {p: r for p, r in returns.items() if p.startswith("constant")}
+        floors = [("uniform random", "random")]
+        if constants:
+            floors.append(("best constant", max(constants, key=lambda p: (len(constants[p]), np.mean(constants[p])))))
+        for floor, policy in floors:
+            if policy not in returns:
+                continue
+            values = np.asarray(returns[policy])
+            stderr = values.std(ddof=1) / np.sqrt(len(values)) if len(values) > 1 else float("nan")
+            out.append({"env": env_id, "floor": floor, "policy": policy, "n_episodes": len(values),
+                        "mean": round(float(values.mean()), 1), "stderr": round(float(stderr), 1)})  # fmt: skip
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", nargs="+", default=list(SIX_TASKS), help="IDs (default: the six dynamic-medium)")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="CSV of episodes to append to")
+    parser.add_argument("--summary", type=Path, default=None, help="CSV of floors to write")
+    parser.add_argument("-n", "--n-episodes", type=int, default=20, help="episodes of each floor (default 20)")
+    parser.add_argument("--probe-episodes", type=int, default=5, help="episodes per constant (default 5)")
+    parser.add_argument("--constants", type=float, nargs="+", default=list(np.linspace(-1.0, 1.0, 9)))
+    parser.add_argument("--seed", type=int, default=100, help="seed of the first episode (default 100)")
+    args = parser.parse_args(argv)
+    if args.probe_episodes < 1 or args.n_episodes < args.probe_episodes:
+        parser.error("need 1 <= --probe-episodes <= --n-episodes")
+
+    with appended_rows(args.output, COLUMNS, ("env", "policy", "episode")) as (done, write):
+        for env_id in args.env:
+            _, run = split_hyperparams(load_hyperparams(env_id, "coresac", conf_file="coresac-cpu"))
+            env = evaluate.make_env(env_id, {**run["env_kwargs"], "split": protocol.EVAL_SPLIT}, args.seed)
+
+            def played(policy: str, count: int) -> None:
+                for episode in range(count):
+                    if (env_id, policy, str(episode)) in done:
+                        continue
+                    total, steps = play(env, policy, args.seed + episode)
+                    write({"env": env_id, "policy": policy, "episode": episode, "return": f"{total:.3f}",
+                           "steps": steps})  # fmt: skip
+                    done.add((env_id, policy, str(episode)))
+                    print(f"{env_id} {policy} episode {episode}: {total:.1f}", flush=True)
+
+            played("random", args.n_episodes)
+            constants = [f"constant {value:+.2f}" for value in args.constants]
+            for policy in constants:
+                played(policy, args.probe_episodes)
+            probe = _recorded(args.output, env_id, args.probe_episodes)
+            best = max(constants, key=lambda p: np.mean(probe[p]))
+            played(best, args.n_episodes)
+            env.close()
+    if args.summary is not None:
+        with open(args.output, newline="") as f:
+            rows = list(csv.DictReader(f))
+        with open(args.summary, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=SUMMARY_COLUMNS)
+            writer.writeheader()
+            writer.writerows(summarize(rows))
+        print(f"wrote {args.summary}")
+
+
+def _recorded(path: Path, env_id: str, probe_episodes: int) -> dict[str, list[float]]:
+    """The first ``probe_episodes`` returns of each constant on ``env_id`` in the episodes file."""
+    returns: dict[str, list[float]] = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            if row["env"] == env_id and row["policy"].startswith("constant") and int(row["episode"]) < probe_episodes:
+                returns.setdefault(row["policy"], []).append(float(row["return"]))
+    return returns
+
+
+if __name__ == "__main__":
+    main()

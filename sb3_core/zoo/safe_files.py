@@ -1,0 +1,211 @@
+"""Reading what a run folder, a grid file or a command line holds without running any code it carries.
+
+Run folders travel: a colleague's results, a downloaded model, a grid on shared storage. Everything the tools read
+from them is parsed as data:
+
+* **YAML** (``config.yml``, ``args.yml``, grid files): :func:`load_yaml` builds plain YAML types, plus the two
+  Python tags rl_zoo3 writes (``!!python/object/apply:collections.OrderedDict`` and ``!!python/tuple``) and
+  ``!!python/name:`` for the classes of :data:`SAFE_NAMES`. Any other tag is an error naming it (yaml's full
+  loader would import and call whatever the tag names).
+* **Values** (``-params``, ``--env-kwargs``, a ``policy_kwargs`` string in a config): :func:`parse_literal` reads
+  numbers, strings, ``True``/``False``/``None``, lists, tuples, sets, dicts, ``dict(key=value)``,
+  ``float('inf')`` and the names of :data:`SAFE_NAMES` (``nn.ReLU``, ``th.optim.AdamW``, ...). rl_zoo3 would
+  ``eval`` them.
+* **Pickles** (a checkpoint's replay buffer and RNG state): :func:`load_pickle` unpickles only the classes and
+  functions of :data:`PICKLE_ALLOWED` (NumPy arrays and generators, gymnasium spaces, torch devices and tensors,
+  this package's and SB3's replay buffers); a pickle that names anything else is refused before it runs.
+* **Model zips**: :func:`sb3_core.save_util.safe_custom_objects` stands in for every pickled entry.
+
+Resume files (replay buffers, RNG states) are still pickles in format: keep resuming only runs you made.
+"""
+
+from __future__ import annotations
+
+import ast
+import collections
+import io
+import os
+import pickle
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class UnsafeFileError(ValueError):
+    """A file or value holds something other than data (code, or an object the safe readers do not build)."""
+
+
+def _safe_names() -> dict[str, Any]:
+    import torch as th
+    from torch import nn
+
+    activations = ("ReLU", "ELU", "Tanh", "Sigmoid", "LeakyReLU", "SiLU", "GELU", "Mish", "Softplus", "Identity")
+    optimizers = ("Adam", "AdamW", "RMSprop", "SGD")
+    names: dict[str, Any] = {}
+    for name in activations:
+        for prefix in ("nn", "th.nn", "torch.nn"):
+            names[f"{prefix}.{name}"] = getattr(nn, name)
+    for name in optimizers:
+        for prefix in ("th.optim", "torch.optim", "optim"):
+            names[f"{prefix}.{name}"] = getattr(th.optim, name)
+    return names
+
+
+#: The names :func:`parse_literal` and ``!!python/name:`` accept, and the classes they stand for: activation
+#: functions (``nn.ReLU``, ``th.nn.ELU``, ...) and optimizers (``th.optim.Adam``, ...).
+SAFE_NAMES: dict[str, Any] = _safe_names()
+_BY_QUALNAME = {f"{obj.__module__}.{obj.__qualname__}": obj for obj in SAFE_NAMES.values()}
+_SHORT_NAMES = sorted({name for name in SAFE_NAMES if name.startswith(("nn.", "th.optim."))})
+
+
+# ---------------------------------------------------------------------------------------------------- values
+def parse_literal(text: str) -> Any:
+    """The value ``text`` writes, read as data: never evaluated.
+
+    :param text: e.g. ``0.99``, ``"'joint'"``, ``[256, 256]``, ``dict(net_arch=[64], activation_fn=nn.ReLU)``.
+    :raises UnsafeFileError: ``text`` is not such a literal (one line saying what is accepted).
+    """
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as e:
+        raise UnsafeFileError(f"{text!r} is not a Python literal ({e.msg}); {_ACCEPTED}") from None
+    return _build(tree.body, text)
+
+
+_ACCEPTED = ("accepted are numbers, strings (text needs quotes), True/False/None, lists, tuples, dicts, "
+             f"dict(key=value), float('inf') and the names {', '.join(_SHORT_NAMES)}")  # fmt: skip
+
+
+def _build(node: ast.AST, text: str) -> Any:
+    if isinstance(node, ast.Constant):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        operand = _build(node.operand, text)
+        if isinstance(operand, (int, float, complex)) and not isinstance(operand, bool):
+            return -operand if isinstance(node.op, ast.USub) else operand
+    elif isinstance(node, (ast.List, ast.Tuple, ast.Set)):
+        items = [_build(item, text) for item in node.elts]
+        return {ast.List: list, ast.Tuple: tuple, ast.Set: set}[type(node)](items)
+    elif isinstance(node, ast.Dict) and all(key is not None for key in node.keys):
+        return {_build(k, text): _build(v, text) for k, v in zip(node.keys, node.values)}  # type: ignore[arg-type]
+    elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+        if node.func.id == "dict" and not node.args and all(k.arg is not None for k in node.keywords):
+            return {k.arg: _build(k.value, text) for k in node.keywords}
+        if (node.func.id == "float" and len(node.args) == 1 and not node.keywords
+                and isinstance(node.args[0], ast.Constant)
+                and str(node.args[0].value).strip().lower() in ("inf", "-inf", "+inf", "nan")):  # fmt: skip
+            return float(node.args[0].value)
+    elif isinstance(node, (ast.Name, ast.Attribute)):
+        name = ast.unparse(node)
+        if name in SAFE_NAMES:
+            return SAFE_NAMES[name]
+    part = ast.unparse(node)
+    where = "" if part == text.strip() else f" in {text!r}"
+    raise UnsafeFileError(f"{part!r}{where} is not a literal value; {_ACCEPTED}")
+
+
+# ---------------------------------------------------------------------------------------------------- YAML
+class RunFileLoader(yaml.SafeLoader):
+    """yaml's safe loader plus the tags rl_zoo3 writes into ``config.yml``/``args.yml`` (see the module)."""
+
+
+def _ordered_dict(loader: RunFileLoader, node: yaml.Node) -> collections.OrderedDict:
+    # yaml.dump writes an OrderedDict as `!!python/object/apply:collections.OrderedDict` over [[[key, value], ...]].
+    if isinstance(node, yaml.SequenceNode):
+        args = loader.construct_sequence(node, deep=True)
+    elif isinstance(node, yaml.MappingNode):
+        args = loader.construct_mapping(node, deep=True).get("args", [])
+    else:
+        args = []
+    pairs = args[0] if args else []
+    try:
+        return collections.OrderedDict((key, value) for key, value in pairs)
+    except (TypeError, ValueError):
+        raise yaml.constructor.ConstructorError(None, None, "an OrderedDict of malformed pairs", node.start_mark)
+
+
+def _python_tuple(loader: RunFileLoader, node: yaml.Node) -> tuple:
+    return tuple(loader.construct_sequence(node, deep=True))  # type: ignore[arg-type]
+
+
+def _python_name(loader: RunFileLoader, suffix: str, node: yaml.Node) -> Any:
+    if suffix in _BY_QUALNAME:
+        return _BY_QUALNAME[suffix]
+    raise yaml.constructor.ConstructorError(None, None, f"!!python/name:{suffix} is not one of the names a run file "
+                                            f"may hold ({', '.join(_SHORT_NAMES)})", node.start_mark)  # fmt: skip
+
+
+RunFileLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
+RunFileLoader.add_constructor("tag:yaml.org,2002:python/tuple", _python_tuple)
+RunFileLoader.add_multi_constructor("tag:yaml.org,2002:python/name:", _python_name)
+
+
+def load_yaml(source: str | os.PathLike | io.TextIOBase) -> Any:
+    """Read a YAML file (a path or an open file) as data, see the module docstring.
+
+    :raises UnsafeFileError: it holds a tag that would build anything else (one line naming the file and tag).
+    :raises OSError: it cannot be read; ``yaml.YAMLError``: it is not YAML.
+    """
+    if isinstance(source, (str, os.PathLike)):
+        name, text = str(source), Path(source).read_text()
+    else:
+        name, text = getattr(source, "name", "<stream>"), source.read()
+    try:
+        return yaml.load(text, Loader=RunFileLoader)  # noqa: S506 (RunFileLoader is SafeLoader plus data tags)
+    except yaml.constructor.ConstructorError as e:
+        mark = e.problem_mark or e.context_mark
+        at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        raise UnsafeFileError(f"{name}{at}: {e.problem}; run files are read as data only: plain YAML, rl_zoo3's "
+                              "OrderedDict and tuples") from None  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------------- pickles
+#: What a checkpoint's replay buffer and RNG state pickles may name: data containers and their rebuild helpers,
+#: none of which runs code it is given.
+PICKLE_ALLOWED = frozenset({
+    ("builtins", "slice"), ("builtins", "set"), ("builtins", "frozenset"), ("builtins", "complex"),
+    ("collections", "OrderedDict"), ("collections", "deque"),
+    ("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray", "_reconstruct"),
+    ("numpy.core.multiarray", "scalar"), ("numpy.core.numeric", "_frombuffer"),
+    ("numpy._core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "scalar"),
+    ("numpy._core.numeric", "_frombuffer"),
+    ("numpy.random._pickle", "__bit_generator_ctor"), ("numpy.random._pickle", "__generator_ctor"),
+    ("numpy.random._pickle", "__randomstate_ctor"),
+    ("gymnasium.spaces.box", "Box"), ("gymnasium.spaces.dict", "Dict"), ("gymnasium.spaces.discrete", "Discrete"),
+    ("torch", "device"), ("torch._utils", "_rebuild_tensor_v2"),
+    ("sb3_core.buffers", "SequenceReplayBuffer"),
+    ("stable_baselines3.common.buffers", "ReplayBuffer"), ("stable_baselines3.common.buffers", "DictReplayBuffer"),
+})  # fmt: skip
+
+
+def _storage_from_bytes(data: bytes) -> Any:
+    """torch's pickled storages (RNG states written before they were saved as arrays), read with torch's
+    weights-only loader: torch's own helper for them unpickles anything."""
+    import torch as th
+
+    return th.load(io.BytesIO(data), weights_only=True)
+
+
+class _AllowListUnpickler(pickle.Unpickler):
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) == ("torch.storage", "_load_from_bytes"):
+            return _storage_from_bytes
+        if (module, name) in PICKLE_ALLOWED:
+            return super().find_class(module, name)
+        raise UnsafeFileError(f"{module}.{name}")
+
+
+def load_pickle(path: str | os.PathLike, what: str = "file") -> Any:
+    """Unpickle ``path`` allowing only :data:`PICKLE_ALLOWED`.
+
+    :param path: a replay buffer or RNG state pickle.
+    :param what: what the file is, for the error message.
+    :raises UnsafeFileError: the pickle names another class or function (nothing of it ran).
+    """
+    with open(path, "rb") as f:
+        try:
+            return _AllowListUnpickler(f).load()
+        except UnsafeFileError as e:
+            raise UnsafeFileError(f"{path}: this {what} names {e}, which a replay buffer or RNG state never holds; "
+                                  "refusing to unpickle it (resume only from runs you made)") from None  # fmt: skip

@@ -1,0 +1,266 @@
+"""Files from someone else run none of their code: a run folder's YAML, -params and policy_kwargs strings, a model
+zip's pickled entries, and a checkpoint's replay buffer and RNG state pickles.
+
+Each payload writes a marker file when it runs. Every test first shows that the payload is live (the loader the
+tools used before runs it), then that the tool refuses it, or reads around it, and the marker never appears.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import pickle
+import shutil
+import zipfile
+from pathlib import Path
+
+import cloudpickle
+import pytest
+import yaml
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from sb3_core import CoReSAC
+from sb3_core.save_util import safe_custom_objects
+from sb3_core.zoo import evaluate, plot, sweep, train, video
+from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, load_yaml, parse_literal
+from test_zoo_resume import TINY
+from test_zoo_toy_env import TOY_ID
+
+NAME = "ZooToy-pixel-target-v0"
+
+
+class Payload:
+    """Unpickling this runs ``touch marker``."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        return (os.system, (f"touch {self.marker}",))
+
+
+@pytest.fixture(scope="module")
+def coresac_run(tmp_path_factory) -> Path:
+    """A finished tiny CoReSAC run with a checkpoint (model, replay buffer, RNG state) and its final state."""
+    root = tmp_path_factory.mktemp("untrusted")
+    conf = root / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["coresac"], "n_timesteps": 160}}))
+    train.main(["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(root / "logs"), "--seed", "1",
+                "--save-freq", "120", "--eval-freq", "80", "--eval-episodes", "1"])  # fmt: skip
+    return root / "logs" / "coresac" / f"{NAME}_1"
+
+
+@pytest.fixture
+def marker(tmp_path) -> Path:
+    return tmp_path / "PAYLOAD_RAN"
+
+
+def _copy(run: Path, tmp_path: Path) -> Path:
+    copy = tmp_path / "logs" / "coresac" / run.name
+    shutil.copytree(run, copy)
+    return copy
+
+
+def _exit_line(capsys, call) -> str:  # type: ignore[no-untyped-def]
+    with pytest.raises(SystemExit) as exc:
+        call()
+    assert exc.value.code != 0
+    return capsys.readouterr().err.strip().splitlines()[-1]
+
+
+# ------------------------------------------------------------------------------------------------ YAML
+def _yaml_payload(path: Path, marker: Path) -> None:
+    """Add a key whose value is a call of os.system, in the file's own layout (rl_zoo3's OrderedDict of pairs)."""
+    text, tag = path.read_text(), f"!!python/object/apply:os.system ['touch {marker}']"
+    if text.startswith("!!python/object/apply:collections.OrderedDict"):
+        path.write_text(text + f"  - - evil\n    - {tag}\n")
+    else:
+        path.write_text(text + f"evil: {tag}\n")
+
+
+def test_the_yaml_payload_is_live_under_the_full_loader(tmp_path, marker):
+    path = tmp_path / "config.yml"
+    path.write_text("gamma: 0.99\n")
+    _yaml_payload(path, marker)
+    yaml.load(path.read_text(), Loader=yaml.UnsafeLoader)
+    assert marker.exists()
+
+
+def test_run_yaml_keeps_rl_zoo3s_ordered_dicts_and_refuses_other_tags(coresac_run, tmp_path, marker):
+    config = load_yaml(coresac_run / NAME / "config.yml")
+    assert config["batch_size"] == TINY["coresac"]["batch_size"]
+    path = tmp_path / "config.yml"
+    shutil.copy(coresac_run / NAME / "config.yml", path)
+    _yaml_payload(path, marker)
+    with pytest.raises(UnsafeFileError, match="python/object/apply:os.system"):
+        load_yaml(path)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("tool", ["plot", "evaluate", "video", "train -i"])
+def test_tools_reading_a_run_folder_refuse_a_yaml_payload_in_one_line(tool, coresac_run, tmp_path, marker, capsys):
+    run = _copy(coresac_run, tmp_path)
+    _yaml_payload(run / NAME / ("args.yml" if tool == "plot" else "config.yml"), marker)
+    folder = str(run.parent.parent)
+    calls = {
+        "plot": lambda: plot.main([str(run), "-o", str(tmp_path / "curve.png")]),
+        "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", folder, "-n", "1", "--no-progress"]),
+        "video": lambda: video.main(["--env", TOY_ID, "-f", folder, "-o", str(tmp_path / "v.mp4"), "--no-progress"]),
+        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                        "-i", str(run)]),  # fmt: skip
+    }
+    line = _exit_line(capsys, calls[tool])
+    assert "os.system" in line and "read as data" in line
+    assert not marker.exists()
+
+
+# ------------------------------------------------------------------------------------------------ values
+def test_literals_are_read_and_code_is_refused(marker):
+    import torch.nn as nn
+
+    assert parse_literal("dict(net_arch=[64, 64], activation_fn=nn.ReLU)") == {"net_arch": [64, 64],
+                                                                                "activation_fn": nn.ReLU}
+    assert parse_literal("-3e-4") == -3e-4 and parse_literal("'joint'") == "joint" and parse_literal("(1, 'episode')")
+    for text in (f"__import__('os').system('touch {marker}') or 0.99", "open('x')", "nn.Module.__subclasses__()",
+                 "[x for x in ()]", "gamma"):  # fmt: skip
+        with pytest.raises(UnsafeFileError, match="is not a literal value"):
+            parse_literal(text)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("option", ["-params", "--env-kwargs", "--eval-env-kwargs"])
+def test_train_reads_key_value_options_as_data(option, tmp_path, marker, capsys):
+    payload = f"gamma:__import__('os').system('touch {marker}') or 0.99"
+    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path),
+                                                  option, payload]))  # fmt: skip
+    assert option in line and "is not a literal value" in line
+    assert not marker.exists()
+
+
+def test_train_passes_parsed_params_to_the_run(tmp_path):
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["sac"], "n_timesteps": 40}}))
+    train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs"), "--seed", "0",
+                "-params", "gamma:0.9", "policy_kwargs:dict(net_arch=[8], activation_fn=nn.Tanh)",
+                "--env-kwargs", "height:8", "--eval-freq", "-1"])  # fmt: skip
+    run = tmp_path / "logs" / "sac" / f"{NAME}_1"
+    config, args = load_yaml(run / NAME / "config.yml"), load_yaml(run / NAME / "args.yml")
+    assert config["gamma"] == 0.9 and args["hyperparams"]["gamma"] == 0.9 and args["env_kwargs"]["height"] == 8
+    from stable_baselines3 import SAC
+
+    trained = SAC.load(run / f"{NAME}.zip")
+    assert trained.gamma == 0.9 and type(trained.policy.actor.latent_pi[1]).__name__ == "Tanh"
+
+
+def test_a_policy_kwargs_string_in_a_config_is_read_as_data(tmp_path, marker, capsys):
+    conf = tmp_path / "conf.yml"
+    entry = {**TINY["sac"], "policy_kwargs": f"__import__('os').system('touch {marker}')"}
+    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
+    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
+                                                  "-f", str(tmp_path / "logs")]))  # fmt: skip
+    assert "policy_kwargs" in line and "is not a literal value" in line
+    assert not marker.exists()
+
+
+def test_sweep_reads_params_and_grid_policy_kwargs_as_data(tmp_path, marker, capsys):
+    payload = f"__import__('os').system('touch {marker}')"
+    with pytest.raises(SystemExit):
+        sweep.run(["-f", str(tmp_path / "s"), "--algo", "sac", "--env", TOY_ID,
+                   "-params", f"gamma:{payload}", "--dry-run"])  # fmt: skip
+    assert "is not a literal value" in capsys.readouterr().err
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: TINY["sac"]}))
+    grid = tmp_path / "grid.yml"
+    grid.write_text(yaml.safe_dump({"envs": [TOY_ID], "variants": {
+        "sac": {"algo": "sac", "conf": str(conf), "params": {"policy_kwargs": payload}}}}))  # fmt: skip
+    with pytest.raises(SystemExit):
+        sweep.run(["-f", str(tmp_path / "s"), "--grid", str(grid), "--dry-run"])
+    assert "policy_kwargs" in capsys.readouterr().err
+    assert not marker.exists()
+
+
+# ------------------------------------------------------------------------------------------------ model zips
+def _zip_with_payload(model: Path, out: Path, marker: Path, keys: tuple[str, ...]) -> Path:
+    with zipfile.ZipFile(model) as source, zipfile.ZipFile(out, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                for key in keys:
+                    data[key][":serialized:"] = base64.b64encode(cloudpickle.dumps(Payload(marker))).decode()
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    return out
+
+
+def test_the_zip_payload_is_live_under_sb3s_load(coresac_run, tmp_path, marker):
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    evil = _zip_with_payload(coresac_run / f"{NAME}.zip", tmp_path / "evil.zip", marker, ("policy_class",))
+    load_from_zip_file(evil)
+    assert marker.exists()
+
+
+def test_a_model_zip_loads_and_acts_without_unpickling_any_entry(coresac_run, tmp_path, marker):
+    import numpy as np
+
+    keys = ("policy_class", "observation_space", "action_space", "lr_schedule", "_last_obs", "replay_buffer_class")
+    evil = _zip_with_payload(coresac_run / f"{NAME}.zip", tmp_path / "evil.zip", marker, keys)
+    model = CoReSAC.load(evil, custom_objects=safe_custom_objects(evil, CoReSAC), buffer_size=10)
+    reference = CoReSAC.load(coresac_run / f"{NAME}.zip", buffer_size=10)
+    obs = np.random.default_rng(0).integers(0, 256, (1, *reference.observation_space.shape), dtype=np.uint8)
+    start = np.ones(1, dtype=bool)
+    assert np.array_equal(model.predict(obs, episode_start=start, deterministic=True)[0],
+                          reference.predict(obs, episode_start=start, deterministic=True)[0])  # fmt: skip
+    assert model.observation_space == reference.observation_space
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("tool", ["evaluate", "video"])
+def test_acting_tools_load_a_model_zip_without_unpickling(tool, coresac_run, tmp_path, marker, capsys):
+    evil = _zip_with_payload(coresac_run / f"{NAME}.zip", coresac_run / "evil.zip", marker, ("policy_class",))
+    try:
+        if tool == "evaluate":
+            evaluate.main(["--env", TOY_ID, "--model", str(evil), "-n", "1", "--no-progress"])
+        else:
+            video.main(["--env", TOY_ID, "--model", str(evil), "-o", str(tmp_path / "v.mp4"), "--no-progress"])
+    finally:
+        evil.unlink()
+    assert not marker.exists()
+
+
+def test_a_zip_naming_a_class_the_algorithm_does_not_have_is_refused(coresac_run, tmp_path):
+    data_path = tmp_path / "other.zip"
+    with zipfile.ZipFile(coresac_run / f"{NAME}.zip") as source, zipfile.ZipFile(data_path, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                data["policy_class"]["__module__"] = "os"
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    from sb3_core.save_util import ModelFileError
+
+    with pytest.raises(ModelFileError, match="policy_class is os"):
+        safe_custom_objects(data_path, CoReSAC)
+
+
+# ------------------------------------------------------------------------------------------------ resume pickles
+@pytest.mark.parametrize("which", ["rng_state", "replay_buffer"])
+def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run, tmp_path, marker, capsys):
+    run = _copy(coresac_run, tmp_path)
+    target = run / f"{which}.pkl"  # the finished run's resumable state, what -i RUN resumes from
+    assert target.is_file()
+    assert load_pickle(target, which) is not None  # the real file passes
+    with open(target, "wb") as f:
+        pickle.dump(Payload(marker), f)
+    with open(target, "rb") as f:  # live under pickle.load ...
+        pickle.load(f)
+    assert marker.exists()
+    marker.unlink()
+    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                                  "-i", str(run), "-n", "200"]))  # fmt: skip
+    assert "posix.system" in line or "os.system" in line
+    assert "refusing to unpickle" in line
+    assert not marker.exists()
