@@ -22,6 +22,7 @@ _EXPORTS = {
     "SequenceReplayBuffer": "sb3_core.buffers",
     "RADSAC": "sb3_core.rad_sac",
     "safe_custom_objects": "sb3_core.save_util",
+    "TrainingDivergedError": "sb3_core.errors",
 }
 
 __all__ = list(_EXPORTS)

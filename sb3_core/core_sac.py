@@ -9,6 +9,7 @@ gradient update in :mod:`sb3_core.update_step`, networks in :mod:`sb3_core.polic
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
@@ -29,6 +30,7 @@ from sb3_core.policies import CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.progress import GrowingProgressBarCallback
 from sb3_core.rollouts import RecurrentRollouts
+from sb3_core.errors import TrainingDivergedError
 from sb3_core.save_util import CheckedLoad
 from sb3_core.update_step import AUTHORS_ENT_COEF_BETAS, CoReUpdateStep
 
@@ -416,7 +418,13 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
             self._update_carry = total - gradient_steps
         metrics: dict[str, list[float]] = defaultdict(list)
         for done in range(1, gradient_steps + 1):
-            for key, value in self._update(batch_size).items():
+            update = self._update(batch_size)
+            for key, value in update.items():
+                if not math.isfinite(value):
+                    # Stop at the first non-finite value: every later update would only spread it.
+                    raise TrainingDivergedError(f"CoReSAC: train/{key} is {value} at update {self._n_updates + 1} "
+                                                f"(agent step {self.num_timesteps}): training diverged (learning "
+                                                "rates too high, or non-finite observations or rewards)")  # fmt: skip
                 metrics[key].append(value)
             self._n_updates += 1
             if self.update_listener is not None:

@@ -108,6 +108,27 @@ class UpdateThreadsCallback(BaseCallback):
         return True
 
 
+class DivergenceCallback(BaseCallback):
+    """Stop training at the first non-finite ``train/*`` value the algorithm logged (SB3's SAC and RADSAC log one
+    mean per training phase; CoReSAC checks every update itself): raise
+    :class:`~sb3_core.errors.TrainingDivergedError` naming the value and the step, so that nothing diverged is
+    saved over the last good checkpoint."""
+
+    def _on_rollout_start(self) -> None:
+        import math
+
+        from sb3_core.errors import TrainingDivergedError
+
+        for key, value in self.model.logger.name_to_value.items():
+            if key.startswith("train/") and isinstance(value, (int, float)) and not math.isfinite(value):
+                raise TrainingDivergedError(f"{key} is {value} after the updates up to agent step "
+                                            f"{self.model.num_timesteps}: training diverged (learning rates too high, "
+                                            "or non-finite observations or rewards)")  # fmt: skip
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class TimingCallback(BaseCallback):
     """Log where wall time goes, cumulated since training started.
 

@@ -48,10 +48,12 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback, ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import protocol
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, load_yaml, parse_literal
 from sb3_core.zoo.callbacks import (
     CSVLoggerCallback,
+    DivergenceCallback,
     ResumableCheckpointCallback,
     TimingCallback,
     TrainingProgressCallback,
@@ -254,6 +256,7 @@ class CoreExperimentManager(ExperimentManager):
                     print(f"Continuing {previous}: {copied} evaluations up to step {self.resume_step}")
         timed = [c for c in self.callbacks if isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
         self.callbacks += [CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")), TimingCallback(timed)]
+        self.callbacks.append(DivergenceCallback())
         if self.update_threads_file:
             self.callbacks.append(UpdateThreadsCallback(self.update_threads_file))
 
@@ -308,6 +311,13 @@ class CoreExperimentManager(ExperimentManager):
             model.learn(steps, **kwargs)
         except KeyboardInterrupt:
             self.interrupted = True
+        except ValueError as e:
+            # torch.distributions validates its parameters: NaN weights surface as a tensor dump from Normal.
+            if "Expected parameter" not in str(e):
+                raise
+            raise TrainingDivergedError(f"the policy's action distribution got non-finite parameters at agent step "
+                                        f"{model.num_timesteps}: training diverged (learning rates too high, or "
+                                        "non-finite observations or rewards)") from None  # fmt: skip
         finally:
             if self.callbacks:
                 self.callbacks[0].on_training_end()

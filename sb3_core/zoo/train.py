@@ -33,6 +33,7 @@ from typing import Any
 
 import yaml
 
+from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
 from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint, saved_step
@@ -201,6 +202,12 @@ def main(argv: list[str] | None = None) -> None:
     except ConfigError as e:
         _remove_if_empty(CoreExperimentManager.last_save_path)
         cli.fail(PROG, str(e))
+    except TrainingDivergedError as e:
+        # Raised inside learn(): rl_zoo3 saves no final model, so the run's checkpoints are the last good state.
+        saved = CoreExperimentManager.last_save_path
+        print(f"{PROG}: error: {e}; stopped, nothing saved after it (the run's checkpoints stay in {saved})",
+              file=sys.stderr)  # fmt: skip
+        raise SystemExit(1) from None
     except KeyboardInterrupt:
         # Ctrl-C before training started (while envs or the model were built): nothing to resume.
         _remove_if_empty(CoreExperimentManager.last_save_path)

@@ -1,0 +1,50 @@
+"""A run whose losses become non-finite stops there with one line, and keeps its last good checkpoint."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import yaml
+
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+from sb3_core.zoo import train
+from test_zoo_resume import TINY
+from test_zoo_toy_env import TOY_ID
+
+NAME = "ZooToy-pixel-target-v0"
+
+
+@pytest.mark.parametrize("algo, params", [
+    ("sac", ["learning_rate:1.0e8"]),
+    ("coresac", ["learning_rate:1.0e6", "critic_learning_rate:1.0e6", "actor_learning_rate:1.0e6"]),
+])  # fmt: skip
+def test_a_diverging_run_stops_with_one_line_and_keeps_its_checkpoints(algo, params, tmp_path, capsys):
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY[algo], "n_timesteps": 2000}}))
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs"), "--seed", "0",
+                    "--save-freq", "100", "--eval-freq", "-1", "-params", *params])  # fmt: skip
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "training diverged" in err[0] and "agent step" in err[0], err
+    run = tmp_path / "logs" / algo / f"{NAME}_1"
+    assert (run / "rl_model_100_steps.zip").is_file()  # the checkpoint before the updates went wrong
+    assert not (run / f"{NAME}.zip").exists()  # nothing diverged saved as the final model
+
+
+def test_coresac_names_the_first_non_finite_loss_and_its_update():
+    import torch as th
+
+    from sb3_core import CoReSAC, TrainingDivergedError
+    from test_zoo_toy_env import ToyPixelEnv
+
+    env = ToyPixelEnv(height=24, width=24, episode_length=20)
+    model = CoReSAC("CnnPolicy", env, buffer_size=200, learning_starts=40, batch_size=4, sequence_length=4,
+                    policy_kwargs=TINY["coresac"]["policy_kwargs"], seed=0)  # fmt: skip
+    model.learn(60)
+    with th.no_grad():
+        model.policy.reward_head[-1].bias.fill_(math.inf)  # every reward prediction, so the reward loss, is infinite
+    updates = model._n_updates
+    with pytest.raises(TrainingDivergedError, match=rf"train/reward_loss is inf at update {updates + 1} "):
+        model.train(gradient_steps=2, batch_size=4)
