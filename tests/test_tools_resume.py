@@ -34,8 +34,9 @@ def _conf(tmp_path: Path, **extra: object) -> Path:
     return conf
 
 
-def _start_and_interrupt(command: list[str], monitor: Path, episodes: int) -> subprocess.CompletedProcess:
-    """Start a run, press Ctrl-C (SIGINT) after ``episodes`` episodes, wait for it to exit."""
+def _start_and_interrupt(command: list[str], monitor: Path, episodes: int,
+                         signum: int = signal.SIGINT) -> subprocess.CompletedProcess:  # fmt: skip
+    """Start a run, press Ctrl-C (SIGINT; or send ``signum``) after ``episodes`` episodes, wait for it to exit."""
     # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
     process = subprocess.Popen(
         command,
@@ -51,7 +52,7 @@ def _start_and_interrupt(command: list[str], monitor: Path, episodes: int) -> su
             raise AssertionError(process.stderr.read()[-3000:])
         assert time.monotonic() < deadline, "the run did not start in time"
         time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(signum)
     out, err = process.communicate(timeout=120)
     return subprocess.CompletedProcess(command, process.returncode, out, err)
 
@@ -83,6 +84,23 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     result = subprocess.run(again, env=_environ(), capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "Resuming at step" in result.stdout and "Loading replay buffer" in result.stdout
+
+
+def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
+    """Preemption (timeout, docker stop, Slurm, Ray) sends SIGTERM: the run saves and says how to resume."""
+    conf, logs = _conf(tmp_path), tmp_path / "logs"
+    first = logs / "coresac" / f"{NAME}_1"
+    stopped = _start_and_interrupt(_command("coresac", conf, logs), first / "0.monitor.csv", 3, signal.SIGTERM)
+    assert stopped.returncode == 128 + signal.SIGTERM, stopped.stderr[-3000:]
+    checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
+    assert len(checkpoints) == 1, list(first.iterdir())
+    steps = int(checkpoints[0].name.split("_")[2])
+    assert 3 * EPISODE <= steps < 1000 and (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
+    assert f"Interrupted at step {steps}" in stopped.stdout and "Resume with: " in stopped.stdout
+    resumed = subprocess.run(_resume_command(logs, first, "-n", str(steps + 2 * EPISODE)), env=_environ(),
+                             capture_output=True, text=True, timeout=240)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert f"Resuming at step {steps}" in resumed.stdout and "Restored RNG states" in resumed.stdout
 
 
 def _resume_command(logs: Path, trained_agent: Path, *extra: str) -> list[str]:

@@ -19,6 +19,8 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
   ``--num-threads``;
 * ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
 * a start that fails or is interrupted before its first episode leaves no empty run folder behind;
+* SIGTERM (``timeout``, ``docker stop``, Slurm or Ray preemption) is handled as Ctrl-C: a resumable checkpoint and
+  the ``Resume with:`` line, then exit status 143;
 * the protocol of :mod:`sb3_core.zoo.experiment` (validation-split evaluation, CSV and timing logs, resumable
   checkpoints, also on Ctrl-C, checks that fail with one line).
 """
@@ -197,8 +199,10 @@ def main(argv: list[str] | None = None) -> None:
     CoreExperimentManager.last_save_path = None
     rl_zoo3.train.ExperimentManager = CoreExperimentManager  # type: ignore[misc]
     saved_argv, sys.argv = sys.argv, [PROG, *argv]
+    terminated = _TerminationAsInterrupt()
     try:
-        rl_zoo3.train.train()
+        with terminated:
+            rl_zoo3.train.train()
     except ConfigError as e:
         _remove_if_empty(CoreExperimentManager.last_save_path)
         cli.fail(PROG, str(e))
@@ -212,12 +216,51 @@ def main(argv: list[str] | None = None) -> None:
         # Ctrl-C before training started (while envs or the model were built): nothing to resume.
         _remove_if_empty(CoreExperimentManager.last_save_path)
         print(f"{PROG}: interrupted before training started", file=sys.stderr)
-        raise SystemExit(130) from None
+        raise SystemExit(128 + int(terminated.received) if terminated.received else 130) from None
     except BaseException:
         _remove_if_empty(CoreExperimentManager.last_save_path)
         raise
     finally:
         sys.argv = saved_argv
+    if terminated.received:
+        # Saved like Ctrl-C; the exit status still says the process was terminated (128 + SIGTERM), as a
+        # scheduler expects.
+        raise SystemExit(128 + int(terminated.received))
+
+
+class Preempted(KeyboardInterrupt):
+    """SIGTERM (``timeout``, ``docker stop``, Slurm and Ray preemption), handled as Ctrl-C."""
+
+
+class _TerminationAsInterrupt:
+    """While active (in the main thread), SIGTERM raises :class:`Preempted` (so the run saves its resumable
+    checkpoint and prints ``Resume with:``, as on Ctrl-C); a second SIGTERM is ignored, so the save completes."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._previous: Any = None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        import signal
+
+        self.received = signum
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        print(f"{PROG}: terminated (signal {signum}): saving a resumable checkpoint, as on Ctrl-C", file=sys.stderr)
+        raise Preempted()
+
+    def __enter__(self) -> _TerminationAsInterrupt:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGTERM, self._handle)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGTERM, self._previous)
 
 
 def take_update_threads_file(argv: list[str]) -> tuple[list[str], str | None]:
