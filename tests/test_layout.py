@@ -48,3 +48,19 @@ def test_a_model_saved_before_the_tools_moved_loads_and_acts_the_same() -> None:
     np.testing.assert_allclose(action, saved["action"], rtol=0, atol=1e-5)
     for i, part in enumerate(state):
         np.testing.assert_allclose(part, saved[f"state{i}"], rtol=0, atol=1e-5, err_msg=f"state part {i}")
+
+
+def test_license_and_citation_files_match_the_package_metadata():
+    import configparser
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    metadata = configparser.ConfigParser()
+    metadata.read(root / "setup.cfg")
+    assert metadata["metadata"]["license"] == "MIT"
+    assert (root / "LICENSE").read_text().startswith("MIT License")
+    citation = yaml.safe_load((root / "CITATION.cff").read_text())
+    assert citation["version"] == metadata["metadata"]["version"] and citation["license"] == "MIT"
+    paper = citation["preferred-citation"]
+    assert paper["title"].startswith("Robust Robotic Control from Pixels") and paper["authors"][0]["family-names"] == "Srivastava"
