@@ -146,3 +146,24 @@ def test_resuming_a_folder_without_any_model_says_so(tmp_path, capsys):
         train.main(["--algo", "coresac", "--env", TOY_ID, "-i", str(empty), "--gym-packages", "test_zoo_toy_env"])
     assert "no checkpoint (rl_model_*_steps.zip) or final model" in capsys.readouterr().err
 
+
+
+def test_seeds_launched_together_into_one_folder_each_get_their_own_run(tmp_path):
+    """`for s in 0 1 2; do train --seed $s -f logs & done`: three folders, one seed each, no mixed monitor file."""
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["sac"], "n_timesteps": 60}}))
+    logs = tmp_path / "logs"
+    commands = [[sys.executable, "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
+                 "-f", str(logs), "--gym-packages", "test_zoo_toy_env", "--seed", str(seed), "--eval-freq", "-1"]
+                for seed in range(3)]  # fmt: skip
+    processes = [subprocess.Popen(c, env=_environ(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for c in commands]  # fmt: skip
+    results = [p.communicate(timeout=240) for p in processes]
+    assert all(p.returncode == 0 for p in processes), [err[-2000:] for _, err in results]
+    runs = sorted((logs / "sac").glob(f"{NAME}_*"))
+    assert [r.name for r in runs] == [f"{NAME}_{k}" for k in (1, 2, 3)]
+    from sb3_core.zoo.safe_files import load_yaml
+
+    assert sorted(load_yaml(run / NAME / "args.yml")["seed"] for run in runs) == [0, 1, 2]
+    for run in runs:  # each monitor file: its header and its own episodes only (60 steps / 20 per episode)
+        assert len((run / "0.monitor.csv").read_text().splitlines()) == 2 + 3

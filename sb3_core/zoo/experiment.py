@@ -36,6 +36,7 @@ import contextlib
 import inspect
 import io
 import os
+import re
 import shlex
 import tempfile
 from typing import Any
@@ -108,6 +109,7 @@ class CoreExperimentManager(ExperimentManager):
                     setattr(bound.arguments["args"], name, value)  # what args.yml records
             args, kwargs = bound.args[1:], bound.kwargs
         super().__init__(*args, **kwargs)
+        self._claim_run_folder()
         CoreExperimentManager.last_save_path = self.save_path
         #: Whether training was stopped with Ctrl-C (a resumable checkpoint is then written).
         self.interrupted = False
@@ -124,6 +126,24 @@ class CoreExperimentManager(ExperimentManager):
             previous = os.path.dirname(os.path.abspath(self.trained_agent))
             self.args.continues_run = _relative_to(previous, self.save_path)
             self.args.resume_step = self.resume_step
+
+    def _claim_run_folder(self) -> None:
+        """Create the run folder ``{ID}_{k}`` now, atomically, taking the next free ``k`` if another run (a seed
+        launched at the same moment into the same ``-f``) took it first: rl_zoo3 picks ``k`` when the manager is made
+        and creates the folder much later, so parallel launches all wrote into ``_1``."""
+        match = re.fullmatch(r"(?P<stem>.*_)(?P<k>\d+)", self.save_path)
+        if match is None:  # rl_zoo3's --uuid suffix: unique already
+            return
+        os.makedirs(self.log_path, exist_ok=True)
+        k = int(match["k"])
+        while True:
+            candidate = f"{match['stem']}{k}"
+            try:
+                os.mkdir(candidate)
+                break
+            except FileExistsError:
+                k += 1
+        self.save_path, self.params_path = candidate, f"{candidate}/{self.env_name}"
 
     @property
     def resume_step(self) -> int:

@@ -222,6 +222,8 @@ def main(argv: list[str] | None = None) -> None:
         raise
     finally:
         sys.argv = saved_argv
+    # The run folder is claimed when the manager is made: a mode that trains nothing there (-optimize) leaves it empty.
+    _remove_if_empty(CoreExperimentManager.last_save_path)
     if terminated.received:
         # Saved like Ctrl-C; the exit status still says the process was terminated (128 + SIGTERM), as a
         # scheduler expects.
