@@ -307,6 +307,9 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
         self._check_options()
         # Fraction of an update carried between training phases when update_ratio * steps is not an integer.
         self._update_carry = 0.0
+        #: Updates of a training phase that an interrupt (Ctrl-C, SIGTERM) cut short, run at the start of the next
+        #: phase (also after save and load), so a stopped and resumed run makes as many updates as one that was not.
+        self._pending_updates = 0
         self._last_latent: RolloutState | None = None
         # Set to a dict to collect per-phase wall times of train() (benchmarks/update_throughput.py does).
         self.phase_times: dict[str, list[float]] | None = None
@@ -416,19 +419,30 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
             total = self.update_ratio * gradient_steps + self._update_carry
             gradient_steps = int(total)
             self._update_carry = total - gradient_steps
+        gradient_steps += getattr(self, "_pending_updates", 0)  # a model saved before the attribute existed: 0
+        self._pending_updates = 0
         metrics: dict[str, list[float]] = defaultdict(list)
-        for done in range(1, gradient_steps + 1):
-            update = self._update(batch_size)
-            for key, value in update.items():
-                if not math.isfinite(value):
-                    # Stop at the first non-finite value: every later update would only spread it.
-                    raise TrainingDivergedError(f"CoReSAC: train/{key} is {value} at update {self._n_updates + 1} "
-                                                f"(agent step {self.num_timesteps}): training diverged (learning "
-                                                "rates too high, or non-finite observations or rewards)")  # fmt: skip
-                metrics[key].append(value)
-            self._n_updates += 1
-            if self.update_listener is not None:
-                self.update_listener(done, gradient_steps)
+        completed = 0
+        try:
+            for done in range(1, gradient_steps + 1):
+                update = self._update(batch_size)
+                for key, value in update.items():
+                    if not math.isfinite(value):
+                        # Stop at the first non-finite value: every later update would only spread it.
+                        raise TrainingDivergedError(
+                            f"CoReSAC: train/{key} is {value} at update {self._n_updates + 1} (agent step "
+                            f"{self.num_timesteps}): training diverged (learning rates too high, or non-finite "
+                            "observations or rewards)"
+                        )
+                    metrics[key].append(value)
+                self._n_updates += 1
+                completed = done
+                if self.update_listener is not None:
+                    self.update_listener(done, gradient_steps)
+        except KeyboardInterrupt:
+            # An interrupted update is made again in full (its optimizer steps may be half done), with the rest.
+            self._pending_updates = gradient_steps - completed
+            raise
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, values in metrics.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))

@@ -36,12 +36,10 @@ def test_a_diverging_run_stops_with_one_line_and_keeps_its_checkpoints(algo, par
 def test_coresac_names_the_first_non_finite_loss_and_its_update():
     import torch as th
 
+    from pixel_toy_envs import CuePixelEnv, tiny_kwargs
     from sb3_core import CoReSAC, TrainingDivergedError
-    from test_zoo_toy_env import ToyPixelEnv
 
-    env = ToyPixelEnv(height=24, width=24, episode_length=20)
-    model = CoReSAC("CnnPolicy", env, buffer_size=200, learning_starts=40, batch_size=4, sequence_length=4,
-                    policy_kwargs=TINY["coresac"]["policy_kwargs"], seed=0)  # fmt: skip
+    model = CoReSAC("CnnPolicy", CuePixelEnv(), **tiny_kwargs(buffer_size=200))
     model.learn(60)
     with th.no_grad():
         model.policy.reward_head[-1].bias.fill_(math.inf)  # every reward prediction, so the reward loss, is infinite
