@@ -167,3 +167,26 @@ def test_seeds_launched_together_into_one_folder_each_get_their_own_run(tmp_path
     assert sorted(load_yaml(run / NAME / "args.yml")["seed"] for run in runs) == [0, 1, 2]
     for run in runs:  # each monitor file: its header and its own episodes only (60 steps / 20 per episode)
         assert len((run / "0.monitor.csv").read_text().splitlines()) == 2 + 3
+
+
+def test_a_write_that_fails_is_one_line_naming_the_file_and_what_was_kept(tmp_path):
+    """A file size limit stands in for a full disk (root passes every permission check): the replay buffer of the
+    second checkpoint cannot be written. One line names it, keeps the first checkpoint, says how to resume; no
+    partial file is left."""
+    import resource
+
+    conf = _conf(tmp_path, save_freq=300, n_timesteps=2000)
+    logs = tmp_path / "logs"
+
+    def limit_file_size() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (700_000, resource.RLIM_INFINITY))
+
+    result = subprocess.run(_command("coresac", conf, logs), env=_environ(), capture_output=True, text=True,
+                            timeout=240, preexec_fn=limit_file_size)  # fmt: skip
+    assert result.returncode == 1, result.stderr[-3000:]
+    line = result.stderr.strip().splitlines()[-1]
+    run = logs / "coresac" / f"{NAME}_1"
+    assert "cannot write" in line and "File too large" in line and "replay_buffer" in line, line
+    assert f"kept the last complete checkpoint {run / 'rl_model_300_steps.zip'}" in line and f"-i {run}" in line
+    assert not list(run.glob(".*.tmp")) and not (run / f"{NAME}.zip").exists()

@@ -260,6 +260,11 @@ def _atomic_write(path: Path, write: Any) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)  # a full disk mid-write: leave no partial file
+        if e.filename is None:  # a failed write() names no file: name the one being written
+            raise OSError(e.errno, e.strerror, str(path)) from None
+        raise
     except BaseException:
-        tmp.unlink(missing_ok=True)  # an exception (Ctrl-C, full disk) mid-write: leave no partial file
+        tmp.unlink(missing_ok=True)  # an exception (Ctrl-C) mid-write: leave no partial file
         raise

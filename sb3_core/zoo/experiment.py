@@ -90,6 +90,8 @@ class CoreExperimentManager(ExperimentManager):
     run_config: str | None = None
     #: The run folder of the newest manager (``sb3_core.zoo.train`` removes it when the start failed).
     last_save_path: str | None = None
+    #: The newest manager, for the resume command of an error line.
+    last_manager: CoreExperimentManager | None = None
     #: The command line as the user typed it (without the program), for the printed resume command; set by
     #: ``sb3_core.zoo.train``.
     user_argv: tuple[str, ...] = ()
@@ -111,6 +113,7 @@ class CoreExperimentManager(ExperimentManager):
         super().__init__(*args, **kwargs)
         self._claim_run_folder()
         CoreExperimentManager.last_save_path = self.save_path
+        CoreExperimentManager.last_manager = self
         #: Whether training was stopped with Ctrl-C (a resumable checkpoint is then written).
         self.interrupted = False
         self._used: dict[str, int] = {}

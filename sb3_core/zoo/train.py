@@ -27,6 +27,7 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import sys
@@ -206,6 +207,10 @@ def main(argv: list[str] | None = None) -> None:
     except ConfigError as e:
         _remove_if_empty(CoreExperimentManager.last_save_path)
         cli.fail(PROG, str(e))
+    except OSError as e:
+        if e.errno not in _WRITE_ERRNOS:
+            raise
+        _report_write_failure(e, CoreExperimentManager.last_manager)
     except TrainingDivergedError as e:
         # Raised inside learn(): rl_zoo3 saves no final model, so the run's checkpoints are the last good state.
         saved = CoreExperimentManager.last_save_path
@@ -228,6 +233,36 @@ def main(argv: list[str] | None = None) -> None:
         # Saved like Ctrl-C; the exit status still says the process was terminated (128 + SIGTERM), as a
         # scheduler expects.
         raise SystemExit(128 + int(terminated.received))
+
+
+#: Errors of a write that the user can fix (space, quota, file size limit, permissions, read-only file system).
+_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EACCES, errno.EPERM, errno.EROFS})
+
+
+def _report_write_failure(error: OSError, manager: Any) -> None:
+    """One line for a write that failed (full disk, quota, no permission): the path, what was kept, how to resume.
+    A final model cut off mid-write is deleted, so that ``-i`` falls back to the last complete checkpoint."""
+    from sb3_core.save_util import ModelFileError, check_model_file
+
+    save_path = Path(manager.save_path) if manager is not None else None
+    kept = "nothing resumable yet"
+    if save_path is not None:
+        final = save_path / f"{manager.env_name}.zip"
+        if final.exists():
+            try:
+                check_model_file(final)
+            except ModelFileError:
+                final.unlink(missing_ok=True)
+        checkpoint = latest_checkpoint(save_path)
+        if checkpoint is not None:
+            kept = f"the last complete checkpoint {checkpoint}"
+        _remove_if_empty(str(save_path))
+    where = error.filename or "a file"
+    resume = ""
+    if manager is not None and "checkpoint" in kept:
+        resume = f"; free space (or fix the permissions), then resume with: {manager.resume_command()}"
+    print(f"{PROG}: error: cannot write {where}: {error.strerror}; kept {kept}{resume}", file=sys.stderr)
+    raise SystemExit(1) from None
 
 
 class Preempted(KeyboardInterrupt):
