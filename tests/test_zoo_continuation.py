@@ -126,3 +126,48 @@ def test_extending_a_finished_run_keeps_its_seed_step_and_curve(tmp_path, capsys
     model.load_replay_buffer(second / "replay_buffer.pkl")
     assert model.num_timesteps == 100 and model.replay_buffer.size() == 100  # the first 60 steps came along
     assert not list(first.glob("*.pkl")), "the superseded part still holds a replay buffer"
+
+
+def _error(capsys, argv: list[str]) -> str:
+    import pytest
+
+    from sb3_core.zoo import train
+
+    with pytest.raises(SystemExit) as exc:
+        train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
+    assert exc.value.code != 0
+    return capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_resuming_a_superseded_or_dead_folder_names_the_folder_to_use(tmp_path, capsys):
+    """-i on the first part of a run whose continuation saved a newer state (its buffers are gone), and on a
+    continuation killed before its first checkpoint: one line naming the folder that resumes the run."""
+    conf = _conf(tmp_path, test_zoo_toy_env.TOY_ID, n_timesteps=60, eval_freq=20, save_freq=40)
+    logs = tmp_path / "logs"
+    first, second = logs / "coresac" / f"{NAME}_1", logs / "coresac" / f"{NAME}_2"
+    argv = ["--algo", "coresac", "--env", test_zoo_toy_env.TOY_ID, "-f", str(logs)]
+    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
+    _train(capsys, [*argv, "-i", str(first / f"{NAME}.zip"), "-n", "100"])  # second: the run's newest state
+    assert not (first / "replay_buffer.pkl").exists()
+    for old in (first, first / f"{NAME}.zip", first / "rl_model_40_steps.zip"):
+        line = _error(capsys, [*argv, "-i", str(old), "-n", "140"])
+        assert f"superseded by the continuation {second}" in line and line.endswith(f"-i {second}"), line
+    # A continuation that died before its first checkpoint: its own files only (setup, monitor, no model).
+    dead = logs / "coresac" / f"{NAME}_3"
+    (dead / NAME).mkdir(parents=True)
+    (dead / NAME / "args.yml").write_text(yaml.safe_dump({"seed": 7, "continues_run": f"../{NAME}_2"}))
+    (dead / "0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n1.0,20,0.1\n')
+    line = _error(capsys, [*argv, "-i", str(dead), "-n", "140"])
+    assert f"continuation of {second} stopped before its first checkpoint" in line and line.endswith(f"-i {second}")
+    line = _error(capsys, [*argv, "-i", str(first), "-n", "140"])  # the dead folder is not the one to use
+    assert line.endswith(f"-i {second}"), line
+
+
+def test_resuming_a_finished_run_without_more_steps_says_to_pass_n(tmp_path, capsys):
+    conf = _conf(tmp_path, test_zoo_toy_env.TOY_ID, n_timesteps=40, eval_freq=20, save_freq=40)
+    logs = tmp_path / "logs"
+    argv = ["--algo", "coresac", "--env", test_zoo_toy_env.TOY_ID, "-f", str(logs)]
+    _train(capsys, [*argv, "-conf", str(conf)])
+    line = _error(capsys, [*argv, "-i", str(logs / "coresac" / f"{NAME}_1")])
+    assert "already at its n_timesteps 40" in line and "pass -n" in line
+    assert sorted(p.name for p in (logs / "coresac").iterdir()) == [f"{NAME}_1"]  # no new folder left behind

@@ -319,9 +319,12 @@ class CoreExperimentManager(ExperimentManager):
         kwargs: dict[str, Any] = {}
         if self.continue_training:
             steps = self.n_timesteps - model.num_timesteps
-            print(f"Resuming at step {model.num_timesteps}: {max(steps, 0)} steps left to {self.n_timesteps}")
             if steps <= 0:
-                return
+                # Nothing to train: say so before anything is written (rl_zoo3 would save a copy of the model).
+                raise ConfigError(f"-i {self.trained_agent}: the run is at step {model.num_timesteps}, already at its "
+                                  f"n_timesteps {self.n_timesteps}; pass -n N (a total, more than "
+                                  f"{model.num_timesteps}) to train it further")  # fmt: skip
+            print(f"Resuming at step {model.num_timesteps}: {steps} steps left to {self.n_timesteps}")
             # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
             kwargs["reset_num_timesteps"] = False
         if self.log_interval > -1:

@@ -7,6 +7,7 @@ the final ``{EnvName}.zip``, ``best_model.zip``, ``rl_model_{N}_steps.zip`` chec
 
 from __future__ import annotations
 
+import glob
 import inspect
 import os
 import re
@@ -102,6 +103,38 @@ def run_settings(run: Path) -> dict[str, Any]:
 
 #: Files every started run has, whether or not it trained (rl_zoo3's record of the command and config).
 _SETUP_FILES = frozenset({"config.yml", "args.yml", "command.txt"})
+
+
+def continued_run(run: Path) -> Path | None:
+    """The run folder ``run`` continues (its ``args.yml``'s ``continues_run``), ``None`` for a fresh start."""
+    previous = run_settings(run).get("continues_run")
+    if not previous:
+        return None
+    path = (run / str(previous)).resolve()
+    return path if path.is_dir() else None
+
+
+def newest_continuation(run: Path) -> Path:
+    """The newest folder of the chain of continuations that starts at ``run`` (``run`` itself if none continues it).
+
+    Continuations are the sibling folders (``{EnvName}_{k}`` in the same algorithm folder) whose ``args.yml`` names
+    the folder before them; the newest is the one that no other continues.
+    """
+    stem = re.sub(r"_\d+$", "", run.name)
+    children: dict[Path, Path] = {}
+    for sibling in sorted(run.parent.glob(f"{glob.escape(stem)}_*")):
+        if sibling.is_dir() and re.fullmatch(r"\d+", sibling.name[len(stem) + 1 :]):
+            try:
+                parent = continued_run(sibling)
+            except ConfigError:
+                continue
+            if parent is not None:
+                children[parent] = sibling.resolve()
+    current, seen = run.resolve(), set()
+    while current in children and current not in seen:
+        seen.add(current)
+        current = children[current]
+    return current
 
 
 def is_empty_run(folder: str | os.PathLike) -> bool:

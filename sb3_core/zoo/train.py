@@ -39,8 +39,8 @@ import yaml
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
 from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
-from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint, saved_step
-from sb3_core.zoo.runs import env_name, is_empty_run
+from sb3_core.zoo.checkpoint import checkpoint_step, files_of_model, latest_checkpoint, saved_step
+from sb3_core.zoo.runs import continued_run, env_name, is_empty_run, newest_continuation
 from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml, parse_literal
 
 PROG = "sb3_core.zoo.train"
@@ -103,6 +103,10 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
                 print(f"{PROG}: no checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}")
             model = final
         if model is None:
+            parent = continued_run(run)
+            if parent is not None:
+                cli.fail(PROG, f"-i {trained_agent}: this continuation of {parent} stopped before its first checkpoint; "
+                               f"resume from the folder it continues: -i {newest_resumable(parent, env_id)}")  # fmt: skip
             cli.fail(PROG, f"-i {trained_agent}: no checkpoint (rl_model_*_steps.zip) or final model in this folder")
     elif trained_agent.endswith(".zip") and os.path.isfile(trained_agent):
         model, run = Path(trained_agent), Path(trained_agent).parent
@@ -114,8 +118,28 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
                 model = checkpoint
     else:
         cli.fail(PROG, f"-i {trained_agent}: not a model .zip file or a run folder")
+    files = files_of_model(model)
+    if not files["replay_buffer"].is_file() and not files["rng_state"].is_file():
+        newer = newest_resumable(run, env_id)
+        if newer != run.resolve():
+            # A continuation saved a newer state and deleted this one's buffers: resuming here would start empty.
+            cli.fail(PROG, f"-i {trained_agent}: its replay buffer and RNG state were superseded by the continuation "
+                           f"{newer}; resume the run from there: -i {newer}")  # fmt: skip
     config = run / env_name(env_id or "") / "config.yml"
     return str(model), (str(config) if use_run_config and config.is_file() else None)
+
+
+def newest_resumable(run: Path, env_id: str | None) -> Path:
+    """The folder of ``run``'s chain that holds its newest resumable state: its newest continuation with a
+    checkpoint or final model, else ``run``."""
+    newest = newest_continuation(run)
+    chain = [newest]
+    while chain[-1] != run.resolve() and (parent := continued_run(chain[-1])) is not None:
+        chain.append(parent)
+    for folder in chain:
+        if latest_checkpoint(folder) is not None or (folder / f"{env_name(env_id or '')}.zip").is_file():
+            return folder
+    return run.resolve()
 
 
 def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[str]:
