@@ -312,3 +312,21 @@ def test_plot_draws_a_real_extended_run_as_one_seed_and_one_curve(tmp_path, caps
     legend, lines = _plotted(tmp_path, runs, capsys)
     assert legend.startswith(f"coresac {TOY_ID} (1 seed): last at 100 env steps")  # the toy env repeats no action
     assert [line.split(",")[1] for line in lines[1:-1]] == ["20", "40", "60", "80", "100"]
+
+
+def test_plot_leaves_out_an_abandoned_continuation_and_a_truncated_curve(tmp_path, capsys):
+    """A continuation killed before its first checkpoint, the run resumed from the same folder again: plot draws
+    one run (the chain that goes on), not three; a truncated evaluations.npz is skipped with a note, not a crash."""
+    first = _part(tmp_path, 1, 5, [1000, 2000], [1.0, 2.0], None)
+    dead = _part(tmp_path, 2, 5, [1000, 2000, 3000], [1.0, 2.0, 9.0], str(first / "rl_model_2000_steps.zip"))
+    live = _part(tmp_path, 3, 5, [1000, 2000, 3000, 4000], [1.0, 2.0, 3.0, 4.0], str(first / "rl_model_2000_steps.zip"))
+    plot.run([str(first), str(dead), str(live), "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
+    captured = capsys.readouterr()
+    assert "(1 seed)" in captured.out.splitlines()[0], captured.out
+    assert f"{dead} is an abandoned continuation of {first}" in captured.err
+    assert "32000" in (tmp_path / "c.csv").read_text()  # the live chain to its last step (4000 agent steps x 8)
+    npz = live / "evaluations.npz"
+    npz.write_bytes(npz.read_bytes()[:40])  # cut off mid-write
+    plot.run([str(first), str(dead), str(live), "-o", str(tmp_path / "c.png")])
+    captured = capsys.readouterr()
+    assert "cannot be read" in captured.out + captured.err

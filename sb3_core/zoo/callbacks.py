@@ -311,6 +311,25 @@ class ResumableCheckpointCallback(BaseCallback):
         return True
 
 
+class AtomicEvalCallback(EvalCallback):
+    """SB3's ``EvalCallback`` whose ``evaluations.npz`` is written to a hidden temporary file and then renamed over
+    the old one, so that a kill mid-write leaves the previous curve instead of a truncated zip."""
+
+    def _on_step(self) -> bool:
+        final = self.log_path
+        if final is None:
+            return super()._on_step()
+        temporary = os.path.join(os.path.dirname(final), ".evaluations.tmp")
+        self.log_path = temporary  # np.savez appends .npz to both
+        try:
+            continue_training = super()._on_step()
+        finally:
+            self.log_path = final
+        if os.path.exists(temporary + ".npz"):
+            os.replace(temporary + ".npz", final + ".npz")
+        return continue_training
+
+
 def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike, up_to_step: int) -> int:
     """Continue a resumed run's ``evaluations.npz``: copy the earlier run's evaluations up to the checkpoint.
 
@@ -321,7 +340,15 @@ def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike
     """
     if not os.path.isfile(npz_path):
         return 0
-    data = np.load(npz_path)
+    import zipfile
+
+    try:
+        with np.load(npz_path) as npz:
+            data = {key: np.asarray(npz[key]) for key in npz.files}
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile):
+        print(f"WARNING: {npz_path} cannot be read (cut off mid-write?): this continuation's curve starts at its "
+              "own evaluations")  # fmt: skip
+        return 0
     keep = data["timesteps"] <= up_to_step
     eval_callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
     eval_callback.evaluations_results = [list(r) for r in data["results"][keep]]

@@ -53,6 +53,7 @@ from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import protocol
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, load_yaml, parse_literal
 from sb3_core.zoo.callbacks import (
+    AtomicEvalCallback,
     CSVLoggerCallback,
     DivergenceCallback,
     ResumableCheckpointCallback,
@@ -271,12 +272,21 @@ class CoreExperimentManager(ExperimentManager):
                     self.save_freq, self.save_path, verbose=self.verbose, supersedes=previous_run
                 )
                 self.callbacks[i].n_calls = calls_before
-            elif isinstance(callback, EvalCallback) and self.continue_training and self.resume_step:
+            elif isinstance(callback, EvalCallback) and type(callback) is EvalCallback:
+                # The same callback, its evaluations.npz written atomically (a kill cannot truncate the curve).
+                callback.__class__ = AtomicEvalCallback
+            if isinstance(callback, EvalCallback) and self.continue_training and self.resume_step:
                 callback.n_calls = calls_before
                 previous = os.path.join(os.path.dirname(self.trained_agent), "evaluations.npz")
                 copied = preload_evaluations(callback, previous, self.resume_step)
                 if copied and self.verbose:
                     print(f"Continuing {previous}: {copied} evaluations up to step {self.resume_step}")
+        # An evaluation and a checkpoint at the same step: the evaluation first, so the checkpoint's continuation
+        # (which copies the evaluations up to its step) has it; a kill between the two lost it for good.
+        keep_first = 1 if self.callbacks and isinstance(self.callbacks[0], TrainingProgressCallback) else 0
+        first, rest = self.callbacks[:keep_first], self.callbacks[keep_first:]
+        rest.sort(key=lambda c: isinstance(c, ResumableCheckpointCallback))  # stable: checkpoints last
+        self.callbacks = first + rest
         timed = [c for c in self.callbacks if isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
         self.callbacks += [CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")), TimingCallback(timed)]
         self.callbacks.append(DivergenceCallback())

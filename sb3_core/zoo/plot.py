@@ -84,7 +84,10 @@ def load_run(path: str | Path) -> Run:
     settings = run_settings(folder)
     if not npz.is_file():
         raise FileNotFoundError(_no_evaluation(folder, settings))
-    data = np.load(npz)
+    data = read_evaluations(npz)
+    if data is None:
+        raise FileNotFoundError(f"{npz} cannot be read (cut off mid-write by a kill?); its run's newer folders "
+                                "hold the whole curve")  # fmt: skip
     # rl_zoo3 folders are {EnvName}_{k} with EnvName = the ID with "/" -> "-"; args.yml has the real ID.
     name = re.sub(r"_\d+$", "", folder.name)
     env_id = settings.get("env") or name.replace("-", "/", 1)
@@ -102,6 +105,17 @@ def load_run(path: str | Path) -> Run:
                None if trained_agent is None else str(trained_agent),
                None if resumed is None else int(resumed) * repeat,
                None if not continues else (folder / str(continues)).resolve())  # fmt: skip
+
+
+def read_evaluations(npz: Path) -> dict[str, np.ndarray] | None:
+    """The arrays of an ``evaluations.npz``, or ``None`` when the file is damaged (truncated by a kill)."""
+    import zipfile
+
+    try:
+        with np.load(npz) as data:
+            return {key: np.asarray(data[key]) for key in data.files}
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile):
+        return None
 
 
 def _no_evaluation(folder: Path, settings: dict) -> str:
@@ -172,6 +186,7 @@ def join_parts(runs: list[Run]) -> list[Run]:
     for run in runs:
         if id(run) in parent:
             children.setdefault(id(parent[id(run)]), []).append(run)
+    runs, children = _drop_abandoned_continuations(runs, parent, children)
     joined, used = [], set()
     for run in runs:
         if id(run) in parent and len(children[id(parent[id(run)])]) == 1:
@@ -185,6 +200,38 @@ def join_parts(runs: list[Run]) -> list[Run]:
         joined.append(chain)
     # Records that contradict each other (parts continuing each other in a circle) join nothing: no run is lost.
     return joined + [run for run in runs if id(run) not in used]
+
+
+def _drop_abandoned_continuations(
+    runs: list[Run], parent: dict[int, Run], children: dict[int, list[Run]]
+) -> tuple[list[Run], dict[int, list[Run]]]:
+    """Of several continuations of one folder (a continuation killed before its first checkpoint, then the run
+    resumed from the folder before it again), keep the one whose chain reaches the furthest step; the others and
+    their own continuations are abandoned attempts of the same run, left out with a note."""
+
+    def reach(run: Run, seen: frozenset[int] = frozenset()) -> float:
+        below = [reach(c, seen | {id(run)}) for c in children.get(id(run), []) if id(c) not in seen]
+        return max([float(run.env_steps[-1]), *below])
+
+    dropped: set[int] = set()
+
+    def drop(run: Run) -> None:
+        if id(run) not in dropped:
+            dropped.add(id(run))
+            for child in children.get(id(run), []):
+                drop(child)
+
+    for key, kids in list(children.items()):
+        if len(kids) > 1:
+            kept = max(kids, key=lambda c: (reach(c), int(re.sub(r"^.*_", "", c.folder.name) or 0)
+                                            if re.search(r"_\d+$", c.folder.name) else 0))  # fmt: skip
+            for other in kids:
+                if other is not kept:
+                    print(f"{PROG}: {other.folder} is an abandoned continuation of {parent[id(other)].folder} "
+                          f"({kept.folder} continues it further): left out", file=sys.stderr)  # fmt: skip
+                    drop(other)
+            children[key] = [kept]
+    return [r for r in runs if id(r) not in dropped], children
 
 
 def _join(earlier: Run, later: Run) -> Run:
