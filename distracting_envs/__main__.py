@@ -48,14 +48,20 @@ def _preview(args: argparse.Namespace) -> int:
     import distracting_envs
 
     if args.id not in gym.registry:
-        close = [i for i in distracting_envs.list_ids() if args.id.split("/")[-1].split("-")[0] in i][:5]
+        import difflib
+
+        close = difflib.get_close_matches(args.id, distracting_envs.list_ids(), n=5, cutoff=0.6)
         hint = f" Similar: {', '.join(close)}." if close else ""
         print(f"error: unknown environment ID {args.id!r} (see `python -m distracting_envs list`).{hint}", file=sys.stderr)
         return 2
     if not args.out.lower().endswith((".gif", ".png")):
         print(f"error: --out must end in .gif or .png, got {args.out!r}", file=sys.stderr)
         return 2
-    env = gym.make(args.id, **_parse_env_kwargs(args.env_kwargs))
+    try:
+        env = gym.make(args.id, **_parse_env_kwargs(args.env_kwargs))
+    except (TypeError, ValueError) as error:  # a misspelled or out-of-range kwarg: the constructor's one line
+        print(f"error: {str(error).split(' was raised from the environment creator')[0]}", file=sys.stderr)
+        return 2
     rng = np.random.default_rng(args.seed)
     obs, _ = env.reset(seed=args.seed)
     frames = [obs]

@@ -118,10 +118,27 @@ def make_with_human_rendering(
     :param kwargs: keyword constructor arguments.
     :return: the environment, wrapped in :class:`ScaledHumanRendering` when ``render_mode="human"``.
     """
+    check_keywords(env_cls, kwargs)
     if render_mode != "human":
         return env_cls(*args, render_mode=render_mode, **kwargs)
     check_human_rendering()
     return ScaledHumanRendering(env_cls(*args, render_mode="rgb_array", **kwargs))
+
+
+def check_keywords(env_cls: Callable[..., gym.Env], kwargs: dict[str, Any]) -> None:
+    """One ``TypeError`` line for a keyword the class does not take, with the closest one it does (``heigth`` ->
+    ``height``): Python's own error names no alternative and comes under Gymnasium's 20-line traceback."""
+    import difflib
+    import inspect
+
+    parameters = inspect.signature(env_cls).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+        return
+    for key in kwargs:
+        if key not in parameters:
+            close = difflib.get_close_matches(key, list(parameters), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; it takes {', '.join(parameters)}"
+            raise TypeError(f"{env_cls.__name__} got an unexpected keyword argument {key!r}{hint}")
 
 
 def human_metadata(env_cls: type[gym.Env]) -> dict[str, Any]:

@@ -81,3 +81,12 @@ def test_the_training_tools_unknown_id_error_points_to_the_list_command(capsys):
     # The command it names prints the ID it suggests.
     assert main(["list"]) == 0
     assert "DCS/cartpole-swingup-clean-v0" in capsys.readouterr().out.split()
+
+
+def test_preview_suggests_the_closest_ids_and_names_a_misspelled_kwarg(tmp_path, capsys):
+    out = str(tmp_path / "p.png")
+    assert main(["preview", "DCS/cheetah-run-dynamic-meduim-v0", "--out", out]) == 2
+    assert "Similar: DCS/cheetah-run-dynamic-medium-v0" in capsys.readouterr().err
+    assert main(["preview", "DCS/cheetah-run-clean-v0", "--out", out, "--env-kwargs", "heigth=64"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: DistractingControlEnv got an unexpected keyword argument 'heigth'; did you mean 'height'?"]

@@ -274,3 +274,17 @@ def test_subprocess_vector_env_steps():
         obs, rewards, dones, infos = venv.step(np.zeros((2, 1), np.float32))
     assert obs.shape == (2, 40, 40, 3) and rewards.shape == (2,) and "color_offset" in infos[0]
     venv.close()
+
+
+def test_a_closed_env_says_so_and_a_camera_it_does_not_have_is_refused_at_make():
+    import gymnasium as gym
+    import pytest
+
+    env = gym.make("DCS/cartpole-swingup-clean-v0", height=16, width=16, render_height=16, render_width=16)
+    env.reset(seed=0)
+    env.close()
+    for call in (lambda: env.reset(seed=1), lambda: env.step(env.action_space.sample())):
+        with pytest.raises(RuntimeError, match="The environment is closed."):
+            call()
+    with pytest.raises(ValueError, match=r"camera_id=99: cartpole-swingup has \d+ cameras"):
+        gym.make("DCS/cartpole-swingup-clean-v0", camera_id=99)

@@ -192,7 +192,7 @@ def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
     [
         (["--algo", "sacc", "--env", CLEAN], "unknown algo 'sacc'"),
         (["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v9"], "unknown env ID"),
-        (["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"], "config 'coresac-cpux' is not a file"),
+        (["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"], "-conf coresac-cpux: no such file, packaged config or Python module"),
         (["--algo", "coresac", "--env", "DCS/cheetah-run-dynamic-easy-v0", "-conf", "coresac-cpu"], "no entry for env ID"),
         (["--algo", "coresac", "sac", "--env", CLEAN, "-conf", "coresac-cpu"], "give -conf ALGO=CONF"),
         (["--algo", "coresac", "--env", CLEAN, "-params", "tau:0.0.1"], "-params tau:0.0.1"),

@@ -97,7 +97,7 @@ def test_ctrl_c_then_the_printed_command_continues_the_same_run(tmp_path, capsys
     assert "109/109" in resumed and "60/51" not in resumed and "109/100" not in resumed
     # One resumable state for the whole run: the continuation's; the first part keeps its models only.
     models = ["rl_model_40_steps.zip", f"rl_model_{stopped}_steps.zip"]
-    assert sorted(p.name for p in first.glob("rl_model_*")) == models
+    assert sorted(p.name for p in first.glob("rl_model_*.zip")) == models
     assert sorted(p.name for p in second.glob("*.pkl")) == ["replay_buffer.pkl", "rng_state.pkl"]
 
 

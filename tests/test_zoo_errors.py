@@ -76,3 +76,15 @@ def test_env_id_missing_from_the_config(tmp_path, capsys):
     with pytest.raises(SystemExit):
         train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path)])
     assert f"no entry for env ID '{TOY_ID}'" in capsys.readouterr().err
+
+
+def test_a_conf_that_is_no_file_packaged_config_or_module_is_one_line(capsys):
+    import pytest
+
+    from sb3_core.zoo import train
+
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "coresac", "-conf", "coresac-gpu", "--env", "DCS/cartpole-swingup-clean-v0"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "-conf coresac-gpu: no such file, packaged config or Python module" in err[0]
+    assert "coresac-cpu" in err[0]

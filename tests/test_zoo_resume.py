@@ -182,7 +182,8 @@ def test_a_save_killed_mid_write_leaves_the_previous_checkpoint_loadable(tmp_pat
     # The next save's pruning removes what the killed one left: the partial zip, and its buffer and RNG state.
     prune_checkpoints(folder, keep=1)
     assert sorted(p.name for p in folder.iterdir()) == [
-        "rl_model_30_steps.zip", "rl_model_replay_buffer_30_steps.pkl", "rl_model_rng_state_30_steps.pkl",
+        "rl_model_30_steps.complete", "rl_model_30_steps.zip", "rl_model_replay_buffer_30_steps.pkl",
+        "rl_model_rng_state_30_steps.pkl",
     ]  # fmt: skip
 
 

@@ -173,6 +173,11 @@ class DistractingControlEnv(gym.Env):
             environment_kwargs=environment_kwargs, visualize_reward=visualize_reward,
         )  # fmt: skip
         self.physics = self._base.physics
+        cameras = int(self.physics.model.ncam)
+        if not -1 <= self.camera_id < cameras:
+            # dm_control would fail at the first render, deep in reset(), with an IndexError.
+            raise ValueError(f"camera_id={self.camera_id}: {domain}-{task} has {cameras} cameras, so camera_id must be "
+                             f"in 0..{cameras - 1} (or -1, the free camera)")  # fmt: skip
         self._configure_rendering()
         self._dm_env = build_distraction_wrappers(
             self._base,
@@ -225,7 +230,12 @@ class DistractingControlEnv(gym.Env):
 
     # -- Gymnasium API --------------------------------------------------------------------------------------------
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("The environment is closed.")
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        self._check_open()
         super().reset(seed=seed)
         # One seed per random stream, all drawn from the env's generator: the same reset seed fixes physics, task and
         # every distraction; later unseeded resets continue the same generator, so episodes differ but reproduce.
@@ -244,6 +254,7 @@ class DistractingControlEnv(gym.Env):
         :param action: finite values, clipped to the action space (Gymnasium's ``ClipAction`` rule); NaN, inf or
             another shape raise ``ValueError`` before the simulator sees them.
         """
+        self._check_open()
         action = check_action(action, self.action_space)
         reward = 0.0
         time_step = None
@@ -265,6 +276,7 @@ class DistractingControlEnv(gym.Env):
                 self._base.task.get_observation(self.physics).items()}  # fmt: skip
 
     def render(self) -> np.ndarray | None:
+        self._check_open()
         if self.render_mode != "rgb_array":
             return None
         if self._frame is None:

@@ -9,6 +9,7 @@ They are plain SB3 callbacks, usable without rl_zoo3::
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable
@@ -316,18 +317,40 @@ class AtomicEvalCallback(EvalCallback):
     the old one, so that a kill mid-write leaves the previous curve instead of a truncated zip."""
 
     def _on_step(self) -> bool:
-        final = self.log_path
+        final, best_folder = self.log_path, self.best_model_save_path
         if final is None:
             return super()._on_step()
         temporary = os.path.join(os.path.dirname(final), ".evaluations.tmp")
-        self.log_path = temporary  # np.savez appends .npz to both
+        # best_model.zip likewise: SB3 writes it in place; here into a hidden folder, then renamed over the old one.
+        staging = None if best_folder is None else os.path.join(best_folder, ".best_model_staging")
+        if staging is not None:
+            os.makedirs(staging, exist_ok=True)
+        self.log_path, self.best_model_save_path = temporary, staging  # np.savez appends .npz to both paths
         try:
             continue_training = super()._on_step()
         finally:
-            self.log_path = final
+            self.log_path, self.best_model_save_path = final, best_folder
+        if staging is not None:
+            if os.path.exists(os.path.join(staging, "best_model.zip")):
+                os.replace(os.path.join(staging, "best_model.zip"), os.path.join(best_folder, "best_model.zip"))
+            with contextlib.suppress(OSError):  # left if a kill cut the save short: the next one reuses it
+                os.rmdir(staging)
         if os.path.exists(temporary + ".npz"):
             os.replace(temporary + ".npz", final + ".npz")
         return continue_training
+
+
+def write_evaluations(eval_callback: EvalCallback) -> None:
+    """Write an ``EvalCallback``'s evaluations so far to its ``evaluations.npz``, atomically (as SB3 writes it at
+    each evaluation: ``timesteps``, ``results``, ``ep_lengths`` and ``successes`` when recorded)."""
+    if eval_callback.log_path is None:
+        return
+    extra = {"successes": eval_callback.evaluations_successes} if eval_callback.evaluations_successes else {}
+    temporary = os.path.join(os.path.dirname(eval_callback.log_path), ".evaluations.tmp")
+    os.makedirs(os.path.dirname(temporary), exist_ok=True)
+    np.savez(temporary, timesteps=eval_callback.evaluations_timesteps, results=eval_callback.evaluations_results,
+             ep_lengths=eval_callback.evaluations_length, **extra)  # fmt: skip
+    os.replace(temporary + ".npz", eval_callback.log_path + ".npz")
 
 
 def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike, up_to_step: int) -> int:

@@ -8,14 +8,16 @@ One checkpoint at ``N`` agent steps is three files in the run folder, named like
 * ``rl_model_replay_buffer_{N}_steps.pkl``: ``model.save_replay_buffer``;
 * ``rl_model_rng_state_{N}_steps.pkl``: Python, NumPy, torch (and CUDA) global RNG states and the action space's.
 
-Each file is written to a temporary name, flushed to disk and renamed, the zip last, so a process killed at any
-moment (SIGKILL) leaves either a complete checkpoint or none: the zip's presence marks a complete one, and the
-previous checkpoints are untouched. What a killed save leaves (``.*.tmp`` files, a buffer without its zip) is deleted
-by the next :func:`prune_checkpoints`.
+Each file is written to a temporary name, flushed to disk and renamed, then a manifest
+``rl_model_{N}_steps.complete`` (JSON: the step and the three file names) is written the same way, last: a process
+killed at any moment (SIGKILL) leaves either a complete checkpoint or none, and only a state whose manifest names
+files that all exist counts (:func:`is_complete`; in a folder of an older version, without manifests, the zip's
+presence marked a complete one). No complete state is deleted before a newer one is complete. What a killed save
+leaves (``.*.tmp`` files, a buffer without its manifest) is deleted by the next :func:`prune_checkpoints`.
 
 A finished run's resumable state sits next to its final model, under rl_zoo3's ``--save-replay-buffer`` name:
-``replay_buffer.pkl`` and ``rng_state.pkl`` (:func:`save_final_state`), so ``train -i RUN/{ID}.zip -n MORE``
-continues it. A continuation restores all of the above but not the envs: they are made afresh and seeded
+``replay_buffer.pkl`` and ``rng_state.pkl`` (:func:`save_final_state`), with its manifest ``{ID}.complete``, so
+``train -i RUN/{ID}.zip -n MORE`` continues it. A continuation restores all of the above but not the envs: they are made afresh and seeded
 ``seed + step`` (:mod:`sb3_core.zoo.experiment`), so the episode in progress restarts and the continued run is not
 bit-identical to an uninterrupted one (``learn(..., reset_num_timesteps=False)`` in one process is).
 """
@@ -97,11 +99,44 @@ def latest_checkpoint(folder: str | os.PathLike, prefix: str = "rl_model") -> Pa
     :param prefix: file name prefix.
     """
     found = []
+    manifests = uses_manifests(folder)
     for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip")):
         match = _ZIP_PATTERN.match(os.path.basename(name))
-        if match and match["prefix"] == prefix:
+        if match and match["prefix"] == prefix and (not manifests or is_complete(name)):
             found.append((int(match["steps"]), Path(name)))
     return max(found)[1] if found else None
+
+
+# ---------------------------------------------------------------------------------------------------- manifests
+#: Suffix of a state's manifest, beside its model zip (``rl_model_{N}_steps.complete``, ``{ID}.complete``).
+MANIFEST_SUFFIX = ".complete"
+
+
+def manifest_path(model_path: str | os.PathLike) -> Path:
+    """The manifest of the state whose model is ``model_path``."""
+    return Path(model_path).with_suffix(MANIFEST_SUFFIX)
+
+
+def uses_manifests(folder: str | os.PathLike) -> bool:
+    """Whether a run folder was written with manifests (by this version): then only a state whose manifest lists
+    files that all exist is complete. Older folders have none: a checkpoint zip alone marks a complete one."""
+    return any(Path(folder).glob(f"*{MANIFEST_SUFFIX}"))
+
+
+def is_complete(model_path: str | os.PathLike) -> bool:
+    """Whether the state of ``model_path`` is complete: its manifest exists and every file it names is there."""
+    path = manifest_path(model_path)
+    try:
+        files = json.loads(path.read_text())["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return all((path.parent / name).is_file() for name in files.values())
+
+
+def _write_manifest(model_path: Path, files: dict[str, Path], steps: int) -> None:
+    """Written last and atomically: its presence says that the files it names are complete."""
+    record = {"steps": steps, "files": {key: path.name for key, path in files.items()}}
+    _atomic_write(manifest_path(model_path), lambda f: f.write(json.dumps(record).encode()))
 
 
 def rng_state(model: BaseAlgorithm) -> dict[str, Any]:
@@ -169,21 +204,30 @@ def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, prefix: str
     if getattr(model, "replay_buffer", None) is not None:
         _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
     _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
-    _atomic_write(paths["model"], model.save)  # last: its presence marks a complete checkpoint
+    _atomic_write(paths["model"], model.save)
+    # Last: the manifest marks the checkpoint complete (a folder of an older version: the zip did).
+    _write_manifest(paths["model"], {key: path for key, path in paths.items() if path.is_file()}, model.num_timesteps)
     return paths
 
 
-def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike) -> dict[str, Path]:
-    """Write a finished run's resumable state next to its final model: ``replay_buffer.pkl`` and ``rng_state.pkl``.
+def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike, model_path: str | os.PathLike) -> dict[str, Path]:
+    """Write a finished run's resumable state next to its final model: ``replay_buffer.pkl`` and ``rng_state.pkl``,
+    then the manifest that marks the three complete (the model was written before, by rl_zoo3).
 
     :param model: the trained off-policy model.
     :param folder: the run folder.
+    :param model_path: the final model zip (``{folder}/{ID}.zip``).
     :return: the paths written (as :func:`files_of_model` maps the final model).
     """
+    from sb3_core.save_util import check_model_file
+
     paths = {"replay_buffer": Path(folder) / "replay_buffer.pkl", "rng_state": Path(folder) / "rng_state.pkl"}
     _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
     if getattr(model, "replay_buffer", None) is not None:
         _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
+    check_model_file(model_path)  # rl_zoo3 wrote it in place: it must be whole before the manifest says so
+    listed = {"model": Path(model_path), **{key: path for key, path in paths.items() if path.is_file()}}
+    _write_manifest(Path(model_path), listed, model.num_timesteps)
     return paths
 
 
@@ -194,10 +238,13 @@ def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_mo
     Replay buffers are the large part (GBs at the paper's settings); older model zips stay for ``enjoy``.
     """
     folder = Path(folder)
+    manifests = uses_manifests(folder)
+    # Only complete states count: a newer zip whose manifest a kill never wrote must not cost the complete one.
     steps = sorted(
         int(m["steps"])
         for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip"))
         if (m := _ZIP_PATTERN.match(os.path.basename(name))) and m["prefix"] == prefix
+        and (not manifests or is_complete(name))
     )
     kept = set(steps[max(len(steps) - keep, 0) :])
     for key in ("replay_buffer", "rng_state"):

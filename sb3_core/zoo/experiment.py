@@ -39,6 +39,7 @@ import os
 import re
 import shlex
 import tempfile
+from pathlib import Path
 from typing import Any
 
 import yaml
@@ -61,12 +62,14 @@ from sb3_core.zoo.callbacks import (
     TrainingProgressCallback,
     UpdateThreadsCallback,
     preload_evaluations,
+    write_evaluations,
 )
 from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
 from sb3_core.zoo.checkpoint import (
     checkpoint_step,
     drop_resumable_state,
     files_of_model,
+    is_complete,
     load_training_state,
     prune_checkpoints,
     save_checkpoint,
@@ -279,6 +282,9 @@ class CoreExperimentManager(ExperimentManager):
                 callback.n_calls = calls_before
                 previous = os.path.join(os.path.dirname(self.trained_agent), "evaluations.npz")
                 copied = preload_evaluations(callback, previous, self.resume_step)
+                if copied:
+                    # This folder holds the whole curve from the start, even if it is stopped before evaluating.
+                    write_evaluations(callback)
                 if copied and self.verbose:
                     print(f"Continuing {previous}: {copied} evaluations up to step {self.resume_step}")
         # An evaluation and a checkpoint at the same step: the evaluation first, so the checkpoint's continuation
@@ -329,12 +335,17 @@ class CoreExperimentManager(ExperimentManager):
         kwargs: dict[str, Any] = {}
         if self.continue_training:
             steps = self.n_timesteps - model.num_timesteps
-            if steps <= 0:
+            finished = Path(self.trained_agent).name == f"{self.env_name}.zip" and is_complete(self.trained_agent)
+            if steps <= 0 and finished:
                 # Nothing to train: say so before anything is written (rl_zoo3 would save a copy of the model).
                 raise ConfigError(f"-i {self.trained_agent}: the run is at step {model.num_timesteps}, already at its "
                                   f"n_timesteps {self.n_timesteps}; pass -n N (a total, more than "
                                   f"{model.num_timesteps}) to train it further")  # fmt: skip
-            print(f"Resuming at step {model.num_timesteps}: {steps} steps left to {self.n_timesteps}")
+            print(f"Resuming at step {model.num_timesteps}: {max(steps, 0)} steps left to {self.n_timesteps}")
+            if steps <= 0:
+                # A checkpoint at the last step whose final save was cut short: write the final state now.
+                print("The run's training is done; writing its final model and state")
+                return
             # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
             kwargs["reset_num_timesteps"] = False
         if self.log_interval > -1:
@@ -375,7 +386,8 @@ class CoreExperimentManager(ExperimentManager):
     def save_trained_model(self, model: BaseAlgorithm) -> None:
         # After an interrupted learn() the timing hooks may still sit on the buffer: take them off before pickling.
         for callback in self.callbacks:
-            if isinstance(callback, (TimingCallback, TrainingProgressCallback)):
+            # Started callbacks only (learn() may have had nothing left to train).
+            if isinstance(callback, (TimingCallback, TrainingProgressCallback)) and getattr(callback, "model", None):
                 callback._on_training_end()
         final_state = not self.interrupted and (self.save_freq > 0 or self.save_replay_buffer)
         # A finished run's replay_buffer.pkl is written below, atomically and with the RNG states that go with it
@@ -395,7 +407,7 @@ class CoreExperimentManager(ExperimentManager):
         elif final_state:
             # The final model's replay buffer and RNG states, so `-i RUN/{ID}.zip -n MORE` extends the run exactly;
             # they supersede every checkpoint's.
-            save_final_state(model, self.save_path)
+            save_final_state(model, self.save_path, os.path.join(self.save_path, f"{self.env_name}.zip"))
             prune_checkpoints(self.save_path, keep=0)
         if (self.interrupted or final_state) and self.continue_training:
             drop_resumable_state(os.path.dirname(self.trained_agent))

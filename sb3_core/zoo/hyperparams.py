@@ -115,7 +115,23 @@ def resolve_conf_file(conf: str | os.PathLike | None, algo: str = "coresac") -> 
     packaged = config_dir() / f"{conf}.yml"
     if not os.path.exists(conf) and os.sep not in conf and packaged.is_file():
         return str(packaged)
+    if not os.path.exists(conf) and not is_module(conf):
+        names = ", ".join(sorted(p.stem for p in config_dir().glob("*.yml")))
+        raise ConfigError(f"-conf {conf}: no such file, packaged config or Python module; packaged configs: {names}")
     return conf
+
+
+def is_module(name: str) -> bool:
+    """Whether ``name`` is an importable module (rl_zoo3 also takes ``-conf`` as a Python module with the
+    hyperparameters)."""
+    import importlib.util
+
+    if name.endswith((".yml", ".yaml")) or not all(part.isidentifier() for part in name.split(".")):
+        return False
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def read_config(conf_file: str) -> dict[str, Any]:

@@ -390,12 +390,8 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
         if variant.conf is not None or (config_dir() / f"{variant.algo}.yml").is_file():
             try:
                 conf = resolve_conf_file(variant.conf, variant.algo)
-            except ConfigError as e:
+            except ConfigError as e:  # neither a file, a packaged config nor a module (rl_zoo3 also takes those)
                 raise SweepError(f"{where}: {e}") from None
-            # rl_zoo3 also reads a config from an importable Python module.
-            if not os.path.isfile(conf) and (conf.endswith((".yml", ".yaml")) or not _is_module(conf)):
-                packaged = ", ".join(sorted(p.stem for p in config_dir().glob("*.yml")))
-                raise SweepError(f"{where}: config {variant.conf!r} is not a file; packaged configs: {packaged}")
         entries = read_config(conf) if conf and conf.endswith((".yml", ".yaml")) else None
         for env_id in sorted({cell.env_id for cell in cells if cell.variant == variant}):
             if env_id not in gym.registry:
@@ -410,15 +406,6 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
                                       f"{env_id} in {conf}", cli_keys=[key for key, _ in variant.params])  # fmt: skip
                 except ConfigError as e:
                     raise SweepError(f"{where}: {e}") from None
-
-
-def _is_module(name: str) -> bool:
-    import importlib.util
-
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):
-        return False
 
 
 # ---------------------------------------------------------------------------------------------------- driver

@@ -39,7 +39,14 @@ import yaml
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
 from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
-from sb3_core.zoo.checkpoint import checkpoint_step, files_of_model, latest_checkpoint, saved_step
+from sb3_core.zoo.checkpoint import (
+    checkpoint_step,
+    files_of_model,
+    is_complete,
+    latest_checkpoint,
+    saved_step,
+    uses_manifests,
+)
 from sb3_core.zoo.runs import continued_run, env_name, is_empty_run, newest_continuation
 from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml, parse_literal
 
@@ -96,7 +103,9 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
         run = Path(trained_agent)
         model = latest_checkpoint(run)
         final = run / f"{env_name(env_id or '')}.zip"
-        if final.is_file() and (model is None or (run / "rng_state.pkl").is_file()):
+        # The final state counts when complete: its manifest (a folder of an older version: its RNG state file).
+        final_complete = is_complete(final) if uses_manifests(run) else (run / "rng_state.pkl").is_file()
+        if final.is_file() and (model is None or final_complete):
             # The final model: a finished run's (its replay buffer and RNG states sit next to it, newer than any
             # checkpoint's), or one stopped before its first checkpoint by an older version (no buffer to restore).
             if model is None:
@@ -112,8 +121,14 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
         model, run = Path(trained_agent), Path(trained_agent).parent
         checkpoint = latest_checkpoint(run)
         if model.name == f"{env_name(env_id or '')}.zip" and checkpoint is not None:
+            if uses_manifests(run):
+                if not is_complete(model):
+                    # Stopped with Ctrl-C (its checkpoint holds the buffer), or killed during the final save.
+                    print(f"{PROG}: {model.name} has no complete state beside it: resuming from {checkpoint}, "
+                          "the newest complete checkpoint")  # fmt: skip
+                    model = checkpoint
             # A stopped run's final model: the checkpoint written with it (Ctrl-C, same step) holds the replay buffer.
-            if not (run / "rng_state.pkl").is_file() and checkpoint_step(checkpoint) == saved_step(model):
+            elif not (run / "rng_state.pkl").is_file() and checkpoint_step(checkpoint) == saved_step(model):
                 print(f"{PROG}: resuming from {checkpoint}, the checkpoint saved with {model.name}")
                 model = checkpoint
     else:

@@ -1,0 +1,41 @@
+"""``sb3_core.zoo.train`` killed with SIGKILL at the K-th call of a named function, for the fault-injection test.
+
+    python tests/kill_at.py replace:7 --algo coresac --env ... -f logs
+
+``NAME:K``: the K-th call of a Python function of that name (``evaluate_policy``: an evaluation; ``_update``: a
+CoReSAC update; ``save_to_zip_file``: SB3 writing a model zip) or of a builtin named ``module.name``
+(``posix.replace`` is ``os.replace``, the rename that ends every atomic write; ``posix.fsync`` the flush before it). The process dies there as it would from ``kill -9``, with no handler run.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+
+def main() -> None:
+    target, count = sys.argv[1].rsplit(":", 1)
+    seen = 0
+
+    def profile(frame, event, arg):  # type: ignore[no-untyped-def]
+        nonlocal seen
+        if event == "call":
+            name = frame.f_code.co_name
+        elif event == "c_call":
+            name = f"{getattr(arg, '__module__', None)}.{getattr(arg, '__name__', '')}"
+        else:
+            return
+        if name == target:
+            seen += 1
+            if seen == int(count):
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    sys.setprofile(profile)
+    from sb3_core.zoo import train
+
+    train.main(sys.argv[2:])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,89 @@
+"""A kill -9 at any of 20 moments of a run (inside every file write of a checkpoint, between a checkpoint and the
+evaluation at its step, during an evaluation, during the final save, between updates): ``-i`` resumes it, at most
+the steps since the newest complete checkpoint are lost, no evaluation is lost or repeated, and ``plot`` shows one
+seed and the whole curve.
+
+The run: tiny CoReSAC on the toy env, 240 agent steps, an evaluation and a checkpoint every 80 (at 80, 160 and
+240), then the final state. The writes, in order (``posix.replace`` counts the renames that end each atomic write,
+``posix.fsync`` the flushes before them): evaluations.npz at 80 (replace 1), checkpoint 80 (buffer, RNG state, zip,
+manifest: replace 2-5, fsync 1-4), evaluations at 160 (6), checkpoint 160 (7-10, fsync 5-8), evaluations at 240 (11),
+checkpoint 240 (12-15, fsync 9-12), the final model (rl_zoo3's ``save_trained_model``), its RNG state, buffer and
+manifest (fsync 13-15).
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from test_zoo_resume import TINY, _environ
+from test_zoo_toy_env import TOY_ID
+
+NAME = "ZooToy-pixel-target-v0"
+HERE = Path(__file__).resolve().parent
+EVALUATIONS = [80, 160, 240]
+
+#: (moment, the newest complete checkpoint when it strikes)
+MOMENTS = [
+    *[(f"posix.fsync:{k}", 80) for k in (5, 6, 7, 8)],  # inside each write of checkpoint 160, before its rename
+    *[(f"posix.replace:{k}", 80) for k in (7, 8, 9, 10)],  # at each rename (the manifest's, 10, completes it)
+    ("evaluate_policy:2", 80),  # inside the evaluation at 160
+    ("posix.replace:6", 80),  # writing that evaluation, before the checkpoint at the same step
+    ("_update:7", 160),  # between checkpoints, inside an update
+    ("evaluate_policy:3", 160),  # inside the last evaluation
+    ("posix.replace:11", 160),  # writing it
+    *[(f"posix.fsync:{k}", 160) for k in (9, 10, 11, 12)],  # inside each write of checkpoint 240
+    *[(f"posix.replace:{k}", 160) for k in (12, 13, 14, 15)],  # at each rename
+    ("save_trained_model:1", 240),  # the final save starts: the run is done but not saved as finished
+    *[(f"posix.fsync:{k}", 240) for k in (13, 14, 15)],  # inside the final RNG state, buffer and manifest writes
+]
+#: Run by default; the rest with -m slow.
+QUICK = {"posix.replace:9", "posix.replace:6", "posix.fsync:14"}
+
+
+def _conf(tmp_path: Path) -> Path:
+    conf = tmp_path / "conf.yml"
+    entry = {**TINY["coresac"], "n_timesteps": 240, "eval_freq": 80, "save_freq": 80, "n_eval_episodes": 1,
+             "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": 20}}  # fmt: skip
+    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
+    return conf
+
+
+def _train(logs: Path, *extra: str) -> list[str]:
+    return ["--algo", "coresac", "--env", TOY_ID, "-f", str(logs), "--gym-packages", "test_zoo_toy_env",
+            "--seed", "3", "--num-threads", "1", *extra]  # fmt: skip
+
+
+@pytest.mark.parametrize("moment, complete", [
+    pytest.param(m, c, marks=() if m in QUICK else pytest.mark.slow) for m, c in MOMENTS
+])  # fmt: skip
+def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_checkpoint(moment, complete, tmp_path):
+    from sb3_core.zoo import plot
+    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
+    from sb3_core.zoo.safe_files import load_yaml
+
+    logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
+    killed = subprocess.run([sys.executable, str(HERE / "kill_at.py"), moment, *_train(logs, "-conf", str(_conf(tmp_path)))],
+                            env=_environ(), capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert killed.returncode == -signal.SIGKILL, f"{moment} never struck:\n{killed.stderr[-2000:]}"
+    assert checkpoint_step(latest_checkpoint(run)) == complete  # the newest complete state is intact
+
+    resumed = subprocess.run([sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
+                             env=_environ(), capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    second = logs / "coresac" / f"{NAME}_2"
+    args = load_yaml(second / NAME / "args.yml")
+    assert args["resume_step"] == complete and args["seed"] == 3  # nothing lost beyond the last complete state
+    assert "Loading replay buffer" in resumed.stdout and "Restored RNG states" in resumed.stdout
+    assert list(np.load(second / "evaluations.npz")["timesteps"]) == EVALUATIONS  # none lost, none twice
+    assert (second / f"{NAME}.complete").is_file()
+
+    plot.run([str(run), str(second), "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
+    rows = (tmp_path / "c.csv").read_text().splitlines()
+    assert len(rows) == 1 + len(EVALUATIONS) and rows[-1].split(",")[1] == str(EVALUATIONS[-1])  # toy: repeat 1
