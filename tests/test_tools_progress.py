@@ -85,3 +85,22 @@ def test_the_steps_total_grows_to_the_count_episodic_collection_reaches(capsys):
     assert model.num_timesteps == 50
     text = capsys.readouterr().out
     assert "50/50" in text and "50/45" not in text and "20/15" not in text
+
+
+def test_progress_writes_plain_lines_when_the_output_is_not_a_terminal(capsys):
+    """-P into a log file: the bars draw nothing there, so a line of steps, updates and ETA is printed instead."""
+    import io
+
+    from rich.console import Console
+
+    from pixel_toy_envs import CuePixelEnv, tiny_kwargs
+    from sb3_core import CoReSAC
+    from sb3_core.zoo.callbacks import TrainingProgressCallback
+
+    model = CoReSAC("CnnPolicy", CuePixelEnv(), **tiny_kwargs(buffer_size=200))
+    log = Console(file=io.StringIO(), force_terminal=False)
+    model.learn(100, callback=TrainingProgressCallback(console=log, line_interval=0.0))
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("progress: ")]
+    steps, updates = model.num_timesteps, model._n_updates
+    assert len(lines) >= 3 and lines[-1].startswith(f"progress: agent steps {steps}/{steps} (100.0%), updates "
+                                                    f"{updates}/{updates} (")  # fmt: skip

@@ -88,3 +88,16 @@ def test_a_conf_that_is_no_file_packaged_config_or_module_is_one_line(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "-conf coresac-gpu: no such file, packaged config or Python module" in err[0]
     assert "coresac-cpu" in err[0]
+
+
+def test_a_bad_params_value_is_the_one_line_printed_not_under_the_hyperparameter_dump(capsys):
+    import pytest
+
+    from sb3_core.zoo import train
+
+    with pytest.raises(SystemExit):
+        train.main(["--algo", "coresac", "-conf", "coresac-cpu", "--env", "DCS/cartpole-swingup-clean-v0",
+                    "-params", "batch_size:-3"])  # fmt: skip
+    captured = capsys.readouterr()
+    assert "batch_size" in captured.err and "must be an integer >= 1" in captured.err
+    assert "Default hyperparameters" not in captured.out

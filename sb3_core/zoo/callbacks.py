@@ -424,12 +424,18 @@ class TrainingProgressCallback(BaseCallback):
     advances on every update (through CoReSAC's ``update_listener``), and its estimate adds both remaining parts,
     each at its own measured rate: ``steps left x s/step (updates excluded) + updates left x s/update``.
 
+    When the output is not a terminal (a log file, ``nohup``, a sweep's ``train.log``), where the bars draw nothing,
+    a plain progress line is printed every ``line_interval`` seconds instead.
+
     :param console: where to draw (default: rich's console on stdout).
+    :param line_interval: seconds between the plain progress lines written to a non-terminal output.
     """
 
-    def __init__(self, console: Console | None = None, verbose: int = 0):
+    def __init__(self, console: Console | None = None, verbose: int = 0, line_interval: float = 120.0):
         super().__init__(verbose)
         self.console = console
+        self.line_interval = line_interval
+        self._last_line = -float("inf")
         self.updates_done = 0
         self.updates_total: int | None = None
         self.update_seconds = 0.0
@@ -521,12 +527,25 @@ class TrainingProgressCallback(BaseCallback):
             self.model.update_listener = None  # type: ignore[attr-defined]
         if self._progress is not None:
             self._on_rollout_start()
-            self._refresh_estimate()
+            self._refresh_estimate(force_line=True)
             self._progress.stop()
             self._progress = None
         self._listening = False
 
     # ---------------------------------------------------------------------------------------------- helpers
+    def _print_line(self, left: float | None, force: bool) -> None:
+        now = time.perf_counter()
+        if not force and now - self._last_line < self.line_interval:
+            return
+        self._last_line = now
+        updates = per_update = total = None
+        if self._listening:
+            updates = self._updates_before + self.updates_done
+            total = None if self.updates_total is None else max(self._updates_before + self.updates_total, updates)
+            per_update = self.update_seconds / self.updates_done if self.updates_done else None
+        steps = self.model.num_timesteps
+        print(_progress_line(steps, max(self._total_steps, steps), updates, total, per_update, left), flush=True)
+
     def seconds_left(self, in_phase: bool = False) -> float | None:
         """The current estimate of the seconds left (see :func:`estimate_remaining`)."""
         now = time.perf_counter()
@@ -542,17 +561,30 @@ class TrainingProgressCallback(BaseCallback):
         steps_left = max(self._total_steps - self.model.num_timesteps, 0)
         return estimate_remaining(steps_left, per_step, updates_left, per_update)
 
-    def _refresh_estimate(self, in_phase: bool = False) -> None:
+    def _refresh_estimate(self, in_phase: bool = False, force_line: bool = False) -> None:
         left = self.seconds_left(in_phase)
         text = "ETA -" if left is None else f"ETA {_clock(left)}"
         if self._listening:
             text += " (steps + updates)"
         self._progress.update(self._steps_task, info=text)
+        if not self._progress.console.is_terminal:
+            self._print_line(left, force_line)
         if self._updates_task is not None and self.updates_done:
             seconds = self.update_seconds
             if in_phase and self._phase_start is not None:
                 seconds += time.perf_counter() - self._phase_start
             self._progress.update(self._updates_task, info=f"{seconds / self.updates_done:.2f} s/update")
+
+
+def _progress_line(steps: int, total: int, updates: int | None, updates_total: int | None,
+                   seconds_per_update: float | None, left: float | None) -> str:  # fmt: skip
+    """The plain progress line of :class:`TrainingProgressCallback` for a non-terminal output."""
+    line = f"progress: agent steps {steps}/{total} ({100 * steps / max(total, 1):.1f}%)"
+    if updates is not None:
+        line += f", updates {updates}/{updates_total if updates_total is not None else '?'}"
+        if seconds_per_update is not None:
+            line += f" ({seconds_per_update:.2f} s/update)"
+    return line + (f", ETA {_clock(left)}" if left is not None else "")
 
 
 def _clock(seconds: float) -> str:

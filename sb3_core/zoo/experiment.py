@@ -200,7 +200,11 @@ class CoreExperimentManager(ExperimentManager):
     def _read_entry(self, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
         # Keep rl_zoo3 from replacing the YAML env_kwargs with the CLI ones: merge them ourselves below.
         cli_env_kwargs, self.env_kwargs = self.env_kwargs, {}
-        hyperparams, saved = super().read_hyperparameters()
+        # rl_zoo3 prints the whole entry (about 55 lines) as it reads it: hold that back until the checks pass, so a
+        # mistake is the one line the user sees.
+        dump = io.StringIO()
+        with contextlib.redirect_stdout(dump):
+            hyperparams, saved = super().read_hyperparameters()
         for key in LITERAL_KEYS:
             # rl_zoo3 eval()s these when they are strings (a config's `policy_kwargs: "dict(...)"`): read them as
             # data here, so it is handed the value and evaluates nothing.
@@ -224,6 +228,7 @@ class CoreExperimentManager(ExperimentManager):
         check_env_kwargs(env_id, cli_env_kwargs, "from --env-kwargs")
         check_env_kwargs(env_id, hyperparams.get("eval_env_kwargs"), f"eval_env_kwargs, {where}")
         check_env_kwargs(env_id, self._eval_env_kwargs_args, "from --eval-env-kwargs")
+        print(dump.getvalue(), end="")
         hyperparams["env_kwargs"] = saved["env_kwargs"] = env_kwargs
         saved["eval_env_kwargs"] = eval_env_kwargs
         self.env_kwargs, self.eval_env_kwargs = env_kwargs, eval_env_kwargs

@@ -644,7 +644,13 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point (``coresac-sweep``)."""
-    run(argv)
+    try:
+        run(argv)
+    except KeyboardInterrupt:
+        # Ray stops the cells with the driver; each resumes from its newest checkpoint on the next run.
+        print(f"\n{PROG}: interrupted: the running cells stopped; the same command finishes the grid (finished cells "
+              "are skipped, the others resume from their newest checkpoint)", file=sys.stderr)  # fmt: skip
+        raise SystemExit(130) from None
 
 
 if __name__ == "__main__":
