@@ -3,8 +3,10 @@
     python tests/kill_at.py replace:7 --algo coresac --env ... -f logs
 
 ``NAME:K``: the K-th call of a Python function of that name (``evaluate_policy``: an evaluation; ``_update``: a
-CoReSAC update; ``save_to_zip_file``: SB3 writing a model zip) or of a builtin named ``module.name``
-(``posix.replace`` is ``os.replace``, the rename that ends every atomic write; ``posix.fsync`` the flush before it). The process dies there as it would from ``kill -9``, with no handler run.
+CoReSAC update; ``save_trained_model``: rl_zoo3's final save) or of a builtin named ``module.name`` (``posix.replace``
+is ``os.replace``, the rename that ends every atomic write; ``posix.fsync`` the flush before it).
+``NAME@CALLER:K`` counts only the calls made from the function ``CALLER`` (``posix.replace@_atomic_write``: the
+renames of checkpoint files; ``posix.replace@_move_evaluations``: those of ``evaluations.npz``). The process dies there as it would from ``kill -9``, with no handler run.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import sys
 
 def main() -> None:
     target, count = sys.argv[1].rsplit(":", 1)
+    target, _, caller = target.partition("@")
     seen = 0
 
     def profile(frame, event, arg):  # type: ignore[no-untyped-def]
@@ -26,7 +29,8 @@ def main() -> None:
             name = f"{getattr(arg, '__module__', None)}.{getattr(arg, '__name__', '')}"
         else:
             return
-        if name == target:
+        if name == target and (not caller or (frame.f_code.co_name if event == "c_call" else
+                                               frame.f_back and frame.f_back.f_code.co_name) == caller):  # fmt: skip
             seen += 1
             if seen == int(count):
                 os.kill(os.getpid(), signal.SIGKILL)

@@ -4,11 +4,11 @@ the steps since the newest complete checkpoint are lost, no evaluation is lost o
 seed and the whole curve.
 
 The run: tiny CoReSAC on the toy env, 240 agent steps, an evaluation and a checkpoint every 80 (at 80, 160 and
-240), then the final state. The writes, in order (``posix.replace`` counts the renames that end each atomic write,
-``posix.fsync`` the flushes before them): evaluations.npz at 80 (replace 1), checkpoint 80 (buffer, RNG state, zip,
-manifest: replace 2-5, fsync 1-4), evaluations at 160 (6), checkpoint 160 (7-10, fsync 5-8), evaluations at 240 (11),
-checkpoint 240 (12-15, fsync 9-12), the final model (rl_zoo3's ``save_trained_model``), its RNG state, buffer and
-manifest (fsync 13-15).
+240), then the final state. ``posix.replace@_atomic_write`` counts the renames that end each checkpoint file's
+atomic write and ``posix.fsync`` the flushes before them: checkpoint 80 (buffer, RNG state, zip, manifest: 1-4),
+160 (5-8), 240 (9-12), the final RNG state, buffer and manifest (13-15, after rl_zoo3's ``save_trained_model`` wrote
+the final model); ``posix.replace@_move_evaluations`` counts the writes of evaluations.npz (1-3, each before the
+checkpoint at its step).
 """
 
 from __future__ import annotations
@@ -32,19 +32,20 @@ EVALUATIONS = [80, 160, 240]
 #: (moment, the newest complete checkpoint when it strikes)
 MOMENTS = [
     *[(f"posix.fsync:{k}", 80) for k in (5, 6, 7, 8)],  # inside each write of checkpoint 160, before its rename
-    *[(f"posix.replace:{k}", 80) for k in (7, 8, 9, 10)],  # at each rename (the manifest's, 10, completes it)
+    # At each rename (the manifest's, 8, completes it once done):
+    *[(f"posix.replace@_atomic_write:{k}", 80) for k in (5, 6, 7, 8)],
     ("evaluate_policy:2", 80),  # inside the evaluation at 160
-    ("posix.replace:6", 80),  # writing that evaluation, before the checkpoint at the same step
+    ("posix.replace@_move_evaluations:2", 80),  # writing that evaluation, before the checkpoint at the same step
     ("_update:7", 160),  # between checkpoints, inside an update
     ("evaluate_policy:3", 160),  # inside the last evaluation
-    ("posix.replace:11", 160),  # writing it
+    ("posix.replace@_move_evaluations:3", 160),  # writing it
     *[(f"posix.fsync:{k}", 160) for k in (9, 10, 11, 12)],  # inside each write of checkpoint 240
-    *[(f"posix.replace:{k}", 160) for k in (12, 13, 14, 15)],  # at each rename
+    *[(f"posix.replace@_atomic_write:{k}", 160) for k in (9, 10, 11, 12)],  # at each rename
     ("save_trained_model:1", 240),  # the final save starts: the run is done but not saved as finished
     *[(f"posix.fsync:{k}", 240) for k in (13, 14, 15)],  # inside the final RNG state, buffer and manifest writes
 ]
 #: Run by default; the rest with -m slow.
-QUICK = {"posix.replace:9", "posix.replace:6", "posix.fsync:14"}
+QUICK = {"posix.replace@_atomic_write:7", "posix.replace@_move_evaluations:2", "posix.fsync:14"}
 
 
 def _conf(tmp_path: Path) -> Path:

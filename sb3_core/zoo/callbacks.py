@@ -331,13 +331,21 @@ class AtomicEvalCallback(EvalCallback):
         finally:
             self.log_path, self.best_model_save_path = final, best_folder
         if staging is not None:
-            if os.path.exists(os.path.join(staging, "best_model.zip")):
-                os.replace(os.path.join(staging, "best_model.zip"), os.path.join(best_folder, "best_model.zip"))
-            with contextlib.suppress(OSError):  # left if a kill cut the save short: the next one reuses it
-                os.rmdir(staging)
+            _move_best_model(staging, best_folder)  # type: ignore[arg-type]
         if os.path.exists(temporary + ".npz"):
-            os.replace(temporary + ".npz", final + ".npz")
+            _move_evaluations(temporary + ".npz", final + ".npz")
         return continue_training
+
+
+def _move_best_model(staging: str, folder: str) -> None:
+    if os.path.exists(os.path.join(staging, "best_model.zip")):
+        os.replace(os.path.join(staging, "best_model.zip"), os.path.join(folder, "best_model.zip"))
+    with contextlib.suppress(OSError):  # left if a kill cut the save short: the next one reuses it
+        os.rmdir(staging)
+
+
+def _move_evaluations(written: str, final: str) -> None:
+    os.replace(written, final)
 
 
 def write_evaluations(eval_callback: EvalCallback) -> None:
@@ -350,7 +358,7 @@ def write_evaluations(eval_callback: EvalCallback) -> None:
     os.makedirs(os.path.dirname(temporary), exist_ok=True)
     np.savez(temporary, timesteps=eval_callback.evaluations_timesteps, results=eval_callback.evaluations_results,
              ep_lengths=eval_callback.evaluations_length, **extra)  # fmt: skip
-    os.replace(temporary + ".npz", eval_callback.log_path + ".npz")
+    _move_evaluations(temporary + ".npz", eval_callback.log_path + ".npz")
 
 
 def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike, up_to_step: int) -> int:
