@@ -646,3 +646,15 @@ def test_update_threads_callback_trains_with_the_files_threads_and_acts_with_the
         assert seen["train"] and set(seen["train"]) == {1}
     finally:
         th.set_num_threads(before)
+
+
+def test_grid_order_envs_runs_every_variant_of_an_env_before_the_next_env(tmp_path):
+    variants = [sweep.Variant("coresac", "coresac"), sweep.Variant("radsac", "radsac")]
+    cells = sweep.make_cells(tmp_path, variants, [DYNAMIC, CLEAN], [0, 1], order="envs")
+    assert [(c.env_id, c.variant.name, c.seed) for c in cells] == [
+        (DYNAMIC, "coresac", 0), (DYNAMIC, "coresac", 1), (DYNAMIC, "radsac", 0), (DYNAMIC, "radsac", 1),
+        (CLEAN, "coresac", 0), (CLEAN, "coresac", 1), (CLEAN, "radsac", 0), (CLEAN, "radsac", 1),
+    ]  # fmt: skip
+    assert [c.variant.name for c in sweep.make_cells(tmp_path, variants, [DYNAMIC], [0])] == ["coresac", "radsac"]
+    with pytest.raises(sweep.SweepError, match="order: 'tasks'"):
+        sweep.make_cells(tmp_path, variants, [DYNAMIC], [0], order="tasks")

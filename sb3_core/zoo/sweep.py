@@ -31,6 +31,7 @@ A grid file (``--grid``) names variants, each with its algorithm, config and ext
     envs: [DCS/cartpole-swingup-clean-v0, DCS/cartpole-swingup-dynamic-medium-v0]
     seeds: [0, 1, 2]
     train_args: [--eval-episodes, "10"]          # optional, passed to every run
+    order: envs                                  # optional: every variant of an env before the next env
     variants:
       coresac: {algo: coresac, conf: coresac-cpu}
       coresac-joint:                             # its own folder, so its cells never mix with coresac's
@@ -82,7 +83,7 @@ UPDATE_THREADS_FILE = "update_threads"
 #: Ray re-runs a cell whose worker died this many times by default (each re-run resumes from the checkpoint).
 DEFAULT_MAX_RETRIES = 3
 
-_GRID_KEYS = frozenset({"envs", "seeds", "variants", "train_args"})
+_GRID_KEYS = frozenset({"envs", "seeds", "variants", "train_args", "order"})
 _VARIANT_KEYS = frozenset({"algo", "conf", "params", "envs", "seeds"})
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
@@ -313,8 +314,10 @@ def make_cells(
     envs: Sequence[str],
     seeds: Sequence[int],
     seeds_chosen: bool = False,
+    order: str = "variants",
 ) -> list[Cell]:
-    """Every cell of the grid, variant by variant, env by env, seed by seed.
+    """Every cell of the grid, variant by variant, env by env, seed by seed (``order="envs"``: env by env, then
+    variant by variant, so that every algorithm of a task runs before the next task).
 
     :param folder: the sweep folder.
     :param variants: the grid's rows.
@@ -322,7 +325,9 @@ def make_cells(
     :param seeds: the seeds (a variant with its own ``seeds`` uses those).
     :param seeds_chosen: ``seeds`` came from ``--seed``: a variant with its own seeds then runs those of them that
         are in ``seeds`` (``--seed 2`` never runs a seed the grid does not have for that variant).
-    :raises SweepError: a variant without env IDs, duplicate variant names, or no seeds.
+    :param order: ``"variants"`` (default) or ``"envs"``: which comes first in the order the cells are submitted
+        (Ray starts them in that order as CPUs free up).
+    :raises SweepError: a variant without env IDs, duplicate variant names, no seeds, or an unknown order.
     """
     root = Path(folder).resolve()  # absolute: Ray workers do not share the driver's working directory
     names = [v.name for v in variants]
@@ -342,6 +347,12 @@ def make_cells(
         if variant.seeds is not None:
             variant_seeds = [s for s in variant.seeds if s in seeds] if seeds_chosen else variant.seeds
         cells += [Cell(variant, env_id, int(seed), root) for env_id in variant_envs for seed in variant_seeds]
+    if order == "envs":
+        # Stable: within an env the variants keep their order, and each variant its seeds.
+        env_order = {env_id: i for i, env_id in enumerate(dict.fromkeys([*envs, *(c.env_id for c in cells)]))}
+        cells.sort(key=lambda cell: env_order[cell.env_id])
+    elif order != "variants":
+        raise SweepError(f"order: {order!r}; accepted: 'variants' (default) or 'envs'")
     return cells
 
 
@@ -610,7 +621,8 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
         envs = args.env if args.env is not None else (grid or {}).get("envs") or []
         seeds = args.seed if args.seed is not None else (grid or {}).get("seeds", [0])
         train_args = [str(a) for a in (grid or {}).get("train_args") or []] + train_args
-        cells = make_cells(args.folder, variants, envs, seeds, seeds_chosen=args.seed is not None)
+        cells = make_cells(args.folder, variants, envs, seeds, seeds_chosen=args.seed is not None,
+                           order=str((grid or {}).get("order", "variants")))  # fmt: skip
         check_cells(cells, train_args)
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")

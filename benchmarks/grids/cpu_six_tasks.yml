@@ -1,0 +1,26 @@
+# The six-task table (issue 42): CoReSAC against SAC+RAD on the paper's six DCS tasks under dynamic-medium
+# distractions, 100K environment steps each, 3 seeds, the CPU-sized configs (coresac-cpu, radsac-cpu: each task's
+# action repeat, a buffer that holds the whole run, 5 validation episodes every 10K environment steps).
+# Cheapest task first (action repeat 8, then 4, then 2), both algorithms of a task before the next (order: envs).
+# Run it from a worktree pinned at one commit, two cells at a time (finished cells are skipped, interrupted ones
+# resume from their newest checkpoint):
+#   git worktree add --detach ../grid HEAD && cd ../grid
+#   mkdir -p benchmarks/results/cpu_six_tasks_runs
+#   cp -r benchmarks/results/cpu_six_tasks benchmarks/results/cpu_six_tasks_runs/recorded   # cells finished elsewhere
+#   PYTHONPATH=. python -m sb3_core.zoo.sweep -f benchmarks/results/cpu_six_tasks_runs \
+#       --grid benchmarks/grids/cpu_six_tasks.yml --cpus-per-run 1
+#   python -m sb3_core.zoo.sweep_results benchmarks/results/cpu_six_tasks_runs --summary-steps 50000 100000
+# then copy results.csv, cells.csv and summary.* into benchmarks/results/cpu_six_tasks/ and commit them after every
+# finished cell. cells.csv records each attempt's commit, precision and CPU capability.
+envs:
+  - DCS/cartpole-swingup-dynamic-medium-v0
+  - DCS/ball_in_cup-catch-dynamic-medium-v0
+  - DCS/reacher-easy-dynamic-medium-v0
+  - DCS/cheetah-run-dynamic-medium-v0
+  - DCS/finger-spin-dynamic-medium-v0
+  - DCS/walker-walk-dynamic-medium-v0
+seeds: [0, 1, 2]
+order: envs
+variants:
+  coresac: {algo: coresac, conf: coresac-cpu}
+  radsac: {algo: radsac, conf: radsac-cpu}
