@@ -20,7 +20,7 @@ NO_RUN = "<!-- snippet: no-run -->"
 
 #: Text in a block -> what the test runs instead (training budgets -> a few hundred steps, no updates needed).
 SHRINK = {
-    "model.learn(500_000, progress_bar=True)": "model.learn(40, progress_bar=True)",
+    "model.learn(125_000, progress_bar=True)": "model.learn(40, progress_bar=True)",
     'gym.make("DCS/cheetah-run-dynamic-medium-v0")': 'gym.make("DCS/cheetah-run-dynamic-medium-v0", render_quality="fast")',
     'CoReSAC("CnnPolicy", env, verbose=1)': 'CoReSAC("CnnPolicy", env, verbose=1, buffer_size=2_000)',
 }

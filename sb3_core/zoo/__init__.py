@@ -1,3 +1,3 @@
-"""The training tools on top of rl_zoo3: ``python -m sb3_core.zoo.cli.train`` (and ``enjoy``, ``evaluate``, ``plot``,
-``video``, ``sweep``). They import the algorithm (:mod:`sb3_core`) and the environments (:mod:`distracting_envs`);
+"""The training tools on top of rl_zoo3: ``python -m sb3_core.zoo.train`` (and ``enjoy``, ``evaluate``, ``plot``,
+``video``, ``sweep``, ``sweep_results``). They import the algorithm (:mod:`sb3_core`) and the environments (:mod:`distracting_envs`);
 neither imports them."""
