@@ -339,6 +339,13 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
             raise ValueError(f"batch_size (number of sequences) must be positive, got {self.batch_size}")
         if self.kl_balance is not None and not 0.0 <= self.kl_balance <= 1.0:
             raise ValueError(f"kl_balance must be in [0, 1], or None for the paper's plain KL; got {self.kl_balance}")
+        if self.critic_model_learning_rate is not None and (
+            self.critic_model_update != "sequential" or not self.critic_grads_into_model
+        ):
+            why = ("the joint update steps Theta once, with the model optimizer" if self.critic_model_update == "joint"
+                   else "critic_grads_into_model=False gives the critic no step on Theta")  # fmt: skip
+            raise ValueError(f"critic_model_learning_rate={self.critic_model_learning_rate} would do nothing: {why}; "
+                             "it sets the lr of the critic's step on Theta in the sequential update only")  # fmt: skip
 
     # ------------------------------------------------------------------------------------------ setup
     def _setup_model(self) -> None:

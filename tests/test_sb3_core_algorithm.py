@@ -396,3 +396,9 @@ def test_an_interrupted_training_phase_finishes_its_updates_after_save_and_load(
     assert loaded._pending_updates == 4
     loaded.train(gradient_steps=6, batch_size=4)
     assert loaded._n_updates == before + 2 + 4 + 6 and loaded._pending_updates == 0
+
+
+@pytest.mark.parametrize("option", [{"critic_model_update": "joint"}, {"critic_grads_into_model": False}])
+def test_critic_model_learning_rate_that_would_do_nothing_is_refused(option) -> None:
+    with pytest.raises(ValueError, match="critic_model_learning_rate=0.001 would do nothing"):
+        CoReSAC("CnnPolicy", CuePixelEnv(), **tiny_kwargs(critic_model_learning_rate=1e-3, **option))
