@@ -21,6 +21,7 @@ envs:
   - DCS/walker-walk-dynamic-medium-v0
 seeds: [0, 1, 2]
 order: envs
+final_episodes: 20  # each finished cell's final model on 20 validation episodes: final.csv, final.md (the table)
 variants:
   coresac: {algo: coresac, conf: coresac-cpu}
   radsac: {algo: radsac, conf: radsac-cpu}

@@ -83,7 +83,7 @@ UPDATE_THREADS_FILE = "update_threads"
 #: Ray re-runs a cell whose worker died this many times by default (each re-run resumes from the checkpoint).
 DEFAULT_MAX_RETRIES = 3
 
-_GRID_KEYS = frozenset({"envs", "seeds", "variants", "train_args", "order"})
+_GRID_KEYS = frozenset({"envs", "seeds", "variants", "train_args", "order", "final_episodes"})
 _VARIANT_KEYS = frozenset({"algo", "conf", "params", "envs", "seeds"})
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
@@ -152,7 +152,7 @@ def share_idle_cores(cells: Sequence[Cell], total_cpus: int, cpus_per_run: int) 
     return shares
 
 
-def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False) -> dict[str, Any]:
+def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False, final_episodes: int = 0) -> dict[str, Any]:
     """Train one cell to its full step count, resuming from its newest checkpoint; skip it when finished.
 
     This is the body of each Ray task: Ray re-runs it when its worker process dies, and it then resumes. Training
@@ -162,13 +162,21 @@ def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False)
     :param train_args: extra ``sb3_core.zoo.train`` options.
     :param share_threads: let the updates take the threads the sweep writes into the cell's
         :data:`UPDATE_THREADS_FILE` (:func:`share_idle_cores`).
+    :param final_episodes: once finished, evaluate the final model on this many validation episodes
+        (:mod:`sb3_core.zoo.final_evaluation`); 0: no final evaluation.
     :return: ``{"cell", "run_dir", "steps", "wall_s", "status"}``.
     :raises RuntimeError: the training run failed, or ended before its ``n_timesteps``.
     """
+    from sb3_core.zoo.final_evaluation import evaluate_final, needs_final_evaluation
+
     state = cell_state(cell)
     if state.finished is not None:
+        status = "skipped"
+        if needs_final_evaluation(cell, final_episodes):
+            evaluate_final(cell, final_episodes)
+            status = "evaluated"
         return {"cell": cell.label, "run_dir": str(state.finished), "steps": state.steps, "wall_s": 0.0,
-                "status": "skipped"}  # fmt: skip
+                "status": status}  # fmt: skip
     argv = train_argv(cell, train_args, state.resume_from)
     if share_threads:
         argv += ["--update-threads-file", str(cell.log_folder / UPDATE_THREADS_FILE)]
@@ -194,6 +202,8 @@ def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False)
         tail = _tail(cell.log_folder / LOG_FILE)
         raise RuntimeError(f"{cell.label}: training exited with code {code} at step {after.steps}; "
                            f"log {cell.log_folder / LOG_FILE}:\n{tail}")  # fmt: skip
+    if needs_final_evaluation(cell, final_episodes):
+        evaluate_final(cell, final_episodes)
     return {"cell": cell.label, "run_dir": str(after.finished), "steps": after.steps, "wall_s": wall,
             "status": "finished"}  # fmt: skip
 
@@ -428,6 +438,7 @@ def run_sweep(
     address: str | None = None,
     num_cpus: int | None = None,
     max_retries: int = DEFAULT_MAX_RETRIES,
+    final_episodes: int = 0,
 ) -> list[dict[str, Any]]:
     """Run every unfinished cell as a Ray task and wait for all of them.
 
@@ -439,13 +450,17 @@ def run_sweep(
         one on this machine.
     :param num_cpus: CPUs of the local cluster (default: the machine's cores); ignored with ``address``.
     :param max_retries: times Ray re-runs a cell whose worker process died.
+    :param final_episodes: evaluate each finished cell's final model on this many validation episodes (also a
+        cell finished before, once); 0: none.
     :return: one result per cell (see :func:`run_cell`), failed cells with ``status: failed`` and the ``error``.
     """
+    from sb3_core.zoo.final_evaluation import needs_final_evaluation
+
     results: list[dict[str, Any]] = []
     todo = []
     for cell in cells:
         state = cell_state(cell)
-        if state.finished is not None:
+        if state.finished is not None and not needs_final_evaluation(cell, final_episodes):
             print(f"{PROG}: {cell.label}: finished ({state.steps} steps in {state.finished}), skipped")
             results.append({"cell": cell.label, "run_dir": str(state.finished), "steps": state.steps,
                             "wall_s": 0.0, "status": "skipped"})  # fmt: skip
@@ -481,7 +496,7 @@ def run_sweep(
         total_cpus = int(resources.get("CPU", 0))
         if share_threads:
             share_idle_cores(todo, total_cpus, int(cpus_per_run))
-        pending = {task.remote(cell, train_args, share_threads): cell for cell in todo}
+        pending = {task.remote(cell, train_args, share_threads, final_episodes): cell for cell in todo}
         for cell in todo:
             state = cell_state(cell)
             how = f"resuming from step {state.steps} ({state.resume_from})" if state.resume_from else "new"
@@ -595,6 +610,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray cluster (default: all)")
     parser.add_argument("--max-retries", type=int, default=DEFAULT_MAX_RETRIES,
                         help=f"re-runs of a cell whose worker died (default {DEFAULT_MAX_RETRIES})")
+    parser.add_argument("--final-episodes", type=int, default=None,
+                        help="evaluate each finished cell's final model on N validation episodes (default: the grid's "
+                        "final_episodes, else none)")  # fmt: skip
     parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
                         help="environment steps of the summary table (default: each row's last common step)")
     parser.add_argument("--dry-run", action="store_true",
@@ -638,8 +656,10 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
             print(f"    {shlex.join(['python', '-m', 'sb3_core.zoo.train', *argv])}")
         return []
     try:
+        final_episodes = args.final_episodes if args.final_episodes is not None else int(
+            (grid or {}).get("final_episodes", 0))
         results = run_sweep(cells, train_args, args.cpus_per_run, args.gpus_per_run, args.address, args.num_cpus,
-                            args.max_retries)  # fmt: skip
+                            args.max_retries, final_episodes)  # fmt: skip
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
     from sb3_core.zoo import sweep_results

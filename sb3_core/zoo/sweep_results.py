@@ -322,6 +322,9 @@ def write_results(
         written += write_windows(folder, means)
     if gaps is not None:
         written += write_comparison(folder, gaps)
+    from sb3_core.zoo.final_evaluation import write_finals
+
+    written += write_finals(folder)
     return written
 
 
