@@ -243,3 +243,16 @@ def test_train_coresac_on_a_dcs_id(tmp_path):
     sizes = {"height": 40, "width": 40, "render_height": 40, "render_width": 40}
     assert settings["env_kwargs"] == {**sizes, "render_quality": "fast"}
     assert settings["eval_env_kwargs"] == {**settings["env_kwargs"], "split": "validation"}
+
+
+def test_progress_csv_has_a_row_with_the_timing_breakdown_after_the_first_episode(tmp_path_factory):
+    """SB3 writes its first row after 4 episodes; a slow task (the door's 500-step episodes) must not wait for it."""
+    import csv
+
+    logs = _train(tmp_path_factory, "coresac", {**TINY_CORESAC, "n_timesteps": 3 * EPISODE, "learning_starts": 10,
+                                                "eval_freq": -1})  # fmt: skip
+    with open(_run(logs, "coresac") / "progress.csv", newline="") as f:
+        rows = [row for row in csv.DictReader(f) if row.get("time/total_timesteps")]
+    steps = [int(row["time/total_timesteps"]) for row in rows]
+    assert steps[:2] == [EPISODE, 2 * EPISODE], steps  # a row after each of the first episodes' updates
+    assert rows[0]["time/update_ms_per_grad_step"] and rows[0]["train/contrastive_loss"]

@@ -57,6 +57,30 @@ class CSVLoggerCallback(BaseCallback):
             self._output = None
 
 
+class EarlyRowsCallback(BaseCallback):
+    """A log row after each of the first episodes' training phases: SB3 writes its first row after ``log_interval``
+    (4) episodes, which on a slow task (a door episode is 500 steps, its first updates minutes each) leaves
+    ``progress.csv`` and its timing breakdown empty exactly when a user looks to see what a run costs. Listed after
+    :class:`TimingCallback`, so the rows carry its ``time/*`` breakdown.
+
+    :param episodes: write a row after each of the episodes before this one (SB3's default ``log_interval``).
+    """
+
+    def __init__(self, episodes: int = 4, verbose: int = 0):
+        super().__init__(verbose)
+        self.episodes = episodes
+        self._written: set[int] = set()
+
+    def _on_rollout_start(self) -> None:
+        episode = int(getattr(self.model, "_episode_num", 0))
+        if 0 < episode < self.episodes and episode not in self._written and hasattr(self.model, "_dump_logs"):
+            self._written.add(episode)
+            self.model._dump_logs()
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class UpdateThreadsCallback(BaseCallback):
     """Train with the number of torch threads a file names, read before each training phase; act with the run's own.
 

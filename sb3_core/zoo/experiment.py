@@ -57,6 +57,7 @@ from sb3_core.zoo.callbacks import (
     AtomicEvalCallback,
     CSVLoggerCallback,
     DivergenceCallback,
+    EarlyRowsCallback,
     ResumableCheckpointCallback,
     TimingCallback,
     TrainingProgressCallback,
@@ -300,7 +301,7 @@ class CoreExperimentManager(ExperimentManager):
         self.callbacks = first + rest
         timed = [c for c in self.callbacks if isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
         self.callbacks += [CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")), TimingCallback(timed)]
-        self.callbacks.append(DivergenceCallback())
+        self.callbacks += [EarlyRowsCallback(), DivergenceCallback()]
         if self.update_threads_file:
             self.callbacks.append(UpdateThreadsCallback(self.update_threads_file))
 
