@@ -197,3 +197,25 @@ def test_interrupted_cell_resumes_from_its_newest_checkpoint_and_new_cells_start
     assert len(last) == 2
     stderr = np.std(last, ddof=1) / np.sqrt(2)
     assert f"{np.mean(last):.1f} ± {stderr:.1f} (2 seeds)" in (folder / "summary.md").read_text()
+
+
+def test_ctrl_c_stops_the_sweep_with_one_line_saying_how_to_finish_the_grid(tmp_path):
+    conf = _write_conf(tmp_path)
+    grid = tmp_path / "grid.yml"
+    grid.write_text(yaml.safe_dump({"envs": [TOY_ID], "seeds": [0], "variants": {"sac": {"algo": "sac",
+                                                                                         "conf": str(conf)}}}))
+    folder = tmp_path / "out"
+    process = subprocess.Popen(_sweep_command(folder, "--grid", str(grid)), env=_environ(), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+    monitor = folder / "sac" / TOY_NAME / "seed0" / "sac" / f"{TOY_NAME}_1" / "0.monitor.csv"
+    deadline = time.monotonic() + 240
+    while _episodes_logged(monitor) < 2:
+        assert process.poll() is None and time.monotonic() < deadline, "the sweep did not start its cell"
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err[-3000:]
+    assert err.strip().splitlines()[-1].startswith("sb3_core.zoo.sweep: interrupted: the running cells stopped; the "
+                                                   "same command finishes the grid")  # fmt: skip
+    assert "Traceback" not in err

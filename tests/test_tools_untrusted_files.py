@@ -264,3 +264,18 @@ def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run,
     assert "posix.system" in line or "os.system" in line
     assert "refusing to unpickle" in line
     assert not marker.exists()
+
+
+def test_enjoy_loads_a_model_zip_without_unpickling_and_refuses_a_yaml_payload(coresac_run, tmp_path, marker, capsys):
+    from sb3_core.zoo import enjoy
+
+    run = _copy(coresac_run, tmp_path)
+    _zip_with_payload(coresac_run / f"{NAME}.zip", run / f"{NAME}.zip", marker, ("policy_class", "lr_schedule"))
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "logs"), "--exp-id", "1", "-n", "3",
+            "--no-render", "--gym-packages", "test_zoo_toy_env"]  # fmt: skip
+    enjoy.main(argv)
+    assert not marker.exists()
+    _yaml_payload(run / NAME / "config.yml", marker)
+    line = _exit_line(capsys, lambda: enjoy.main(argv))
+    assert "os.system" in line and "read as data" in line
+    assert not marker.exists()
