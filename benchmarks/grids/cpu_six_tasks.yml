@@ -12,6 +12,10 @@
 #   python -m sb3_core.zoo.sweep_results benchmarks/results/cpu_six_tasks_runs --summary-steps 50000 100000
 # then copy results.csv, cells.csv and summary.* into benchmarks/results/cpu_six_tasks/ and commit them after every
 # finished cell. cells.csv records each attempt's commit, precision and CPU capability.
+# Precision: CoReSAC's "auto" (bf16 where the CPU has it natively, fp32 elsewhere). The bf16 A/B
+# (benchmarks/results/cpu_bf16_ab/) has two of its three seeds in, 197.8 ± 5.5 against fp32's 200.2 ± 15.8 at 100K
+# (-0.1 s.e.), both world models out of chance as early as fp32's; if its third seed disagrees, pin CoReSAC to fp32
+# here (params: {mixed_precision: "no"}) before any cell runs.
 envs:
   - DCS/cartpole-swingup-dynamic-medium-v0
   - DCS/ball_in_cup-catch-dynamic-medium-v0

@@ -73,9 +73,11 @@ class EarlyRowsCallback(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         episode = int(getattr(self.model, "_episode_num", 0))
-        if 0 < episode < self.episodes and episode not in self._written and hasattr(self.model, "_dump_logs"):
+        dumps = hasattr(self.model, "dump_logs") or hasattr(self.model, "_dump_logs")
+        if 0 < episode < self.episodes and episode not in self._written and dumps:
             self._written.add(episode)
-            self.model._dump_logs()
+            # dump_logs is SB3's name from 2.4 on (_dump_logs before).
+            (getattr(self.model, "dump_logs", None) or self.model._dump_logs)()
 
     def _on_step(self) -> bool:
         return True
@@ -338,7 +340,17 @@ class ResumableCheckpointCallback(BaseCallback):
 
 class AtomicEvalCallback(EvalCallback):
     """SB3's ``EvalCallback`` whose ``evaluations.npz`` is written to a hidden temporary file and then renamed over
-    the old one, so that a kill mid-write leaves the previous curve instead of a truncated zip."""
+    the old one, so that a kill mid-write leaves the previous curve instead of a truncated zip. A continuation's
+    callback, given the curve it continues (:func:`preload_evaluations`), writes it when training starts, so its
+    folder holds the whole curve even if it is stopped before its first evaluation."""
+
+    #: Set by :func:`preload_evaluations`: the evaluations to write at training start.
+    preloaded = False
+
+    def _on_training_start(self) -> None:
+        super()._on_training_start()
+        if self.preloaded:
+            write_evaluations(self)
 
     def _on_step(self) -> bool:
         final, best_folder = self.log_path, self.best_model_save_path
@@ -412,6 +424,7 @@ def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike
         eval_callback.evaluations_successes = [list(r) for r in data["successes"][keep]]
     if eval_callback.evaluations_results:
         eval_callback.best_mean_reward = float(max(np.mean(r) for r in eval_callback.evaluations_results))
+    eval_callback.preloaded = bool(keep.sum())  # type: ignore[attr-defined]
     return int(keep.sum())
 
 

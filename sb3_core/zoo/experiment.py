@@ -287,10 +287,7 @@ class CoreExperimentManager(ExperimentManager):
             if isinstance(callback, EvalCallback) and self.continue_training and self.resume_step:
                 callback.n_calls = calls_before
                 previous = os.path.join(os.path.dirname(self.trained_agent), "evaluations.npz")
-                copied = preload_evaluations(callback, previous, self.resume_step)
-                if copied:
-                    # This folder holds the whole curve from the start, even if it is stopped before evaluating.
-                    write_evaluations(callback)
+                copied = preload_evaluations(callback, previous, self.resume_step)  # written at training start
                 if copied and self.verbose:
                     print(f"Continuing {previous}: {copied} evaluations up to step {self.resume_step}")
         # An evaluation and a checkpoint at the same step: the evaluation first, so the checkpoint's continuation
@@ -349,8 +346,12 @@ class CoreExperimentManager(ExperimentManager):
                                   f"{model.num_timesteps}) to train it further")  # fmt: skip
             print(f"Resuming at step {model.num_timesteps}: {max(steps, 0)} steps left to {self.n_timesteps}")
             if steps <= 0:
-                # A checkpoint at the last step whose final save was cut short: write the final state now.
+                # A checkpoint at the last step whose final save was cut short: write the final state now, and
+                # the curve it continues (written at training start otherwise).
                 print("The run's training is done; writing its final model and state")
+                for callback in self.callbacks:
+                    if getattr(callback, "preloaded", False):
+                        write_evaluations(callback)
                 return
             # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
             kwargs["reset_num_timesteps"] = False
