@@ -407,12 +407,10 @@ def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike
     """
     if not os.path.isfile(npz_path):
         return 0
-    import zipfile
+    from sb3_core.zoo.runs import read_evaluations
 
-    try:
-        with np.load(npz_path) as npz:
-            data = {key: np.asarray(npz[key]) for key in npz.files}
-    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile):
+    data = read_evaluations(npz_path)
+    if data is None:
         print(f"WARNING: {npz_path} cannot be read (cut off mid-write?): this continuation's curve starts at its "
               "own evaluations")  # fmt: skip
         return 0

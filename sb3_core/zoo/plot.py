@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from sb3_core.zoo import protocol
-from sb3_core.zoo.runs import run_settings
+from sb3_core.zoo.runs import read_evaluations, run_settings
 from sb3_core.zoo.sweep_folder import is_finished, latest_step, model_timesteps, read_results
 
 PROG = "sb3_core.zoo.plot"
@@ -105,17 +105,6 @@ def load_run(path: str | Path) -> Run:
                None if trained_agent is None else str(trained_agent),
                None if resumed is None else int(resumed) * repeat,
                None if not continues else (folder / str(continues)).resolve())  # fmt: skip
-
-
-def read_evaluations(npz: Path) -> dict[str, np.ndarray] | None:
-    """The arrays of an ``evaluations.npz``, or ``None`` when the file is damaged (truncated by a kill)."""
-    import zipfile
-
-    try:
-        with np.load(npz) as data:
-            return {key: np.asarray(data[key]) for key in data.files}
-    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile):
-        return None
 
 
 def _no_evaluation(folder: Path, settings: dict) -> str:

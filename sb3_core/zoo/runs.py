@@ -105,6 +105,19 @@ def run_settings(run: Path) -> dict[str, Any]:
 _SETUP_FILES = frozenset({"config.yml", "args.yml", "command.txt"})
 
 
+def read_evaluations(npz: str | os.PathLike) -> dict[str, Any] | None:
+    """The arrays of an ``evaluations.npz``, or ``None`` when the file is damaged (truncated by a kill)."""
+    import zipfile
+
+    import numpy as np
+
+    try:
+        with np.load(npz) as data:
+            return {key: np.asarray(data[key]) for key in data.files}
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile):
+        return None
+
+
 def continued_run(run: Path) -> Path | None:
     """The run folder ``run`` continues (its ``args.yml``'s ``continues_run``), ``None`` for a fresh start."""
     previous = run_settings(run).get("continues_run")

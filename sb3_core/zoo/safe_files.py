@@ -105,6 +105,25 @@ def _build(node: ast.AST, text: str) -> Any:
     raise UnsafeFileError(f"{part!r}{where} is not a literal value; {_ACCEPTED}")
 
 
+def parse_key_values(items: list[str], option: str = "-params") -> dict[str, Any]:
+    """``key:value`` words (``-params``, ``--env-kwargs``) as a mapping, each value read by :func:`parse_literal`.
+
+    :param items: the words after ``option``.
+    :param option: the option, for the message.
+    :raises UnsafeFileError: a word that is not ``key:value``, or whose value is not a literal (one line).
+    """
+    mapping: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition(":")
+        if not sep or not key:
+            raise UnsafeFileError(f"{option} {item}: expected key:value")
+        try:
+            mapping[key] = parse_literal(value)
+        except UnsafeFileError as e:
+            raise UnsafeFileError(f"{option} {item}: {e}; e.g. {key}:\"'text'\"") from None
+    return mapping
+
+
 # ---------------------------------------------------------------------------------------------------- YAML
 class RunFileLoader(yaml.SafeLoader):
     """yaml's safe loader plus the tags rl_zoo3 writes into ``config.yml``/``args.yml`` (see the module)."""

@@ -59,7 +59,7 @@ from typing import Any
 
 import yaml
 
-from sb3_core.zoo.safe_files import UnsafeFileError, parse_literal
+from sb3_core.zoo.safe_files import UnsafeFileError, parse_key_values, parse_literal
 
 # The cells and their state live in sweep_folder, shared with sweep_results and plot; re-exported here.
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
@@ -573,16 +573,10 @@ def _conf_by_algo(items: list[str], algos: list[str]) -> dict[str, str]:
 
 def _read_params(items: list[str]) -> list[tuple[str, Any]]:
     """``key:value`` words, each value a literal read as data (:func:`~sb3_core.zoo.safe_files.parse_literal`)."""
-    params = []
-    for item in items:
-        key, sep, value = item.partition(":")
-        if not sep or not key:
-            raise SweepError(f"-params {item}: expected key:value")
-        try:
-            params.append((key, parse_literal(value)))
-        except UnsafeFileError as e:
-            raise SweepError(f"-params {item}: {e}; e.g. {key}:\"'text'\"") from None
-    return params
+    try:
+        return list(parse_key_values(items).items())
+    except UnsafeFileError as e:
+        raise SweepError(str(e)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:

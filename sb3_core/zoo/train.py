@@ -48,7 +48,7 @@ from sb3_core.zoo.checkpoint import (
     uses_manifests,
 )
 from sb3_core.zoo.runs import continued_run, env_name, is_empty_run, newest_continuation
-from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml, parse_literal
+from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml, parse_key_values
 
 PROG = "sb3_core.zoo.train"
 
@@ -192,16 +192,11 @@ def check_params(items: list[str], option: str = "-params") -> dict[str, Any]:
     :param option: the option, for the message.
     :return: the mapping, values as Python objects.
     """
-    mapping: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition(":")
-        if not sep or not key:
-            cli.fail(PROG, f"{option} {item}: expected key:value")
-        try:
-            mapping[key] = parse_literal(value)
-        except UnsafeFileError as e:
-            cli.fail(PROG, f"{option} {item}: {e}; e.g. {key}:\"'text'\"")
-    return mapping
+    try:
+        return parse_key_values(items, option)
+    except UnsafeFileError as e:
+        cli.fail(PROG, str(e))
+        raise  # unreachable: cli.fail exits
 
 
 def take_dict_options(argv: list[str]) -> tuple[list[str], dict[str, dict[str, Any] | None]]:
