@@ -13,6 +13,13 @@ is needed.
     python benchmarks/update_throughput.py --all --threads 2     # every row below in one run; the last column is
                                                                  # the ratio to the in-run authors'-scheme row
 
+``--config cpu`` times ``coresac-cpu``'s cartpole entry (16 x 16, 56x56 crops of 64x64 frames, the CPU model sizes);
+``--config cpu-door`` its door entry (64x64 crops of the 72x72 box, two stride-2 convs, the 32-d proprioception
+beside the image, a 7-d action) and then, in the same script, the cartpole entry's row again as the baseline of the
+ratio on the last line:
+
+    python benchmarks/update_throughput.py --config cpu-door --mixed-precision no --threads 1
+
 The last line also gives the update's conv FLOPs per second as a share of a 2048x2048 matmul's rate in the same
 threads and precision: how far the update is from the arithmetic limit.
 
@@ -57,7 +64,7 @@ from sb3_core.precision import cpu_bf16_features, has_native_bf16
 class Args:
     """Command-line options."""
 
-    config: str = "paper"  # "paper" (appendix A sizes, 32 x 32) or "cpu" (coresac-cpu's cartpole entry, 16 x 16)
+    config: str = "paper"  # "paper" (appendix A sizes, 32 x 32), "cpu" (coresac-cpu's cartpole entry) or "cpu-door"
     mode: str = "sequential"  # "sequential" (CoReSAC default, the authors' two-pass update) or "joint"
     mixed_precision: str = "auto"  # "auto" (default), "no" or "bf16"
     nchw: bool = False  # NCHW convolutions (the authors' layout) instead of channels-last
@@ -84,31 +91,39 @@ class Row:
 
 
 class FrameSpecEnv(gym.Env):
-    """Only the spaces of a DCS env (cheetah: 100x100 RGB, 6-d action; cartpole at the CPU config: 64x64, 1-d);
-    never stepped by the benchmark."""
+    """Only the spaces of an env (cheetah: 100x100 RGB, 6-d action; cartpole at the CPU config: 64x64, 1-d; the door
+    at the CPU config: a Dict of the 72x72 image and the 32-d proprioception, 7-d); never stepped by the benchmark."""
 
-    def __init__(self, size: int, action_dim: int = 6):
-        self.observation_space = spaces.Box(0, 255, (size, size, 3), dtype=np.uint8)
+    def __init__(self, size: int, action_dim: int = 6, proprio_dim: int = 0):
+        image = spaces.Box(0, 255, (size, size, 3), dtype=np.uint8)
+        self.observation_space = image if not proprio_dim else spaces.Dict(
+            {"image": image, "proprio": spaces.Box(-np.inf, np.inf, (proprio_dim,), dtype=np.float32)})  # fmt: skip
         self.action_space = spaces.Box(-1.0, 1.0, (action_dim,), dtype=np.float32)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        return np.zeros(self.observation_space.shape, dtype=np.uint8), {}
+        return self.observation_space.sample(), {}
 
     def step(self, action):
-        return np.zeros(self.observation_space.shape, dtype=np.uint8), 0.0, False, False, {}
+        return self.observation_space.sample(), 0.0, False, False, {}
 
 
 def fill_buffer(model: CoReSAC, episodes: int, episode_length: int = 250) -> None:
     rng = np.random.default_rng(0)
     buffer = model.replay_buffer
-    obs_shape = buffer.observations.shape[2:]
     action_dim = model.action_space.shape[0]
+
+    def random_obs() -> np.ndarray | dict[str, np.ndarray]:
+        if isinstance(buffer.observations, dict):
+            return {"image": rng.integers(0, 256, (1, *buffer.observations["image"].shape[2:]), dtype=np.uint8),
+                    "proprio": rng.normal(size=(1, *buffer.observations["proprio"].shape[2:])).astype(np.float32)}
+        return rng.integers(0, 256, (1, *buffer.observations.shape[2:]), dtype=np.uint8)
+
     for _ in range(episodes):
         for t in range(episode_length):
             done = np.array([t == episode_length - 1])
             buffer.add(
-                rng.integers(0, 256, (1, *obs_shape), dtype=np.uint8),
+                random_obs(),
                 None,
                 rng.uniform(-1, 1, (1, action_dim)).astype(np.float32),
                 rng.normal(size=1).astype(np.float32),
@@ -131,12 +146,16 @@ def _set_malloc(system: bool) -> None:
         os.environ.pop(MALLOC_ENV, None)
 
 
-#: The CPU config's env entry (``zoo_configs/coresac-cpu.yml``) and its episode length at action repeat 8.
-CPU_CONFIG_ENV, CPU_EPISODE_STEPS, CPU_ACTION_DIM = "DCS/cartpole-swingup-dynamic-medium-v0", 125, 1
+#: Per --config of ``zoo_configs/coresac-cpu.yml``: the entry timed, its episode length in agent steps (cartpole at
+#: action repeat 8; the door's 500-step horizon), its action dimension and proprioception (0: image only).
+CPU_CONFIGS: dict[str, tuple[str, int, int, int]] = {
+    "cpu": ("DCS/cartpole-swingup-dynamic-medium-v0", 125, 1, 0),
+    "cpu-door": ("Robosuite/door-panda-color-lighting-v0", 500, 7, 32),
+}
 
 
 def build_model(row: Row, args: Args) -> CoReSAC:
-    """The model of a row: the paper's sizes on cheetah's spaces, or ``coresac-cpu``'s cartpole entry."""
+    """The model of a row: the paper's sizes on cheetah's spaces, or a ``coresac-cpu`` entry (:data:`CPU_CONFIGS`)."""
     policy_kwargs: dict = dict(features_extractor_kwargs=dict(channels_last=row.channels_last))
     if row.authors_adam:
         policy_kwargs["optimizer_kwargs"] = dict(foreach=False)
@@ -146,13 +165,15 @@ def build_model(row: Row, args: Args) -> CoReSAC:
                        buffer_size=args.episodes * 250, gradient_steps=1, **common)  # fmt: skip
     from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 
-    kwargs, run_settings = split_hyperparams(load_hyperparams(CPU_CONFIG_ENV, "coresac", conf_file="coresac-cpu"))
-    size = args.frame_size or int(run_settings["env_kwargs"]["height"])
+    env_id, episode_steps, action_dim, proprio_dim = CPU_CONFIGS[args.config]
+    kwargs, run_settings = split_hyperparams(load_hyperparams(env_id, "coresac", conf_file="coresac-cpu"))
+    env_kwargs = run_settings["env_kwargs"]
+    size = args.frame_size or int(env_kwargs["crop_box"][2] if "crop_box" in env_kwargs else env_kwargs["height"])
     configured = kwargs.pop("policy_kwargs", {})
     extractor_kwargs = {**configured.get("features_extractor_kwargs", {}), **policy_kwargs["features_extractor_kwargs"]}
     policy_kwargs = {**configured, **policy_kwargs, "features_extractor_kwargs": extractor_kwargs}
-    kwargs.update(common, buffer_size=args.episodes * CPU_EPISODE_STEPS)
-    return CoReSAC(env=FrameSpecEnv(size, CPU_ACTION_DIM), policy_kwargs=policy_kwargs, **kwargs)
+    kwargs.update(common, buffer_size=args.episodes * episode_steps)
+    return CoReSAC(env=FrameSpecEnv(size, action_dim, proprio_dim), policy_kwargs=policy_kwargs, **kwargs)
 
 
 def run(row: Row, args: Args) -> dict[str, float | str]:
@@ -160,26 +181,26 @@ def run(row: Row, args: Args) -> dict[str, float | str]:
         th.set_num_threads(args.threads)
     th.manual_seed(0)
     model = build_model(row, args)
-    fill_buffer(model, args.episodes, 250 if args.config == "paper" else CPU_EPISODE_STEPS)
+    fill_buffer(model, args.episodes, 250 if args.config == "paper" else CPU_CONFIGS[args.config][1])
     model.set_logger(configure(None, []))
-    batch = model.batch_size if args.config == "cpu" else 32
+    batch = model.batch_size if args.config in CPU_CONFIGS else 32
     # train(n) runs update_ratio * n updates under gradient_steps=-1 (CoRe's ratio): ask for what gives one block,
     # and count the updates really made by _n_updates.
     per_call = 1 if model.gradient_steps > 0 else 1.0 / model.update_ratio
-    block = args.updates if args.config == "cpu" else 1
+    block = args.updates if args.config in CPU_CONFIGS else 1
     calls = int(round(block * per_call)) if model.gradient_steps < 0 else block
     for _ in range(args.warmup):
         model.train(gradient_steps=int(round(per_call)), batch_size=batch)
     model.phase_times = {}
     wall, cpu = [], []
-    for _ in range(args.blocks if args.config == "cpu" else args.updates):
+    for _ in range(args.blocks if args.config in CPU_CONFIGS else args.updates):
         before = model._n_updates
         start_wall, start_cpu = time.perf_counter(), time.process_time()
         model.train(gradient_steps=calls, batch_size=batch)
         made = model._n_updates - before
         wall.append((time.perf_counter() - start_wall) / made)
         cpu.append((time.process_time() - start_cpu) / made)
-    if args.config == "cpu":
+    if args.config in CPU_CONFIGS:
         # The fastest block: the least disturbed by other processes.
         result: dict[str, float | str] = {"total": min(wall), "total_min": min(wall), "cpu_s": min(cpu)}
     else:
@@ -312,10 +333,14 @@ def main() -> None:
         print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size or 100}x{args.frame_size or 100} frames, "
               "paper model sizes\n")  # fmt: skip
     else:
-        print(f"coresac-cpu ({CPU_CONFIG_ENV}): its batch, sequence length, crops and model sizes; s/update and CPU-s "
+        print(f"coresac-cpu ({CPU_CONFIGS[args.config][0]}): its batch, sequence length, crops and model sizes; s/update and CPU-s "
               f"from the fastest of {args.blocks} blocks of {args.updates} updates, counted by _n_updates\n")  # fmt: skip
     table = rows(args, device)
     results = [(row, run_in_fresh_process(row, args)) for row in table]
+    if args.config == "cpu-door":  # the DCS CPU config's first row, in this script, as the ratio's baseline
+        dcs = Args(**{**vars(args), "config": "cpu"})
+        dcs_row = Row(f"{table[0].label} (cartpole)", table[0].mode, table[0].mixed_precision, table[0].channels_last)
+        dcs_result = run_in_fresh_process(dcs_row, dcs)
     baseline = next((r["total"] for row, r in results if row.label == AUTHORS_SCHEME), None)
     header = (f"{'configuration':>22} {'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | "
               f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'RSS GiB':>7} | {'vs authors':>10}")  # fmt: skip
@@ -340,6 +365,10 @@ def main() -> None:
                f"{th.backends.cpu.get_cpu_capability()} ({features}), load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     if baseline:
         summary += f"; {baseline / first['total']:.2f}x the in-run authors' scheme ({baseline:.2f} s/update)"
+    if args.config == "cpu-door":
+        summary += (f"; {dcs_result['cpu_s'] / first['cpu_s']:.2f}x fewer CPU-s than coresac-cpu's cartpole update "
+                    f"in the same script ({dcs_result['total']:.2f} s/update, {dcs_result['cpu_s']:.2f} CPU-s, "
+                    f"{dcs_result['precision']})")  # fmt: skip
     if device.type == "cpu":
         # The distance to the limit: the convolutions' FLOPs per second against a large matmul in the same threads
         # and precision (the convolutions are most of an update's arithmetic).

@@ -19,7 +19,7 @@ from sb3_core.zoo.hyperparams import (
     split_hyperparams,
 )
 from test_zoo_toy_env import one_torch_thread  # noqa: F401  (fixture)
-from zoo_configs.generate import CPU_IDS, SPECS, group_name
+from zoo_configs.generate import CPU_DOOR_IDS, CPU_IDS, SPECS, group_name
 
 
 
@@ -82,6 +82,8 @@ def _one_id_per_group(name: str) -> list[str]:
 
 _CONSTRUCT = [("coresac", i) for i in _one_id_per_group("coresac")] + [
     ("coresac-cpu", CPU_IDS[1]),
+    ("coresac-cpu", "Robosuite/door-panda-color-lighting-v0"),
+    ("coresac-cpu", "Robosuite/door-jaco-color-lighting-pixels-v0"),
     ("sac", "DCS/cartpole-swingup-clean-v0"),
     ("sac-cpu", CPU_IDS[1]),
     ("radsac", "DCS/cartpole-swingup-clean-v0"),
@@ -143,7 +145,7 @@ def test_train_defaults_conf_to_the_packaged_file():
 
 def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
     coresac, sac = _entries("coresac-cpu"), _entries("sac-cpu")
-    assert set(coresac) == set(sac) == set(CPU_IDS)
+    assert set(coresac) - set(CPU_DOOR_IDS) == set(sac) == set(CPU_IDS)
     for env_id in CPU_IDS:
         shared = ("env_kwargs", "eval_env_kwargs", "n_timesteps", "eval_freq", "n_eval_episodes", "buffer_size",
                   "learning_starts", "save_freq")  # fmt: skip
@@ -152,7 +154,7 @@ def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
 
 @pytest.mark.parametrize("name", ["coresac-cpu", "radsac-cpu", "sac-cpu"])
 def test_cpu_configs_cover_the_six_tasks_at_100k_environment_steps_with_the_whole_run_in_the_buffer(name):
-    entries = _entries(name)
+    entries = {env_id: entry for env_id, entry in _entries(name).items() if env_id.startswith("DCS/")}
     tasks = {env_id.removeprefix("DCS/").removesuffix("-clean-v0").removesuffix("-dynamic-medium-v0")
              for env_id in entries}  # fmt: skip
     assert tasks == {"ball_in_cup-catch", "cartpole-swingup", "cheetah-run", "finger-spin", "reacher-easy",
@@ -169,3 +171,24 @@ def test_cpu_configs_cover_the_six_tasks_at_100k_environment_steps_with_the_whol
     cartpole = {k: v for k, v in entries["DCS/cartpole-swingup-dynamic-medium-v0"].items() if k not in schedule}
     for env_id, entry in entries.items():
         assert {k: v for k, v in entry.items() if k not in schedule} == cartpole, env_id
+
+
+def test_the_cpu_door_config_halves_the_papers_image_sides_and_holds_the_whole_200k_run():
+    """coresac-cpu has every door ID (and only coresac-cpu): the paper's 256 px render, 144 px box and 128 px crops
+    halved, its two stride-2 convs, 200K steps with 10 evaluation episodes every 20K, the buffer the whole run."""
+    entries, paper = _entries("coresac-cpu"), _entries("coresac")
+    assert set(CPU_DOOR_IDS) <= set(entries) and len(CPU_DOOR_IDS) == 12
+    assert not set(CPU_DOOR_IDS) & (set(_entries("sac-cpu")) | set(_entries("radsac-cpu")))
+    for env_id in CPU_DOOR_IDS:
+        entry, reference = entries[env_id], paper[env_id]
+        extractor = entry["policy_kwargs"]["features_extractor_kwargs"]
+        reference_extractor = reference["policy_kwargs"]["features_extractor_kwargs"]
+        assert entry["env_kwargs"]["render_size"] * 2 == reference["env_kwargs"]["render_size"] == 256
+        assert [2 * v for v in entry["env_kwargs"]["crop_box"]] == reference["env_kwargs"]["crop_box"]
+        assert extractor["crop_size"] * 2 == reference_extractor["crop_size"] == 128
+        assert extractor["cnn_strides"] == reference_extractor["cnn_strides"] == [2, 2, 1, 1, 1]
+        assert entry["policy"] == reference["policy"] == ("CnnPolicy" if env_id.endswith("-pixels-v0") else
+                                                          "MultiInputPolicy")  # fmt: skip
+        assert entry["n_timesteps"] == entry["buffer_size"] == 200_000
+        assert entry["eval_freq"] == entry["save_freq"] == 20_000 and entry["n_eval_episodes"] == 10
+        assert "eval_env_kwargs" not in entry  # the door has no video split

@@ -330,26 +330,76 @@ def _cpu_group(entry: RegisteredEnv) -> dict[str, Any]:
     }
 
 
-def _cpu_spec(name: str, title: str, algo: str, keys: dict[str, Any]) -> ConfigSpec:
-    """A config of the CPU-sized protocol: the CPU IDs, budget and schedule, with ``keys`` in every entry."""
+#: IDs of the CPU-sized door configuration (coresac-cpu only): every registered door ID.
+CPU_DOOR_IDS = tuple(e.id for e in all_envs() if e.family == "robosuite")
+#: The door's CPU budget and intervals, in environment steps (= agent steps: no action repeat). 200K is where
+#: robosuite's state-SAC benchmark run passes a return of 240 (issue 43); evaluation every 20K on 10 episodes.
+CPU_DOOR_ENV_STEPS, CPU_DOOR_EVAL_EVERY, CPU_DOOR_EVAL_EPISODES = 200_000, 20_000, 10
+
+#: CPU-sized CoReSAC on the door, scaled from the paper's door setting (256 px render, 144 px box, 128 px random
+#: crops, two stride-2 convs) by one half in each image side, as coresac-cpu scales the DCS one: a 128 px render,
+#: the paper's box scaled to 72 px (the handle stays about 9 px wide), 64 px random crops through the same two
+#: stride-2 and three stride-1 convs (64 -> 31 -> 15 -> 13 -> 11 -> 9), 2.4x fewer conv FLOPs than coresac-cpu's
+#: DCS encoder; the RSSM, heads, batch and sequence length of the DCS CPU config; the proprioception MLP three
+#: layers as the authors' [200]x3, at the CPU config's 128 width. MSAA and shadows off (render_quality "fast"):
+#: benchmarks/door_cost.py measures what that saves and changes per pixel (docs/benchmarks.md).
+CORESAC_CPU_DOOR: dict[str, Any] = {
+    **CORESAC_CPU,
+    "env_kwargs": {"render_size": 128, "crop_box": [20, 16, 72, 72], "render_quality": "fast"},
+    "n_eval_episodes": CPU_DOOR_EVAL_EPISODES,
+    "policy_kwargs": {
+        **CORESAC_CPU["policy_kwargs"],
+        "features_extractor_kwargs": {
+            **CORESAC_CPU["policy_kwargs"]["features_extractor_kwargs"],
+            "crop_size": 64,
+            "cnn_strides": [2, 2, 1, 1, 1],
+            "vector_encoder_sizes": [128, 128, 128],
+        },
+    },
+}
+
+
+def _cpu_door_group(entry: RegisteredEnv) -> dict[str, Any]:
+    return {
+        "policy": door_policy(entry),
+        "n_timesteps": CPU_DOOR_ENV_STEPS,
+        "eval_freq": CPU_DOOR_EVAL_EVERY,
+        "save_freq": CPU_DOOR_EVAL_EVERY,
+        "buffer_size": CPU_DOOR_ENV_STEPS,  # the whole run: 200K x 72x72x3 uint8 = 3.1 GB
+    }
+
+
+def _cpu_spec(
+    name: str, title: str, algo: str, keys: dict[str, Any], door_keys: dict[str, Any] | None = None
+) -> ConfigSpec:
+    """A config of the CPU-sized protocol: the CPU IDs, budget and schedule, with ``keys`` in every DCS entry and,
+    where given, ``door_keys`` in the door entries (:data:`CPU_DOOR_IDS`)."""
     header = _HEADER.format(title=title, algo=f"{algo} -conf {name}", env=CPU_IDS[1]).replace(
         "so n_timesteps = 500000 // action_repeat", "here n_timesteps = 100000 // action_repeat (paper: 500000)"
     )
+    ids = CPU_IDS + (CPU_DOOR_IDS if door_keys is not None else ())
+
+    def common(entry: RegisteredEnv) -> dict[str, Any]:
+        # The buffer is per task (the group): the paper configs' one-size value would only be overridden.
+        chosen = keys if entry.family == "dcs" else door_keys
+        return {key: value for key, value in (chosen or {}).items() if key != "buffer_size"}
+
     return ConfigSpec(
         name=name,
         header=header,
-        # The buffer is per task (_cpu_group): the paper configs' one-size value would only be overridden.
-        common=lambda entry: {key: value for key, value in keys.items() if key != "buffer_size"},
-        per_group=_cpu_group,
-        ids=lambda: [e for e in all_envs() if e.id in CPU_IDS],
+        common=common,
+        per_group=lambda entry: _cpu_group(entry) if entry.family == "dcs" else _cpu_door_group(entry),
+        ids=lambda: [e for e in all_envs() if e.id in ids],
     )
 
 
 CORESAC_CPU_SPEC = _cpu_spec(
     "coresac-cpu",
-    "CoReSAC sized for a 2-core CPU: the six DCS tasks, clean and dynamic-medium, 100K environment steps.",
+    "CoReSAC sized for a 2-core CPU: the six DCS tasks, clean and dynamic-medium, 100K environment steps; "
+    "the door, 200K.",
     "coresac",
     CORESAC_CPU,
+    CORESAC_CPU_DOOR,
 )
 
 #: Pixel SAC on the CPU-sized protocol: the same 64x64 frames, budget, buffer, warm-up and evaluation as
