@@ -29,6 +29,7 @@ import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
 from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, protocol
 from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
+from sb3_core.zoo.seed_statistics import mean_stderr_floats
 
 #: The six tasks of the paper's table, under dynamic-medium distractions.
 SIX_TASKS = tuple(f"DCS/{task}-dynamic-medium-v0" for task in ("ball_in_cup-catch", "cartpole-swingup",
@@ -71,10 +72,9 @@ def summarize(rows: list[dict[str, str]]) -> list[dict[str, object]]:
         for floor, policy in floors:
             if policy not in returns:
                 continue
-            values = np.asarray(returns[policy])
-            stderr = values.std(ddof=1) / np.sqrt(len(values)) if len(values) > 1 else float("nan")
-            out.append({"env": env_id, "floor": floor, "policy": policy, "n_episodes": len(values),
-                        "mean": round(float(values.mean()), 1), "stderr": round(float(stderr), 1)})  # fmt: skip
+            mean, stderr = mean_stderr_floats(returns[policy])
+            out.append({"env": env_id, "floor": floor, "policy": policy, "n_episodes": len(returns[policy]),
+                        "mean": round(mean, 1), "stderr": round(stderr, 1)})  # fmt: skip
     return out
 
 

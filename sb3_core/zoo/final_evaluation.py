@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_core.zoo.seed_statistics import mean_stderr_floats
 from sb3_core.zoo.sweep_folder import RECORDED_DIR, Cell, cell_state
 
 #: In each cell folder: the final model's evaluation.
@@ -124,10 +125,8 @@ def final_table(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _mean_stderr(values: Sequence[float]) -> dict[str, Any]:
-    n = len(values)
-    mean = float(np.mean(values)) if n else math.nan
-    stderr = float(np.std(values, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
-    return {"n_seeds": n, "mean": mean, "stderr": stderr}
+    mean, stderr = mean_stderr_floats(values)
+    return {"n_seeds": len(values), "mean": mean, "stderr": stderr}
 
 
 def write_finals(folder: str | Path) -> list[Path]:

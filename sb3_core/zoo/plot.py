@@ -31,7 +31,13 @@ import numpy as np
 
 from sb3_core.zoo import protocol
 from sb3_core.zoo.runs import read_evaluations, run_settings
-from sb3_core.zoo.sweep_folder import is_finished, latest_step, model_timesteps, read_results
+from sb3_core.zoo.seed_statistics import mean_stderr
+from sb3_core.zoo.sweep_folder import (
+    is_finished,
+    latest_step,
+    model_timesteps,
+    read_results,
+)
 
 PROG = "sb3_core.zoo.plot"
 
@@ -121,7 +127,9 @@ def _no_evaluation(folder: Path, settings: dict) -> str:
 
 def _resume_step(trained_agent: str) -> int | None:
     """Agent steps of the model a run was resumed from: a checkpoint's name, or a final model's ``data``."""
-    from sb3_core.zoo.checkpoint import checkpoint_step  # imports torch: only for resumed runs
+    from sb3_core.zoo.checkpoint import (
+        checkpoint_step,  # imports torch: only for resumed runs
+    )
 
     step = checkpoint_step(trained_agent)
     if step is None and trained_agent.endswith(".zip") and Path(trained_agent).is_file():
@@ -260,8 +268,8 @@ def aggregate(runs: list[Run], label: str) -> Curve:
     steps = np.concatenate([run.env_steps for run in runs])
     grid = np.unique(steps[(steps >= start) & (steps <= end)])
     per_run = np.stack([np.interp(grid, run.env_steps, np.nanmean(run.returns, axis=1)) for run in runs])
-    stderr = per_run.std(axis=0, ddof=1) / math.sqrt(len(runs))
-    return Curve(label, grid, per_run.mean(axis=0), stderr, len(runs), n_seeds)
+    mean, stderr = mean_stderr(per_run, axis=0)
+    return Curve(label, grid, mean, stderr, len(runs), n_seeds)
 
 
 def results_curves(rows: Sequence[dict[str, object]]) -> list[Curve]:
@@ -293,7 +301,7 @@ def results_curves(rows: Sequence[dict[str, object]]) -> list[Curve]:
             std = np.array([float(by_seed[seed][x]["std_return"]) for x in steps])  # type: ignore[arg-type]
             stderr = std / np.sqrt(n)
         else:
-            stderr = means.std(axis=0, ddof=1) / math.sqrt(len(by_seed))
+            stderr = mean_stderr(means, axis=0)[1]
         n = len(by_seed)
         out.append(Curve(f"{variant} {env}", np.array(steps), means.mean(axis=0), stderr, n, n_seeds=n))
     return out

@@ -44,14 +44,13 @@ from pathlib import Path
 import numpy as np
 
 from sb3_core.zoo import protocol
-from sb3_core.zoo.runs import run_settings
-from sb3_core.zoo.variant_gap import variant_gaps, write_comparison
-from sb3_core.zoo.window_means import window_means, write_windows
-from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
 # The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
 # curves of a results file in plot, so this module imports both and neither imports it.
-from sb3_core.zoo.plot import plot_results, results_curves as curves  # noqa: F401
+from sb3_core.zoo.plot import plot_results  # noqa: F401
+from sb3_core.zoo.plot import results_curves as curves
+from sb3_core.zoo.runs import run_settings
+from sb3_core.zoo.seed_statistics import mean_stderr_floats
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
     ATTEMPTS_FILE,
     CELLS_FILE,
@@ -71,6 +70,9 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     seeds_mean_label,
     steps_label,
 )
+from sb3_core.zoo.variant_gap import variant_gaps, write_comparison
+from sb3_core.zoo.window_means import window_means, write_windows
+from sb3_core.zoo.world_model_health import HEALTH_COLUMNS, contrastive_health
 
 PROG = "sb3_core.zoo.sweep_results"
 
@@ -240,9 +242,8 @@ def summarize(rows: Sequence[dict[str, object]], steps: Sequence[int] | None = N
             values = [returns[step] for returns in by_seed.values() if step in returns]
             if not values:
                 continue
-            n = len(values)
-            stderr = float(np.std(values, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
-            summary.append(SummaryRow(algo, variant, env, int(step), n, float(np.mean(values)), stderr))
+            mean, stderr = mean_stderr_floats(values)
+            summary.append(SummaryRow(algo, variant, env, int(step), len(values), mean, stderr))
     return summary
 
 

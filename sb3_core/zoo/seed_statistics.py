@@ -1,0 +1,37 @@
+"""Mean and standard error across independent runs (seeds) or episodes: the one formula every table uses.
+
+The standard error is the sample standard deviation (``ddof=1``) over ``sqrt(n)``. With a single value it is
+undefined: ``nan`` (a table shows it as missing, a curve draws no band), never 0, which would claim certainty.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def mean_stderr(values: Sequence[float] | np.ndarray, axis: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard error of ``values`` along ``axis`` (``None``: all of them).
+
+    :param values: one value per run (or per episode); with ``axis``, an array with runs along that axis.
+    :param axis: the axis the runs lie on.
+    :return: ``(mean, stderr)``, floats for ``axis=None``, else arrays without that axis; ``nan`` for the mean of
+        nothing and for the standard error of fewer than two values.
+    """
+    array = np.asarray(values, dtype=float)
+    n = array.size if axis is None else array.shape[axis]
+    if n == 0:
+        shape = () if axis is None else np.delete(np.array(array.shape), axis)
+        return np.full(shape, math.nan)[()], np.full(shape, math.nan)[()]
+    mean = array.mean(axis=axis)
+    if n < 2:
+        return mean, np.full_like(mean, math.nan)[()]
+    return mean, array.std(axis=axis, ddof=1) / math.sqrt(n)
+
+
+def mean_stderr_floats(values: Sequence[float]) -> tuple[float, float]:
+    """:func:`mean_stderr` of a flat sequence as two Python floats (for CSV rows and records)."""
+    mean, stderr = mean_stderr(values)
+    return float(mean), float(stderr)
