@@ -231,6 +231,22 @@ def _fake_run(folder: Path, variant: str, algo: str, env_id: str, seed: int, k: 
     return run
 
 
+def test_results_carry_the_success_rate_where_the_evaluations_recorded_successes(tmp_path):
+    """The door's is_success reaches evaluations.npz as SB3's "successes"; results.csv gives its share per
+    evaluation, blank for envs without it, and reads it back as a float (None where blank)."""
+    folder = tmp_path / "sweep"
+    door = "Robosuite/door-panda-color-lighting-v0"
+    run = _fake_run(folder, "coresac", "coresac", door, 0, 1, [20_000, 40_000], np.array([[3.0, 4.0], [90.0, 300.0]]))
+    with np.load(run / "evaluations.npz") as data:
+        arrays = dict(data)
+    np.savez(run / "evaluations.npz", **arrays, successes=np.array([[False, False], [False, True]]))
+    _fake_run(folder, "coresac", "coresac", CLEAN, 0, 1, [1250], np.array([[1.0, 2.0]]))
+    sweep_results.write_results(folder)
+    rows = {(r["env"], r["env_steps"]): r for r in sweep_results.read_results(folder / "results.csv")}
+    assert rows[(door, 20_000)]["success_rate"] == 0.0 and rows[(door, 40_000)]["success_rate"] == 0.5
+    assert rows[(CLEAN, 10_000)]["success_rate"] is None
+
+
 def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     folder = tmp_path / "sweep"
     # cartpole: action repeat 8, so 1250 agent steps are 10K environment steps.

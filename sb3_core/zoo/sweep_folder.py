@@ -28,6 +28,9 @@ ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
 #: Columns of ``results.csv``.
 RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", "mean_return", "std_return",
                   "n_episodes", "finished", "run_dir")  # fmt: skip
+#: Columns a ``results.csv`` may have after :data:`RESULT_COLUMNS`: the share of an evaluation's episodes that ended
+#: in success (the door's ``is_success``), blank for envs that report none and in files written before it.
+OPTIONAL_RESULT_COLUMNS = ("success_rate",)
 RESULTS_FILE, CELLS_FILE = "results.csv", "cells.csv"
 #: Sub-folder of a sweep folder holding the results of cells run elsewhere: a copy of a results folder written by
 #: ``sb3_core.zoo.sweep_results`` (its ``results.csv`` and ``cells.csv``). Its finished cells are skipped by the
@@ -346,6 +349,7 @@ def read_results(path: str | Path, folder: str | Path | None = None) -> list[dic
             rows.append({**row, "seed": int(row["seed"]), "env_steps": int(row["env_steps"]),
                          "agent_steps": int(row["agent_steps"]), "mean_return": float(row["mean_return"]),
                          "std_return": float(row["std_return"]), "n_episodes": int(row["n_episodes"]),
+                         "success_rate": float(row["success_rate"]) if row.get("success_rate") else None,
                          "run_dir": str(run_dir if run_dir.is_absolute() else (base / run_dir).resolve())})  # fmt: skip
     return rows
 

@@ -55,6 +55,7 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     ATTEMPTS_FILE,
     CELLS_FILE,
     RECORDED_DIR,
+    OPTIONAL_RESULT_COLUMNS,
     RESULT_COLUMNS,
     RESULTS_FILE,
     Cell,
@@ -124,7 +125,10 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
             repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))
             data = np.load(run / "evaluations.npz")
             results = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
-            for step, returns in zip(np.asarray(data["timesteps"]), results):
+            # SB3's EvalCallback stores "successes" only where the env reports is_success (the door).
+            successes = (np.asarray(data["successes"], dtype=float).reshape(len(results), -1)
+                         if "successes" in data.files and np.size(data["successes"]) else None)  # fmt: skip
+            for index, (step, returns) in enumerate(zip(np.asarray(data["timesteps"]), results)):
                 rows.append({
                     "algo": algo_dir.name, "variant": variant, "env": env_id, "seed": seed,
                     "env_steps": int(step) * repeat, "agent_steps": int(step),
@@ -132,6 +136,7 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
                     "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
                     "n_episodes": len(returns), "finished": finished,
                     "run_dir": relative_run_dir(run, root),
+                    "success_rate": f"{successes[index].mean():.3f}" if successes is not None else "",
                 })  # fmt: skip
     scanned = {(r["variant"], r["env"], r["seed"]) for r in rows}
     for key, recorded in recorded_finished_cells(root).items():
@@ -299,7 +304,7 @@ def write_results(
     gaps = variant_gaps(summary, *compare) if compare is not None else None
     results = folder / RESULTS_FILE
     with open(results, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS, lineterminator="\n")
+        writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS + OPTIONAL_RESULT_COLUMNS, lineterminator="\n")
         writer.writeheader()
         for row in rows:
             writer.writerow({**row, **{key: f"{row[key]:.3f}" for key in ("mean_return", "std_return")}})
