@@ -165,6 +165,7 @@ x-coresac-cpu-robosuite: &coresac-cpu-robosuite
       posterior_sizes: [200, 200]
       cnn_strides: [2, 2, 1, 1, 1]
       vector_encoder_sizes: [128, 128, 128]
+  mixed_precision: 'no'
 
 x-coresac-cpu-door: &coresac-cpu-door
   <<: *coresac-cpu-robosuite

@@ -342,9 +342,13 @@ CPU_DOOR_ENV_STEPS, CPU_DOOR_EVAL_EVERY, CPU_DOOR_EVAL_EPISODES = 200_000, 20_00
 #: stride-2 and three stride-1 convs (64 -> 31 -> 15 -> 13 -> 11 -> 9), 2.4x fewer conv FLOPs than coresac-cpu's
 #: DCS encoder; the RSSM, heads, batch and sequence length of the DCS CPU config; the proprioception MLP three
 #: layers as the authors' [200]x3, at the CPU config's 128 width. MSAA and shadows off (render_quality "fast"):
-#: benchmarks/door_cost.py measures what that saves and changes per pixel (docs/benchmarks.md).
+#: benchmarks/door_throughput.py measures what that saves (half of a step's CPU time) and changes (edge pixels
+#: only: the scene casts no shadows). fp32 (``mixed_precision: "no"``): at these small convolutions bf16 saved
+#: nothing on an AVX-512-BF16 core (0.78 against 0.73 CPU-s per update, benchmarks/update_throughput.py
+#: --config cpu-door), and fp32 is the reference arithmetic.
 CORESAC_CPU_DOOR: dict[str, Any] = {
     **CORESAC_CPU,
+    "mixed_precision": "no",
     "env_kwargs": {"render_size": 128, "crop_box": [20, 16, 72, 72], "render_quality": "fast"},
     "n_eval_episodes": CPU_DOOR_EVAL_EPISODES,
     "policy_kwargs": {
