@@ -624,7 +624,9 @@ def test_share_idle_cores_gives_a_grids_last_cells_the_cores_that_no_queued_cell
     assert not list(tmp_path.rglob("*.partial"))
 
 
-def test_update_threads_callback_trains_with_the_files_threads_and_acts_with_the_runs_own(tmp_path):
+def _threads_run(tmp_path, seconds_per_update: dict[int, float], file_text: str, steps: int = 260):
+    """SAC on Pendulum (20-step episodes, one update per step) with an UpdateThreadsCallback whose clock advances
+    by ``seconds_per_update[threads]`` per update: the threads of each training phase and of each acting step."""
     import gymnasium as gym
     import torch as th
     from stable_baselines3 import SAC
@@ -633,10 +635,12 @@ def test_update_threads_callback_trains_with_the_files_threads_and_acts_with_the
     from sb3_core.zoo.callbacks import UpdateThreadsCallback
 
     seen: dict[str, list[int]] = {"train": [], "act": []}
+    clock = [0.0]
 
     class ThreadsSeenSAC(SAC):
         def train(self, gradient_steps: int, batch_size: int = 64) -> None:
             seen["train"].append(th.get_num_threads())
+            clock[0] += seconds_per_update[th.get_num_threads()] * gradient_steps
             super().train(gradient_steps, batch_size)
 
     class ActingThreads(BaseCallback):
@@ -645,20 +649,32 @@ def test_update_threads_callback_trains_with_the_files_threads_and_acts_with_the
             return True
 
     threads_file = tmp_path / "update_threads"
-    threads_file.write_text("2\n")
+    threads_file.write_text(file_text)
+    callback = UpdateThreadsCallback(threads_file)
+    callback._clock = lambda: clock[0]
+    env = gym.make("Pendulum-v1", max_episode_steps=20)
+    model = SAC("MlpPolicy", env, learning_starts=10, train_freq=(1, "episode"), gradient_steps=-1,
+                policy_kwargs={"net_arch": [8]}, seed=0)  # fmt: skip
+    model.__class__ = ThreadsSeenSAC
+    model.learn(steps, callback=[callback, ActingThreads()])
+    return seen
+
+
+def test_update_threads_callback_trains_with_the_granted_threads_while_faster_and_acts_with_the_runs_own(tmp_path):
+    import torch as th
+
     before = th.get_num_threads()
     th.set_num_threads(1)
     try:
-        env = gym.make("Pendulum-v1", max_episode_steps=20)
-        model = SAC("MlpPolicy", env, learning_starts=10, train_freq=(1, "episode"), gradient_steps=1,
-                    policy_kwargs={"net_arch": [8]}, seed=0)  # fmt: skip
-        model.__class__ = ThreadsSeenSAC
-        model.learn(60, callback=[UpdateThreadsCallback(threads_file), ActingThreads()])
-        assert seen["train"] and set(seen["train"]) == {2}
+        # Two threads twice as fast: after one phase of each, every phase but the probes trains with two.
+        seen = _threads_run(tmp_path, {1: 1.0, 2: 0.5}, "2\n")
+        assert seen["train"][:2] == [1, 2] and seen["train"].count(2) >= len(seen["train"]) - 3
         assert set(seen["act"]) == {1}
-        threads_file.write_text("not a number")  # unreadable: the updates go back to the run's own threads
-        seen["train"].clear()
-        model.learn(40, callback=[UpdateThreadsCallback(threads_file)], reset_num_timesteps=False)
+        # Two threads slower (a busy "idle" core): only the probe phases use them.
+        seen = _threads_run(tmp_path, {1: 1.0, 2: 9.6}, "2\n")
+        assert seen["train"][:3] == [1, 2, 1] and seen["train"].count(2) <= 2 < len(seen["train"]) - 2
+        # Unreadable: the updates keep the run's own threads.
+        seen = _threads_run(tmp_path, {1: 1.0, 2: 0.5}, "not a number", steps=80)
         assert seen["train"] and set(seen["train"]) == {1}
     finally:
         th.set_num_threads(before)

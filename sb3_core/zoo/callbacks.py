@@ -84,21 +84,37 @@ class EarlyRowsCallback(BaseCallback):
 
 
 class UpdateThreadsCallback(BaseCallback):
-    """Train with the number of torch threads a file names, read before each training phase; act with the run's own.
+    """Train with the number of torch threads a file names, read before each training phase, while they are faster;
+    act with the run's own.
 
     A sweep that has more cores than running cells writes the cores each cell may use into this file
     (:func:`sb3_core.zoo.sweep.share_idle_cores`), so the last cells of a grid do not leave cores idle. Only the
     updates take the extra threads: collection and evaluation act on one observation at a time, where a second
     thread gains nothing and slows down a busy machine, so they keep the threads the run started with.
 
+    A core the sweep counts as idle may be busy with work outside it (another sweep, a test run), and then two
+    threads wait on each other: a cell measured 9.6 s per update with two threads while other work ran on both
+    cores, against about 1 s with one. So the callback times every training phase per update (``_n_updates``) and trains
+    with the granted threads only while they are at least 5 % faster than the run's own; every
+    :attr:`PROBE_EVERY` phases it trains one phase with each, so a change of load is seen within that many phases.
+
     :param path: a text file holding a positive integer; missing or unreadable means "the run's own threads".
     """
+
+    #: Phases between two re-measurements of both thread counts.
+    PROBE_EVERY = 10
+    #: The granted threads must take at most this share of the own threads' seconds per update.
+    FASTER = 0.95
 
     def __init__(self, path: str | os.PathLike, verbose: int = 0):
         super().__init__(verbose)
         self.path = Path(path)
         self._acting_threads = 1
-        self._granted: int | None = None
+        self._shown: tuple[int, int] | None = None
+        self._seconds_per_update: dict[int, float] = {}
+        self._phases = 0
+        self._phase: tuple[int, float, int] | None = None  # threads, start time, updates at the start
+        self._clock = time.perf_counter
 
     def _on_training_start(self) -> None:
         import torch as th
@@ -112,19 +128,45 @@ class UpdateThreadsCallback(BaseCallback):
             return None
         return value if value > 0 else None
 
+    def _choose(self, granted: int) -> int:
+        """The threads of the next training phase: the granted ones while measured faster than the run's own."""
+        own = self._acting_threads
+        if granted <= own:
+            return granted
+        self._phases += 1
+        probe = self._phases % self.PROBE_EVERY
+        if own not in self._seconds_per_update or probe == 1:
+            return own
+        if granted not in self._seconds_per_update or probe == 2:
+            return granted
+        faster = self._seconds_per_update[granted] <= self.FASTER * self._seconds_per_update[own]
+        return granted if faster else own
+
     def _on_rollout_end(self) -> None:
         import torch as th
 
         granted = self._read() or self._acting_threads
-        if granted != self._granted:
-            # One line per change, so the cell's log says when it took the idle cores.
-            print(f"update threads: {granted} (from {self.path})", flush=True)
-            self._granted = granted
-        th.set_num_threads(granted)
+        threads = self._choose(granted)
+        if (granted, threads) != self._shown:
+            # One line per change, so the cell's log says when it took the idle cores, and when it gave them back.
+            why = ""
+            if threads < granted and len(self._seconds_per_update) > 1:
+                times = ", ".join(f"{n} thread(s) {s:.2f}" for n, s in sorted(self._seconds_per_update.items()))
+                why = f"; the granted threads were not faster (s/update: {times})"
+            print(f"update threads: {threads} ({granted} granted by {self.path}{why})", flush=True)
+            self._shown = (granted, threads)
+        th.set_num_threads(threads)
+        self._phase = (threads, self._clock(), int(getattr(self.model, "_n_updates", 0)))
 
     def _on_rollout_start(self) -> None:
         import torch as th
 
+        if self._phase is not None:
+            threads, started, updates = self._phase
+            made = int(getattr(self.model, "_n_updates", 0)) - updates
+            if made > 0:
+                self._seconds_per_update[threads] = (self._clock() - started) / made
+            self._phase = None
         th.set_num_threads(self._acting_threads)
 
     def _on_training_end(self) -> None:
