@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -330,3 +331,60 @@ def test_plot_leaves_out_an_abandoned_continuation_and_a_truncated_curve(tmp_pat
     plot.run([str(first), str(dead), str(live), "-o", str(tmp_path / "c.png")])
     captured = capsys.readouterr()
     assert "cannot be read" in captured.out + captured.err
+
+
+def _results_file(tmp_path, rows):
+    import csv as csv_module
+
+    from sb3_core.zoo.sweep_folder import OPTIONAL_RESULT_COLUMNS, RESULT_COLUMNS
+
+    path = tmp_path / "results.csv"
+    with open(path, "w", newline="") as f:
+        writer = csv_module.DictWriter(f, fieldnames=RESULT_COLUMNS + OPTIONAL_RESULT_COLUMNS)
+        writer.writeheader()
+        for variant, env, seed, step, mean, success in rows:
+            writer.writerow({"algo": variant, "variant": variant, "env": env, "seed": seed, "env_steps": step,
+                             "agent_steps": step, "mean_return": mean, "std_return": 1.0, "n_episodes": 10,
+                             "finished": "True", "run_dir": "x", "success_rate": success})  # fmt: skip
+    return path
+
+
+def test_plot_by_env_draws_a_panel_per_env_with_its_own_floors_and_the_anchor_in_each(tmp_path, saved_figures):
+    cheetah, walker = "DCS/cheetah-run-dynamic-medium-v0", "DCS/walker-walk-dynamic-medium-v0"
+    results = _results_file(tmp_path, [
+        ("coresac", cheetah, 0, 10_000, 5.0, ""), ("coresac", cheetah, 1, 10_000, 7.0, ""),
+        ("radsac", cheetah, 0, 10_000, 1.0, ""), ("coresac", walker, 0, 10_000, 30.0, ""),
+    ])  # fmt: skip
+    floors = tmp_path / "floors.csv"
+    floors.write_text(f"env,floor,policy,n_episodes,mean,stderr\n{cheetah},uniform random,random,20,13.4,1.1\n"
+                      f"{walker},uniform random,random,20,41.4,1.9\n{walker},best constant,constant +1.00,20,32.3,3.9\n")  # fmt: skip
+    anchor = tmp_path / "anchor.csv"
+    anchor.write_text("env_steps,mean\n0,0\n10000,20\n")
+    plot.run([str(results), "--by-env", "--floors", str(floors), "--anchor", f"published={anchor}",
+              "-o", str(tmp_path / "p.png")])  # fmt: skip
+    axes = [ax for ax in saved_figures[0].axes if ax.get_visible()]
+    assert [ax.get_title() for ax in axes] == [cheetah, walker]
+    labels = [{line.get_label() for line in ax.get_lines()} for ax in axes]
+    assert labels[0] == {"coresac (2 seeds)", "radsac (1 seed)", "published", "uniform random (13.4)"}
+    assert labels[1] == {"coresac (1 seed)", "published", "uniform random (41.4)", "best constant (32.3)"}
+    coresac = next(line for line in axes[0].get_lines() if line.get_label() == "coresac (2 seeds)")
+    assert list(coresac.get_ydata()) == [6.0]
+
+
+def test_plot_by_env_success_rate_and_its_errors(tmp_path, saved_figures, capsys):
+    door = "Robosuite/door-panda-color-lighting-v0"
+    results = _results_file(tmp_path, [("coresac", door, 0, 20_000, 3.0, "0.0"), ("coresac", door, 0, 40_000, 90.0, "0.3"),
+                                       ("coresac", "DCS/cheetah-run-dynamic-medium-v0", 0, 10_000, 5.0, "")])  # fmt: skip
+    plot.run([str(results), "--metric", "success_rate", "-o", str(tmp_path / "s.png")])
+    (ax,) = [ax for ax in saved_figures[0].axes if ax.get_visible()]  # cheetah reports no success: no panel
+    (line,) = ax.get_lines()
+    assert ax.get_title() == door and list(line.get_ydata()) == [0.0, 0.3]
+    # One seed: the band is the binomial spread over the 10 episodes, sqrt(p (1 - p) n / (n - 1)) / sqrt(n).
+    band = ax.collections[0].get_paths()[0].vertices[:, 1]
+    assert max(band) == pytest.approx(0.3 + math.sqrt(0.3 * 0.7 / 9), rel=1e-6)
+    for argv, message in ((["--by-env", str(tmp_path / "run_folder")], "give that one file"),
+                          ([str(results), "--by-env", "--reference", "r=1"], "--floors CSV"),
+                          ([str(results), "--anchor", "nolabel"], "expected LABEL=CSV")):  # fmt: skip
+        with pytest.raises(SystemExit):
+            plot.run(argv)
+        assert message in capsys.readouterr().err

@@ -13,6 +13,8 @@ step it was resumed from. A folder without ``evaluations.npz`` (a run stopped be
 with a one-line note that says when its first evaluation is due.
 The x axis converts rl_zoo3's agent steps to environment (physics) steps with the task's action repeat.
 ``--reference "best constant action=175.9"`` adds a dashed horizontal line per floor or target, with its label.
+A sweep's ``results.csv`` with ``--by-env`` is drawn one panel per env, with per-env ``--floors`` and published
+``--anchor`` curves, its return or (``--metric success_rate``) success rate: :mod:`sb3_core.zoo.panels`.
 """
 
 from __future__ import annotations
@@ -409,7 +411,17 @@ def run(argv: list[str] | None = None) -> Path:
     parser.add_argument("--csv", default=None, help="also write the aggregated curves to this CSV file")
     parser.add_argument("--reference", nargs="+", action="extend", default=[], metavar="LABEL=VALUE",
                         help="dashed horizontal lines, e.g. 'random actions=119.4'")  # fmt: skip
+    panels = parser.add_argument_group("one panel per env of a results.csv (sb3_core.zoo.panels)")
+    panels.add_argument("--by-env", action="store_true", help="a panel per env, a curve per variant in each")
+    panels.add_argument("--metric", default="return", choices=["return", "success_rate"],
+                        help="what the panels draw (default: return)")  # fmt: skip
+    panels.add_argument("--floors", default=None, help="CSV of per-env floors (env, floor, mean): dashed lines")
+    panels.add_argument("--anchor", nargs="+", action="extend", default=[], metavar="LABEL=CSV",
+                        help="a published curve (CSV: env_steps, mean) drawn in every panel")  # fmt: skip
     args = parser.parse_args(argv)
+    by_env = args.by_env or args.floors or args.anchor or args.metric != "return"
+    if by_env:
+        return _run_by_env(parser, args)
     try:
         references = [parse_reference(text) for text in args.reference]
     except ValueError as e:
@@ -446,6 +458,23 @@ def run(argv: list[str] | None = None) -> Path:
     for c in curves:
         last = f"{c.mean[-1]:.1f} ± {c.stderr[-1]:.1f}"
         print(f"{c.legend}: last at {int(c.env_steps[-1])} env steps: {last}")
+    print(f"wrote {out}")
+    return out
+
+
+def _run_by_env(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Path:
+    from sb3_core.zoo import panels
+
+    if len(args.runs) != 1 or not args.runs[0].endswith(".csv"):
+        parser.error("--by-env, --metric, --floors and --anchor draw a sweep's results.csv: give that one file")
+    if args.reference or args.labels or args.csv:
+        parser.error("--reference, --labels and --csv draw one axes; with --by-env give the floors as --floors CSV")
+    try:
+        floors = panels.read_floors(args.floors) if args.floors else None
+        anchors = [panels.read_anchor(text) for text in args.anchor]
+        out = panels.plot_by_env(read_results(args.runs[0]), args.out, args.metric, floors, anchors, args.title)
+    except (OSError, ValueError) as e:
+        parser.error(str(e))
     print(f"wrote {out}")
     return out
 
