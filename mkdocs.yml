@@ -21,11 +21,18 @@ nav:
   - SAC+RAD baseline: radsac.md
   - Training and evaluation: training.md
   - Sweeps: sweeps.md
-  - Benchmarks and results: benchmarks.md
+  - Performance: benchmarks.md
+  - Results:
+      - First CPU table: results-first-cpu-table.md
+      - Second CPU table: results-second-cpu-table.md
+      - The paper's budget: results-paper-budget.md
+      - bf16 against fp32: results-bf16.md
+      - Six DCS tasks: results-six-tasks.md
   - Troubleshooting: troubleshooting.md
   - API reference:
       - sb3_core: api/sb3_core.md
       - distracting_envs: api/distracting_envs.md
+  - Contributing code: developing.md
   - Contributing to the docs: contributing.md
 
 validation:

@@ -106,12 +106,9 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
     world-model loss on **one** encoder/RSSM pass and takes one Adam step on Theta, clipped at
     ``model_max_grad_norm``: Theta's two gradients share one set of Adam moments and one clip, and the critic sees
     the latent from before the world-model step. It saves one encoder/RSSM forward and backward per update
-    (``benchmarks/update_throughput.py --mode joint``); on the slow memory-cue learning test
-    (``tests/test_sb3_core_learning.py``) both schemes reach the same return (figures in the README). On the first
-    CPU learning table (cartpole swingup dynamic-medium, 100K environment steps, 3 seeds), run while the sequential
-    update still stepped Theta's critic share at 1e-3, joint reached 192.5 ± 20.5 against sequential's
-    167.4 ± 30.3, in 20-23 against 35-56 minutes per run: within the spread of three seeds, so the default stays
-    the authors' (``docs/benchmarks.md``, "The first learning table (CPU)").
+    (``benchmarks/update_throughput.py --mode joint``). How the two schemes compare in learning is on the results
+    pages (``docs/results-first-cpu-table.md``, ``docs/benchmarks.md``, "Learning check"); the default stays the
+    authors'.
 
     :param policy: ``"CnnPolicy"`` (image observations) or ``"MultiInputPolicy"`` (Dict of one image + vectors).
     :param env: the environment (``None`` only when loading).
