@@ -22,7 +22,14 @@ import argparse
 import csv
 from pathlib import Path
 
-from sb3_core.zoo.sweep_results import CELL_COLUMNS, CELLS_FILE, RESULT_COLUMNS, RESULTS_FILE, is_finished
+from sb3_core.zoo.sweep_results import (
+    CELL_COLUMNS,
+    CELLS_FILE,
+    OPTIONAL_RESULT_COLUMNS,
+    RESULT_COLUMNS,
+    RESULTS_FILE,
+    is_finished,
+)
 
 
 def carry(source: Path, target: Path, renames: dict[str, str], envs: list[str] | None = None) -> tuple[int, int]:
@@ -41,7 +48,8 @@ def carry(source: Path, target: Path, renames: dict[str, str], envs: list[str] |
         cells = [row for row in csv.DictReader(f) if row["variant"] in renames and row["status"] == "finished"]
     if envs is not None:
         results, cells = ([row for row in rows if row["env"] in envs] for rows in (results, cells))
-    for rows, columns, name in ((results, RESULT_COLUMNS, RESULTS_FILE), (cells, CELL_COLUMNS, CELLS_FILE)):
+    for rows, columns, name in ((results, RESULT_COLUMNS + OPTIONAL_RESULT_COLUMNS, RESULTS_FILE),
+                                (cells, CELL_COLUMNS, CELLS_FILE)):
         with open(target / name, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore", restval="")
             writer.writeheader()

@@ -368,10 +368,11 @@ def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
     unfinished = {**rows[0], "variant": "sac", "algo": "sac", "seed": "4", "finished": "False"}
     own = {**rows[0], "variant": "sac", "algo": "sac", "seed": "5", "finished": "True"}
     with open(folder / "results.csv", "a", newline="") as f:
-        csv.DictWriter(f, fieldnames=sweep_results.RESULT_COLUMNS).writerow(own)  # as if its folder had moved
+        columns = sweep_results.RESULT_COLUMNS + sweep_results.OPTIONAL_RESULT_COLUMNS
+        csv.DictWriter(f, fieldnames=columns).writerow(own)  # as if its folder had moved
     (folder / "recorded").mkdir()
     with open(folder / "recorded" / "results.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=sweep_results.RESULT_COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=columns)
         writer.writeheader()
         writer.writerows([*recorded, unfinished])
 
