@@ -80,13 +80,19 @@ def test_the_actor_sees_the_critics_convolutions_detached() -> None:
     assert any(p.grad is not None for p in actor_encoder.encoder.head.parameters())
 
 
-def test_rad_sac_learns_the_pixel_cue_and_saves_and_loads(tmp_path) -> None:
+@pytest.mark.slow
+def test_rad_sac_learns_the_pixel_cue() -> None:
     model = make_model()
     model.learn(480)
-    env = model.get_env()
-    mean_return, _ = evaluate_policy(model, env, n_eval_episodes=10, deterministic=True)
+    mean_return, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=10, deterministic=True)
     # A uniform random policy earns 0 in expectation, the best 16; one that ignores the frame earns about 0.
     assert mean_return > 10.0
+
+
+def test_rad_sac_saves_and_loads_its_crop_and_shared_convolutions(tmp_path) -> None:
+    model = make_model()
+    model.learn(96)  # past learning_starts (64): some updates made, so the weights are not the initial ones
+    env = model.get_env()
     model.save(tmp_path / "rad")
     loaded = RADSAC.load(tmp_path / "rad", env=env, device="cpu")
     assert loaded.crop_size == 24
