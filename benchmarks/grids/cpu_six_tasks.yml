@@ -12,10 +12,12 @@
 #   python -m sb3_core.zoo.sweep_results benchmarks/results/cpu_six_tasks_runs --summary-steps 50000 100000
 # then copy results.csv, cells.csv and summary.* into benchmarks/results/cpu_six_tasks/ and commit them after every
 # finished cell. cells.csv records each attempt's commit, precision and CPU capability.
-# Precision: CoReSAC's "auto" (bf16 where the CPU has it natively, fp32 elsewhere). The bf16 A/B
-# (benchmarks/results/cpu_bf16_ab/) has two of its three seeds in, 197.8 ± 5.5 against fp32's 200.2 ± 15.8 at 100K
-# (-0.1 s.e.), both world models out of chance as early as fp32's; if its third seed disagrees, pin CoReSAC to fp32
-# here (params: {mixed_precision: "no"}) before any cell runs.
+# Precision: CoReSAC's "auto" (bf16 where the CPU has it natively, fp32 elsewhere), settled by the bf16 A/B
+# (benchmarks/results/cpu_bf16_ab/, docs/results-bf16.md: three bf16 seeds against fp32's at 100K). cells.csv
+# records each attempt's precision. The CoReSAC cartpole cells are the A/B's three bf16 cells (same config, seeds,
+# evaluation and arithmetic as "auto" on an AVX-512-BF16 machine), their run folders carried in whole (cp -al) so
+# that the sweep gives them the 20-episode final evaluation; the SAC+RAD cartpole cells of cpu_table2 are rerun,
+# their final models being gone (no 20-episode evaluation possible).
 envs:
   - DCS/cartpole-swingup-dynamic-medium-v0
   - DCS/ball_in_cup-catch-dynamic-medium-v0
