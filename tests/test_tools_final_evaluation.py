@@ -5,11 +5,14 @@ from __future__ import annotations
 import csv
 import json
 import math
+from pathlib import Path
 
 import pytest
-import yaml
-
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
+import yaml
+from test_zoo_toy_env import TOY_ID
+from test_zoo_train import TINY_SAC
+
 from sb3_core.zoo import sweep_results, train
 from sb3_core.zoo.final_evaluation import (
     FINAL_FILE,
@@ -18,8 +21,6 @@ from sb3_core.zoo.final_evaluation import (
     needs_final_evaluation,
 )
 from sb3_core.zoo.sweep_folder import Cell, Variant
-from test_zoo_toy_env import TOY_ID
-from test_zoo_train import TINY_SAC
 
 
 def test_a_finished_cell_is_evaluated_once_on_its_final_model(tmp_path):
@@ -39,6 +40,8 @@ def test_a_finished_cell_is_evaluated_once_on_its_final_model(tmp_path):
     with open(tmp_path / "final.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["variant"], r["env"], r["seed"], r["n_episodes"]) for r in rows] == [("sac", TOY_ID, "1", "3")]
+    # Relative to the sweep folder (shipped files hold no machine's path) and naming the model evaluated.
+    assert not Path(rows[0]["model"]).is_absolute() and (tmp_path / rows[0]["model"]).resolve() == Path(record["model"])
     assert f"| sac | `{TOY_ID}` | {record['mean']:.1f} | 1 |" in (tmp_path / "final.md").read_text()
 
 

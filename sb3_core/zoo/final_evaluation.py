@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from sb3_core.zoo.seed_statistics import mean_stderr_floats
-from sb3_core.zoo.sweep_folder import RECORDED_DIR, Cell, cell_state
+from sb3_core.zoo.sweep_folder import RECORDED_DIR, Cell, cell_state, relative_run_dir
 
 #: In each cell folder: the final model's evaluation.
 FINAL_FILE = "final_evaluation.json"
@@ -97,7 +97,8 @@ def collect_finals(folder: str | Path) -> list[dict[str, Any]]:
         rows[key] = {"variant": key[0], "algo": record["algo"], "env": key[1], "seed": key[2],
                      "n_episodes": record["n_episodes"],
                      "mean": round(float(record["mean"]), 3), "stderr": round(float(record["stderr"]), 3),
-                     "model": record.get("model", "")}  # fmt: skip
+                     # Relative to the sweep folder, as results.csv's run_dir: no machine's absolute path ships.
+                     "model": relative_run_dir(record["model"], root) if record.get("model") else ""}  # fmt: skip
     recorded = root / RECORDED_DIR / FINAL_CSV
     if recorded.is_file():
         with open(recorded, newline="") as f:
