@@ -101,3 +101,13 @@ def test_a_bad_params_value_is_the_one_line_printed_not_under_the_hyperparameter
     captured = capsys.readouterr()
     assert "batch_size" in captured.err and "must be an integer >= 1" in captured.err
     assert "Default hyperparameters" not in captured.out
+
+
+def test_an_unresolvable_annotation_leaves_the_others_resolved():
+    """One name only a type checker imports must not leave every annotation a string (and every check skipped)."""
+    from sb3_core.zoo.hyperparams import _annotations_one_by_one
+
+    def init(a: "int", b: "NotImportedHere", c: "list[int] | None" = None):  # noqa: F821
+        pass
+
+    assert _annotations_one_by_one(init) == {"a": int, "c": list[int] | None}

@@ -354,11 +354,12 @@ def _annotations_one_by_one(function: Any) -> dict[str, Any]:
     namespace = dict(getattr(function, "__globals__", {}))
     hints = {}
     for name, annotation in getattr(function, "__annotations__", {}).items():
-        if not isinstance(annotation, str):
-            hints[name] = annotation
-            continue
+        # typing's own resolution, one annotation at a time (of the installed class's signature, never a file's).
+        def single() -> None: ...
+
+        single.__annotations__ = {name: annotation}
         try:
-            hints[name] = eval(annotation, namespace)  # the annotation text of our own signature, as typing does
+            hints[name] = typing.get_type_hints(single, globalns=namespace)[name]
         except Exception:
             continue
     return hints
