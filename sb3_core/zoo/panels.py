@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import itertools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -100,7 +99,7 @@ def plot_by_env(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from sb3_core.zoo.plot import results_curves
+    from sb3_core.zoo.plot import draw_curve, draw_references, results_curves
 
     if metric not in METRICS:
         raise ValueError(f"unknown metric {metric!r}; expected one of {', '.join(METRICS)}")
@@ -115,18 +114,12 @@ def plot_by_env(
     # One colour per variant in every panel (variant names have no spaces: the sweep refuses them).
     colours = {variant: f"C{k}" for k, variant in enumerate(sorted({str(row["variant"]) for row in rows}))}
     for ax, env in zip(axes.flat, envs):
-        own = [{**row, "mean_return": row[column], "variant": row["variant"]} for row in rows if row["env"] == env]
-        for curve in results_curves(_as_return(own, metric)):
-            label = curve.legend.replace(f" {env}", "")
-            marker = "o" if len(curve.env_steps) == 1 else None
-            colour = colours[curve.label.split(" ", 1)[0]]
-            (line,) = ax.plot(curve.env_steps, curve.mean, label=label, marker=marker, color=colour)
-            ax.fill_between(curve.env_steps, curve.mean - curve.stderr, curve.mean + curve.stderr,
-                            color=line.get_color(), alpha=0.25)  # fmt: skip
+        own = [row for row in rows if row["env"] == env]
+        for curve in results_curves(own if metric == "return" else _success_as_return(own)):
+            draw_curve(ax, curve, curve.legend.replace(f" {env}", ""), colours[curve.label.split(" ", 1)[0]])
         for anchor in anchors:
             ax.plot(anchor.env_steps, anchor.values, color="0.2", marker="x", linewidth=1.0, label=anchor.label)
-        for (label, value), style in zip((floors or {}).get(env, []), itertools.cycle(("--", ":", "-."))):
-            ax.axhline(value, color="0.4", linestyle=style, linewidth=1.0, label=f"{label} ({value:g})")
+        draw_references(ax, (floors or {}).get(env, []))
         ax.set_title(env, fontsize="small")
         ax.set_xlabel("environment steps")
         ax.set_ylabel(ylabel)
@@ -144,14 +137,12 @@ def plot_by_env(
     return out
 
 
-def _as_return(rows: list[dict[str, object]], metric: str) -> list[dict[str, object]]:
-    """Rows whose ``mean_return`` is the metric, with the per-episode spread a single seed's band needs: for a
+def _success_as_return(rows: list[dict[str, object]]) -> list[dict[str, object]]:
+    """Rows whose ``mean_return`` is the success rate, with the per-episode spread a single seed's band needs: for a
     success rate p over n episodes, the sample deviation sqrt(p (1 - p) n / (n - 1))."""
-    if metric == "return":
-        return rows
     out = []
     for row in rows:
-        p, n = float(row["mean_return"]), int(row["n_episodes"])  # type: ignore[arg-type]
+        p, n = float(row["success_rate"]), int(row["n_episodes"])  # type: ignore[arg-type]
         spread = math.sqrt(p * (1.0 - p) * n / (n - 1)) if n > 1 else 0.0
         out.append({**row, "mean_return": p, "std_return": spread})
     return out

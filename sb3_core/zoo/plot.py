@@ -28,6 +28,7 @@ import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -367,13 +368,8 @@ def plot(
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     for curve in curves:
-        # A single evaluation is a point, which a plain line would not draw.
-        marker = "o" if len(curve.env_steps) == 1 else None
-        (line,) = ax.plot(curve.env_steps, curve.mean, label=curve.legend, marker=marker)
-        low, high = curve.mean - curve.stderr, curve.mean + curve.stderr
-        ax.fill_between(curve.env_steps, low, high, color=line.get_color(), alpha=0.25)
-    for (label, value), style in zip(references or [], itertools.cycle(("--", ":", "-."))):
-        ax.axhline(value, color="0.4", linestyle=style, linewidth=1.0, label=f"{label} ({value:g})")
+        draw_curve(ax, curve)
+    draw_references(ax, references or [])
     ax.set_xlabel("environment steps")
     ax.set_ylabel("evaluation return (mean ± s.e.)")
     ax.grid(alpha=0.3)
@@ -388,6 +384,21 @@ def plot(
     fig.savefig(out, bbox_inches="tight")  # widened to hold the legend
     plt.close(fig)
     return out
+
+
+def draw_curve(ax: Any, curve: Curve, label: str | None = None, color: str | None = None) -> None:
+    """One curve on ``ax``: the mean as a line (a point for a single evaluation), ± standard error as a band."""
+    # A single evaluation is a point, which a plain line would not draw.
+    marker = "o" if len(curve.env_steps) == 1 else None
+    (line,) = ax.plot(curve.env_steps, curve.mean, label=label or curve.legend, marker=marker, color=color)
+    ax.fill_between(curve.env_steps, curve.mean - curve.stderr, curve.mean + curve.stderr, color=line.get_color(),
+                    alpha=0.25)  # fmt: skip
+
+
+def draw_references(ax: Any, references: Sequence[tuple[str, float]]) -> None:
+    """``(label, value)`` pairs as labelled dashed horizontal lines (floors, published figures) on ``ax``."""
+    for (label, value), style in zip(references, itertools.cycle(("--", ":", "-."))):
+        ax.axhline(value, color="0.4", linestyle=style, linewidth=1.0, label=f"{label} ({value:g})")
 
 
 def write_csv(curves: list[Curve], path: str | Path) -> None:
