@@ -339,7 +339,7 @@ CPU_DOOR_ENV_STEPS, CPU_DOOR_EVAL_EVERY, CPU_DOOR_EVAL_EPISODES = 200_000, 20_00
 #: CPU-sized CoReSAC on the door, scaled from the paper's door setting (256 px render, 144 px box, 128 px random
 #: crops, two stride-2 convs) by one half in each image side, as coresac-cpu scales the DCS one: a 128 px render,
 #: the paper's box scaled to 72 px (the handle stays about 9 px wide), 64 px random crops through the same two
-#: stride-2 and three stride-1 convs (64 -> 31 -> 15 -> 13 -> 11 -> 9), 2.4x fewer conv FLOPs than coresac-cpu's
+#: stride-2 and three stride-1 convs (64 -> 31 -> 15 -> 13 -> 11 -> 9), 2.5x fewer conv FLOPs than coresac-cpu's
 #: DCS encoder; the RSSM, heads, batch and sequence length of the DCS CPU config; the proprioception MLP three
 #: layers as the authors' [200]x3, at the CPU config's 128 width. MSAA and shadows off (render_quality "fast"):
 #: benchmarks/door_throughput.py measures what that saves (half of a step's CPU time) and changes (edge pixels
