@@ -381,6 +381,10 @@ def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
 
     assert state(3).finished == Path(elsewhere) and state(3).steps == 2500 and state(3).resume_from is None
     assert state(4).finished is None and state(5).finished is None
+    # Its final model is on the other machine: no final evaluation is due here (it would fail, as it did once).
+    from sb3_core.zoo.final_evaluation import needs_final_evaluation
+
+    assert not needs_final_evaluation(Cell(Variant("sac", "sac"), CLEAN, 3, folder.resolve()), 20)
     # The dry run reports the recorded cell's steps and last return, not "step 0, no evaluation yet".
     progress = cell_progress(Cell(Variant("sac", "sac"), CLEAN, 3, folder.resolve()))
     assert (progress.steps, progress.target, progress.last_eval) == (2500, 2500, (2500, float(rows[0]["mean_return"])))

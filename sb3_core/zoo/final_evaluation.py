@@ -34,11 +34,13 @@ FINAL_COLUMNS = ("variant", "algo", "env", "seed", "n_episodes", "mean", "stderr
 
 def needs_final_evaluation(cell: Cell, episodes: int) -> bool:
     """Whether a finished cell lacks its final evaluation on ``episodes`` episodes (of its current final model)."""
-    state = cell_state(cell)
-    if episodes <= 0 or state.finished is None:
+    model = _final_model(cell)
+    # No final model here: not finished, or finished on another machine (``recorded/``), whose row in
+    # ``recorded/final.csv`` stands; evaluating it here could only fail.
+    if episodes <= 0 or model is None:
         return False
     record = read_record(cell.log_folder / FINAL_FILE)
-    return record is None or record.get("n_episodes") != episodes or record.get("model") != str(_final_model(cell))
+    return record is None or record.get("n_episodes") != episodes or record.get("model") != str(model)
 
 
 def evaluate_final(cell: Cell, episodes: int) -> dict[str, Any]:
