@@ -2,7 +2,7 @@
 
 The CPU configuration (``coresac-cpu``) on a real DCS ID: ``learn`` fills the buffer with the warm-up episodes and
 then runs ``--phases`` training phases (one per episode, as CoRe does); each phase's updates are timed from inside
-(``update_listener``). Then ``model.train()`` alone runs the same number of updates on the same model and buffer.
+(``update_observers``). Then ``model.train()`` alone runs the same number of updates on the same model and buffer.
 A gap between the two is time that the loop adds to the updates themselves.
 
     python benchmarks/loop_gap.py                      # one torch thread, no progress bar
@@ -30,6 +30,7 @@ import torch as th
 import distracting_envs  # noqa: F401  (registers the IDs)
 from sb3_core import CoReSAC
 from sb3_core.precision import MIXED_PRECISION_CHOICES
+from sb3_core.update import UpdateReport
 from sb3_core.zoo.checkpoint import files_of_model
 from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 
@@ -65,24 +66,22 @@ def main(argv: list[str] | None = None) -> None:
     in_loop: list[float] = []
     last = [0.0]
 
-    def on_update(done: int, total: int) -> None:
+    def on_update(report: UpdateReport) -> None:
         now = time.perf_counter()
-        if done > 1:  # the first update of a phase also holds the gap since the phase began
+        if report.done > 1:  # the first update of a phase also holds the gap since the phase began
             in_loop.append(now - last[0])
         last[0] = now
 
-    model.update_listener = on_update
+    model.update_observers.append(on_update)
     start = time.perf_counter()
     if args.checkpoint is None:
         model.learn(model.learning_starts + args.phases * episode, progress_bar=args.progress_bar)
     else:
         model.learn(args.phases * episode, progress_bar=args.progress_bar, reset_num_timesteps=False)
     learn_s = time.perf_counter() - start
-    model.update_listener = None
 
     bare: list[float] = []
     for _ in range(args.phases):
-        model.update_listener = on_update
         in_loop_before = len(in_loop)
         last[0] = time.perf_counter()
         model.train(gradient_steps=episode, batch_size=model.batch_size)

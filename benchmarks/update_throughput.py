@@ -57,6 +57,7 @@ from stable_baselines3.common.utils import get_device
 from sb3_core import CoReSAC
 from sb3_core.allocator import MALLOC_ENV
 from sb3_core.precision import cpu_bf16_features, has_native_bf16
+from sb3_core.update import UpdateReport
 
 
 
@@ -191,7 +192,13 @@ def run(row: Row, args: Args) -> dict[str, float | str]:
     calls = int(round(block * per_call)) if model.gradient_steps < 0 else block
     for _ in range(args.warmup):
         model.train(gradient_steps=int(round(per_call)), batch_size=batch)
-    model.phase_times = {}
+    phase_times: dict[str, list[float]] = {}
+
+    def record_phases(report: UpdateReport) -> None:
+        for phase, seconds in report.phase_seconds.items():
+            phase_times.setdefault(phase, []).append(seconds)
+
+    model.update_observers.append(record_phases)
     wall, cpu = [], []
     for _ in range(args.blocks if args.config in CPU_CONFIGS else args.updates):
         before = model._n_updates
@@ -205,7 +212,8 @@ def run(row: Row, args: Args) -> dict[str, float | str]:
         result: dict[str, float | str] = {"total": min(wall), "total_min": min(wall), "cpu_s": min(cpu)}
     else:
         result = {"total": statistics.median(wall), "total_min": min(wall), "cpu_s": statistics.median(cpu)}
-    result.update({phase: statistics.median(times) for phase, times in model.phase_times.items()})
+    model.update_observers.remove(record_phases)
+    result.update({phase: statistics.median(times) for phase, times in phase_times.items()})
     result.update(device=str(model.device), precision=model.encoder_precision)
     result["conv_flops"] = conv_flops_per_update(model)
     result["layers"] = conv_layer_profile(model)  # type: ignore[assignment]

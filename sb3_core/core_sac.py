@@ -3,15 +3,14 @@ Models") as a Stable-Baselines3 algorithm, a sibling of SB3's ``SAC`` and sb3-co
 
 Only what is specific to CoRe lives here: its options, their checks, the optimizers' set-up, ``train()`` and the
 public ``learn``/``predict``. The per-env rollout latent (three SB3 hooks) is in :mod:`sb3_core.rollouts`, one
-gradient update in :mod:`sb3_core.update_step`, networks in :mod:`sb3_core.policies`, the RSSM in
-:mod:`sb3_core.rssm`, the losses in :mod:`sb3_core.losses`, sequence sampling in :mod:`sb3_core.buffers`.
+gradient update in :mod:`sb3_core.update`, its loss formulas in :mod:`sb3_core.losses`, networks in
+:mod:`sb3_core.policies`, the RSSM in :mod:`sb3_core.rssm`, sequence sampling in :mod:`sb3_core.buffers`.
 """
 
 from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -23,7 +22,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.sac import SAC
 
-from sb3_core import losses
+from sb3_core import losses, update
 from sb3_core.allocator import keep_freed_memory
 from sb3_core.buffers import SequenceReplayBuffer
 from sb3_core.policies import CoReSACPolicy, RolloutState
@@ -32,7 +31,6 @@ from sb3_core.progress import GrowingProgressBarCallback
 from sb3_core.rollouts import RecurrentRollouts
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.save_util import CheckedLoad
-from sb3_core.update_step import AUTHORS_ENT_COEF_BETAS, CoReUpdateStep
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
 
@@ -54,7 +52,7 @@ PAPER_EQUATIONS: dict[str, Any] = dict(
     kl_balance=None, free_nats=0.0, reward_loss="mse", inverse_dynamics_loss="squared"
 )
 
-class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
+class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
     """CoRe: SAC on the posterior latent of a contrastively trained recurrent state-space model.
 
     The defaults compute what the authors' code (apple/ml-core, ``configs/dcs/core.yaml``) computes, update for
@@ -178,8 +176,9 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
     :param device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
     :param _init_setup_model: build the networks now (``load()`` passes False).
 
-    Set ``model.phase_times = {}`` to collect the wall time of each update phase (``sample``, ``world_model``,
-    ``critic``, ``actor``) as lists of seconds; ``None`` (the default) turns the timers off.
+    Per-update observers: append a callable to ``model.update_observers`` and ``train()`` calls it after every
+    update with an :class:`sb3_core.update.UpdateReport` (updates done and due in the phase, the wall time of each
+    phase: ``sample``, ``world_model``, ``critic``, ``actor``). Phases are timed only while there is an observer.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -308,10 +307,8 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
         #: phase (also after save and load), so a stopped and resumed run makes as many updates as one that was not.
         self._pending_updates = 0
         self._last_latent: RolloutState | None = None
-        # Set to a dict to collect per-phase wall times of train() (benchmarks/update_throughput.py does).
-        self.phase_times: dict[str, list[float]] | None = None
-        # Called as ``update_listener(done, total)`` after each update of a training phase (progress bars use it).
-        self.update_listener: Callable[[int, int], None] | None = None
+        #: Called after every update with an :class:`sb3_core.update.UpdateReport` (progress displays, timers).
+        self.update_observers: list[update.UpdateObserver] = []
         if _init_setup_model:
             self._setup_model()
 
@@ -359,7 +356,7 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
                 with th.no_grad():
                     self.log_ent_coef.fill_(self.initial_log_ent_coef)
             lr = self.ent_coef_learning_rate
-            betas = AUTHORS_ENT_COEF_BETAS if self.ent_coef_update == "authors" else (0.9, 0.999)
+            betas = update.AUTHORS_ENT_COEF_BETAS if self.ent_coef_update == "authors" else (0.9, 0.999)
             self.ent_coef_optimizer = th.optim.Adam(
                 [{"params": [self.log_ent_coef], "lr": lr, "base_lr": lr}], betas=betas
             )
@@ -397,7 +394,7 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
         return state_dicts, ["ent_coef_tensor"]
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_last_latent", "phase_times", "update_listener", "encoder_precision",
+        return [*super()._excluded_save_params(), "_last_latent", "update_observers", "encoder_precision",
                 "precision_reason"]
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
@@ -427,10 +424,10 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
         self._pending_updates = 0
         metrics: dict[str, list[float]] = defaultdict(list)
         completed = 0
+        timer = update.PhaseTimer(self.device, enabled=bool(self.update_observers))
         try:
             for done in range(1, gradient_steps + 1):
-                update = self._update(batch_size)
-                for key, value in update.items():
+                for key, value in update.gradient_update(self, batch_size, timer).items():
                     if not math.isfinite(value):
                         # Stop at the first non-finite value: every later update would only spread it.
                         raise TrainingDivergedError(
@@ -441,8 +438,10 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, CoReUpdateStep, SAC):
                     metrics[key].append(value)
                 self._n_updates += 1
                 completed = done
-                if self.update_listener is not None:
-                    self.update_listener(done, gradient_steps)
+                if self.update_observers:
+                    report = update.UpdateReport(done, gradient_steps, timer.take())
+                    for observer in list(self.update_observers):
+                        observer(report)
         except KeyboardInterrupt:
             # An interrupted update is made again in full (its optimizer steps may be half done), with the rest.
             self._pending_updates = gradient_steps - completed

@@ -1,22 +1,96 @@
-"""The pieces of one CoReSAC update, each a small function of tensors and networks: encoding a batch of
-sequences, the world-model objective J_M, the TD target, the critic loss, the actor loss and the entropy loss.
+"""One CoReSAC gradient update, in the authors' order: world model (with the critic's step on it), critic, actor,
+entropy coefficient and target critics.
 
-:class:`sb3_core.CoReSAC` orders them into an update (which optimizer steps when); keeping them here lets each be
-read and tested on its own, as SB3 keeps SAC's losses inside ``SAC.train``.
+:meth:`sb3_core.CoReSAC.train` calls :func:`gradient_update` once per gradient step. This module decides what is
+computed, in which order, and which optimizer steps what; the formulas are in :mod:`sb3_core.losses`. The path of
+the batch: ``CoReSAC(batch_size=...)`` -> ``SAC.batch_size`` -> ``train(gradient_steps, batch_size)`` ->
+``gradient_update(model, n_sequences=batch_size)`` -> ``replay_buffer.sample_sequences(n_sequences, ...)``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import time
+from collections.abc import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING
 
 import torch as th
+from stable_baselines3.common.utils import polyak_update
 
 from sb3_core import losses
+from sb3_core.augmentation import random_sequence_crop
 from sb3_core.buffers import SequenceSamples
 from sb3_core.extractor import CoReFeaturesExtractor
-from sb3_core.policies import CoReActor, CoReCritic, CoReSACPolicy
 from sb3_core.rssm import RSSMSequence
+
+if TYPE_CHECKING:  # the algorithm imports this module
+    from sb3_core.core_sac import CoReSAC
+
+#: The authors' entropy-coefficient step (``train.py``, ``configs/dcs/core.yaml``): Adam betas, gradient clip, cap.
+AUTHORS_ENT_COEF_BETAS = (0.5, 0.999)
+AUTHORS_ENT_COEF_MAX_GRAD_NORM = 1.0
+AUTHORS_MAX_LOG_ENT_COEF = 3.0
+
+#: The phases of one update, in order, as :class:`UpdateReport` names them.
+PHASES = ("sample", "world_model", "critic", "actor")
+
+
+@dataclasses.dataclass(frozen=True)
+class UpdateReport:
+    """What an update observer (``CoReSAC.update_observers``) is told after each update of a training phase.
+
+    :param done: updates finished in this training phase, this one included.
+    :param total: updates this training phase makes.
+    :param phase_seconds: wall time of each of :data:`PHASES` in this update.
+    """
+
+    done: int
+    total: int
+    phase_seconds: dict[str, float]
+
+
+#: ``observer(report)``, called after every update; see ``CoReSAC.update_observers``.
+UpdateObserver = Callable[[UpdateReport], None]
+
+
+class PhaseTimer:
+    """Wall time per phase of one update (``with timer.phase("critic"): ...``), synchronised on CUDA so the time is
+    the phase's own; off (no clock read, no sync) when nobody observes the updates."""
+
+    def __init__(self, device: th.device, enabled: bool = True) -> None:
+        self.device, self.enabled = device, enabled
+        self.seconds: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        if not self.enabled:
+            yield
+            return
+        if self.device.type == "cuda":
+            th.cuda.synchronize(self.device)
+        start = time.perf_counter()
+        yield
+        if self.device.type == "cuda":
+            th.cuda.synchronize(self.device)
+        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+
+    def take(self) -> dict[str, float]:
+        """The times measured since the last ``take`` (and start again from zero)."""
+        seconds, self.seconds = self.seconds, {}
+        return seconds
+
+
+def encoder_autocast(precision: str, device: th.device) -> contextlib.AbstractContextManager:
+    """The context the pixel encoder runs in: bf16 autocast for ``"bf16"``, else none."""
+    if precision == "bf16":
+        return th.autocast(device_type=device.type, dtype=th.bfloat16)
+    return contextlib.nullcontext()
+
+
+def pixels(crops: th.Tensor) -> th.Tensor:
+    """uint8 crops as floats in [0, 1] (converted once per update, reused by both passes)."""
+    return crops.float().div_(255.0)
 
 
 def encode_sequences(
@@ -31,7 +105,7 @@ def encode_sequences(
     :param extractor: the encoder and RSSM.
     :param batch: the sampled sequences (batch-major).
     :param pixels: ``(N, T, C, S, S)`` crops as floats in [0, 1].
-    :param autocast: the context the pixel encoder runs in (bf16 autocast or a null context).
+    :param autocast: the context the pixel encoder runs in (:func:`encoder_autocast`).
     :param with_prior: compute the RSSM's priors (the critic's second pass does not need them).
     :return: time-major observation features ``x`` (the contrastive target), actions and the RSSM outputs.
     """
@@ -46,149 +120,109 @@ def encode_sequences(
     return features, actions, extractor.observe_sequence(extractor.embed(features, vectors), actions, with_prior)
 
 
-@dataclasses.dataclass(frozen=True)
-class WorldModelObjective:
-    """J_M (paper section 2.2) as the authors compute it by default; the fields are ``CoReSAC``'s options."""
+def gradient_update(model: CoReSAC, n_sequences: int, timer: PhaseTimer | None = None) -> dict[str, float]:
+    """One gradient update of ``model``: world model (+ critic on Theta), critic, actor, entropy coefficient,
+    target critics. Returns the update's metrics (each loss term, gradient norms, health figures).
 
-    kl_coef: float = 0.01
-    free_nats: float = 1.0
-    kl_balance: float | None = 0.5
-    representation_loss: str = "contrastive"
-    contrastive_coef: float = 1.0
-    reconstruction_coef: float = 1.0
-    contrastive_from: str = "prior"
-    contrastive_negatives: str = "all"
-    reward_coef: float = 1.0
-    reward_loss: str = "huber"
-    inverse_dynamics_coef: float = 1.0
-    inverse_dynamics_loss: str = "half_squared"
-
-    def terms(
-        self,
-        policy: CoReSACPolicy,
-        features: th.Tensor,
-        actions: th.Tensor,
-        rewards: th.Tensor,
-        crops: th.Tensor,
-        seq: RSSMSequence,
-    ) -> dict[str, th.Tensor]:
-        """The unweighted terms, each averaged over its steps. Step 0 has no informed prior, so the KL, the
-        predicted encoding and the reward start at step 1, as in the authors' code.
-
-        :param features: ``(T, N, F)`` observation features; ``actions``, ``rewards``: time-major, like ``seq``.
-        :param crops: ``(N, T, C, S, S)`` uint8 crops (the "Recon" ablation's target).
-        """
-        terms: dict[str, th.Tensor] = {}
-        posterior_state = th.cat([seq.posterior.sample, seq.deter], dim=-1)  # (T, N, S)
-        terms["kl_loss"] = losses.kl_loss(
-            (seq.posterior.mean[1:], seq.posterior.log_std[1:]),
-            (seq.prior.mean[1:], seq.prior.log_std[1:]),
-            self.free_nats,
-            self.kl_balance,
-        )
-        if self.representation_loss == "contrastive":
-            prior_state = th.cat([seq.prior.sample, seq.deter], dim=-1)
-            source = prior_state if self.contrastive_from == "prior" else posterior_state
-            terms["contrastive_loss"] = losses.contrastive_loss(
-                features[1:],
-                policy.observation_decoder(source[1:]),
-                policy.inverse_temperature,
-                same_sequence_only=self.contrastive_negatives == "same_sequence",
-            )
-        else:
-            assert policy.pixel_decoder is not None
-            target = crops.transpose(0, 1).flatten(0, 1).float() / 255.0
-            decoded = policy.pixel_decoder(posterior_state.flatten(0, 1))
-            terms["reconstruction_loss"] = (decoded - target).pow(2).flatten(1).sum(-1).mean()
-        if self.reward_coef > 0:
-            # rewards[t] follows action t, so it is predicted from the state after it.
-            predicted = policy.reward_head(posterior_state[1:]).squeeze(-1)
-            terms["reward_loss"] = losses.reward_loss(predicted, rewards[:-1], self.reward_loss)
-        if self.inverse_dynamics_coef > 0:
-            predicted = policy.inverse_dynamics_head(th.cat([posterior_state[:-1], posterior_state[1:]], dim=-1))
-            terms["inverse_dynamics_loss"] = losses.inverse_dynamics_loss(
-                predicted, actions[:-1], self.inverse_dynamics_loss
-            )
-        return terms
-
-    def total(self, terms: dict[str, th.Tensor]) -> th.Tensor:
-        """The weighted sum of ``terms``."""
-        weights = {
-            "kl_loss": self.kl_coef,
-            "contrastive_loss": self.contrastive_coef,
-            "reconstruction_loss": self.reconstruction_coef,
-            "reward_loss": self.reward_coef,
-            "inverse_dynamics_loss": self.inverse_dynamics_coef,
-        }
-        return sum(weights[name] * value for name, value in terms.items())  # type: ignore[return-value]
-
-
-def td_target(
-    actor: CoReActor,
-    critic_target: CoReCritic,
-    latent: th.Tensor,
-    batch: SequenceSamples,
-    ent_coef: th.Tensor,
-    gamma: float,
-) -> th.Tensor:
-    """Soft double-Q targets for every ``(t, n)`` of a window, flat ``(T * N,)``, from the detached online latent.
-
-    The last step of a window has no next latent: its target is the reward alone, which only matters where that
-    step is terminal (elsewhere the transition mask drops it).
+    :param model: the algorithm, whose options (``critic_model_update``, clip norms, ...) and state it updates.
+    :param n_sequences: sequences of ``model.sequence_length`` steps in the batch (CoReSAC's ``batch_size``).
+    :param timer: where the phases' wall times go (none: not timed).
     """
-    n_steps, n_seq = latent.shape[:2]
+    timer = timer or PhaseTimer(model.device, enabled=False)
+    policy, extractor = model.policy, model.policy.features_extractor
+    model_opt, critic_opt, actor_opt = policy.optimizers()
+    objective = losses.WorldModelObjective.from_options(model)
+    autocast = encoder_autocast(model.encoder_precision, model.device)
+    with timer.phase("sample"):
+        batch = model.replay_buffer.sample_sequences(n_sequences, model.sequence_length)
+        crops = random_sequence_crop(extractor.images(batch.observations), extractor.crop_size)
+    ent_coef = th.exp(model.log_ent_coef.detach()) if model.log_ent_coef is not None else model.ent_coef_tensor
     rewards = batch.rewards.transpose(0, 1)
-    not_terminal = 1.0 - batch.terminated.transpose(0, 1)
-    with th.no_grad():
-        next_latent = latent[1:].detach().flatten(0, 1)
-        next_actions, next_log_prob = actor.action_log_prob(next_latent)
-        next_q = th.min(th.stack(critic_target(next_latent, next_actions)), dim=0).values
-        next_value = (next_q - ent_coef * next_log_prob).view(n_steps - 1, n_seq)
-        next_value = th.cat([next_value, th.zeros_like(next_value[:1])])
-        return (rewards + not_terminal * gamma * next_value).reshape(-1)
+
+    with timer.phase("world_model"):
+        floats = pixels(crops)
+        features, actions, seq = encode_sequences(extractor, batch, floats, autocast)
+        terms = objective.terms(policy, features, actions, rewards, crops, seq)
+        model_loss = objective.total(terms)
+        if model.critic_model_update == "sequential":
+            model_opt.zero_grad(set_to_none=True)
+            model_loss.backward()
+            model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), model.model_max_grad_norm)
+            model_opt.step()
+            model_opt.zero_grad(set_to_none=True)
+            # Re-run encoder and RSSM with the updated weights for the critic (the authors' second pass).
+            # The critic needs only [posterior mean, h]: no prior heads (their noise is still drawn).
+            features, actions, seq = encode_sequences(extractor, batch, floats, autocast, with_prior=False)
+
+    with timer.phase("critic"):
+        latent = extractor.latent(seq.deter, seq.posterior.mean)  # (T, N, S): [posterior mean, h]
+        target = losses.td_target(model.actor, model.critic_target, latent, batch, ent_coef, model.gamma)
+        mask = batch.transition_mask.transpose(0, 1).reshape(-1)
+        critic_input = latent if model.critic_grads_into_model else latent.detach()
+        critic_loss = losses.critic_loss(model.critic, critic_input, actions, target, mask)
+        critic_opt.zero_grad(set_to_none=True)
+        critic_model_grad_norm = None
+        if model.critic_model_update == "joint":
+            model_opt.zero_grad(set_to_none=True)
+            (model_loss + critic_loss).backward()
+            model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), model.model_max_grad_norm)
+            model_opt.step()
+        else:
+            critic_loss.backward()  # Theta's share is stepped by the critic optimizer's own Adam, unclipped
+            critic_model_grad_norm = _grad_norm(extractor.parameters())
+        th.nn.utils.clip_grad_norm_(model.critic.parameters(), model.critic_max_grad_norm)
+        critic_opt.step()
+
+    with timer.phase("actor"):
+        actor_loss, log_prob = losses.actor_loss(model.actor, model.critic, latent, ent_coef)
+        actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        th.nn.utils.clip_grad_norm_(model.actor.parameters(), model.actor_max_grad_norm)
+        actor_opt.step()
+
+        metrics = {name: value.item() for name, value in terms.items()}
+        if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
+            metrics["ent_coef_loss"] = entropy_coefficient_step(model, log_prob.detach())
+        if (model._n_updates + 1) % model.target_update_interval == 0:
+            polyak_update(model.critic.parameters(), model.critic_target.parameters(), model.tau)
+
+    if model.representation_loss == "contrastive":
+        metrics["contrastive_chance"] = losses.contrastive_chance_level(
+            n_sequences, model.sequence_length - 1, model.contrastive_negatives == "same_sequence"
+        )
+    # World-model health: Theta's gradient by source (the model loss, the critic's own step on Theta when
+    # sequential) and how much the encoder features vary across the batch (near 0: a collapsed encoder).
+    metrics["model_grad_norm"] = float(model_grad_norm)
+    if critic_model_grad_norm is not None:
+        metrics["critic_model_grad_norm"] = critic_model_grad_norm
+    metrics["feature_std"] = float(features.detach().flatten(0, 1).std(dim=0).mean())
+    metrics.update(
+        model_loss=model_loss.item(),
+        critic_loss=critic_loss.item(),
+        actor_loss=actor_loss.item(),
+        ent_coef=float(ent_coef.item()),
+        inverse_temperature=policy.inverse_temperature.item(),
+    )
+    return metrics
 
 
-def critic_loss(
-    critic: CoReCritic, latent: th.Tensor, actions: th.Tensor, target: th.Tensor, mask: th.Tensor
-) -> th.Tensor:
-    """Sum over the Q networks of the masked mean squared Bellman error.
-
-    :param latent: ``(T, N, S)`` latents (attached to Theta when the critic trains it).
-    :param actions: ``(T, N, A)`` actions taken.
-    :param target: ``(T * N,)`` TD targets.
-    :param mask: ``(T * N,)`` 1 for usable transitions.
-    """
-    q_values = critic(latent.flatten(0, 1), actions.flatten(0, 1))
-    count = mask.sum().clamp(min=1.0)
-    return sum(((q - target).pow(2) * mask).sum() / count for q in q_values)  # type: ignore[return-value]
-
-
-def actor_loss(
-    actor: CoReActor, critic: CoReCritic, latent: th.Tensor, ent_coef: th.Tensor
-) -> tuple[th.Tensor, th.Tensor]:
-    """SAC's actor loss ``mean(alpha log pi - min Q)`` over the T - 1 steps of a window that have a transition
-    (as the authors average it); the critic's weights get no gradient.
-
-    :param latent: ``(T, N, S)`` latents (detached here).
-    :return: the loss and the actions' log-probabilities (for the entropy step).
-    """
-    detached = latent[:-1].detach().flatten(0, 1)
-    critic.requires_grad_(False)  # the actor loss needs dQ/da, not the critic's weight gradients
-    try:
-        actions, log_prob = actor.action_log_prob(detached)
-        q_pi = th.min(th.stack(critic(detached, actions)), dim=0).values
-        loss = (ent_coef * log_prob - q_pi).mean()
-    finally:
-        critic.requires_grad_(True)
-    return loss, log_prob
+def entropy_coefficient_step(model: CoReSAC, log_prob: th.Tensor) -> float:
+    """One step of ``model``'s log alpha from the actor phase's (detached) log-probabilities; returns the loss.
+    ``ent_coef_update="authors"`` clips its gradient to norm 1 and caps log alpha at 3, as their code does."""
+    assert model.ent_coef_optimizer is not None and model.log_ent_coef is not None
+    loss = losses.ent_coef_loss(model.log_ent_coef, log_prob, float(model.target_entropy), model.ent_coef_update)
+    model.ent_coef_optimizer.zero_grad()
+    loss.backward()
+    if model.ent_coef_update == "authors":
+        th.nn.utils.clip_grad_norm_([model.log_ent_coef], AUTHORS_ENT_COEF_MAX_GRAD_NORM)
+    model.ent_coef_optimizer.step()
+    if model.ent_coef_update == "authors":
+        with th.no_grad():
+            model.log_ent_coef.clamp_(max=AUTHORS_MAX_LOG_ENT_COEF)
+    return loss.item()
 
 
-def ent_coef_loss(log_ent_coef: th.Tensor, log_prob: th.Tensor, target_entropy: float, form: str) -> th.Tensor:
-    """The entropy coefficient's loss from the actor phase's detached log-probabilities.
-
-    ``"authors"``: ``-alpha (H_target + mean log pi)`` with ``alpha = exp(log alpha)``; ``"sb3"``:
-    ``-(log alpha (log pi + H_target)).mean()``.
-    """
-    if form == "authors":
-        return -(th.exp(log_ent_coef) * (target_entropy + log_prob.mean())).sum()
-    return -(log_ent_coef * (log_prob + target_entropy)).mean()
+def _grad_norm(parameters: Iterable[th.nn.Parameter]) -> float:
+    """The global L2 norm of the gradients held by ``parameters`` (those without one count as 0)."""
+    norms = [p.grad.detach().norm() for p in parameters if p.grad is not None]
+    return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0

@@ -369,26 +369,28 @@ def test_bad_inputs_raise_clear_errors() -> None:
         make_model(kl_balance=2.0)
 
 
-def test_an_interrupted_training_phase_finishes_its_updates_after_save_and_load(tmp_path) -> None:
+def test_an_interrupted_training_phase_finishes_its_updates_after_save_and_load(tmp_path, monkeypatch) -> None:
     """Ctrl-C inside a phase of 6 updates after 2: the 4 left (the cut one again in full) run in the next phase,
     also in a model saved then and loaded back, so a resumed run makes as many updates as an uninterrupted one."""
     env = CuePixelEnv()
     model = CoReSAC("CnnPolicy", env, **tiny_kwargs(gradient_steps=6, buffer_size=200))
     model.learn(60)
-    real_update, calls = model._update, []
+    from sb3_core import update
 
-    def interrupted_on_the_third(n_sequences: int) -> dict:
+    real_update, calls = update.gradient_update, []
+
+    def interrupted_on_the_third(model: CoReSAC, n_sequences: int, timer=None) -> dict:
         calls.append(n_sequences)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real_update(n_sequences)
+        return real_update(model, n_sequences, timer)
 
-    model._update = interrupted_on_the_third  # type: ignore[method-assign]
+    monkeypatch.setattr(update, "gradient_update", interrupted_on_the_third)
     before = model._n_updates
     with pytest.raises(KeyboardInterrupt):
         model.train(gradient_steps=6, batch_size=4)
     assert model._n_updates == before + 2 and model._pending_updates == 4
-    del model._update  # the class's own again, before saving
+    monkeypatch.undo()  # the real update again, before saving
     model.save(tmp_path / "stopped")
     loaded = CoReSAC.load(tmp_path / "stopped", env=env, buffer_size=200, device="cpu")
     loaded.replay_buffer = model.replay_buffer

@@ -13,7 +13,7 @@ import pytest
 import torch as th
 from torch import nn
 
-from sb3_core import update
+from sb3_core import losses
 from sb3_core.buffers import SequenceSamples
 
 
@@ -57,7 +57,7 @@ def _soft_value(latent: list[float]) -> float:
 
 def test_td_target_bootstraps_from_the_next_step_unless_terminated_and_the_last_step_is_its_reward():
     batch = _batch(rewards=[[1.0, 2.0, 3.0]], terminated=[[0.0, 1.0, 0.0]], mask=[[1.0, 1.0, 0.0]])
-    target = update.td_target(LinearActor(), TwoHeadCritic(), LATENT, batch, ALPHA, GAMMA)
+    target = losses.td_target(LinearActor(), TwoHeadCritic(), LATENT, batch, ALPHA, GAMMA)
     expected = [
         1.0 + GAMMA * _soft_value([2.0, 1.0]),  # step 0: not terminal, bootstraps from step 1's latent
         2.0,  # step 1 terminated: the reward alone, however large the next value
@@ -66,7 +66,7 @@ def test_td_target_bootstraps_from_the_next_step_unless_terminated_and_the_last_
     assert target.tolist() == pytest.approx(expected, abs=1e-6)
     # Truncation is not termination: the same step merely truncated bootstraps.
     truncated = _batch(rewards=[[1.0, 2.0, 3.0]], terminated=[[0.0, 0.0, 0.0]], mask=[[1.0, 1.0, 0.0]])
-    target = update.td_target(LinearActor(), TwoHeadCritic(), LATENT, truncated, ALPHA, GAMMA)
+    target = losses.td_target(LinearActor(), TwoHeadCritic(), LATENT, truncated, ALPHA, GAMMA)
     assert float(target[1]) == pytest.approx(2.0 + GAMMA * _soft_value([0.5, 0.5]), abs=1e-6)
 
 
@@ -75,7 +75,7 @@ def test_critic_loss_is_the_masked_mean_squared_error_summed_over_the_heads():
     actions = th.tensor([[[1.0]], [[-1.0]], [[0.0]]])
     target = th.tensor([0.0, 4.0, 100.0])  # the last target is masked out: it must not count
     mask = th.tensor([1.0, 1.0, 0.0])
-    loss = update.critic_loss(critic, LATENT, actions, target, mask)
+    loss = losses.critic_loss(critic, LATENT, actions, target, mask)
     q1 = [1.0 + 1.0, 3.0 - 1.0]
     q2 = [1.0 + 2.0, 3.0 - 2.0]
     expected = sum(sum((q - t) ** 2 for q, t in zip(head, [0.0, 4.0])) / 2 for head in (q1, q2))
@@ -86,7 +86,7 @@ def test_critic_loss_is_the_masked_mean_squared_error_summed_over_the_heads():
 
 def test_actor_loss_averages_the_steps_with_a_transition_and_leaves_the_critic_untouched():
     actor, critic = LinearActor(), TwoHeadCritic()
-    loss, log_prob = update.actor_loss(actor, critic, LATENT, ALPHA)
+    loss, log_prob = losses.actor_loss(actor, critic, LATENT, ALPHA)
     # Steps 0 and 1 (the last step of a window has no transition): alpha * log pi - min(Q1, Q2).
     per_step = [float(ALPHA) * -sum(s) - min(sum(s) + 0.5 * s[0], sum(s) + s[0]) for s in ([1.0, 0.0], [2.0, 1.0])]
     assert float(loss) == pytest.approx(sum(per_step) / 2, abs=1e-6)
@@ -98,7 +98,7 @@ def test_actor_loss_averages_the_steps_with_a_transition_and_leaves_the_critic_u
 def test_entropy_coefficient_loss_in_both_forms(form):
     log_alpha = th.tensor(math.log(0.2), requires_grad=True)
     log_prob = th.tensor([-1.0, -3.0])
-    loss = update.ent_coef_loss(log_alpha, log_prob, target_entropy=-1.0, form=form)
+    loss = losses.ent_coef_loss(log_alpha, log_prob, target_entropy=-1.0, form=form)
     if form == "authors":  # -alpha * (H_target + mean log pi)
         expected = -0.2 * (-1.0 + (-2.0))
     else:  # -(log alpha * (log pi + H_target)).mean()

@@ -43,7 +43,7 @@ def test_progress_counts_every_update_and_shows_an_estimate_with_them():
     model.learn(60, callback=callback)
     assert callback.updates_done == model._n_updates > 0
     assert callback.updates_total == expected_updates(model, 60)
-    assert model.update_listener is None  # cleared at the end, so the saved model never refers to the display
+    assert model.update_observers == []  # cleared at the end, so the model never refers to the display
     assert callback.update_seconds > 0
     text = out.getvalue()
     assert "agent steps" in text and "updates" in text and "s/update" in text and "(steps + updates)" in text
@@ -62,8 +62,8 @@ def test_progress_estimate_during_updates_grows_with_the_update_time():
     callback = TrainingProgressCallback(console=Console(file=io.StringIO(), force_terminal=False))
     original = callback._on_update
 
-    def spy(done: int, total: int) -> None:
-        original(done, total)
+    def spy(report) -> None:
+        original(report)
         estimates.append(callback.seconds_left(in_phase=True))
 
     callback._on_update = spy  # type: ignore[method-assign]

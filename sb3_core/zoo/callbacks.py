@@ -207,7 +207,7 @@ class TimingCallback(BaseCallback):
     * ``time/sample_s``: inside the replay buffer's ``sample``/``sample_sequences`` during ``train()``;
     * ``time/update_s``: the rest of ``train()`` (forward, losses, backward, optimizer steps);
     * ``time/env_ms_per_step`` and ``time/update_ms_per_grad_step``: per-unit costs;
-    * for models with CoReSAC's ``phase_times`` (per-phase timers inside ``train()``), also
+    * for models with CoReSAC's ``update_observers`` (per-phase timers inside ``train()``), also
       ``time/world_model_s``, ``time/critic_s``, ``time/actor_s``; ``sample`` then comes from the same timers.
 
     The hooks wrap the env's ``step`` and the buffer's sampling methods on the instances, and only while they are
@@ -229,6 +229,7 @@ class TimingCallback(BaseCallback):
         self._depth = dict.fromkeys(self.totals, 0)
         self._patched_buffer: Any = None
         self._own_phases = False
+        self._phase_seconds: dict[str, float] = {}
         self._env_at_phase = self._callbacks_at_phase = self._sample_at_phase = 0.0
 
     # ---------------------------------------------------------------------------------------------- hooks
@@ -255,10 +256,11 @@ class TimingCallback(BaseCallback):
                 callback.on_step = self._timed("callbacks", callback.on_step)  # type: ignore[method-assign]
         self._updates_at_start = getattr(self.model, "_n_updates", 0)
         self._phase_start = time.perf_counter()
-        # CoReSAC times its own update phases when phase_times is a dict (it is None, i.e. off, by default).
-        self._own_phases = hasattr(self.model, "phase_times")
-        if self._own_phases and self.model.phase_times is None:  # type: ignore[attr-defined]
-            self.model.phase_times = {}  # type: ignore[attr-defined]
+        # CoReSAC times its own update phases for its update observers.
+        observers = getattr(self.model, "update_observers", None)
+        self._own_phases = isinstance(observers, list)
+        if self._own_phases and self._on_update not in observers:
+            observers.append(self._on_update)
 
     def _on_rollout_start(self) -> None:
         now = time.perf_counter()
@@ -290,7 +292,9 @@ class TimingCallback(BaseCallback):
     def _on_training_end(self) -> None:
         self._unpatch_buffer()
         if self._own_phases and self.model is not None:
-            self.model.phase_times = None  # type: ignore[attr-defined]
+            observers = self.model.update_observers  # type: ignore[attr-defined]
+            if self._on_update in observers:
+                observers.remove(self._on_update)
             self._own_phases = False
         env = self.model.get_env() if self.model is not None else None
         if env is not None and "step" in vars(env):
@@ -304,13 +308,14 @@ class TimingCallback(BaseCallback):
     def _sample_in_phase(self) -> float:
         return self.totals["sample"] - self._sample_at_phase
 
+    def _on_update(self, report: Any) -> None:
+        for name, seconds in report.phase_seconds.items():
+            self._phase_seconds[name] = self._phase_seconds.get(name, 0.0) + seconds
+
     def _collect_phases(self) -> None:
-        phases = getattr(self.model, "phase_times", None)
-        if not phases:
-            return
-        for name, values in phases.items():
-            self.totals[name] = self.totals.get(name, 0.0) + float(sum(values))
-            values.clear()  # keep the model's lists short over a long run
+        for name, seconds in self._phase_seconds.items():
+            self.totals[name] = self.totals.get(name, 0.0) + seconds
+        self._phase_seconds.clear()
 
     def _patch_buffer(self) -> None:
         buffer = getattr(self.model, "replay_buffer", None)
@@ -506,7 +511,7 @@ class TrainingProgressCallback(BaseCallback):
 
     SB3's progress bar counts agent steps only, so with one episode collected per phase it freezes while the
     phase's updates run (tens of seconds each on a CPU) and its time estimate leaves them out. This display
-    advances on every update (through CoReSAC's ``update_listener``), and its estimate adds both remaining parts,
+    advances on every update (through CoReSAC's ``update_observers``), and its estimate adds both remaining parts,
     each at its own measured rate: ``steps left x s/step (updates excluded) + updates left x s/update``.
 
     When the output is not a terminal (a log file, ``nohup``, a sweep's ``train.log``), where the bars draw nothing,
@@ -542,7 +547,7 @@ class TrainingProgressCallback(BaseCallback):
         self._steps_at_start = self.model.num_timesteps
         # learn() has turned total_timesteps into the absolute target (it includes the steps of a resumed run).
         self._total_steps = int(self.locals["total_timesteps"])
-        self._listening = hasattr(self.model, "update_listener")
+        self._listening = isinstance(getattr(self.model, "update_observers", None), list)
         updates_before = int(getattr(self.model, "_n_updates", 0))
         expected = expected_updates(self.model, self._total_steps) if self._listening else None
         self.updates_total = None if expected is None else max(expected - updates_before, 0)
@@ -562,7 +567,7 @@ class TrainingProgressCallback(BaseCallback):
             total = None if self.updates_total is None else updates_before + self.updates_total
             self._updates_task = self._progress.add_task("updates", total=total, completed=updates_before, info="")
             self._updates_before = updates_before
-            self.model.update_listener = self._on_update  # type: ignore[attr-defined]
+            self.model.update_observers.append(self._on_update)  # type: ignore[attr-defined]
         self._progress.console.print(self.compute_path())
         self._progress.start()
 
@@ -596,8 +601,8 @@ class TrainingProgressCallback(BaseCallback):
             self.update_seconds += time.perf_counter() - self._phase_start
             self._phase_start = None
 
-    def _on_update(self, done: int, total: int) -> None:
-        del total  # the phase's own count; the display shows the run's
+    def _on_update(self, report: Any) -> None:
+        del report  # the phase's own counts; the display shows the run's
         self.updates_done += 1
         if self._updates_task is not None:
             done_in_run = self._updates_before + self.updates_done
@@ -608,8 +613,9 @@ class TrainingProgressCallback(BaseCallback):
         self._refresh_estimate(in_phase=True)
 
     def _on_training_end(self) -> None:
-        if self._listening and getattr(self.model, "update_listener", None) == self._on_update:
-            self.model.update_listener = None  # type: ignore[attr-defined]
+        observers = getattr(self.model, "update_observers", None) if self._listening else None
+        if observers is not None and self._on_update in observers:
+            observers.remove(self._on_update)
         if self._progress is not None:
             self._on_rollout_start()
             self._refresh_estimate(force_line=True)
