@@ -1,8 +1,10 @@
 """The one-way layering: the algorithm (sb3_core) imports neither the training tools (sb3_core.zoo) nor the
-environments; the environments import neither; and a model saved before the tools moved still loads."""
+environments; the environments import neither; the result checks are tools (sb3_core.zoo.checks) and benchmarks/ is
+only stand-alone throughput scripts that nothing imports; and a model saved before the tools moved still loads."""
 
 from __future__ import annotations
 
+import ast
 import json
 import subprocess
 import sys
@@ -11,7 +13,10 @@ from pathlib import Path
 import numpy as np
 import torch as th
 
+ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data"
+#: The result checks and probes, each run as ``python -m sb3_core.zoo.checks.NAME``.
+CHECKS = ("action_check", "floors", "latent_probe", "loss_check", "split_check")
 
 
 def _modules_after(code: str) -> set[str]:
@@ -33,6 +38,52 @@ def test_the_algorithm_imports_torch_gymnasium_and_sb3_only() -> None:
 def test_the_environments_import_no_algorithm_or_tool() -> None:
     loaded = _modules_after("import distracting_envs, gymnasium as gym\ngym.make('DCS/cartpole-swingup-clean-v0')")
     assert not {"sb3_core", "stable_baselines3", "rl_zoo3", "torch"} & loaded
+
+
+def _imported_top_level_names(path: Path) -> set[str]:
+    """The first component of every absolute import in ``path`` (``import a.b`` and ``from a.b import c`` give a)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_nothing_imports_a_benchmark_script() -> None:
+    # benchmarks/ holds throughput scripts, each one file read and run alone: neither a test, a package module nor
+    # another benchmark imports one (by a sys.path edit or from beside it). What is imported lives in a package.
+    scripts = {path.stem for path in (ROOT / "benchmarks").glob("*.py")}
+    assert scripts and not scripts & set(CHECKS)
+    for folder in ("tests", "sb3_core", "distracting_envs", "zoo_configs", "benchmarks"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            assert not _imported_top_level_names(path) & scripts, path.relative_to(ROOT)
+    for path in sorted((ROOT / "tests").glob("*.py")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        edits = [line for line in lines if ("sys.path.insert(" in line or "sys.path.append(" in line)]
+        assert not [line for line in edits if "benchmarks" in line], path.name
+
+
+def test_the_result_checks_import_as_tools_and_parse_their_flags() -> None:
+    # Each check imports as a module of the tools layer (no sys.path edit, no script beside it) and its
+    # ``python -m`` entry point parses its flags: ``--help`` exits 0 through argparse.
+    modules = [f"sb3_core.zoo.checks.{name}" for name in CHECKS] + ["sb3_core.zoo.carry_cells"]
+    code = f"""
+import contextlib, importlib, io
+for name in {modules!r}:
+    module = importlib.import_module(name)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            module.main(["--help"])
+    except SystemExit as exit:
+        assert exit.code == 0, (name, exit.code)
+    else:
+        raise AssertionError(name + " --help did not exit")
+"""
+    loaded = _modules_after(code)
+    assert set(modules) | {"sb3_core.zoo.checks.appended_csv"} <= loaded
+    assert not {path.stem for path in (ROOT / "benchmarks").glob("*.py")} & loaded
 
 
 def test_a_model_saved_before_the_tools_moved_loads_and_acts_the_same() -> None:

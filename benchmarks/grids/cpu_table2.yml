@@ -1,7 +1,7 @@
 # The second CPU learning table (issue 18): CoReSAC on the corrected default (Theta's critic step at the model lr,
 # as the authors' code), SAC+RAD (the paper's baseline) and pixel SAC on three frames, cartpole swingup clean and
 # dynamic-medium, 100K environment steps, 3 seeds, the CPU-sized configs (evaluated every 10K environment steps on
-# the validation videos). The first table's cells stay in it, carried over by benchmarks/carry_cells.py into
+# the validation videos). The first table's cells stay in it, carried over by sb3_core.zoo.carry_cells into
 # benchmarks/results/cpu_table2/ (the command is in that script):
 #   coresac-theta-1e-3  the first table's CoReSAC, whose critic step moved Theta at 1e-3 (the A/B of the change)
 #   coresac-joint       the joint update, whose Theta step was at the model lr already (unchanged by the fix)

@@ -7,7 +7,7 @@
 
 Each panel holds one curve per variant (mean ± standard error across seeds, as :func:`sb3_core.zoo.plot.results_curves`
 computes it), the floors of its env as dashed lines (a CSV with the columns ``env, floor, mean``, such as
-``benchmarks/floors.py`` writes) and the anchor curves drawn in every panel (CSVs with ``env_steps, mean``: a
+``sb3_core.zoo.checks.floors`` writes) and the anchor curves drawn in every panel (CSVs with ``env_steps, mean``: a
 published curve to compare with, labelled with its source). ``--metric success_rate`` draws the share of evaluation
 episodes that ended in success (the door's) instead of the return.
 """

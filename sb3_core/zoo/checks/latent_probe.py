@@ -9,7 +9,7 @@ scores is the videos. Features: CoReSAC's SAC input (posterior mean and GRU stat
 acts, on posterior samples seeded per episode); SAC's critic features (its NatureCNN on the stacked frames). A
 CoReSAC of the same architecture with fresh weights is the untrained control.
 
-    python benchmarks/latent_probe.py benchmarks/results/cpu_table/results.csv \
+    python -m sb3_core.zoo.checks.latent_probe benchmarks/results/cpu_table/results.csv \
         --env DCS/cartpole-swingup-dynamic-medium-v0 -o benchmarks/results/cpu_table/latent_probe.csv
 
 Rows already in ``-o`` are not probed again.
@@ -25,8 +25,8 @@ import numpy as np
 import torch as th
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
-from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, runs, sweep_results
+from sb3_core.zoo.checks.appended_csv import appended_rows
 
 COLUMNS = ("variant", "seed", "env", "eval_split", "target", "r2", "n_fit", "n_test")
 FIT_SEEDS = range(1000, 1008)

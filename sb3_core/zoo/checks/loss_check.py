@@ -3,9 +3,9 @@
 Each ``--run LABEL FOLDER`` is an ordinary run folder of ``sb3_core.zoo.train``; its ``progress.csv`` gives the
 contrastive, reward and KL losses logged at each step and its ``evaluations.npz`` the mean return there. This is how
 ``benchmarks/results/cpu_table/critic_grads_check.csv`` was written (a grid run next to its rerun with
-``critic_grads_into_model=False``, same seed; the whole command is in docs/benchmarks.md):
+``critic_grads_into_model=False``, same seed; the whole command is in docs/results-first-cpu-table.md):
 
-    python benchmarks/loss_check.py -o critic_grads_check.csv --env-steps 10000 20000 30000 40000 50000 \
+    python -m sb3_core.zoo.checks.loss_check -o critic_grads_check.csv --env-steps 10000 20000 30000 40000 50000 \
         --run "coresac (default: critic gradient into Theta)" GRID_RUN_FOLDER \
         --run "coresac, critic_grads_into_model=False" RERUN_FOLDER
 """

@@ -2,7 +2,7 @@
 env it was trained on, and on the other setting of the same task (a dynamic-distraction model on the clean env,
 a clean model on dynamic-medium, zero-shot), with uniform random actions on the same envs as the floor.
 
-    python benchmarks/split_check.py benchmarks/results/cpu_table/results.csv \
+    python -m sb3_core.zoo.checks.split_check benchmarks/results/cpu_table/results.csv \
         -o benchmarks/results/cpu_table/split_check.csv -n 5
 
 It prints figures and appends one CSV row per (cell, evaluation env, split) to ``-o`` as each one finishes; rows
@@ -22,8 +22,8 @@ import gymnasium as gym
 import distracting_envs
 import numpy as np
 
-from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, runs, sweep_results
+from sb3_core.zoo.checks.appended_csv import appended_rows
 
 COLUMNS = ("variant", "algo", "train_env", "seed", "eval_env", "split", "env_steps", "mean", "stderr", "n_episodes")
 

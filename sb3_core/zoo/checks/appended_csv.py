@@ -1,4 +1,4 @@
-"""The CSV files that the result checks (split_check, latent_probe, action_check) append to.
+"""The CSV files that the result checks (split_check, latent_probe, action_check, floors) append to.
 
 Each check measures only what its output file does not hold yet, so an interrupted or extended check keeps its
 rows and adds the missing ones.

@@ -10,7 +10,7 @@ what they see:
   until it too has ``-n`` episodes, and that figure is the floor. (Choosing the best on a few episodes favours
   a lucky constant a little; the rerun on fresh episodes corrects most of it.)
 
-    python benchmarks/floors.py -o benchmarks/results/cpu_six_tasks/floor_episodes.csv \
+    python -m sb3_core.zoo.checks.floors -o benchmarks/results/cpu_six_tasks/floor_episodes.csv \
         --summary benchmarks/results/cpu_six_tasks/floors.csv
 
 Episodes already in ``-o`` are not played again, so an interrupted run continues. ``--summary`` writes one row per
@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
-from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, protocol
+from sb3_core.zoo.checks.appended_csv import appended_rows
 from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 from sb3_core.zoo.seed_statistics import mean_stderr_floats
 

@@ -1,9 +1,6 @@
-"""``benchmarks/latent_probe.py`` on a real DCS env: the same episodes give the same features, run after run."""
+"""``sb3_core.zoo.checks.latent_probe`` on a real DCS env: the same episodes give the same features, run after run."""
 
 from __future__ import annotations
-
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -12,9 +9,7 @@ from pixel_toy_envs import TINY_DCS_KWARGS, tiny_dcs_policy_kwargs
 
 import distracting_envs  # noqa: F401  (registers DCS/*)
 from sb3_core import CoReSAC
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import latent_probe  # noqa: E402  (benchmarks/ is a folder of scripts, not a package)
+from sb3_core.zoo.checks import latent_probe
 
 ENV_ID = "DCS/cartpole-swingup-clean-v0"
 

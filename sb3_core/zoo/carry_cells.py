@@ -5,14 +5,14 @@ folder that already holds them; the sweep then skips those cells (``recorded/``,
 ``benchmarks/results/cpu_table2/`` got the first table's cells, its CoReSAC rows renamed to the variant they are
 now (CoReSAC with the old critic step on Theta at 1e-3):
 
-    python benchmarks/carry_cells.py benchmarks/results/cpu_table benchmarks/results/cpu_table2 \
+    python -m sb3_core.zoo.carry_cells benchmarks/results/cpu_table benchmarks/results/cpu_table2 \
         --variant coresac=coresac-theta-1e-3 --variant coresac-joint --variant sac
 
 Rows of variants not named are left out, and with ``--env`` rows of other env IDs; rerunning the command rewrites
 the same files. The bf16 A/B (``benchmarks/results/cpu_bf16_ab/``) carries the second table's fp32 CoReSAC cells
 on cartpole dynamic-medium:
 
-    python benchmarks/carry_cells.py benchmarks/results/cpu_table2 benchmarks/results/cpu_bf16_ab \
+    python -m sb3_core.zoo.carry_cells benchmarks/results/cpu_table2 benchmarks/results/cpu_bf16_ab \
         --variant coresac=coresac-fp32 --env DCS/cartpole-swingup-dynamic-medium-v0
 """
 

@@ -9,7 +9,7 @@ an episode is open loop: its return is what that constant action earns, and it c
 first action dimension; the env's only one on cartpole), as variant ``constant +0.3`` and so on, through the same
 loop.
 
-    python benchmarks/action_check.py benchmarks/results/cpu_table/results.csv \
+    python -m sb3_core.zoo.checks.action_check benchmarks/results/cpu_table/results.csv \
         --env DCS/cartpole-swingup-dynamic-medium-v0 -o benchmarks/results/cpu_table/action_check.csv
 
 Rows already in ``-o`` are not measured again.
@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
-from appended_csv import appended_rows  # benchmarks/, beside this script
 from sb3_core.zoo import evaluate, protocol, runs, sweep_results
+from sb3_core.zoo.checks.appended_csv import appended_rows
 
 COLUMNS = ("variant", "seed", "env", "split", "episode", "return", "action_mean", "action_std", "saturated",
            "sign_changes", "steps")  # fmt: skip

@@ -1,0 +1,16 @@
+"""Checks and probes of trained models and finished grids: each measures what a sweep's results alone do not say.
+
+``python -m sb3_core.zoo.checks.NAME`` runs one of them:
+
+* ``split_check``: each final model on the training and validation video split and on the other setting of its
+  task, beside a uniform-random floor;
+* ``latent_probe``: a linear probe of the task state from each final model's features, on training and held-out
+  backgrounds;
+* ``action_check``: how each final policy acts (does it look, or play one action whatever it sees), with the
+  constant-action floor;
+* ``floors``: what learning nothing scores on each task (uniform random and the best constant action);
+* ``loss_check``: the world-model losses and evaluation return of a few runs side by side.
+
+The first three append to a CSV through :mod:`sb3_core.zoo.checks.appended_csv`, so an interrupted check continues.
+Throughput is measured by the scripts under ``benchmarks/``, not here.
+"""
