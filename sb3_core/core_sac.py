@@ -9,8 +9,10 @@ gradient update in :mod:`sb3_core.update`, its loss formulas in :mod:`sb3_core.l
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections import defaultdict
+from collections.abc import Mapping
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -44,6 +46,34 @@ _CHOICES = {
     "ent_coef_update": ("authors", "sb3"),
     "mixed_precision": MIXED_PRECISION_CHOICES,
 }
+
+#: The options :meth:`CoReSAC.check_options` checks (the constructor and the CLI's early check both call it).
+_CHECKED_OPTIONS = (*_CHOICES, "sequence_length", "update_ratio", "batch_size", "kl_balance",
+                    "critic_model_learning_rate", "critic_grads_into_model", "ent_coef", "ent_coef_learning_rate",
+                    "initial_log_ent_coef", "reward_coef", "inverse_dynamics_coef", "reconstruction_coef",
+                    "contrastive_coef", "inverse_temperature_learning_rate")  # fmt: skip
+
+
+def _options_doing_nothing(given: Mapping[str, Any]) -> list[tuple[str, bool, str]]:
+    """``(option, whether it does nothing with these options, why)``: an option set away from its default where it
+    does nothing is refused, so that no setting is silently lost."""
+    contrastive = given["representation_loss"] == "contrastive"
+    learnt_alpha = isinstance(given["ent_coef"], str) and given["ent_coef"].startswith("auto")
+    not_contrastive = "representation_loss='reconstruction' has no contrastive term"
+    fixed_alpha = f"ent_coef={given['ent_coef']!r} is fixed, not learnt"
+    return [
+        ("reconstruction_coef", contrastive, "representation_loss='contrastive' has no reconstruction term"),
+        ("contrastive_coef", not contrastive, not_contrastive),
+        ("contrastive_from", not contrastive, not_contrastive),
+        ("contrastive_negatives", not contrastive, not_contrastive),
+        ("inverse_temperature_learning_rate", not contrastive, not_contrastive),
+        ("reward_loss", given["reward_coef"] == 0, "reward_coef=0 drops the reward term"),
+        ("inverse_dynamics_loss", given["inverse_dynamics_coef"] == 0, "inverse_dynamics_coef=0 drops the term"),
+        ("ent_coef_update", not learnt_alpha, fixed_alpha),
+        ("ent_coef_learning_rate", not learnt_alpha, fixed_alpha),
+        ("initial_log_ent_coef", given["ent_coef"] != "auto",
+         "only ent_coef='auto' starts from it ('auto_<x>' starts at log x; a number is fixed)"),
+    ]
 
 #: The options that turn CoReSAC's world-model losses into the paper's literal equations (section 2.2): the plain
 #: KL of equation 2 with beta = 0.01 and no free nats, squared-error reward, no 0.5 on inverse dynamics. The
@@ -322,24 +352,40 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
         return self.policy_aliases[policy_name]
 
     def _check_options(self) -> None:
+        self.check_options({name: getattr(self, name) for name in _CHECKED_OPTIONS})
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        """Check CoReSAC's options as its constructor does, before anything is built; options absent from
+        ``options`` take their defaults. The constructor calls it, and so does the CLI's early check of a config.
+
+        :param options: keyword arguments of the constructor (others are ignored).
+        :raises ValueError: naming the first option whose value is not accepted, or that would do nothing.
+        """
+        signature = inspect.signature(cls.__init__).parameters
+        given = {**{name: signature[name].default for name in _CHECKED_OPTIONS}, **options}
         for name, allowed in _CHOICES.items():
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        if self.sequence_length < 2:
-            raise ValueError(f"sequence_length must be at least 2, got {self.sequence_length}")
-        if self.update_ratio <= 0:
-            raise ValueError(f"update_ratio must be positive, got {self.update_ratio}")
-        if self.batch_size < 1:
-            raise ValueError(f"batch_size (number of sequences) must be positive, got {self.batch_size}")
-        if self.kl_balance is not None and not 0.0 <= self.kl_balance <= 1.0:
-            raise ValueError(f"kl_balance must be in [0, 1], or None for the paper's plain KL; got {self.kl_balance}")
-        if self.critic_model_learning_rate is not None and (
-            self.critic_model_update != "sequential" or not self.critic_grads_into_model
+            if given[name] not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {given[name]!r}")
+        if given["sequence_length"] < 2:
+            raise ValueError(f"sequence_length must be at least 2 (one transition), got {given['sequence_length']}")
+        if given["update_ratio"] <= 0:
+            raise ValueError(f"update_ratio must be positive, got {given['update_ratio']}")
+        if given["batch_size"] < 1:
+            raise ValueError(f"batch_size (number of sequences) must be positive, got {given['batch_size']}")
+        if given["kl_balance"] is not None and not 0.0 <= given["kl_balance"] <= 1.0:
+            raise ValueError(f"kl_balance must be in [0, 1], or None for the paper's plain KL; got {given['kl_balance']}")
+        if given["critic_model_learning_rate"] is not None and (
+            given["critic_model_update"] != "sequential" or not given["critic_grads_into_model"]
         ):
-            why = ("the joint update steps Theta once, with the model optimizer" if self.critic_model_update == "joint"
+            why = ("the joint update steps Theta once, with the model optimizer" if given["critic_model_update"] == "joint"
                    else "critic_grads_into_model=False gives the critic no step on Theta")  # fmt: skip
-            raise ValueError(f"critic_model_learning_rate={self.critic_model_learning_rate} would do nothing: {why}; "
-                             "it sets the lr of the critic's step on Theta in the sequential update only")  # fmt: skip
+            raise ValueError(f"critic_model_learning_rate={given['critic_model_learning_rate']} would do nothing: "
+                             f"{why}; it sets the lr of the critic's step on Theta in the sequential update only")  # fmt: skip
+        for name, ignored, why in _options_doing_nothing(given):
+            if ignored and given[name] != signature[name].default:
+                raise ValueError(f"{name}={given[name]!r} would do nothing: {why}; leave it at its default "
+                                 f"({signature[name].default!r}) or change the option that turns it off")  # fmt: skip
 
     # ------------------------------------------------------------------------------------------ setup
     def _setup_model(self) -> None:

@@ -404,3 +404,32 @@ def test_an_interrupted_training_phase_finishes_its_updates_after_save_and_load(
 def test_critic_model_learning_rate_that_would_do_nothing_is_refused(option) -> None:
     with pytest.raises(ValueError, match="critic_model_learning_rate=0.001 would do nothing"):
         CoReSAC("CnnPolicy", CuePixelEnv(), **tiny_kwargs(critic_model_learning_rate=1e-3, **option))
+
+
+@pytest.mark.parametrize(
+    "options, refused",
+    [
+        (dict(reconstruction_coef=2.0), "reconstruction_coef"),
+        (dict(representation_loss="reconstruction", contrastive_from="posterior"), "contrastive_from"),
+        (dict(representation_loss="reconstruction", inverse_temperature_learning_rate=1e-3),
+         "inverse_temperature_learning_rate"),
+        (dict(reward_coef=0.0, reward_loss="mse"), "reward_loss"),
+        (dict(inverse_dynamics_coef=0.0, inverse_dynamics_loss="squared"), "inverse_dynamics_loss"),
+        (dict(ent_coef=0.05, ent_coef_update="sb3"), "ent_coef_update"),
+        (dict(ent_coef=0.05, ent_coef_learning_rate=3e-4), "ent_coef_learning_rate"),
+        (dict(ent_coef="auto_0.1", initial_log_ent_coef=0.0), "initial_log_ent_coef"),
+    ],
+)
+def test_an_option_that_would_do_nothing_is_refused_by_name(options, refused) -> None:
+    """The constructor and the CLI's early check (``check_options`` without an env) refuse it with the same line."""
+    with pytest.raises(ValueError, match=f"^{refused}=.* would do nothing: ") as raised:
+        CoReSAC.check_options(options)
+    with pytest.raises(ValueError, match=f"^{refused}=") as built:
+        CoReSAC("CnnPolicy", CuePixelEnv(), **tiny_kwargs(**options))
+    assert str(raised.value) == str(built.value)
+
+
+def test_options_that_are_used_pass_the_check() -> None:
+    for options in [{}, dict(representation_loss="reconstruction", reconstruction_coef=2.0),
+                    dict(ent_coef="auto_0.1", ent_coef_update="sb3"), dict(reward_coef=0.0), dict(ent_coef=0.05)]:
+        CoReSAC.check_options(options)
