@@ -3,14 +3,14 @@
 An update allocates and frees the same large activation and gradient buffers every time (a conv layer's output for a
 16 x 16 sequence batch is about 31 MB, at the paper's 32 x 32 batch about 220 MB). glibc's malloc serves blocks that
 large with ``mmap`` and returns them with ``munmap`` on free, so every update page-faults all of them in again and
-the kernel zeroes each page: on a 2-core AVX2 VM, 15-17 thousand page faults and about 0.05 CPU-s per update of the
-CPU config, and about 4.5 of 17 CPU-s per update at the paper's configuration (``docs/benchmarks.md``).
+the kernel zeroes each page: thousands of page faults per update, a large share of the update's CPU time at the
+paper's configuration (the measured figures are on the performance page, ``docs/benchmarks.md``).
 
 ``mallopt(M_MMAP_MAX, 0)`` makes malloc take every block from its heap, and a large ``M_TRIM_THRESHOLD`` keeps freed
 heap memory in the process, so from the second update on no page is faulted in again. This is what PyTorch's CPU
 performance guide gets by preloading jemalloc or tcmalloc; calling glibc's own documented ``mallopt`` through ctypes
 gets it without a library outside pip or an ``LD_PRELOAD`` set before Python starts. The arithmetic is unchanged;
-the cost is that the process keeps its peak memory (about 3 % more resident memory for the CPU config).
+the cost is that the process keeps its peak memory (a few per cent more resident memory; same page).
 
 Set ``SB3_CORE_MALLOC=system`` to leave malloc as it is.
 """
