@@ -62,11 +62,16 @@ def _preview(args: argparse.Namespace) -> int:
     except (TypeError, ValueError) as error:  # a misspelled or out-of-range kwarg: the constructor's one line
         print(f"error: {str(error).split(' was raised from the environment creator')[0]}", file=sys.stderr)
         return 2
+    space = env.action_space
+    if not isinstance(space, gym.spaces.Box):  # every ID of this package acts in a Box; another registry's may not
+        env.close()
+        print(f"error: preview draws uniform actions from a Box action space; {args.id} has {space}", file=sys.stderr)
+        return 2
     rng = np.random.default_rng(args.seed)
     obs, _ = env.reset(seed=args.seed)
     frames = [obs]
     for _ in tqdm(range(args.steps - 1), desc=f"preview {args.id}", unit="step", disable=args.steps < 20):
-        action = rng.uniform(env.action_space.low, env.action_space.high).astype(np.float32)
+        action = rng.uniform(space.low, space.high).astype(np.float32)
         obs, _, terminated, truncated, _ = env.step(action)
         frames.append(obs["image"] if isinstance(obs, dict) else obs)
         if terminated or truncated:

@@ -80,6 +80,12 @@ class ScaledHumanRendering(gym.wrappers.HumanRendering):
     :param min_side: the shortest window side in px.
     """
 
+    # HumanRendering sets these to None without annotations, so mypy reads them as always None; a subclass can only
+    # widen them to Any (here: the window's size, pygame's Surface and Clock once the window is open, else None).
+    screen_size: Any
+    window: Any
+    clock: Any
+
     def __init__(self, env: gym.Env, min_side: int = MIN_WINDOW_SIDE) -> None:
         super().__init__(env)
         self.min_side = int(min_side)
@@ -90,6 +96,7 @@ class ScaledHumanRendering(gym.wrappers.HumanRendering):
         import pygame
 
         frame = self.env.render()
+        assert isinstance(frame, np.ndarray), f"Expected env.render() to return a numpy array, got {type(frame)}"
         if self.scale is None:
             self.scale = window_scale(frame.shape, self.min_side)
         enlarged = np.repeat(np.repeat(frame, self.scale, axis=0), self.scale, axis=1)

@@ -99,6 +99,7 @@ class BackgroundDistraction(Distraction):
     def step(self, physics: Any) -> None:
         if not self.dynamic:
             return
+        assert self._frames is not None, "reset() loads the frames"
         n = len(self._frames)
         self.frame_index += self.direction
         # The suite's clamps: frame 0 is shown once at the lower turn, the last frame twice at the upper one.
@@ -123,6 +124,7 @@ class BackgroundDistraction(Distraction):
         model.tex_width[0] = size
         model.tex_height[0] = size  # height == width: MuJoCo puts this one image on all six faces
         adr = model.tex_adr[0]
+        assert self._frames is not None, "reset() loads the frames"
         image = self._frames[self.frame_index]
         if self._dimmed_sky is not None:
             image = (self._dimmed_sky + self.video_alpha * image).astype(np.uint8)

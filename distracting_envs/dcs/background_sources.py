@@ -144,9 +144,9 @@ class ProceduralVideoSource(VideoSource):
 
     def _video_rng(self, name: str) -> np.random.Generator:
         try:
-            _, split, index = name.rsplit("-", 2)
+            _, split, number = name.rsplit("-", 2)
             split_id = {"train": 0, "validation": 1}[split]
-            index = int(index)
+            index = int(number)
         except (ValueError, KeyError):
             raise ValueError(f"{name!r} is not a procedural video name (e.g. 'procedural-train-00').") from None
         return np.random.default_rng([self.seed, split_id, index])

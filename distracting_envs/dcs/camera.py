@@ -104,15 +104,15 @@ class CameraDistraction(Distraction):
         start = position - com if self._track_com else position
         r, theta_h, theta_v = cartesian_to_spherical(start)
         s = self.settings
-        h_range = [theta_h - s.horizontal_delta, theta_h + s.horizontal_delta]
-        v_range = [theta_v - s.vertical_delta, theta_v + s.vertical_delta]
+        h_range = (theta_h - s.horizontal_delta, theta_h + s.horizontal_delta)
+        v_range = (theta_v - s.vertical_delta, theta_v + s.vertical_delta)
         if self.limit_to_upper_quadrant:
-            v_range = [max(v_range[0], 0.0), min(v_range[1], np.pi / 2)]
-            h_range = [max(h_range[0], -np.pi), min(h_range[1], 0.0)]
-        self.ranges = {
+            v_range = (max(v_range[0], 0.0), min(v_range[1], np.pi / 2))
+            h_range = (max(h_range[0], -np.pi), min(h_range[1], 0.0))
+        self.ranges: dict[str, tuple[float, float]] = {
             "r": (max(r * (1 - s.max_zoom_in_percent), 0.0), r * (1 + s.max_zoom_out_percent)),
-            "theta_h": tuple(h_range),
-            "theta_v": tuple(v_range),
+            "theta_h": h_range,
+            "theta_v": v_range,
             "roll": (-s.roll_delta, s.roll_delta),
         }
         self._vel_scaling = r / 4.0

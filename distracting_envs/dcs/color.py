@@ -42,9 +42,11 @@ class ColorDistraction(Distraction):
     def step(self, physics: Any) -> None:
         if self.settings.step_std == 0.0:
             return
+        assert self.rgb is not None, "reset() draws the first color"
         step = self.random.randn(*self.rgb.shape) * self.settings.step_std
         self.rgb = np.clip(self.rgb + step, self._low, self._high)
         physics.model.mat_rgba[:, :3] = self.rgb
 
     def state(self) -> dict[str, Any]:
+        assert self.rgb is not None and self.original_rgb is not None, "reset() draws the first color"
         return {"color_offset": (self.rgb - self.original_rgb).astype(np.float32)}

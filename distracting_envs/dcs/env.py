@@ -100,6 +100,7 @@ class DistractingControlEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+    action_space: gym.spaces.Box  # a Box, as check_action needs: step clips to its bounds
 
     def __init__(
         self,
@@ -162,7 +163,9 @@ class DistractingControlEnv(gym.Env):
         self.camera_id = camera_id if camera_id is not None else default_camera_id(domain, task)
         self.render_mode = render_mode
 
-        if background_texture_size == "auto":
+        if isinstance(background_texture_size, str):
+            if background_texture_size != "auto":
+                raise ValueError(f'background_texture_size must be an int or "auto", got {background_texture_size!r}.')
             background_texture_size = auto_texture_size(
                 (self.render_height, self.render_width), (height, width), render_quality
             )
@@ -212,7 +215,8 @@ class DistractingControlEnv(gym.Env):
             "render_fps": round(1.0 / (self._base.control_timestep() * action_repeat), 6),
         }
         self._frame: np.ndarray | None = None
-        self._camera = None  # created at the first render, then reused (a new one per frame costs ~3 ms)
+        # Created at the first render, then reused (a new one per frame costs ~3 ms).
+        self._camera: mujoco_engine.Camera | None = None
         self._physics_steps = 0
         self._closed = False
 
@@ -257,8 +261,7 @@ class DistractingControlEnv(gym.Env):
         self._check_open()
         action = check_action(action, self.action_space)
         reward = 0.0
-        time_step = None
-        for _ in range(self.action_repeat):
+        for _ in range(self.action_repeat):  # at least once: the constructor checks action_repeat >= 1
             time_step = self._dm_env.step(action)
             reward += time_step.reward or 0.0
             self._physics_steps += 1
@@ -281,6 +284,7 @@ class DistractingControlEnv(gym.Env):
             return None
         if self._frame is None:
             self._render()
+        assert self._frame is not None, "_render() keeps the camera's frame"
         return self._frame.copy()
 
     def close(self) -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Sequence
-from typing import Any, SupportsFloat
+from typing import Any, SupportsFloat, cast
 
 import gymnasium as gym
 import mujoco
@@ -56,7 +56,8 @@ def resolve_crop_box(crop_box: Sequence[int] | None, render_size: int) -> tuple[
     """Check a (top, left, height, width) crop of the upright frame; ``None`` gives the default, scaled to the size."""
     if crop_box is None:
         scale = render_size / DOOR_RENDER_SIZE
-        return tuple(int(round(v * scale)) for v in DOOR_CROP_BOX)  # type: ignore[return-value]
+        top, left, height, width = (int(round(v * scale)) for v in DOOR_CROP_BOX)
+        return top, left, height, width
     box = tuple(crop_box)
     if len(box) != 4 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in box):
         raise ValueError(f"crop_box must be four ints (top, left, height, width), got {crop_box!r}.")
@@ -101,6 +102,7 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    action_space: spaces.Box  # a Box, as check_action needs: step clips to its bounds
 
     def __init__(
         self,
@@ -160,9 +162,10 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         pixels_space = spaces.Box(0, 255, (crop_height, crop_width, 3), np.uint8)
         proprio_dim = int(sum(np.size(v) for v in proprio_parts))
         proprio_space = spaces.Box(-np.inf, np.inf, (proprio_dim,), np.float32)
-        self.observation_space = (
-            pixels_space if self.pixels_only else spaces.Dict({IMAGE_KEY: pixels_space, PROPRIO_KEY: proprio_space})
-        )
+        # gymnasium types a Dict space's samples as dict[str, Space]; they are dict[str, ndarray] (DoorObs).
+        self.observation_space = pixels_space if self.pixels_only else cast(
+            spaces.Space[DoorObs], spaces.Dict({IMAGE_KEY: pixels_space, PROPRIO_KEY: proprio_space})
+        )  # fmt: skip
         low, high = self._task.action_spec
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
