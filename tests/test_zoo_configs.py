@@ -8,15 +8,20 @@ import yaml
 
 import distracting_envs  # noqa: F401  (registers the IDs)
 from distracting_envs.registry import all_envs
+from sb3_core import PAPER_EQUATIONS
 from sb3_core.zoo import protocol
 from sb3_core.zoo.hyperparams import (
+    REQUIRED_KEYS,
     ConfigError,
     algorithm_class,
     check_hyperparams,
     config_dir,
+    constructor_defaults,
     load_hyperparams,
     resolve_conf_file,
+    same_value,
     split_hyperparams,
+    with_defaults,
 )
 from test_zoo_toy_env import one_torch_thread  # noqa: F401  (fixture)
 from zoo_configs.generate import CPU_DOOR_IDS, CPU_IDS, SPECS, group_name
@@ -28,11 +33,78 @@ def _entries(name: str) -> dict:
     return {key: value for key, value in config.items() if not key.startswith("x-")}
 
 
+def _algo(name: str) -> str:
+    return name.split("-")[0]  # coresac, radsac or sac
+
+
+def _effective(name: str) -> dict:
+    """Every entry of a shipped file with its constructor defaults filled in: what it trains with."""
+    cls = algorithm_class(_algo(name))
+    return {env_id: with_defaults(entry, cls) for env_id, entry in _entries(name).items()}
+
+
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_shipped_yaml_equals_the_generator(name):
     spec = SPECS[name]
     assert (config_dir() / f"{name}.yml").read_text() == spec.render(), "run python -m zoo_configs.generate"
     assert _entries(name) == spec.entries()
+
+
+def _repeated_defaults(entry: dict, algo_class: type) -> list[str]:
+    """The keys of an entry (and of its policy_kwargs and features_extractor_kwargs) at their constructor default."""
+    import inspect
+
+    def same(mapping: dict, defaults: dict, prefix: str, keep=frozenset()) -> list[str]:
+        return [f"{prefix}{key}: {value!r}" for key, value in mapping.items()
+                if key not in keep and key in defaults and same_value(value, defaults[key])]  # fmt: skip
+
+    def own(cls: type) -> dict:
+        return {name: p.default for name, p in inspect.signature(cls.__init__).parameters.items()
+                if p.default is not inspect.Parameter.empty}  # fmt: skip
+
+    found = same(entry, constructor_defaults(algo_class), "", REQUIRED_KEYS)
+    policy_class = algo_class.policy_aliases[entry.get("policy", "CnnPolicy")]
+    policy_kwargs = entry.get("policy_kwargs") or {}
+    if "kwargs" not in inspect.signature(policy_class.__init__).parameters:  # RADSACPolicy fills its own in code
+        found += same(policy_kwargs, own(policy_class), "policy_kwargs.", frozenset({"features_extractor_kwargs"}))
+        extractor = policy_kwargs.get("features_extractor_class", own(policy_class).get("features_extractor_class"))
+        extractor_kwargs = policy_kwargs.get("features_extractor_kwargs") or {}
+        found += same(extractor_kwargs, own(extractor), "policy_kwargs.features_extractor_kwargs.")
+    return found
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_no_entry_repeats_a_constructor_default(name):
+    """A config holds ``policy``, the per-task and protocol keys and what the config chooses: a key at the
+    algorithm's signature default (or, in policy_kwargs, the policy's or its extractor's) is left out."""
+    cls = algorithm_class(_algo(name))
+    repeated = {env_id: found for env_id, entry in _entries(name).items() if (found := _repeated_defaults(entry, cls))}
+    assert not repeated, f"{name}.yml repeats constructor defaults: {dict(list(repeated.items())[:3])}"
+
+
+def test_the_default_check_sees_a_repeated_default():
+    from sb3_core import CoReSAC
+
+    entry = {"policy": "CnnPolicy", "batch_size": 32, "sequence_length": 16,
+             "policy_kwargs": {"log_std_max": 2.0, "net_arch": [256],
+                               "features_extractor_kwargs": {"crop_size": 84, "stochastic_dim": 32}}}  # fmt: skip
+    assert _repeated_defaults(entry, CoReSAC) == ["batch_size: 32", "policy_kwargs.log_std_max: 2.0",
+                                                   "policy_kwargs.features_extractor_kwargs.crop_size: 84"]  # fmt: skip
+    # A value of another type is another value: 1 is not reward_coef's 1.0, 0 is not optimize_memory_usage's False.
+    assert _repeated_defaults({"policy": "CnnPolicy", "reward_coef": 1, "optimize_memory_usage": 0}, CoReSAC) == []
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_entries_with_the_defaults_filled_in_are_what_the_generator_means(name):
+    """Loading the file and filling in the constructor defaults gives the generator's whole hyperparameters, key
+    for key (a key left out that was not at its default, or a merge key that let a family value through, fails)."""
+    meant = SPECS[name].hyperparameters()
+    effective = _effective(name)
+    assert set(effective) == set(meant)
+    for env_id, hyperparams in effective.items():
+        assert hyperparams.keys() == meant[env_id].keys(), env_id
+        different = [key for key in hyperparams if not same_value(hyperparams[key], meant[env_id][key])]
+        assert not different, f"{env_id} in {name}.yml: {different}"
 
 
 @pytest.mark.parametrize("algo", ["coresac", "sac"])
@@ -56,17 +128,23 @@ def test_every_registered_id_has_an_entry_with_the_paper_protocol(algo):
 
 
 def test_coresac_entries_carry_the_paper_hyperparameters():
-    entry = load_hyperparams("DCS/cheetah-run-dynamic-medium-v0")
+    from sb3_core import CoReSAC
+
+    entry = with_defaults(load_hyperparams("DCS/cheetah-run-dynamic-medium-v0"), CoReSAC)
     assert (entry["batch_size"], entry["sequence_length"], entry["buffer_size"]) == (32, 32, 100_000)
     assert (entry["learning_rate"], entry["critic_learning_rate"], entry["actor_learning_rate"]) == (3e-4, 1e-3, 1e-3)
     assert (entry["kl_coef"], entry["reward_coef"], entry["inverse_dynamics_coef"]) == (0.01, 1.0, 1.0)
     assert entry["policy_kwargs"]["features_extractor_kwargs"]["crop_size"] == 84
+    assert entry["policy_kwargs"]["net_arch"] == [1024, 1024, 1024]
+    paper = with_defaults(load_hyperparams("DCS/cheetah-run-dynamic-medium-v0", conf_file="coresac-paper"), CoReSAC)
+    assert {key: paper[key] for key in PAPER_EQUATIONS} == PAPER_EQUATIONS
+    assert {key: value for key, value in paper.items() if key not in PAPER_EQUATIONS} == {
+        key: value for key, value in entry.items() if key not in PAPER_EQUATIONS}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_every_entry_passes_the_constructor_checks(name):
-    algo = name.split("-")[0]  # coresac, radsac or sac
-    cls = algorithm_class(algo)
+    cls = algorithm_class(_algo(name))
     for env_id, entry in _entries(name).items():
         check_hyperparams(entry, cls, where=f"{env_id} in {name}.yml")
 
@@ -102,19 +180,20 @@ def test_entries_construct_a_model(name, env_id, monkeypatch):
             return tensor.normal_()
 
     monkeypatch.setattr(torch.nn.init, "orthogonal_", cheap_init)
-    algo = name.split("-")[0]
+    algo = _algo(name)
     model_kwargs, run = split_hyperparams(load_hyperparams(env_id, algo, conf_file=name))
+    meant = _effective(name)[env_id]
     env = gym.make(env_id, **run["env_kwargs"])
     try:
         model = algorithm_class(algo)(env=env, device="cpu", **model_kwargs)
-        assert model.batch_size == model_kwargs["batch_size"]
+        assert (model.batch_size, model.buffer_size) == (meant["batch_size"], meant["buffer_size"])
         if algo == "coresac":
             extractor = model.policy.features_extractor
-            assert extractor.crop_size == model_kwargs["policy_kwargs"]["features_extractor_kwargs"]["crop_size"]
-            assert model.sequence_length == model_kwargs["sequence_length"]
+            assert extractor.crop_size == meant["policy_kwargs"]["features_extractor_kwargs"]["crop_size"]
+            assert model.sequence_length == meant["sequence_length"]
         if algo == "radsac":
             assert model.replay_buffer.crop_size == model.policy.actor.features_extractor.crop_size
-            assert model.crop_size == model_kwargs["crop_size"] < run["env_kwargs"]["height"]
+            assert model.crop_size == meant["crop_size"] < run["env_kwargs"]["height"]
     finally:
         env.close()
 
@@ -144,7 +223,7 @@ def test_train_defaults_conf_to_the_packaged_file():
 
 
 def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
-    coresac, sac = _entries("coresac-cpu"), _entries("sac-cpu")
+    coresac, sac = _effective("coresac-cpu"), _effective("sac-cpu")
     assert set(coresac) - set(CPU_DOOR_IDS) == set(sac) == set(CPU_IDS)
     for env_id in CPU_IDS:
         shared = ("env_kwargs", "eval_env_kwargs", "n_timesteps", "eval_freq", "n_eval_episodes", "buffer_size",

@@ -7,44 +7,19 @@
 # finger/walker 2; the Robosuite door task has no action repeat).
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
+# A key at its constructor default is left out (the algorithm's signature; inside policy_kwargs, the policy's and its
+# features extractor's): sb3_core.zoo.hyperparams.with_defaults(entry, algorithm class) fills them in.
 # Train: python -m sb3_core.zoo.train --algo coresac -conf coresac-cpu --env DCS/cartpole-swingup-dynamic-medium-v0 --seed 0 -f logs
 
 
 x-coresac-cpu-dcs: &coresac-cpu-dcs
   policy: CnnPolicy
-  learning_starts: 1000
-  batch_size: 16
-  sequence_length: 16
-  train_freq: [1, episode]
-  gradient_steps: -1
-  update_ratio: 0.5
-  learning_rate: 0.0003
-  critic_learning_rate: 0.001
-  actor_learning_rate: 0.001
-  tau: 0.005
-  target_update_interval: 1
-  gamma: 0.99
-  ent_coef: auto
-  initial_log_ent_coef: -2.3
-  ent_coef_update: authors
-  target_entropy: auto
-  kl_coef: 0.01
-  kl_balance: 0.5
-  free_nats: 1.0
-  reward_coef: 1.0
-  reward_loss: huber
-  inverse_dynamics_coef: 1.0
-  inverse_dynamics_loss: half_squared
-  critic_model_update: sequential
-  model_max_grad_norm: 10.0
-  critic_max_grad_norm: 100.0
-  actor_max_grad_norm: 10.0
   env_kwargs: {height: 64, width: 64, render_height: 64, render_width: 64, render_quality: fast}
   n_eval_episodes: 5
+  batch_size: 16
+  sequence_length: 16
   policy_kwargs:
     net_arch: [256, 256]
-    log_std_min: -10.0
-    log_std_max: 2.0
     decoder_sizes: [128, 128]
     features_extractor_kwargs:
       crop_size: 56
@@ -118,42 +93,15 @@ DCS/walker-walk-dynamic-medium-v0: *coresac-cpu-walker-walk
 
 x-coresac-cpu-robosuite: &coresac-cpu-robosuite
   policy: CnnPolicy
-  learning_starts: 1000
-  batch_size: 16
-  sequence_length: 16
-  train_freq: [1, episode]
-  gradient_steps: -1
-  update_ratio: 0.5
-  learning_rate: 0.0003
-  critic_learning_rate: 0.001
-  actor_learning_rate: 0.001
-  tau: 0.005
-  target_update_interval: 1
-  gamma: 0.99
-  ent_coef: auto
-  initial_log_ent_coef: -2.3
-  ent_coef_update: authors
-  target_entropy: auto
-  kl_coef: 0.01
-  kl_balance: 0.5
-  free_nats: 1.0
-  reward_coef: 1.0
-  reward_loss: huber
-  inverse_dynamics_coef: 1.0
-  inverse_dynamics_loss: half_squared
-  critic_model_update: sequential
-  model_max_grad_norm: 10.0
-  critic_max_grad_norm: 100.0
-  actor_max_grad_norm: 10.0
   env_kwargs:
     render_size: 128
     crop_box: [20, 16, 72, 72]
     render_quality: fast
   n_eval_episodes: 10
+  batch_size: 16
+  sequence_length: 16
   policy_kwargs:
     net_arch: [256, 256]
-    log_std_min: -10.0
-    log_std_max: 2.0
     decoder_sizes: [128, 128]
     features_extractor_kwargs:
       crop_size: 64

@@ -7,44 +7,15 @@
 # finger/walker 2; the Robosuite door task has no action repeat).
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
+# A key at its constructor default is left out (the algorithm's signature; inside policy_kwargs, the policy's and its
+# features extractor's): sb3_core.zoo.hyperparams.with_defaults(entry, algorithm class) fills them in.
 # Train: python -m sb3_core.zoo.train --algo coresac --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
 
 
 x-coresac-dcs: &coresac-dcs
   policy: CnnPolicy
-  buffer_size: 100000
-  learning_starts: 1000
-  batch_size: 32
-  sequence_length: 32
-  train_freq: [1, episode]
-  gradient_steps: -1
-  update_ratio: 0.5
-  learning_rate: 0.0003
-  critic_learning_rate: 0.001
-  actor_learning_rate: 0.001
-  tau: 0.005
-  target_update_interval: 1
-  gamma: 0.99
-  ent_coef: auto
-  initial_log_ent_coef: -2.3
-  ent_coef_update: authors
-  target_entropy: auto
-  kl_coef: 0.01
-  kl_balance: 0.5
-  free_nats: 1.0
-  reward_coef: 1.0
-  reward_loss: huber
-  inverse_dynamics_coef: 1.0
-  inverse_dynamics_loss: half_squared
-  critic_model_update: sequential
-  model_max_grad_norm: 10.0
-  critic_max_grad_norm: 100.0
-  actor_max_grad_norm: 10.0
   policy_kwargs:
     net_arch: [1024, 1024, 1024]
-    log_std_min: -10.0
-    log_std_max: 2.0
-    features_extractor_kwargs: {crop_size: 84}
   env_kwargs: {height: 100, width: 100, render_height: 240, render_width: 320}
   eval_env_kwargs: {split: validation}
   n_eval_episodes: 10
@@ -243,38 +214,8 @@ DCS/walker-walk-dynamic-color-hard-v0: *coresac-walker-walk
 
 x-coresac-robosuite: &coresac-robosuite
   policy: CnnPolicy
-  buffer_size: 100000
-  learning_starts: 1000
-  batch_size: 32
-  sequence_length: 32
-  train_freq: [1, episode]
-  gradient_steps: -1
-  update_ratio: 0.5
-  learning_rate: 0.0003
-  critic_learning_rate: 0.001
-  actor_learning_rate: 0.001
-  tau: 0.005
-  target_update_interval: 1
-  gamma: 0.99
-  ent_coef: auto
-  initial_log_ent_coef: -2.3
-  ent_coef_update: authors
-  target_entropy: auto
-  kl_coef: 0.01
-  kl_balance: 0.5
-  free_nats: 1.0
-  reward_coef: 1.0
-  reward_loss: huber
-  inverse_dynamics_coef: 1.0
-  inverse_dynamics_loss: half_squared
-  critic_model_update: sequential
-  model_max_grad_norm: 10.0
-  critic_max_grad_norm: 100.0
-  actor_max_grad_norm: 10.0
   policy_kwargs:
     net_arch: [1024, 1024, 1024]
-    log_std_min: -10.0
-    log_std_max: 2.0
     features_extractor_kwargs:
       crop_size: 128
       cnn_strides: [2, 2, 1, 1, 1]

@@ -1,4 +1,4 @@
-"""Generate the packaged rl_zoo3 configs from the env registry and the CoRe paper's tables.
+"""Generate the packaged rl_zoo3 configs from the env registry, the CoRe paper's tables and the constructors' defaults.
 
     python -m zoo_configs.generate           # rewrite every packaged YAML file next to this file
     python -m zoo_configs.generate --check   # exit 1 if a shipped file differs from the generated text
@@ -7,6 +7,12 @@ Every entry comes from ``distracting_envs.registry.all_envs()`` (the IDs and the
 ``distracting_envs.dcs.tasks.TASKS`` (action repeats, through ``sb3_core.zoo.protocol.action_repeat``) and
 ``sb3_core.zoo.protocol`` (budgets, evaluation), so the configs cannot drift from the registry. Updates are per agent
 step (``gradient_steps: -1`` with ``update_ratio``), so no episode length is needed.
+
+The defaults are the constructors': an entry holds only what differs from the signature of ``CoReSAC.__init__``
+(``RADSAC``'s, SB3 ``SAC``'s for the baselines; the policy's and its features extractor's inside ``policy_kwargs``),
+plus ``policy`` and the keys that are no constructor argument (budget, schedule, observation pipeline, evaluation).
+The tables below hold only such values; :func:`sb3_core.zoo.hyperparams.without_defaults` drops any that a table
+repeats, and :meth:`ConfigSpec.hyperparameters` is what an entry means, the defaults filled in.
 
 The YAML uses one anchor per algorithm and family and one per task; each env ID is an alias of its task's anchor.
 """
@@ -25,6 +31,7 @@ import yaml
 from distracting_envs import RegisteredEnv, all_envs
 from sb3_core import PAPER_EQUATIONS
 from sb3_core.zoo import protocol
+from sb3_core.zoo.hyperparams import algorithm_class, with_defaults, without_defaults
 
 HERE = Path(__file__).parent
 
@@ -33,50 +40,17 @@ DCS_ENV_KWARGS: dict[str, Any] = {"height": 100, "width": 100, "render_height": 
 #: Evaluation on held-out backgrounds (merged over env_kwargs by sb3_core.zoo.train).
 DCS_EVAL_ENV_KWARGS: dict[str, Any] = {"split": protocol.EVAL_SPLIT}
 
-#: CoReSAC, CoRe paper appendix A (hyperparameter and architecture tables, "Model updates"), with the losses and
-#: update of the authors' code (apple/ml-core, configs/dcs/core.yaml), which produced the paper's numbers. All equal
-#: CoReSAC's defaults; they are written out so the YAML is the protocol's record.
-CORESAC_AUTHORS: dict[str, Any] = {
-    "policy": "CnnPolicy",
-    "buffer_size": 100_000,
-    "learning_starts": 1000,  # "initial steps" of uniform actions, in agent steps as in the authors' code
-    "batch_size": 32,  # N = 32 sequences per mini-batch
-    "sequence_length": 32,  # T = 32
-    "train_freq": [1, "episode"],  # each iteration collects one whole episode ...
-    "gradient_steps": -1,  # ... then takes update_ratio updates per agent step collected
-    "update_ratio": 0.5,
-    "learning_rate": 3.0e-4,  # model (encoder + RSSM + heads)
-    "critic_learning_rate": 1.0e-3,
-    "actor_learning_rate": 1.0e-3,
-    "tau": 0.005,
-    "target_update_interval": 1,
-    "gamma": 0.99,
-    "ent_coef": "auto",  # learned from log alpha = initial_log_ent_coef
-    "initial_log_ent_coef": -2.3,
-    "ent_coef_update": "authors",
-    "target_entropy": "auto",  # -a_dims
-    "kl_coef": 0.01,  # beta
-    "kl_balance": 0.5,  # the authors' eta_q
-    "free_nats": 1.0,
-    "reward_coef": 1.0,  # alpha_r
-    "reward_loss": "huber",
-    "inverse_dynamics_coef": 1.0,  # alpha_a
-    "inverse_dynamics_loss": "half_squared",
-    "critic_model_update": "sequential",
-    "model_max_grad_norm": 10.0,
-    "critic_max_grad_norm": 100.0,
-    "actor_max_grad_norm": 10.0,
-}
+#: CoReSAC: its defaults are the CoRe paper's appendix A (hyperparameter and architecture tables, "Model updates")
+#: with the losses and update of the authors' code (apple/ml-core, configs/dcs/core.yaml), which produced the paper's
+#: numbers (tests/test_sb3_core_algorithm.py pins them; docs/coresac.md tabulates them). A config names the policy
+#: and sets what differs from them.
+CORESAC_AUTHORS: dict[str, Any] = {"policy": "CnnPolicy"}
 #: The paper's literal world-model equations (section 2.2) instead of the authors' code: sb3_core.PAPER_EQUATIONS.
 CORESAC_PAPER_EQUATIONS: dict[str, Any] = {**CORESAC_AUTHORS, **PAPER_EQUATIONS}
 
-#: The DCS encoder sees random 84x84 crops of the 100x100 frames.
-CORESAC_DCS_POLICY_KWARGS: dict[str, Any] = {
-    "net_arch": [1024, 1024, 1024],
-    "log_std_min": -10.0,
-    "log_std_max": 2.0,
-    "features_extractor_kwargs": {"crop_size": 84},
-}
+#: The actor's and critics' [1024] x 3 of appendix A, written out: CoReSACPolicy's signature default is ``None``
+#: (which it builds as [1024] x 3). The DCS encoder sees the default random 84x84 crops of the 100x100 frames.
+CORESAC_DCS_POLICY_KWARGS: dict[str, Any] = {"net_arch": [1024, 1024, 1024]}
 #: Robosuite: random 128x128 crops of a 144x144 box of the 256x256 frontview frame; two stride-2 convs.
 CORESAC_DOOR_POLICY_KWARGS: dict[str, Any] = {
     **CORESAC_DCS_POLICY_KWARGS,
@@ -85,7 +59,7 @@ CORESAC_DOOR_POLICY_KWARGS: dict[str, Any] = {
 #: CoRe's Robosuite crop box (top, left, height, width) of the upright 256x256 frame (robosuite-door.md, section 3).
 DOOR_ENV_KWARGS: dict[str, Any] = {"render_size": 256, "crop_box": [40, 32, 144, 144]}
 
-#: SB3 SAC baseline: SB3 defaults, plus the protocol values CoReSAC uses (buffer, warm-up, 0.5 updates per step).
+#: SB3 SAC baseline: SB3's defaults, plus the protocol values CoReSAC uses (buffer, warm-up, 0.5 updates per step).
 SAC_BASELINE: dict[str, Any] = {
     "policy": "CnnPolicy",
     # Three stacked frames, as the DCS paper's pixel SAC baselines (Stone et al. 2021) and every feed-forward pixel
@@ -93,32 +67,18 @@ SAC_BASELINE: dict[str, Any] = {
     "frame_stack": 3,
     "buffer_size": 100_000,  # obs and next_obs: 2 x 100K x 100x100x9 uint8 = 18 GB; lower it on a smaller machine
     "learning_starts": 1000,
-    "batch_size": 256,
-    "learning_rate": 3.0e-4,
-    "tau": 0.005,
-    "gamma": 0.99,
-    "train_freq": 2,  # one update every 2 agent steps, CoRe's update ratio
-    "gradient_steps": 1,
-    "ent_coef": "auto",
+    "train_freq": 2,  # one update (SB3's gradient_steps 1) every 2 agent steps, CoRe's update ratio
 }
 
-#: SAC+RAD (sb3_core.rad_sac.RADSAC), the CoRe paper's SAC+RAD baseline: RAD's DMC settings (Laskin et al. 2020,
-#: the RAD code's scripts/run.sh and train.py defaults) where SB3's SAC can express them. Frames 100x100 as CoReSAC's,
-#: random 84x84 crops per sampled batch, three stacked frames, one update per agent step.
+#: SAC+RAD (sb3_core.rad_sac.RADSAC), the CoRe paper's SAC+RAD baseline: RADSAC's defaults are RAD's DMC settings
+#: (Laskin et al. 2020, the RAD code's scripts/run.sh and train.py defaults) where SB3's SAC can express them: random
+#: 84x84 crops per sampled batch of the 100x100 frames (as CoReSAC's), batch 128, lr 1e-3, tau 0.01, one update per
+#: agent step. The config adds three stacked frames (replay: 2 x 100K x 100x100x9 uint8 = 18 GB, as SB3's SAC) and
+#: writes RAD's [1024, 1024] heads: RADSAC fills them in code when ``policy_kwargs`` has no ``net_arch``, and
+#: RADSACPolicy takes ``**kwargs``, so no signature states them.
 RADSAC_BASELINE: dict[str, Any] = {
     "policy": "CnnPolicy",
     "frame_stack": 3,
-    "crop_size": 84,
-    "buffer_size": 100_000,  # obs and next_obs: 2 x 100K x 100x100x9 uint8 = 18 GB, as SB3's SAC
-    "learning_starts": 1000,
-    "batch_size": 128,
-    "learning_rate": 1.0e-3,  # RAD's actor, critic and encoder lr (SB3 also steps alpha at it; RAD: 1e-4)
-    "tau": 0.01,  # RAD's critic tau (its encoder's is 0.05; SB3 has one tau)
-    "target_update_interval": 2,
-    "gamma": 0.99,
-    "train_freq": 1,
-    "gradient_steps": 1,
-    "ent_coef": "auto_0.1",  # RAD's initial temperature
     "policy_kwargs": {"net_arch": [1024, 1024]},
 }
 
@@ -164,6 +124,7 @@ class ConfigSpec:
     :param header: the comment at the top of the file.
     :param common: keys of every entry of a family (family -> mapping), before the family's shared keys.
     :param per_group: keys of one group (task), computed from one of its IDs.
+    :param algo: the algorithm (``coresac``, ``radsac``, ``sac``) whose constructor defaults the entries leave out.
     :param ids: the IDs that get an entry.
     """
 
@@ -171,14 +132,29 @@ class ConfigSpec:
     header: str
     common: Callable[[RegisteredEnv], dict[str, Any]]
     per_group: Callable[[RegisteredEnv], dict[str, Any]]
+    algo: str
     ids: Callable[[], list[RegisteredEnv]] = all_envs
 
+    def _family(self, entry: RegisteredEnv) -> dict[str, Any]:
+        return _merge(self.common(entry), family_common(entry))
+
+    def _meant(self, entry: RegisteredEnv) -> dict[str, Any]:
+        return {**self._family(entry), **self.per_group(entry)}
+
+    def hyperparameters(self) -> dict[str, dict[str, Any]]:
+        """What every entry means: its keys with the constructor defaults it leaves out filled in."""
+        cls = algorithm_class(self.algo)
+        return {e.id: with_defaults(self._meant(e), cls) for e in self.ids()}
+
     def entries(self) -> dict[str, dict[str, Any]]:
-        """Every entry, expanded (what ``yaml.safe_load`` of the rendered file gives for each ID)."""
-        return {e.id: {**_merge(self.common(e), family_common(e)), **self.per_group(e)} for e in self.ids()}
+        """Every entry, expanded (what ``yaml.safe_load`` of the rendered file gives for each ID): the keys that
+        differ from the constructor defaults, ``policy`` and the keys that are no constructor argument."""
+        cls = algorithm_class(self.algo)
+        return {e.id: without_defaults(self._meant(e), cls) for e in self.ids()}
 
     def render(self) -> str:
         """The YAML text: header, one anchor per family, one per group, one alias line per ID."""
+        cls = algorithm_class(self.algo)
         lines = [self.header.rstrip(), ""]
         done_families: set[str] = set()
         done_groups: set[str] = set()
@@ -186,12 +162,15 @@ class ConfigSpec:
             family_anchor = f"{self.name}-{entry.family}"
             if entry.family not in done_families:
                 done_families.add(entry.family)
-                lines += _block(f"x-{family_anchor}", family_anchor, _merge(self.common(entry), family_common(entry)))
+                lines += _block(f"x-{family_anchor}", family_anchor, without_defaults(self._family(entry), cls))
             group = group_name(entry)
             if group not in done_groups:
                 done_groups.add(group)
-                lines += _block(f"x-{self.name}-{group}", f"{self.name}-{group}", self.per_group(entry), family_anchor)
-                lines.insert(len(lines) - len(self.per_group(entry)), _comment_schedule(entry))
+                # The group's keys as the whole entry keeps them (a key at its default is left out of both).
+                kept = without_defaults(self._meant(entry), cls)
+                keys = {key: kept[key] for key in self.per_group(entry) if key in kept}
+                lines += _block(f"x-{self.name}-{group}", f"{self.name}-{group}", keys, family_anchor,
+                                comment=_comment_schedule(entry))  # fmt: skip
             lines.append(f"{entry.id}: *{self.name}-{group}")
         return "\n".join(lines) + "\n"
 
@@ -204,10 +183,14 @@ def _merge(common: dict[str, Any], family: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _block(key: str, anchor: str, mapping: dict[str, Any], merge: str | None = None) -> list[str]:
+def _block(
+    key: str, anchor: str, mapping: dict[str, Any], merge: str | None = None, comment: str | None = None
+) -> list[str]:
     lines = ["", f"{key}: &{anchor}"]
     if merge:
         lines.append(f"  <<: *{merge}")
+    if comment:
+        lines.append(comment)
     for key, value in mapping.items():
         # Top-level keys in block style, nested values in flow style: one line per hyperparameter.
         flow = None if isinstance(value, (dict, list)) else False
@@ -231,6 +214,8 @@ _HEADER = """\
 # finger/walker 2; the Robosuite door task has no action repeat).
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
+# A key at its constructor default is left out (the algorithm's signature; inside policy_kwargs, the policy's and its
+# features extractor's): sb3_core.zoo.hyperparams.with_defaults(entry, algorithm class) fills them in.
 # Train: python -m sb3_core.zoo.train --algo {algo} --env {env} --seed 0 -f logs
 """
 
@@ -261,6 +246,7 @@ CORESAC = ConfigSpec(
     ),
     common=_coresac_common,
     per_group=_group,
+    algo="coresac",
 )
 
 CORESAC_PAPER_SPEC = ConfigSpec(
@@ -273,6 +259,7 @@ CORESAC_PAPER_SPEC = ConfigSpec(
     ),
     common=_coresac_paper_common,
     per_group=_group,
+    algo="coresac",
 )
 
 SAC = ConfigSpec(
@@ -282,6 +269,7 @@ SAC = ConfigSpec(
     ),
     common=lambda entry: dict(SAC_BASELINE),
     per_group=_group,
+    algo="sac",
 )
 
 #: Settings of the CPU-sized configuration: each of the six DCS tasks clean and under dynamic-medium distractions.
@@ -304,8 +292,6 @@ CORESAC_CPU: dict[str, Any] = {
     "sequence_length": 16,
     "policy_kwargs": {
         "net_arch": [256, 256],
-        "log_std_min": -10.0,
-        "log_std_max": 2.0,
         "decoder_sizes": [128, 128],
         "features_extractor_kwargs": {
             "crop_size": 56,
@@ -393,6 +379,7 @@ def _cpu_spec(
         header=header,
         common=common,
         per_group=lambda entry: _cpu_group(entry) if entry.family == "dcs" else _cpu_door_group(entry),
+        algo=algo,
         ids=lambda: [e for e in all_envs() if e.id in ids],
     )
 
@@ -431,6 +418,7 @@ RADSAC = ConfigSpec(
     ),
     common=lambda entry: dict(RADSAC_BASELINE),
     per_group=_group,
+    algo="radsac",
     ids=lambda: [e for e in all_envs() if e.family == "dcs"],
 )
 

@@ -7,6 +7,8 @@
 # finger/walker 2; the Robosuite door task has no action repeat).
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
+# A key at its constructor default is left out (the algorithm's signature; inside policy_kwargs, the policy's and its
+# features extractor's): sb3_core.zoo.hyperparams.with_defaults(entry, algorithm class) fills them in.
 # Train: python -m sb3_core.zoo.train --algo sac --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
 
 
@@ -15,13 +17,7 @@ x-sac-dcs: &sac-dcs
   frame_stack: 3
   buffer_size: 100000
   learning_starts: 1000
-  batch_size: 256
-  learning_rate: 0.0003
-  tau: 0.005
-  gamma: 0.99
   train_freq: 2
-  gradient_steps: 1
-  ent_coef: auto
   env_kwargs: {height: 100, width: 100, render_height: 240, render_width: 320}
   eval_env_kwargs: {split: validation}
   n_eval_episodes: 10
@@ -223,13 +219,7 @@ x-sac-robosuite: &sac-robosuite
   frame_stack: 3
   buffer_size: 100000
   learning_starts: 1000
-  batch_size: 256
-  learning_rate: 0.0003
-  tau: 0.005
-  gamma: 0.99
   train_freq: 2
-  gradient_steps: 1
-  ent_coef: auto
   env_kwargs:
     render_size: 256
     crop_box: [40, 32, 144, 144]
