@@ -158,3 +158,96 @@ def test_page_figures_are_the_results_they_copy() -> None:
         assert copy.read_bytes() == source.read_bytes(), (
             f"{copy.relative_to(ROOT)} differs from {source.relative_to(ROOT)}: copy the results figure over it"
         )
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# The CoReSAC page's default columns are the constructors' signatures (the one source of every default).
+
+_CODE_SPAN = re.compile(r"`([^`]+)`")
+
+
+def markdown_tables(text: str) -> list[tuple[list[str], list[list[str]]]]:
+    """Every pipe table of a page: its header cells and its rows' cells (``\\|`` is a pipe inside a cell)."""
+
+    def cells(line: str) -> list[str]:
+        return [cell.strip().replace("\\|", "|") for cell in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
+
+    tables, lines, i = [], text.splitlines(), 0
+    while i + 1 < len(lines):
+        if lines[i].lstrip().startswith("|") and re.fullmatch(r"\s*\|[\s:|-]+\|\s*", lines[i + 1]):
+            j = i + 2
+            while j < len(lines) and lines[j].lstrip().startswith("|"):
+                j += 1
+            tables.append((cells(lines[i]), [cells(line) for line in lines[i + 2 : j]]))
+            i = j
+        else:
+            i += 1
+    return tables
+
+
+def _default_rows(header: str) -> list[tuple[str, str]]:
+    """(first cell, default cell) of each row of the coresac.md table whose second column is ``header``."""
+    tables = [rows for head, rows in markdown_tables((DOCS / "coresac.md").read_text(encoding="utf-8"))
+              if len(head) > 1 and head[1] == header]  # fmt: skip
+    assert len(tables) == 1, f"coresac.md has {len(tables)} tables with a {header!r} column"
+    return [(row[0], row[1]) for row in tables[0]]
+
+
+def _documented_default(cell: str):
+    """The first code span of a default cell, read as a Python literal."""
+    import ast
+
+    spans = _CODE_SPAN.findall(cell)
+    assert spans, f"no `literal` in the default cell {cell!r}"
+    return ast.literal_eval(spans[0])
+
+
+def _signature_defaults(cls: type) -> dict:
+    import inspect
+
+    return {name: p.default for name, p in inspect.signature(cls.__init__).parameters.items()
+            if p.default is not inspect.Parameter.empty}  # fmt: skip
+
+
+def test_the_defaults_table_is_coresacs_signature() -> None:
+    """Every keyword of ``CoReSAC.__init__`` (but ``env`` and ``_init_setup_model``) has a row, every row a keyword,
+    and each row's default is the signature's (same value and type: ``10`` is not ``10.0``)."""
+    from sb3_core import CoReSAC
+    from sb3_core.zoo.hyperparams import same_value
+
+    signature = {k: v for k, v in _signature_defaults(CoReSAC).items() if k not in ("env", "_init_setup_model")}
+    documented = {}
+    for name, default in _default_rows("default"):
+        documented[_CODE_SPAN.fullmatch(name)[1]] = _documented_default(default)
+    assert not set(signature) - set(documented), f"coresac.md#defaults lacks {sorted(set(signature) - set(documented))}"
+    assert not set(documented) - set(signature), f"coresac.md#defaults names {sorted(set(documented) - set(signature))}"
+    wrong = {k: (documented[k], signature[k]) for k in signature if not same_value(documented[k], signature[k])}
+    assert not wrong, f"coresac.md#defaults (documented, signature): {wrong}"
+
+
+def test_the_other_options_table_lists_each_default_first() -> None:
+    """The "values (default first)" column starts with the default of the constructor that takes the option:
+    ``CoReSAC``, or for ``features_extractor_kwargs: key`` / ``policy_kwargs: key`` the extractor's or the policy's."""
+    from sb3_core import CoReSAC
+    from sb3_core.extractor import CoReFeaturesExtractor
+    from sb3_core.policies import CoReSACPolicy
+    from sb3_core.zoo.hyperparams import same_value
+
+    owners = {"": CoReSAC, "features_extractor_kwargs: ": CoReFeaturesExtractor, "policy_kwargs: ": CoReSACPolicy}
+    rows = _default_rows("values (default first)")
+    assert rows
+    for names, values in rows:
+        for span in _CODE_SPAN.findall(names):
+            prefix = next(p for p in sorted(owners, key=len, reverse=True) if span.startswith(p))
+            defaults, option = _signature_defaults(owners[prefix]), span.removeprefix(prefix)
+            assert option in defaults, f"coresac.md: {span!r} is no keyword of {owners[prefix].__name__}"
+            assert same_value(_documented_default(values), defaults[option]), (
+                f"coresac.md: {span} is documented with default {values!r}, the signature has {defaults[option]!r}"
+            )
+
+
+def test_the_table_parser_reads_cells_defaults_and_escaped_pipes() -> None:
+    page = "text\n\n| a | b |\n|---|---|\n| `x` | `(1, \"e\")`, `2` |\n| y | −\\|A\\| |\n\nafter |\n"
+    tables = markdown_tables(page)
+    assert tables == [(["a", "b"], [["`x`", '`(1, "e")`, `2`'], ["y", "−|A|"]])]
+    assert _documented_default(tables[0][1][0][1]) == (1, "e")
