@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sb3_core.zoo.seed_statistics import mean_stderr, mean_stderr_floats
+from sb3_core.zoo.seed_statistics import mean_stderr, mean_stderr_floats, sample_std, stderr_from_std
 
 
 def test_standard_error_is_the_sample_deviation_over_root_n():
@@ -29,3 +29,9 @@ def test_along_an_axis_each_column_is_its_own_sample():
     mean, stderr = mean_stderr(runs[:1], axis=0)
     np.testing.assert_allclose(mean, [0.0, 10.0])
     assert np.isnan(stderr).all()
+
+
+def test_a_stored_deviation_gives_the_same_standard_error_and_one_value_stores_no_spread():
+    values = [1.0, 2.0, 6.0]
+    assert stderr_from_std(sample_std(values), len(values)) == pytest.approx(mean_stderr_floats(values)[1], rel=1e-12)
+    assert sample_std([4.5]) == 0.0

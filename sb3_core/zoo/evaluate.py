@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from typing import Any
 
@@ -28,6 +27,7 @@ from sb3_core.zoo import protocol
 from sb3_core.zoo.hyperparams import ConfigError
 from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
 from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_policy_kwargs, run_settings
+from sb3_core.zoo.seed_statistics import mean_stderr_floats, sample_std
 
 PROG = "sb3_core.zoo.evaluate"
 
@@ -103,11 +103,12 @@ def evaluate(
         bar.close()
         env.close()
     returns = np.asarray(returns, dtype=float)
-    std = float(returns.std(ddof=1)) if len(returns) > 1 else 0.0
+    mean, stderr = mean_stderr_floats(returns)
     return {
-        "mean": float(returns.mean()),
-        "stderr": std / math.sqrt(len(returns)),
-        "std": std,
+        "mean": mean,
+        # One episode has no measured spread; the JSON line keeps a number there (0.0), as it always has.
+        "stderr": stderr if len(returns) > 1 else 0.0,
+        "std": sample_std(returns),
         "n_episodes": len(returns),
         "returns": [round(float(r), 4) for r in returns],
         "lengths": [int(n) for n in lengths],

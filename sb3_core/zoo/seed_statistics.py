@@ -28,7 +28,20 @@ def mean_stderr(values: Sequence[float] | np.ndarray, axis: int | None = None) -
     mean = array.mean(axis=axis)
     if n < 2:
         return mean, np.full_like(mean, math.nan)[()]
-    return mean, array.std(axis=axis, ddof=1) / math.sqrt(n)
+    return mean, stderr_from_std(array.std(axis=axis, ddof=1), n)
+
+
+def stderr_from_std(std: float | np.ndarray, n: int | np.ndarray) -> float | np.ndarray:
+    """The standard error of a mean of ``n`` values from their sample standard deviation (``ddof=1``): what a
+    summary that stores the deviation and the count (a ``results.csv`` row) gives back."""
+    return std / np.sqrt(n)
+
+
+def sample_std(values: Sequence[float] | np.ndarray) -> float:
+    """The sample standard deviation (``ddof=1``) of a flat sequence, as the results files store it per evaluation;
+    0.0 for a single value (a number every reader accepts; the count says it is no measured spread)."""
+    array = np.asarray(values, dtype=float)
+    return float(array.std(ddof=1)) if array.size > 1 else 0.0
 
 
 def mean_stderr_floats(values: Sequence[float]) -> tuple[float, float]:
