@@ -86,3 +86,25 @@ def test_a_crop_larger_than_the_frames_fails_before_any_env_is_built(tmp_path, c
         line = capsys.readouterr().err.strip()
         assert "crop_size (from -params) must be in [1, 64] for the 64x64 frames" in line, line
         assert not (tmp_path / "logs").exists() or not any((tmp_path / "logs").rglob("*.zip"))
+
+
+@pytest.mark.parametrize(
+    ("item", "expected"),
+    [
+        ("sequence_length:1", "sequence_length must be at least 2 (one transition), got 1 (from -params)"),
+        ("reconstruction_coef:2.0", "reconstruction_coef=2.0 would do nothing: representation_loss='contrastive' has "
+                                    "no reconstruction term"),  # fmt: skip
+        ("kl_balance:1.5", "kl_balance must be in [0, 1]"),
+    ],
+)
+def test_the_algorithms_own_option_check_runs_before_any_env_is_built(tmp_path, capsys, monkeypatch, item, expected):
+    """The CLI's early check calls CoReSAC.check_options (the constructor's check): same message, and the source."""
+    import rl_zoo3.exp_manager
+
+    built = []
+    manager = rl_zoo3.exp_manager.ExperimentManager
+    original = manager.create_envs
+    monkeypatch.setattr(manager, "create_envs", lambda self, *a, **k: built.append(1) or original(self, *a, **k))
+    line = _error_line(tmp_path, capsys, "-params", item)
+    assert expected in line and "(from -params)" in line, line
+    assert built == [], "an env was built before the option was checked"

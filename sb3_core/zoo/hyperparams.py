@@ -78,7 +78,6 @@ VALUE_RANGES: dict[str, tuple[float, float, str]] = {
     "learning_starts": (0, float("inf"), "an integer >= 0"),
     "gradient_steps": (-1, float("inf"), "an integer >= 1, 0 (no updates) or -1 (as many as steps collected)"),
     "target_update_interval": (1, float("inf"), "an integer >= 1"),
-    "sequence_length": (2, float("inf"), "an integer >= 2 (one transition)"),
     "gamma": (0.0, 1.0, "a number in [0, 1]"),
     "tau": (0.0, 1.0, "a number in [0, 1]"),
 }
@@ -379,6 +378,21 @@ def check_hyperparams(
     if isinstance(hyperparams.get("policy_kwargs"), dict) and isinstance(hyperparams.get("policy"), str):
         _check_policy_kwargs(hyperparams["policy_kwargs"], algo_class, hyperparams["policy"], source("policy_kwargs"))
     _check_crop(hyperparams, source)
+    _check_options(hyperparams, algo_class, source)
+
+
+def _check_options(hyperparams: dict[str, Any], algo_class: type, source: Any) -> None:
+    """The algorithm's own check of its options (``CoReSAC.check_options``: the constructor's, without an env), so a
+    bad value or an option that would do nothing fails before any env is built, with the constructor's message."""
+    check = getattr(algo_class, "check_options", None)
+    if check is None:
+        return
+    options = {key: value for key, value in hyperparams.items() if key not in ZOO_KEYS | RUN_KEYS}
+    try:
+        check(options)
+    except ValueError as error:
+        key = str(error).split("=")[0].split(" ")[0]
+        raise ConfigError(f"{error} ({source(key)})") from None
 
 
 def _check_crop(hyperparams: dict[str, Any], source: Any) -> None:
