@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_core.zoo.sweep import ATTEMPTS_FILE, model_timesteps
+from sb3_core.zoo.runs import saved_step
+from sb3_core.zoo.sweep import ATTEMPTS_FILE
 from test_zoo_toy_env import TOY_ID
 
 TESTS = Path(__file__).parent
@@ -129,14 +130,14 @@ def test_killed_worker_is_retried_by_ray_and_resumes_from_its_checkpoint(killed_
     assert retry["pid"] != killed_sweep["worker"], "the retry runs in a new worker process"
     assert retry["resume_step"] == 400 and retry["resume_from"].endswith(f"{TOY_NAME}_1")
     resumed = cell / "sac" / f"{TOY_NAME}_2"
-    assert model_timesteps(resumed / f"{TOY_NAME}.zip") == STEPS
+    assert saved_step(resumed / f"{TOY_NAME}.zip") == STEPS
     # At most the steps since the checkpoint were lost: the retry trained 400 -> 600 and continued the curve.
     assert list(np.load(resumed / "evaluations.npz")["timesteps"]) == [200, 400, 600]
     with open(resumed / TOY_NAME / "config.yml") as f:
         assert yaml.load(f, Loader=yaml.UnsafeLoader)["tau"] == 0.01  # the variant's hyperparameter, kept on resume
 
     other = killed_sweep["folder"] / "sac" / TOY_NAME / "seed0" / "sac" / f"{TOY_NAME}_1"
-    assert model_timesteps(other / f"{TOY_NAME}.zip") == STEPS, "the other cell ran to its end"
+    assert saved_step(other / f"{TOY_NAME}.zip") == STEPS, "the other cell ran to its end"
     assert not (other.parent / f"{TOY_NAME}_2").exists()
 
 
@@ -186,11 +187,11 @@ def test_interrupted_cell_resumes_from_its_newest_checkpoint_and_new_cells_start
     assert f"sac-tau {TOY_ID} seed 0: submitted, resuming from step 400" in done.stdout
     assert f"sac-tau {TOY_ID} seed 1: submitted, new" in done.stdout
     resumed = cell / "sac" / f"{TOY_NAME}_2"
-    assert model_timesteps(resumed / f"{TOY_NAME}.zip") == STEPS
+    assert saved_step(resumed / f"{TOY_NAME}.zip") == STEPS
     assert list(np.load(resumed / "evaluations.npz")["timesteps"]) == [200, 400, 600]
     assert "Resuming at step 400: 200 steps left to 600" in (cell / "train.log").read_text()
     fresh = folder / "sac-tau" / TOY_NAME / "seed1" / "sac" / f"{TOY_NAME}_1"
-    assert model_timesteps(fresh / f"{TOY_NAME}.zip") == STEPS
+    assert saved_step(fresh / f"{TOY_NAME}.zip") == STEPS
 
     # Two seeds of one variant: the summary is their mean ± standard error at the last common step.
     last = [float(r["mean_return"]) for r in _results(folder) if r["env_steps"] == "600"]

@@ -30,7 +30,6 @@ import os
 import pickle
 import random
 import re
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -38,9 +37,9 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+# The names and steps of checkpoints are the run folder's layout (sb3_core.zoo.runs); imported from here too.
+from sb3_core.zoo.runs import CHECKPOINT_ZIP, checkpoint_step, saved_step  # noqa: F401
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle
-
-_ZIP_PATTERN = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 
 
 def checkpoint_files(folder: str | os.PathLike, steps: int, prefix: str = "rl_model") -> dict[str, Path]:
@@ -67,29 +66,11 @@ def files_of_model(model_path: str | os.PathLike) -> dict[str, Path]:
         ``--save-replay-buffer`` writes) and has no RNG state file.
     """
     path = Path(model_path)
-    match = _ZIP_PATTERN.match(path.name)
+    match = CHECKPOINT_ZIP.match(path.name)
     if match and not match["prefix"].endswith(("_replay_buffer", "_rng_state")):
         return checkpoint_files(path.parent, int(match["steps"]), match["prefix"])
     folder = path.parent
     return {"model": path, "replay_buffer": folder / "replay_buffer.pkl", "rng_state": folder / "rng_state.pkl"}
-
-
-def checkpoint_step(model_path: str | os.PathLike) -> int | None:
-    """The step count in a checkpoint's name (``rl_model_{N}_steps.zip`` -> N), or ``None`` for other names."""
-    match = _ZIP_PATTERN.match(Path(model_path).name)
-    return int(match["steps"]) if match else None
-
-
-def saved_step(model_path: str | os.PathLike) -> int | None:
-    """The step count a model zip was saved at (``num_timesteps`` in SB3's ``data`` member), ``None`` if unreadable.
-
-    A final model's name carries no step (``{ID}.zip``), but SB3 saves the counter inside it.
-    """
-    try:
-        with zipfile.ZipFile(model_path) as archive:
-            return int(json.loads(archive.read("data"))["num_timesteps"])
-    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
-        return None
 
 
 def latest_checkpoint(folder: str | os.PathLike, prefix: str = "rl_model") -> Path | None:
@@ -101,7 +82,7 @@ def latest_checkpoint(folder: str | os.PathLike, prefix: str = "rl_model") -> Pa
     found = []
     manifests = uses_manifests(folder)
     for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip")):
-        match = _ZIP_PATTERN.match(os.path.basename(name))
+        match = CHECKPOINT_ZIP.match(os.path.basename(name))
         if match and match["prefix"] == prefix and (not manifests or is_complete(name)):
             found.append((int(match["steps"]), Path(name)))
     return max(found)[1] if found else None
@@ -243,7 +224,7 @@ def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_mo
     steps = sorted(
         int(m["steps"])
         for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip"))
-        if (m := _ZIP_PATTERN.match(os.path.basename(name))) and m["prefix"] == prefix
+        if (m := CHECKPOINT_ZIP.match(os.path.basename(name))) and m["prefix"] == prefix
         and (not manifests or is_complete(name))
     )
     kept = set(steps[max(len(steps) - keep, 0) :])

@@ -52,7 +52,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import protocol
-from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, load_yaml, parse_literal
+from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
 from sb3_core.zoo.callbacks import (
     AtomicEvalCallback,
     CSVLoggerCallback,
@@ -67,7 +67,6 @@ from sb3_core.zoo.callbacks import (
 )
 from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
 from sb3_core.zoo.checkpoint import (
-    checkpoint_step,
     drop_resumable_state,
     files_of_model,
     is_complete,
@@ -75,8 +74,8 @@ from sb3_core.zoo.checkpoint import (
     prune_checkpoints,
     save_checkpoint,
     save_final_state,
-    saved_step,
 )
+from sb3_core.zoo.runs import final_model, model_step, read_settings
 
 #: Keys whose string values rl_zoo3 ``eval``s (``exp_manager._preprocess_hyperparams``): read as literals instead.
 LITERAL_KEYS = ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs", "normalize", "monitor_kwargs")
@@ -161,7 +160,7 @@ class CoreExperimentManager(ExperimentManager):
         if self._resume_state:
             return int(self._resume_state["num_timesteps"])
         # A final model (its name has no step) of a run without an RNG state file: the step saved inside it.
-        return checkpoint_step(self.trained_agent) or saved_step(self.trained_agent) or 0
+        return model_step(self.trained_agent) or 0
 
     # ------------------------------------------------------------------------------------------------ config
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -178,7 +177,7 @@ class CoreExperimentManager(ExperimentManager):
         run_config = self.config
         try:
             # Written by rl_zoo3 with yaml.dump (OrderedDict tags); read as data, never as code.
-            entry = _plain(load_yaml(run_config))
+            entry = _plain(read_settings(run_config))
         except (OSError, yaml.YAMLError, UnsafeFileError) as e:
             raise ConfigError(f"cannot read the resumed run's config {run_config}: {e}") from None
         if not isinstance(entry, dict):
@@ -338,7 +337,8 @@ class CoreExperimentManager(ExperimentManager):
         kwargs: dict[str, Any] = {}
         if self.continue_training:
             steps = self.n_timesteps - model.num_timesteps
-            finished = Path(self.trained_agent).name == f"{self.env_name}.zip" and is_complete(self.trained_agent)
+            trained = Path(self.trained_agent)
+            finished = trained == final_model(trained.parent, self.env_name.gym_id) and is_complete(trained)
             if steps <= 0 and finished:
                 # Nothing to train: say so before anything is written (rl_zoo3 would save a copy of the model).
                 raise ConfigError(f"-i {self.trained_agent}: the run is at step {model.num_timesteps}, already at its "
@@ -414,7 +414,7 @@ class CoreExperimentManager(ExperimentManager):
         elif final_state:
             # The final model's replay buffer and RNG states, so `-i RUN/{ID}.zip -n MORE` extends the run exactly;
             # they supersede every checkpoint's.
-            save_final_state(model, self.save_path, os.path.join(self.save_path, f"{self.env_name}.zip"))
+            save_final_state(model, self.save_path, final_model(self.save_path, self.env_name.gym_id))
             prune_checkpoints(self.save_path, keep=0)
         if (self.interrupted or final_state) and self.continue_training:
             drop_resumable_state(os.path.dirname(self.trained_agent))

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_core.zoo.runs import final_model
 from sb3_core.zoo.seed_statistics import mean_stderr_floats
 from sb3_core.zoo.sweep_folder import RECORDED_DIR, Cell, cell_state, relative_run_dir
 
@@ -71,9 +72,7 @@ def _final_model(cell: Cell) -> Path | None:
     state = cell_state(cell)
     if state.finished is None:
         return None
-    from sb3_core.zoo.runs import env_name
-
-    model = Path(state.finished) / f"{env_name(cell.env_id)}.zip"
+    model = final_model(state.finished, cell.env_id)
     return model if model.is_file() else None
 
 

@@ -24,7 +24,6 @@ import csv
 import dataclasses
 import itertools
 import math
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,12 +32,11 @@ from typing import Any
 import numpy as np
 
 from sb3_core.zoo import protocol
-from sb3_core.zoo.runs import read_evaluations, run_settings
-from sb3_core.zoo.seed_statistics import mean_stderr
+from sb3_core.zoo.runs import model_step, read_evaluations, run_env_name, run_number, run_settings
+from sb3_core.zoo.seed_statistics import mean_stderr, stderr_from_std
 from sb3_core.zoo.sweep_folder import (
     is_finished,
     latest_step,
-    model_timesteps,
     read_results,
 )
 
@@ -97,9 +95,8 @@ def load_run(path: str | Path) -> Run:
     if data is None:
         raise FileNotFoundError(f"{npz} cannot be read (cut off mid-write by a kill?); its run's newer folders "
                                 "hold the whole curve")  # fmt: skip
-    # rl_zoo3 folders are {EnvName}_{k} with EnvName = the ID with "/" -> "-"; args.yml has the real ID.
-    name = re.sub(r"_\d+$", "", folder.name)
-    env_id = settings.get("env") or name.replace("-", "/", 1)
+    # EnvName is the ID with "/" -> "-"; args.yml has the real ID.
+    env_id = settings.get("env") or run_env_name(folder).replace("-", "/", 1)
     algo = settings.get("algo") or folder.parent.name
     repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))
     returns = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
@@ -109,7 +106,7 @@ def load_run(path: str | Path) -> Run:
     continues = settings.get("continues_run")  # written by sb3_core.zoo.train since it keeps a resumed run's seed
     resumed = settings.get("resume_step")
     if resumed is None and trained_agent:
-        resumed = _resume_step(str(trained_agent))
+        resumed = model_step(str(trained_agent))  # a checkpoint's name, or a final model's data
     return Run(folder, f"{algo} {env_id}", env_id, steps, returns, None if seed is None else int(seed),
                None if trained_agent is None else str(trained_agent),
                None if resumed is None else int(resumed) * repeat,
@@ -126,18 +123,6 @@ def _no_evaluation(folder: Path, settings: dict) -> str:
     due = (step // every + 1) * every if step >= every else every
     return (f"no evaluation has happened yet: the run is {at} and evaluates every {every} agent steps "
             f"(eval_freq), so the first evaluation is due at agent step {due}")  # fmt: skip
-
-
-def _resume_step(trained_agent: str) -> int | None:
-    """Agent steps of the model a run was resumed from: a checkpoint's name, or a final model's ``data``."""
-    from sb3_core.zoo.checkpoint import (
-        checkpoint_step,  # imports torch: only for resumed runs
-    )
-
-    step = checkpoint_step(trained_agent)
-    if step is None and trained_agent.endswith(".zip") and Path(trained_agent).is_file():
-        step = model_timesteps(Path(trained_agent))
-    return step
 
 
 def _continued_folder(run: Run, candidates: list[Run]) -> Run | None:
@@ -223,8 +208,7 @@ def _drop_abandoned_continuations(
 
     for key, kids in list(children.items()):
         if len(kids) > 1:
-            kept = max(kids, key=lambda c: (reach(c), int(re.sub(r"^.*_", "", c.folder.name) or 0)
-                                            if re.search(r"_\d+$", c.folder.name) else 0))  # fmt: skip
+            kept = max(kids, key=lambda c: (reach(c), run_number(c.folder)))
             for other in kids:
                 if other is not kept:
                     print(f"{PROG}: {other.folder} is an abandoned continuation of {parent[id(other)].folder} "
@@ -258,11 +242,10 @@ def aggregate(runs: list[Run], label: str) -> Curve:
     n_seeds = None if any(seed is None for seed in seeds) else len(set(seeds))
     if len(runs) == 1:
         run = runs[0]
-        n = np.isfinite(run.returns).sum(axis=1)  # NaN: episodes a joined part did not run
-        mean = np.nanmean(run.returns, axis=1)
-        squares = np.nansum((run.returns - mean[:, None]) ** 2, axis=1)
-        stderr = np.where(n > 1, np.sqrt(squares / np.maximum(n - 1, 1) / n), 0.0)  # sample std / sqrt(n)
-        return Curve(label, run.env_steps, mean, stderr, 1, n_seeds)
+        # Each evaluation's episodes; NaN marks the episodes a joined part did not run.
+        mean, stderr = np.array([mean_stderr(row[np.isfinite(row)]) for row in run.returns]).reshape(-1, 2).T
+        # A single episode draws no band (0, not NaN: the written curves have always held a number there).
+        return Curve(label, run.env_steps, mean, np.nan_to_num(stderr, nan=0.0), 1, n_seeds)
     start = max(run.env_steps[0] for run in runs)
     end = min(run.env_steps[-1] for run in runs)
     if start > end:
@@ -302,7 +285,7 @@ def results_curves(rows: Sequence[dict[str, object]]) -> list[Curve]:
             (seed,) = by_seed
             n = np.array([int(by_seed[seed][x]["n_episodes"]) for x in steps])  # type: ignore[call-overload]
             std = np.array([float(by_seed[seed][x]["std_return"]) for x in steps])  # type: ignore[arg-type]
-            stderr = std / np.sqrt(n)
+            stderr = stderr_from_std(std, n)
         else:
             stderr = mean_stderr(means, axis=0)[1]
         n = len(by_seed)

@@ -1,8 +1,12 @@
-"""Find runs, models and the env kwargs they were trained with, in rl_zoo3's log layout (no rl_zoo3 needed).
+"""Run folders in rl_zoo3's log layout (no rl_zoo3 needed): the one module that knows it. Every other tool finds
+runs, their models, steps and recorded settings through these functions.
 
 A run folder is ``{log_folder}/{algo}/{EnvName}_{k}/`` (``EnvName`` is the ID with ``/`` replaced by ``-``), with
-the final ``{EnvName}.zip``, ``best_model.zip``, ``rl_model_{N}_steps.zip`` checkpoints, ``evaluations.npz`` and
-``{EnvName}/args.yml``/``config.yml`` (``sb3_core.zoo.train`` records the merged env kwargs in both).
+the final ``{EnvName}.zip`` (:func:`final_model`), ``best_model.zip``, ``rl_model_{N}_steps.zip`` checkpoints
+(:data:`CHECKPOINT_ZIP`), ``evaluations.npz`` and ``{EnvName}/args.yml``/``config.yml`` (:func:`settings_file`;
+``sb3_core.zoo.train`` records the merged env kwargs in both). The files rl_zoo3 writes with ``yaml.dump`` are read
+with the safe loader of :mod:`sb3_core.zoo.safe_files` (plain data, OrderedDict tags): a folder may be someone
+else's.
 """
 
 from __future__ import annotations
@@ -21,9 +25,50 @@ from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
 INFERENCE_BUFFER_SIZE = 64
 
 
+#: A checkpoint's model zip, ``{prefix}_{N}_steps.zip`` (SB3's ``CheckpointCallback`` names, which ours keep).
+CHECKPOINT_ZIP = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
+
+
 def env_name(env_id: str) -> str:
     """rl_zoo3's folder name for an ID (``DCS/x-v0`` -> ``DCS-x-v0``)."""
     return env_id.replace("/", "-")
+
+
+def final_model(run: str | os.PathLike, env_id: str) -> Path:
+    """The final model of a run folder, ``{run}/{EnvName}.zip`` (it may not exist)."""
+    return Path(run) / f"{env_name(env_id)}.zip"
+
+
+def settings_file(run: str | os.PathLike, env_id: str, name: str) -> Path:
+    """A file rl_zoo3 records the run's settings in: ``{run}/{EnvName}/{name}`` (``args.yml``, ``config.yml``)."""
+    return Path(run) / env_name(env_id) / name
+
+
+def run_env_name(run: str | os.PathLike) -> str:
+    """The ``EnvName`` of a run folder ``{EnvName}_{k}`` (its name when it has no ``_{k}``)."""
+    return re.sub(r"_\d+$", "", Path(run).name)
+
+
+def run_number(run: str | os.PathLike) -> int:
+    """The ``k`` of a run folder ``{EnvName}_{k}`` (0 when its name has none)."""
+    match = re.search(r"_(\d+)$", Path(run).name)
+    return int(match[1]) if match else 0
+
+
+def run_folders(algo_dir: str | os.PathLike, env_id: str, with_evaluations: bool = False) -> list[Path]:
+    """The ``{EnvName}_{k}`` run folders under an algorithm folder, oldest (lowest ``k``) first.
+
+    :param algo_dir: ``{log_folder}/{algo}``.
+    :param env_id: the env ID (or its folder name).
+    :param with_evaluations: only folders holding an ``evaluations.npz``.
+    """
+    algo_dir, name = Path(algo_dir), env_name(env_id)
+    found = []
+    for path in algo_dir.glob(f"{glob.escape(name)}_*") if algo_dir.is_dir() else []:
+        match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
+        if match and path.is_dir() and (not with_evaluations or (path / "evaluations.npz").is_file()):
+            found.append((int(match[1]), path))
+    return [path for _, path in sorted(found)]
 
 
 def find_run(folder: str | os.PathLike, algo: str, env_id: str, exp_id: int = 0) -> Path:
@@ -32,16 +77,43 @@ def find_run(folder: str | os.PathLike, algo: str, env_id: str, exp_id: int = 0)
     :raises ConfigError: no such run.
     """
     base = Path(folder) / algo
-    name = env_name(env_id)
     if exp_id == 0:
-        ids = [int(m[1]) for p in base.glob(f"{name}_*") if (m := re.fullmatch(rf"{re.escape(name)}_(\d+)", p.name))]
-        if not ids:
+        runs = run_folders(base, env_id)
+        if not runs:
             raise ConfigError(f"no run of {algo} on {env_id} under {base}")
-        exp_id = max(ids)
-    run = base / f"{name}_{exp_id}"
+        return runs[-1]
+    run = base / f"{env_name(env_id)}_{exp_id}"
     if not run.is_dir():
         raise ConfigError(f"run folder {run} not found")
     return run
+
+
+def checkpoint_step(model_path: str | os.PathLike) -> int | None:
+    """The step count in a checkpoint's name (``rl_model_{N}_steps.zip`` -> N), or ``None`` for other names."""
+    match = CHECKPOINT_ZIP.match(Path(model_path).name)
+    return int(match["steps"]) if match else None
+
+
+def saved_step(model_path: str | os.PathLike) -> int | None:
+    """The step count a model zip was saved at (``num_timesteps`` in SB3's ``data`` member), ``None`` if unreadable.
+
+    A final model's name carries no step (``{ID}.zip``), but SB3 saves the counter inside it; nothing is loaded.
+    """
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(model_path) as archive:
+            return int(json.loads(archive.read("data"))["num_timesteps"])
+    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
+        return None
+
+
+def model_step(model_path: str | os.PathLike) -> int | None:
+    """The agent step a model zip stands at: a checkpoint's from its name, any other's from inside it
+    (:func:`saved_step`); ``None`` when neither tells."""
+    step = checkpoint_step(model_path)
+    return step if step is not None else saved_step(model_path)
 
 
 def find_model(run: Path, env_id: str, load_best: bool = False, load_checkpoint: int | None = None) -> Path:
@@ -51,7 +123,7 @@ def find_model(run: Path, env_id: str, load_best: bool = False, load_checkpoint:
     elif load_checkpoint is not None:
         path = run / f"rl_model_{load_checkpoint}_steps.zip"
     else:
-        path = run / f"{env_name(env_id)}.zip"
+        path = final_model(run, env_id)
     if not path.is_file():
         raise ConfigError(f"model {path} not found")
     return path
@@ -81,24 +153,46 @@ def run_settings(run: Path) -> dict[str, Any]:
         recorded; ``config``: the whole ``config.yml`` mapping.
     """
     settings: dict[str, Any] = {"env_kwargs": {}, "eval_env_kwargs": None, "frame_stack": None}
-    for sub in run.iterdir() if run.is_dir() else []:
-        if not sub.is_dir():
-            continue
-        for name in ("config.yml", "args.yml"):
-            path = sub / name
-            if path.is_file():
-                # rl_zoo3's yaml.dump output (OrderedDict tags), read as data: the folder may be someone else's.
-                try:
-                    data = dict(load_yaml(path) or {})
-                except UnsafeFileError as e:
-                    raise ConfigError(str(e)) from None
-                for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs", "frame_stack", "eval_freq",
-                            "trained_agent", "continues_run", "resume_step"):
-                    if data.get(key) is not None:
-                        settings[key] = data[key]
-                if name == "config.yml":
-                    settings["config"] = data
+    for path in _settings_files(run):
+        try:
+            data = dict(read_settings(path) or {})
+        except UnsafeFileError as e:
+            raise ConfigError(str(e)) from None
+        for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs", "frame_stack", "eval_freq",
+                    "trained_agent", "continues_run", "resume_step"):
+            if data.get(key) is not None:
+                settings[key] = data[key]
+        if path.name == "config.yml":
+            settings["config"] = data
     return settings
+
+
+def read_settings(path: str | os.PathLike) -> Any:
+    """One recorded settings file (``args.yml``, ``config.yml``: rl_zoo3's ``yaml.dump`` output with OrderedDict
+    tags), read as data with :func:`~sb3_core.zoo.safe_files.load_yaml`: the folder may be someone else's.
+
+    :raises UnsafeFileError: it holds a tag that would build anything but data; ``OSError``, ``yaml.YAMLError``.
+    """
+    return load_yaml(path)
+
+
+def _settings_files(run: Path) -> list[Path]:
+    """The settings files of a run folder, each folder's ``config.yml`` before its ``args.yml`` (so that the command
+    line's values, which ``args.yml`` records, win)."""
+    if not run.is_dir():
+        return []
+    return [sub / name for sub in run.iterdir() if sub.is_dir() for name in ("config.yml", "args.yml")
+            if (sub / name).is_file()]  # fmt: skip
+
+
+def target_timesteps(run: Path) -> int | None:
+    """The ``n_timesteps`` a run trains to: ``-n`` from its ``args.yml``, else its ``config.yml`` entry."""
+    recorded: dict[str, int] = {}
+    for path in _settings_files(run):  # args.yml last: a -n given on the command line wins
+        value = (read_settings(path) or {}).get("n_timesteps")
+        if value is not None and int(float(value)) > 0:
+            recorded[path.name] = int(float(value))
+    return recorded.get("args.yml", recorded.get("config.yml"))
 
 
 #: Files every started run has, whether or not it trained (rl_zoo3's record of the command and config).
@@ -133,16 +227,14 @@ def newest_continuation(run: Path) -> Path:
     Continuations are the sibling folders (``{EnvName}_{k}`` in the same algorithm folder) whose ``args.yml`` names
     the folder before them; the newest is the one that no other continues.
     """
-    stem = re.sub(r"_\d+$", "", run.name)
     children: dict[Path, Path] = {}
-    for sibling in sorted(run.parent.glob(f"{glob.escape(stem)}_*")):
-        if sibling.is_dir() and re.fullmatch(r"\d+", sibling.name[len(stem) + 1 :]):
-            try:
-                parent = continued_run(sibling)
-            except ConfigError:
-                continue
-            if parent is not None:
-                children[parent] = sibling.resolve()
+    for sibling in run_folders(run.parent, run_env_name(run)):
+        try:
+            parent = continued_run(sibling)
+        except ConfigError:
+            continue
+        if parent is not None:
+            children[parent] = sibling.resolve()
     current, seen = run.resolve(), set()
     while current in children and current not in seen:
         seen.add(current)

@@ -71,8 +71,6 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     attempts,
     cell_progress,
     cell_state,
-    model_timesteps,
-    target_timesteps,
 )
 
 PROG = "sb3_core.zoo.sweep"

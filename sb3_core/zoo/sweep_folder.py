@@ -15,12 +15,10 @@ import csv
 import dataclasses
 import json
 import math
-import re
-import zipfile
 from pathlib import Path
 from typing import Any
 
-from sb3_core.zoo.safe_files import load_yaml
+from sb3_core.zoo.runs import checkpoint_step, env_name, final_model, run_folders, saved_step, target_timesteps
 
 #: Per-cell files in the cell folder: one JSON line per attempt, and the attempts' training output.
 ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
@@ -37,11 +35,6 @@ RESULTS_FILE, CELLS_FILE = "results.csv", "cells.csv"
 #: sweep and kept in the results. Only this explicit copy counts, never the sweep's own last ``results.csv``: a run
 #: folder moved or deleted here must not come back as finished.
 RECORDED_DIR = "recorded"
-
-
-def env_name(env_id: str) -> str:
-    """rl_zoo3's folder name for an ID (``DCS/x-v0`` -> ``DCS-x-v0``)."""
-    return env_id.replace("/", "-")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,49 +102,11 @@ class CellState:
     steps: int
 
 
-def run_folders(algo_dir: Path, env_id: str, with_evaluations: bool = False) -> list[Path]:
-    """The ``{EnvName}_{k}`` run folders under an algorithm folder, oldest (lowest ``k``) first.
-
-    :param algo_dir: ``{cell folder}/{algo}``.
-    :param env_id: the env ID (or its folder name).
-    :param with_evaluations: only folders holding an ``evaluations.npz``.
-    """
-    name = env_name(env_id)
-    found = []
-    for path in algo_dir.glob(f"{name}_*") if algo_dir.is_dir() else []:
-        match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
-        if match and path.is_dir() and (not with_evaluations or (path / "evaluations.npz").is_file()):
-            found.append((int(match[1]), path))
-    return [path for _, path in sorted(found)]
-
-
 # ---------------------------------------------------------------------------------------------------- cell state
-def model_timesteps(model_zip: Path) -> int | None:
-    """``num_timesteps`` stored in an SB3 model zip (its ``data`` JSON), without loading the model."""
-    try:
-        with zipfile.ZipFile(model_zip) as archive:
-            return int(json.loads(archive.read("data"))["num_timesteps"])
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
-
-
-def target_timesteps(run: Path) -> int | None:
-    """The ``n_timesteps`` a run trains to: ``-n`` from its ``args.yml``, else its ``config.yml`` entry."""
-    recorded: dict[str, Any] = {}
-    for name in ("config.yml", "args.yml"):  # args.yml last: a -n given on the command line wins
-        for path in run.glob(f"*/{name}"):
-            # rl_zoo3's yaml.dump output (OrderedDict tags), read as data: the folder may be someone else's.
-            data = load_yaml(path) or {}
-            value = data.get("n_timesteps")
-            if value is not None and int(float(value)) > 0:
-                recorded[name] = int(float(value))
-    return recorded.get("args.yml", recorded.get("config.yml"))
-
-
 def latest_step(run: Path) -> int:
     """The newest agent step a run folder records: its last ``progress.csv`` row, newest checkpoint or final model
     (0 when it records none)."""
-    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
+    from sb3_core.zoo.checkpoint import latest_checkpoint
 
     rows = progress_rows(run)
     steps = [int(float(rows[-1]["time/total_timesteps"]))] if rows else []
@@ -160,7 +115,7 @@ def latest_step(run: Path) -> int:
         steps.append(checkpoint_step(checkpoint) or 0)
     for final in run.glob("*.zip"):
         if final.name != "best_model.zip" and checkpoint_step(final) is None:
-            steps.append(model_timesteps(final) or 0)
+            steps.append(saved_step(final) or 0)
     return max(steps, default=0)
 
 
@@ -176,12 +131,12 @@ def progress_rows(run: Path) -> list[dict[str, str]]:
 
 def cell_state(cell: Cell) -> CellState:
     """Finished, resumable from a checkpoint, or not started (see :class:`CellState`)."""
-    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
+    from sb3_core.zoo.checkpoint import latest_checkpoint
 
     best: tuple[int, int, Path] | None = None
     for k, run in enumerate(cell.run_folders()):
-        final = run / f"{env_name(cell.env_id)}.zip"
-        steps, target = model_timesteps(final) if final.is_file() else None, target_timesteps(run)
+        final = final_model(run, cell.env_id)
+        steps, target = saved_step(final) if final.is_file() else None, target_timesteps(run)
         if steps is not None and target is not None and steps >= target:
             return CellState(run, None, steps)
         checkpoint = latest_checkpoint(run)

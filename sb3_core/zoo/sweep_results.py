@@ -49,8 +49,8 @@ from sb3_core.zoo import protocol
 # curves of a results file in plot, so this module imports both and neither imports it.
 from sb3_core.zoo.plot import plot_results  # noqa: F401
 from sb3_core.zoo.plot import results_curves as curves
-from sb3_core.zoo.runs import run_settings
-from sb3_core.zoo.seed_statistics import mean_stderr_floats
+from sb3_core.zoo.runs import run_folders, run_settings
+from sb3_core.zoo.seed_statistics import mean_stderr_floats, sample_std
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
     ATTEMPTS_FILE,
     CELLS_FILE,
@@ -67,7 +67,6 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     read_results,
     recorded_finished_cells,
     relative_run_dir,
-    run_folders,
     seeds_mean_label,
     steps_label,
 )
@@ -133,7 +132,7 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
                     "algo": algo_dir.name, "variant": variant, "env": env_id, "seed": seed,
                     "env_steps": int(step) * repeat, "agent_steps": int(step),
                     "mean_return": float(returns.mean()),
-                    "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
+                    "std_return": sample_std(returns),
                     "n_episodes": len(returns), "finished": finished,
                     "run_dir": relative_run_dir(run, root),
                     "success_rate": f"{successes[index].mean():.3f}" if successes is not None else "",

@@ -39,16 +39,18 @@ import yaml
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
 from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
-from sb3_core.zoo.checkpoint import (
+from sb3_core.zoo.checkpoint import files_of_model, is_complete, latest_checkpoint, uses_manifests
+from sb3_core.zoo.runs import (
     checkpoint_step,
-    files_of_model,
-    is_complete,
-    latest_checkpoint,
+    continued_run,
+    final_model,
+    is_empty_run,
+    newest_continuation,
+    read_settings,
     saved_step,
-    uses_manifests,
+    settings_file,
 )
-from sb3_core.zoo.runs import continued_run, env_name, is_empty_run, newest_continuation
-from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml, parse_key_values
+from sb3_core.zoo.safe_files import UnsafeFileError, parse_key_values
 
 PROG = "sb3_core.zoo.train"
 
@@ -72,7 +74,7 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
         trained_agent, run_config = resolve_trained_agent(args.trained_agent, args.env, args.conf_file is None)
         argv = cli.replace_option(argv, ("-i", "--trained-agent"), trained_agent)
         seed = _seed_given(argv)
-        argv = keep_run_seed(argv, seed, Path(trained_agent).parent / env_name(args.env or "") / "args.yml")
+        argv = keep_run_seed(argv, seed, settings_file(Path(trained_agent).parent, args.env or "", "args.yml"))
     if run_config is not None:
         argv = cli.replace_option(argv, ("-conf", "--conf-file"), run_config)
     elif args.conf_file is not None or (config_dir() / f"{args.algo}.yml").is_file():
@@ -102,7 +104,7 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
     if os.path.isdir(trained_agent):
         run = Path(trained_agent)
         model = latest_checkpoint(run)
-        final = run / f"{env_name(env_id or '')}.zip"
+        final = final_model(run, env_id or "")
         # The final state counts when complete: its manifest (a folder of an older version: its RNG state file).
         final_complete = is_complete(final) if uses_manifests(run) else (run / "rng_state.pkl").is_file()
         if final.is_file() and (model is None or final_complete):
@@ -120,7 +122,7 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
     elif trained_agent.endswith(".zip") and os.path.isfile(trained_agent):
         model, run = Path(trained_agent), Path(trained_agent).parent
         checkpoint = latest_checkpoint(run)
-        if model.name == f"{env_name(env_id or '')}.zip" and checkpoint is not None:
+        if model.name == final_model(run, env_id or "").name and checkpoint is not None:
             if uses_manifests(run):
                 if not is_complete(model):
                     # Stopped with Ctrl-C (its checkpoint holds the buffer), or killed during the final save.
@@ -140,7 +142,7 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
             # A continuation saved a newer state and deleted this one's buffers: resuming here would start empty.
             cli.fail(PROG, f"-i {trained_agent}: its replay buffer and RNG state were superseded by the continuation "
                            f"{newer}; resume the run from there: -i {newer}")  # fmt: skip
-    config = run / env_name(env_id or "") / "config.yml"
+    config = settings_file(run, env_id or "", "config.yml")
     return str(model), (str(config) if use_run_config and config.is_file() else None)
 
 
@@ -152,7 +154,7 @@ def newest_resumable(run: Path, env_id: str | None) -> Path:
     while chain[-1] != run.resolve() and (parent := continued_run(chain[-1])) is not None:
         chain.append(parent)
     for folder in chain:
-        if latest_checkpoint(folder) is not None or (folder / f"{env_name(env_id or '')}.zip").is_file():
+        if latest_checkpoint(folder) is not None or final_model(folder, env_id or "").is_file():
             return folder
     return run.resolve()
 
@@ -166,7 +168,7 @@ def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[st
     :param args_file: the resumed run's ``{ID}/args.yml``.
     """
     try:
-        recorded = load_yaml(args_file).get("seed")  # rl_zoo3's OrderedDict, read as data
+        recorded = read_settings(args_file).get("seed")  # rl_zoo3's OrderedDict, read as data
     except (OSError, yaml.YAMLError, UnsafeFileError, AttributeError):
         return argv  # an older or foreign run folder: rl_zoo3's default
     if recorded is None:
@@ -281,7 +283,7 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
     save_path = Path(manager.save_path) if manager is not None else None
     kept = "nothing resumable yet"
     if save_path is not None:
-        final = save_path / f"{manager.env_name}.zip"
+        final = final_model(save_path, manager.env_name.gym_id)
         if final.exists():
             try:
                 check_model_file(final)
