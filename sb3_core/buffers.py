@@ -62,6 +62,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         are drawn with replacement. ``False`` samples uniformly (with replacement) among all valid windows.
     """
 
+    # ReplayBuffer's is one array; a Dict space keeps one per key (SB3's DictReplayBuffer overrides it the same way).
     observations: np.ndarray | dict[str, np.ndarray]  # type: ignore[assignment]
 
     def __init__(
@@ -89,8 +90,9 @@ class SequenceReplayBuffer(ReplayBuffer):
         rows = (self.buffer_size, self.n_envs)
         if isinstance(observation_space, spaces.Dict):
             shapes = get_obs_shape(observation_space)
+            assert isinstance(shapes, dict)  # a Dict space has one shape per key
             self.observations = {
-                key: np.zeros((*rows, *shapes[key]), dtype=space.dtype)  # type: ignore[misc]
+                key: np.zeros((*rows, *shapes[key]), dtype=space.dtype)
                 for key, space in observation_space.spaces.items()
             }
         else:
@@ -180,7 +182,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         del next_obs
         if isinstance(self.observations, dict):
             for key, array in self.observations.items():
-                array[self.pos] = np.asarray(obs[key]).reshape(array.shape[1:])  # type: ignore[index]
+                array[self.pos] = np.asarray(obs[key]).reshape(array.shape[1:])
         else:
             self.observations[self.pos] = np.asarray(obs).reshape(self.observations.shape[1:])
         self.actions[self.pos] = np.asarray(action).reshape(self.actions.shape[1:])
@@ -214,7 +216,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         self._valid_cache = None
 
     @property
-    def dones(self) -> np.ndarray:
+    def dones(self) -> np.ndarray:  # type: ignore[override]  # ReplayBuffer's attribute, derived (read-only) here
         """``terminated | truncated`` per step (read-only view for code that expects SB3's attribute)."""
         return self.terminated | self.truncated
 
@@ -306,7 +308,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         terminal = np.argwhere(self.terminated[: self.size()])
         return np.concatenate([inside, terminal.astype(np.int64)]) if len(terminal) else inside
 
-    def sample(  # type: ignore[override]
+    def sample(  # type: ignore[override]  # may return DictReplayBufferSamples: one class serves both spaces
         self, batch_size: int, env: VecNormalize | None = None
     ) -> ReplayBufferSamples | DictReplayBufferSamples:
         """SB3's single-transition sampling, for code written against ``ReplayBuffer``: ``batch_size`` transitions
@@ -323,7 +325,7 @@ class SequenceReplayBuffer(ReplayBuffer):
             raise RuntimeError(f"No transition is stored yet ({self.size()} steps): collect more data first.")
         return self._get_samples(candidates[np.random.randint(0, len(candidates), size=batch_size)], env)
 
-    def _get_samples(  # type: ignore[override]
+    def _get_samples(  # type: ignore[override]  # as sample(); and batch_inds are (row, env) pairs, not rows
         self, batch_inds: np.ndarray, env: VecNormalize | None = None
     ) -> ReplayBufferSamples | DictReplayBufferSamples:
         """The transitions at ``(row, env)`` pairs ``batch_inds`` ``(B, 2)`` (SB3's takes rows and draws envs; here
@@ -334,18 +336,24 @@ class SequenceReplayBuffer(ReplayBuffer):
         # A terminated step's next frame is not stored and is never bootstrapped from: its own frame stands in.
         next_rows = np.where(terminated, rows, (rows + 1) % self.buffer_size)
 
-        def frames(at: np.ndarray) -> th.Tensor | dict[str, th.Tensor]:
-            if isinstance(self.observations, dict):
-                return {key: self.to_torch(array[at, envs]) for key, array in self.observations.items()}
-            return self.to_torch(self.observations[at, envs])
-
-        samples_class = DictReplayBufferSamples if isinstance(self.observations, dict) else ReplayBufferSamples
-        return samples_class(
-            observations=frames(rows),  # type: ignore[arg-type]
-            actions=self.to_torch(self.actions[rows, envs]),
-            next_observations=frames(next_rows),  # type: ignore[arg-type]
-            dones=self.to_torch(terminated.astype(np.float32)[:, None]),
-            rewards=self.to_torch(self.rewards[rows, envs][:, None]),
+        actions = self.to_torch(self.actions[rows, envs])
+        dones = self.to_torch(terminated.astype(np.float32)[:, None])
+        rewards = self.to_torch(self.rewards[rows, envs][:, None])
+        if isinstance(self.observations, dict):
+            observations = self.observations
+            return DictReplayBufferSamples(
+                observations={key: self.to_torch(array[rows, envs]) for key, array in observations.items()},
+                actions=actions,
+                next_observations={key: self.to_torch(array[next_rows, envs]) for key, array in observations.items()},
+                dones=dones,
+                rewards=rewards,
+            )
+        return ReplayBufferSamples(
+            observations=self.to_torch(self.observations[rows, envs]),
+            actions=actions,
+            next_observations=self.to_torch(self.observations[next_rows, envs]),
+            dones=dones,
+            rewards=rewards,
         )
 
 
@@ -362,7 +370,11 @@ def _sample_by_episode(episodes: np.ndarray, n_sequences: int) -> np.ndarray:
 def _at_capacity(filled: np.ndarray | dict[str, np.ndarray], rows: int) -> np.ndarray | dict[str, np.ndarray]:
     """``filled`` (the first rows of a step array, or a dict of them) copied into zeros of ``rows`` rows."""
     if isinstance(filled, dict):
-        return {key: _at_capacity(array, rows) for key, array in filled.items()}  # type: ignore[misc]
+        return {key: _array_at_capacity(array, rows) for key, array in filled.items()}
+    return _array_at_capacity(filled, rows)
+
+
+def _array_at_capacity(filled: np.ndarray, rows: int) -> np.ndarray:
     full = np.zeros((rows, *filled.shape[1:]), dtype=filled.dtype)
     full[: len(filled)] = filled
     return full

@@ -27,7 +27,7 @@ from stable_baselines3.sac import SAC
 from sb3_core import losses, update
 from sb3_core.allocator import keep_freed_memory
 from sb3_core.buffers import SequenceReplayBuffer
-from sb3_core.policies import CoReSACPolicy, RolloutState
+from sb3_core.policies import CoReActor, CoReCritic, CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.progress import GrowingProgressBarCallback
 from sb3_core.rollouts import RecurrentRollouts
@@ -215,7 +215,12 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
         "CnnPolicy": CoReSACPolicy,
         "MultiInputPolicy": CoReSACPolicy,
     }
-    policy: CoReSACPolicy
+    # SAC's training loop and bookkeeping, with a recurrent world-model policy that is not a SACPolicy: its networks
+    # (SAC's _create_aliases copies them here) are CoRe's own.
+    policy: CoReSACPolicy  # type: ignore[assignment]
+    actor: CoReActor  # type: ignore[assignment]
+    critic: CoReCritic  # type: ignore[assignment]
+    critic_target: CoReCritic  # type: ignore[assignment]
     replay_buffer: SequenceReplayBuffer
 
     def __init__(
@@ -278,8 +283,8 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
                 f"got {replay_buffer_class}"
             )
         super().__init__(
-            policy,
-            env,  # type: ignore[arg-type]
+            policy,  # type: ignore[arg-type]  # a CoReSACPolicy, not a SACPolicy (see the class attributes above)
+            env,  # type: ignore[arg-type]  # None where load() builds the model first, as SB3's own load does
             learning_rate=learning_rate,
             buffer_size=buffer_size,
             learning_starts=learning_starts,

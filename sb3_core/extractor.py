@@ -78,6 +78,7 @@ class PixelEncoder(nn.Module):
     ):
         super().__init__()
         strides = [2, 1, 1, 1] if strides is None else list(strides)
+        self.in_channels = in_channels
         self.gate = GatingNetwork(in_channels) if gating else None
         layers: list[nn.Module] = []
         width, side = in_channels, crop_size
@@ -95,6 +96,7 @@ class PixelEncoder(nn.Module):
         )
         self.apply(orthogonal_init)
         self.memory_format = th.channels_last if channels_last else th.contiguous_format
+        # Module.to takes memory_format alone at runtime; torch's overloads do not list that call.
         self.to(memory_format=self.memory_format)  # type: ignore[call-overload]
 
     def forward(self, images: th.Tensor) -> th.Tensor:
@@ -168,16 +170,16 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         propagate_mean_when_deterministic: bool = False,
     ):
         super().__init__(observation_space, features_dim=stochastic_dim + deterministic_dim)
-        self.image_key, self.vector_keys = _split_observation_space(observation_space)
-        image_space = observation_space[self.image_key] if self.image_key is not None else observation_space
-        channels, height, width = image_space.shape  # type: ignore[misc]
+        self.image_key, image_space, vector_spaces = _split_observation_space(observation_space)
+        self.vector_keys = list(vector_spaces)
+        channels, height, width = image_space.shape
         if min(height, width) < crop_size:
             raise ValueError(
                 f"crop_size={crop_size} does not fit the {height}x{width} observations (channels-first "
                 f"{image_space.shape}). Render larger frames or pass features_extractor_kwargs=dict(crop_size=...)."
             )
         self.crop_size = crop_size
-        vector_dim = sum(int(np.prod(observation_space[key].shape)) for key in self.vector_keys)  # type: ignore[index]
+        vector_dim = sum(int(np.prod(space.shape)) for space in vector_spaces.values())
         self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating, channels_last)
         self.propagate_mean_when_deterministic = propagate_mean_when_deterministic
         sizes = [200, 200, 200] if vector_encoder_sizes is None else list(vector_encoder_sizes)
@@ -209,13 +211,17 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     # ------------------------------------------------------------------------------------------ inputs
     def images(self, observations: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
         """The uint8 image part of the observations."""
-        return observations[self.image_key] if self.image_key is not None else observations  # type: ignore[index]
+        if isinstance(observations, dict):
+            assert self.image_key is not None, "a Dict observation space has an image key"
+            return observations[self.image_key]
+        return observations
 
     def vectors(self, observations: th.Tensor | dict[str, th.Tensor], batch_shape: tuple[int, ...]) -> th.Tensor | None:
         """The vector parts, flattened and concatenated, shaped ``(*batch_shape, D)``; ``None`` without any."""
         if not self.vector_keys:
             return None
-        parts = [observations[key].float().reshape(*batch_shape, -1) for key in self.vector_keys]  # type: ignore[index]
+        assert isinstance(observations, dict), "vector keys come from a Dict observation space"
+        parts = [observations[key].float().reshape(*batch_shape, -1) for key in self.vector_keys]
         return th.cat(parts, dim=-1)
 
     # ------------------------------------------------------------------------------------------ encoder
@@ -301,23 +307,31 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         return latent
 
 
-def _split_observation_space(observation_space: gym.Space) -> tuple[str | None, list[str]]:
-    """``(image key or None for a plain image Box, vector keys)``, with clear errors for unsupported spaces."""
+def _split_observation_space(observation_space: gym.Space) -> tuple[str | None, spaces.Box, dict[str, spaces.Box]]:
+    """``(image key or None for a plain image Box, the image Box, the vector Boxes by key)``, with clear errors for
+    unsupported spaces."""
     if isinstance(observation_space, spaces.Dict):
-        images = [key for key, space in observation_space.spaces.items() if is_image_space(space, check_channels=False)]
+        images = {
+            key: space for key, space in observation_space.spaces.items()
+            if isinstance(space, spaces.Box) and is_image_space(space, check_channels=False)
+        }  # fmt: skip
         if len(images) != 1:
             raise ValueError(
-                f"CoRe's MultiInputPolicy needs exactly one image in the Dict observation space, found {images} "
+                f"CoRe's MultiInputPolicy needs exactly one image in the Dict observation space, found {list(images)} "
                 f"among {list(observation_space.spaces)}"
             )
-        vectors = [key for key in observation_space.spaces if key != images[0]]
-        for key in vectors:
-            if not isinstance(observation_space[key], spaces.Box):
-                raise ValueError(f"observation {key!r} must be a Box vector, got {observation_space[key]}")
-        return images[0], vectors
-    if not is_image_space(observation_space, check_channels=False):
+        [(image_key, image_space)] = images.items()
+        vectors: dict[str, spaces.Box] = {}
+        for key, space in observation_space.spaces.items():
+            if key == image_key:
+                continue
+            if not isinstance(space, spaces.Box):
+                raise ValueError(f"observation {key!r} must be a Box vector, got {space}")
+            vectors[key] = space
+        return image_key, image_space, vectors
+    if not isinstance(observation_space, spaces.Box) or not is_image_space(observation_space, check_channels=False):
         raise ValueError(
             f"CoRe's CnnPolicy needs uint8 image observations Box(0, 255, (C, H, W)), got {observation_space}; "
             "use MultiInputPolicy for a Dict of an image and vectors"
         )
-    return None, []
+    return None, observation_space, {}

@@ -177,6 +177,7 @@ class WorldModelObjective:
         :param features: ``(T, N, F)`` observation features; ``actions``, ``rewards``: time-major, like ``seq``.
         :param crops: ``(N, T, C, S, S)`` uint8 crops (the "Recon" ablation's target).
         """
+        assert seq.prior is not None, "the world-model losses need the priors: RSSM.observe(..., with_prior=True)"
         terms: dict[str, th.Tensor] = {}
         posterior_state = th.cat([seq.posterior.sample, seq.deter], dim=-1)  # (T, N, S)
         terms["kl_loss"] = kl_loss(
@@ -219,6 +220,7 @@ class WorldModelObjective:
             "reward_loss": self.reward_coef,
             "inverse_dynamics_loss": self.inverse_dynamics_coef,
         }
+        # sum() starts from the int 0, so typeshed says int | Tensor; with at least one tensor term it is a Tensor.
         return sum(weights[name] * value for name, value in terms.items())  # type: ignore[return-value]
 
 
@@ -259,6 +261,7 @@ def critic_loss(
     """
     q_values = critic(latent.flatten(0, 1), actions.flatten(0, 1))
     count = mask.sum().clamp(min=1.0)
+    # A Tensor (sum() of tensors from 0; typeshed says int | Tensor). No th.stack: keep the additions' order.
     return sum(((q - target).pow(2) * mask).sum() / count for q in q_values)  # type: ignore[return-value]
 
 

@@ -180,6 +180,8 @@ class CoReSACPolicy(BasePolicy):
     """
 
     features_extractor: CoReFeaturesExtractor
+    features_extractor_class: type[CoReFeaturesExtractor]
+    action_space: spaces.Box  # the constructor refuses other action spaces
 
     def __init__(
         self,
@@ -250,7 +252,7 @@ class CoReSACPolicy(BasePolicy):
         self.inverse_dynamics_head = mlp(
             2 * state_dim, self.inverse_dynamics_sizes, action_dim, output_activation=nn.Tanh
         )
-        image_channels = _image_channels(observation_space, extractor)
+        image_channels = extractor.encoder.in_channels
         self.pixel_decoder = PixelDecoder(state_dim, extractor, image_channels) if pixel_decoder else None
         self.raw_inverse_temperature = nn.Parameter(th.tensor(float(inverse_temperature_init)))
         for head in (self.observation_decoder, self.reward_head, self.inverse_dynamics_head, self.pixel_decoder):
@@ -262,8 +264,8 @@ class CoReSACPolicy(BasePolicy):
             state_dim, action_dim, list(actor_arch), activation_fn, log_std_min, log_std_max, actor_distribution
         )
         self.critic = CoReCritic(state_dim, action_dim, list(critic_arch), n_critics, activation_fn)
-        for head in (self.actor, self.critic):
-            head.apply(orthogonal_init)
+        for sac_head in (self.actor, self.critic):
+            sac_head.apply(orthogonal_init)
         self.critic_target = copy.deepcopy(self.critic)
         self.critic_target.requires_grad_(False)
 
@@ -374,7 +376,7 @@ class CoReSACPolicy(BasePolicy):
     def forward(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._predict(observation, deterministic=deterministic)
 
-    def predict(  # type: ignore[override]
+    def predict(
         self,
         observation: np.ndarray | dict[str, np.ndarray],
         state: tuple[np.ndarray, ...] | None = None,
@@ -401,17 +403,18 @@ class CoReSACPolicy(BasePolicy):
         else:
             if len(state) != 3:
                 raise ValueError("state must be the (h, s, previous action) tuple returned by predict, or None")
-            torch_state = tuple(  # type: ignore[assignment]
+            deter, stoch, action = (
                 th.as_tensor(np.asarray(part), dtype=th.float32, device=self.device).reshape(n_envs, -1)
                 for part in state
             )
+            torch_state = (deter, stoch, action)
         starts = np.full(n_envs, 1.0 if state is None else 0.0, dtype=np.float32)
         if episode_start is not None and state is not None:
             starts = np.asarray(episode_start, dtype=np.float32).reshape(n_envs)
         with th.no_grad():
             starts_tensor = th.as_tensor(starts, device=self.device)
             actions, new_state = self.step(obs_tensor, torch_state, starts_tensor, deterministic)
-        actions_np = self.unscale_action(actions.cpu().numpy().reshape((-1, *self.action_space.shape)))  # type: ignore
+        actions_np = self.unscale_action(actions.cpu().numpy().reshape((-1, *self.action_space.shape)))
         if not vectorized:
             actions_np = actions_np.squeeze(axis=0)
         return actions_np, tuple(part.cpu().numpy() for part in new_state)
@@ -436,11 +439,6 @@ def _fast_adam(optimizer_class: type[th.optim.Optimizer], kwargs: dict[str, Any]
     except (RuntimeError, ValueError, TypeError):  # older torch: no fused Adam on this device
         return kwargs
     return {**kwargs, "fused": True}
-
-
-def _image_channels(observation_space: spaces.Space, extractor: CoReFeaturesExtractor) -> int:
-    space = observation_space if extractor.image_key is None else observation_space[extractor.image_key]  # type: ignore
-    return int(space.shape[0])  # type: ignore[index]
 
 
 CnnPolicy = CoReSACPolicy

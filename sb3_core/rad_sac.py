@@ -155,8 +155,14 @@ class RADSACPolicy(SACPolicy):
         actor_encoder.share_convs_of(critic_encoder)
         critic_param_ids = {id(p) for p in self.critic.parameters()}
         actor_params = [p for p in self.actor.parameters() if id(p) not in critic_param_ids]
-        self.actor.optimizer = self.optimizer_class(actor_params, lr=lr_schedule(1), **self.optimizer_kwargs)
-        self.critic.optimizer = self.optimizer_class(self.critic.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        # Every torch optimizer takes lr; the Optimizer base class SB3 types optimizer_class with does not (SB3's own
+        # policies ignore the same error).
+        self.actor.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            actor_params, lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+        self.critic.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            self.critic.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
         self.critic_target = self.make_critic(features_extractor=None)
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.critic_target.set_training_mode(False)

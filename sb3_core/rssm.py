@@ -35,7 +35,7 @@ class RSSMSequence(NamedTuple):
     """Time-major ``(T, N, ...)`` outputs of :meth:`RSSM.observe` (``prior`` is ``None`` when not computed)."""
 
     deter: th.Tensor
-    prior: Gaussian
+    prior: Gaussian | None
     posterior: Gaussian
 
 
@@ -157,11 +157,13 @@ class RSSM(nn.Module):
     ) -> tuple[th.Tensor, Gaussian]:
         """Advance the GRU with ``(s_{t-1}, a_{t-1})`` and return ``h_t`` and the prior over ``s_t``."""
         deter = self.gru(self.gru_mlp(th.cat([stoch, prev_action], dim=-1)), deter)
-        return deter, self._gaussian(*self.prior(deter), sample)
+        mean, log_std = self.prior(deter)
+        return deter, self._gaussian(mean, log_std, sample)
 
     def correct(self, deter: th.Tensor, embed: th.Tensor, sample: bool = True) -> Gaussian:
         """The posterior over ``s_t`` given ``h_t`` and the embedded observation."""
-        return self._gaussian(*self.posterior(th.cat([deter, embed], dim=-1)), sample)
+        mean, log_std = self.posterior(th.cat([deter, embed], dim=-1))
+        return self._gaussian(mean, log_std, sample)
 
     def step(
         self,
@@ -206,7 +208,8 @@ class RSSM(nn.Module):
                 prior_noise.append(th.randn_like(like))
             posterior_noise.append(th.randn_like(like))
         deter = th.zeros(batch, self.deterministic_dim, device=embeds.device, dtype=embeds.dtype)
-        deters, means, log_stds, samples = [], [], [], []
+        deters, means, log_stds = [], [], []
+        samples: list[th.Tensor] = []  # read (samples[-1]) before its first append
         for t in range(n_steps):
             if t > 0:
                 deter = self.gru(self.gru_mlp(th.cat([samples[-1], actions[t - 1]], dim=-1)), deter)
@@ -229,4 +232,4 @@ class RSSM(nn.Module):
                 )
             else:
                 prior = Gaussian(zeros[None], zeros[None], initial_noise[None])
-        return RSSMSequence(deter=deter_seq, prior=prior, posterior=posterior)  # type: ignore[arg-type]
+        return RSSMSequence(deter=deter_seq, prior=prior, posterior=posterior)

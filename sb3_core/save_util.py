@@ -117,18 +117,19 @@ class CheckedLoad:
         stands in for every pickled entry so that nothing of the file is unpickled; the weights are read by torch's
         weights-only loader either way. The project's tools (evaluate, enjoy, video) always load that way.
         """
+        # A mixin: its super() is the SB3 algorithm class listed after it, which mypy does not see from here.
         return load_checked(super().load, path, env=env, device=device, custom_objects=custom_objects,  # type: ignore[misc]
                             print_system_info=print_system_info, force_reset=force_reset, **kwargs)  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------------- untrusted files
-def pickled_entries(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
+def pickled_entries(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, dict[str, Any]]:
     """The entries of a model zip's ``data`` that SB3 stores pickled (cloudpickle), each with the readable text SB3
     writes beside the pickle (``:type:``, ``__module__``, attribute reprs); the pickles themselves are not read.
 
-    :param path: a model zip.
+    :param path: a model zip (a path or an open file).
     """
-    with zipfile.ZipFile(check_model_file(path)) as archive:  # type: ignore[arg-type]
+    with zipfile.ZipFile(check_model_file(path)) as archive:
         data = json.loads(archive.read("data").decode())
     return {key: {k: v for k, v in value.items() if k != ":serialized:"}
             for key, value in data.items() if isinstance(value, dict) and ":serialized:" in value}  # fmt: skip
@@ -174,7 +175,7 @@ def safe_custom_objects(
 
     checked = check_model_file(path)
     objects: dict[str, Any] = {}
-    for key, meta in pickled_entries(checked).items():  # type: ignore[arg-type]
+    for key, meta in pickled_entries(checked).items():
         if key in ("observation_space", "action_space"):
             space = observation_space if key == "observation_space" else action_space
             if space is None:
@@ -182,6 +183,7 @@ def safe_custom_objects(
             _check_space(checked, key, meta, space)
             objects[key] = space
         elif key == "policy_class":
+            # Every algorithm class has policy_aliases; callers pass it as a plain type (hyperparams.algorithm_class).
             objects[key] = _named_class(checked, key, meta, set(algorithm_class.policy_aliases.values()))  # type: ignore[attr-defined]
         elif key == "replay_buffer_class":
             objects[key] = _named_class(checked, key, meta, _buffer_classes())
@@ -191,7 +193,7 @@ def safe_custom_objects(
                                      "policy_kwargs (from its config.yml) to load it without unpickling")  # fmt: skip
             objects[key] = policy_kwargs
         elif key == "train_freq":
-            objects[key] = inspect.signature(algorithm_class.__init__).parameters["train_freq"].default
+            objects[key] = inspect.signature(algorithm_class).parameters["train_freq"].default
         elif (value := _recorded_constant(meta)) is not None:
             objects[key] = ConstantSchedule(value)
         else:
