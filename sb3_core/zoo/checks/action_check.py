@@ -76,7 +76,9 @@ def main(argv: list[str] | None = None) -> None:
 
     finished = sweep_results.finished_cells(args.results, args.sweep_folder)
     cells = {(variant, seed): rows[-1] for (variant, env, seed), rows in finished.items() if env == args.env}
-    jobs = [(variant, seed, row, None) for (variant, seed), row in sorted(cells.items())]
+    jobs: list[tuple[str, int | str, dict[str, object], float | None]] = [
+        (variant, seed, row, None) for (variant, seed), row in sorted(cells.items())
+    ]
     if args.constant_floor and cells:
         # Same env settings as the first cell's run; the action ignores what it sees.
         jobs += [(f"constant {value:+.1f}", "-", next(iter(cells.values())), value) for value in CONSTANT_ACTIONS]
@@ -85,14 +87,14 @@ def main(argv: list[str] | None = None) -> None:
         for variant, seed, row, constant in jobs:
             if (variant, str(seed), args.env) in done:
                 continue
-            run_dir = Path(row["run_dir"])
+            run_dir, algo = Path(str(row["run_dir"])), str(row["algo"])  # results.csv's text
             settings = runs.run_settings(run_dir)
             kwargs = dict(settings["env_kwargs"] or {})
             if split is not None:
                 kwargs["split"] = split
             env = evaluate.make_env(args.env, kwargs, args.seed, settings["frame_stack"])
             if constant is None:
-                model = runs.load_model(row["algo"], run_dir / f"{runs.env_name(args.env)}.zip", "cpu")
+                model = runs.load_model(algo, run_dir / f"{runs.env_name(args.env)}.zip", "cpu")
             else:
                 model = ConstantPolicy(constant, env.action_space.shape)
             for episode in range(args.n_episodes):

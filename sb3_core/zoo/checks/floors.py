@@ -39,7 +39,7 @@ COLUMNS = ("env", "policy", "episode", "return", "steps")
 SUMMARY_COLUMNS = ("env", "floor", "policy", "n_episodes", "mean", "stderr")
 
 
-def play(env, policy: str, seed: int) -> tuple[float, int]:  # type: ignore[no-untyped-def]
+def play(env, policy: str, seed: int) -> tuple[float, int]:
     """One episode of ``policy`` (``random`` or ``constant v``) on a one-env VecEnv reset with ``seed``; the random
     actions come from a generator of the same seed, so every episode is reproducible on its own."""
     low, high = env.action_space.low, env.action_space.high

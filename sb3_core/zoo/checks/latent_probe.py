@@ -37,8 +37,8 @@ RIDGE_PENALTIES = (0.1, 1.0, 10.0, 100.0, 1000.0)
 def features_fn(model: Any) -> Any:
     """A function ``(obs, episode_start, executed_action) -> features`` that keeps the model's recurrent state."""
     policy = model.policy
-    extractor = getattr(policy, "features_extractor", None)
-    if hasattr(extractor, "filter_step"):  # CoReSAC: filter along the episode with the actions taken
+    filter_step = getattr(getattr(policy, "features_extractor", None), "filter_step", None)
+    if filter_step is not None:  # CoReSAC: filter along the episode with the actions taken
         state: list[Any] = [None]
 
         def coresac(obs: np.ndarray, start: bool, previous_action: np.ndarray | None) -> np.ndarray:
@@ -49,7 +49,7 @@ def features_fn(model: Any) -> Any:
                 deter, stoch = state[0]
                 prev = th.as_tensor(policy.scale_action(previous_action), dtype=th.float32).reshape(1, -1)
             starts = th.tensor([1.0 if start else 0.0])
-            latent, state[0] = extractor.filter_step(obs_tensor, (deter, stoch, prev), starts, deterministic=True)
+            latent, state[0] = filter_step(obs_tensor, (deter, stoch, prev), starts, deterministic=True)
             return latent[0].numpy()
 
         return coresac
@@ -147,8 +147,8 @@ def main(argv: list[str] | None = None) -> None:
         for variant, seed, row, reinit in jobs:
             if (variant, str(seed), args.env) in done:
                 continue
-            run_dir = Path(row["run_dir"])
-            model = runs.load_model(row["algo"], run_dir / f"{runs.env_name(args.env)}.zip", "cpu")
+            run_dir, algo = Path(str(row["run_dir"])), str(row["algo"])  # results.csv's text
+            model = runs.load_model(algo, run_dir / f"{runs.env_name(args.env)}.zip", "cpu")
             if reinit:
                 model = untrained_copy(model)
             settings = runs.run_settings(run_dir)

@@ -54,7 +54,7 @@ def checks(env_id: str) -> list[tuple[str, str | None]]:
 class UniformRandomPolicy:
     """The reference floor: uniform random actions, through the same ``evaluate_policy`` loop as the models."""
 
-    def __init__(self, action_space: gym.spaces.Box, seed: int) -> None:
+    def __init__(self, action_space: gym.Space, seed: int) -> None:
         self.action_space = action_space
         self.action_space.seed(seed)
 
@@ -94,7 +94,8 @@ def main(argv: list[str] | None = None) -> None:
         jobs = [(variant, env_id, seed, row) for (variant, env_id, seed), row in sorted(cells.items())]
         jobs += [("random", env_id, args.seed, row) for (env_id, _), row in sorted(randoms.items())]
         for variant, env_id, seed, row in jobs:
-            model = Path(row["run_dir"]) / f"{runs.env_name(env_id)}.zip"
+            run_dir, algo = Path(str(row["run_dir"])), str(row["algo"])  # results.csv's text
+            model = run_dir / f"{runs.env_name(env_id)}.zip"
             # Random actions ignore the pixels: one evaluation on the train env's evaluation split is enough.
             floor = [(env_id, "validation" if has_video_splits(env_id) else None)]
             pairs = floor if variant == "random" else checks(env_id)
@@ -103,19 +104,19 @@ def main(argv: list[str] | None = None) -> None:
                 if key in done:
                     continue
                 if variant == "random":
-                    env_kwargs = dict(runs.run_settings(Path(row["run_dir"]))["env_kwargs"] or {})
+                    env_kwargs = dict(runs.run_settings(run_dir)["env_kwargs"] or {})
                     if split is not None:
                         env_kwargs["split"] = split
                     record = random_policy_record(eval_env, env_kwargs, args.random_episodes, args.seed)
                 else:
-                    argv_eval = ["--algo", row["algo"], "--env", eval_env, "--train-env", env_id,
+                    argv_eval = ["--algo", algo, "--env", eval_env, "--train-env", env_id,
                                  "--model", str(model), "-n", str(args.n_episodes), "--seed", str(args.seed),
                                  "--no-progress"]  # fmt: skip
                     if split is not None:
                         argv_eval += ["--split", split]
                     record = evaluate.run(argv_eval)
                 write({
-                    "variant": variant, "algo": "-" if variant == "random" else row["algo"], "train_env": env_id,
+                    "variant": variant, "algo": "-" if variant == "random" else algo, "train_env": env_id,
                     "seed": seed, "eval_env": eval_env, "split": split or "-", "env_steps": record["env_steps"],
                     "mean": f"{record['mean']:.3f}", "stderr": f"{record['stderr']:.3f}",
                     "n_episodes": record["n_episodes"],
