@@ -48,7 +48,7 @@ def register_algorithms() -> dict[str, type]:
 class KeyValues(argparse.Action):
     """``k1:v1 k2:v2`` -> ``{"k1": v1, "k2": v2}``, each value read as YAML (numbers, booleans, lists, text)."""
 
-    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+    def __call__(self, parser, namespace, values, option_string=None):
         import yaml
 
         mapping = {}

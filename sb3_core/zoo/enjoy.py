@@ -32,7 +32,7 @@ def _inference_class(cls: type) -> type:
     """``cls`` whose ``load`` defaults to a tiny replay buffer (enjoy never trains, so do not allocate GBs) and
     unpickles nothing of the zip (:func:`sb3_core.save_util.safe_custom_objects`: it may be someone else's)."""
 
-    def load(klass, path, *args, **kwargs):  # type: ignore[no-untyped-def]
+    def load(klass, path, *args, **kwargs):
         from sb3_core.save_util import ModelFileError, safe_custom_objects
 
         kwargs.setdefault("buffer_size", INFERENCE_BUFFER_SIZE)
@@ -76,9 +76,8 @@ def check_can_render(env_id: str) -> None:
     import gymnasium as gym
 
     spec = gym.spec(env_id)
-    creator = spec.entry_point
-    if not callable(creator):
-        creator = gym.envs.registration.load_env_creator(creator)
+    entry_point = spec.entry_point
+    creator = gym.envs.registration.load_env_creator(entry_point) if isinstance(entry_point, str) else entry_point
     metadata = getattr(creator, "metadata", None)
     if isinstance(metadata, dict):
         modes = list(metadata.get("render_modes") or [])

@@ -142,7 +142,9 @@ def _success_as_return(rows: list[dict[str, object]]) -> list[dict[str, object]]
     success rate p over n episodes, the sample deviation sqrt(p (1 - p) n / (n - 1))."""
     out = []
     for row in rows:
-        p, n = float(row["success_rate"]), int(row["n_episodes"])  # type: ignore[arg-type]
+        # A row's values are typed object (collect's text and numbers, or read_results' numbers); float() and int()
+        # take both, typeshed only str or numbers.
+        p, n = float(row["success_rate"]), int(row["n_episodes"])  # type: ignore[arg-type, call-overload]
         spread = math.sqrt(p * (1.0 - p) * n / (n - 1)) if n > 1 else 0.0
         out.append({**row, "mean_return": p, "std_return": spread})
     return out

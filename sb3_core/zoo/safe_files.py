@@ -88,12 +88,12 @@ def _build(node: ast.AST, text: str) -> Any:
         items = [_build(item, text) for item in node.elts]
         return {ast.List: list, ast.Tuple: tuple, ast.Set: set}[type(node)](items)
     elif isinstance(node, ast.Dict) and all(key is not None for key in node.keys):
-        return {_build(k, text): _build(v, text) for k, v in zip(node.keys, node.values)}  # type: ignore[arg-type]
+        return {_build(k, text): _build(v, text) for k, v in zip(node.keys, node.values) if k is not None}
     elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
         if node.func.id == "dict" and not node.args and all(k.arg is not None for k in node.keywords):
             return {k.arg: _build(k.value, text) for k in node.keywords}
         if (node.func.id == "float" and len(node.args) == 1 and not node.keywords
-                and isinstance(node.args[0], ast.Constant)
+                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, (str, float))
                 and str(node.args[0].value).strip().lower() in ("inf", "-inf", "+inf", "nan")):  # fmt: skip
             return float(node.args[0].value)
     elif isinstance(node, (ast.Name, ast.Attribute)):
@@ -145,7 +145,7 @@ def _ordered_dict(loader: RunFileLoader, node: yaml.Node) -> collections.Ordered
 
 
 def _python_tuple(loader: RunFileLoader, node: yaml.Node) -> tuple:
-    return tuple(loader.construct_sequence(node, deep=True))  # type: ignore[arg-type]
+    return tuple(loader.construct_sequence(node, deep=True))
 
 
 def _python_name(loader: RunFileLoader, suffix: str, node: yaml.Node) -> Any:

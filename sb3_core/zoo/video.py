@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from sb3_core.zoo import protocol
 from sb3_core.zoo.hyperparams import ConfigError
@@ -163,8 +164,10 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: int) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    # imageio takes a list[ArrayLike], which a list[np.ndarray] is not to mypy (a list's item type is invariant).
+    images: list[ArrayLike] = [*frames]
     if path.suffix.lower() == ".gif":
-        imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
+        imageio.mimsave(path, images, duration=1000.0 / fps, loop=0)
     elif path.suffix.lower() == ".mp4":
         try:
             import imageio_ffmpeg  # noqa: F401
@@ -172,8 +175,8 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: int) -> Path:
             message = "writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); or use --out x.gif"
             raise ConfigError(message) from None
         # Even sides for H.264; macro_block_size=1 keeps imageio from resizing.
-        frames = [np.pad(f, ((0, f.shape[0] % 2), (0, f.shape[1] % 2), (0, 0))) for f in frames]
-        imageio.mimsave(path, frames, fps=fps, macro_block_size=1)
+        images = [np.pad(f, ((0, f.shape[0] % 2), (0, f.shape[1] % 2), (0, 0))) for f in frames]
+        imageio.mimsave(path, images, fps=fps, macro_block_size=1)
     else:
         raise ConfigError(f"--out {path}: use a .mp4 or .gif file name")
     return path

@@ -60,6 +60,8 @@ def window_means(rows: Sequence[dict[str, object]], width: int) -> list[WindowMe
     cells: dict[tuple[str, str, int, str], dict[int, list[float]]] = {}
     finished: dict[tuple[str, str, int, str], bool] = {}
     for row in rows:
+        # A row's values are typed object (collect's text and numbers, or read_results' numbers); int() and float()
+        # take both, typeshed only str or numbers.
         step = int(row["env_steps"])  # type: ignore[call-overload]
         if step <= 0:
             continue
@@ -92,13 +94,13 @@ def windows_markdown(means: Sequence[WindowMean]) -> str:
     for (variant, algo, env, seed, finished), cell in by_cell.items():
         values = []
         for window in windows:
-            m = cell.get(window)
-            if m is None:
+            found = cell.get(window)
+            if found is None:
                 values.append("–")
-            elif m.n_evals < fullest[window]:
-                values.append(f"{m.mean:.1f} ({m.n_evals} of {fullest[window]} evals)")
+            elif found.n_evals < fullest[window]:
+                values.append(f"{found.mean:.1f} ({found.n_evals} of {fullest[window]} evals)")
             else:
-                values.append(f"{m.mean:.1f}")
+                values.append(f"{found.mean:.1f}")
         status = "" if finished else " (unfinished)"
         lines.append(f"| {variant} | {algo} | `{env}` | {seed}{status} | " + " | ".join(values) + " |")
     if not by_cell:
