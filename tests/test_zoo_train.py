@@ -112,8 +112,11 @@ def test_train_writes_model_evaluations_and_csv_logs(algo, request):
     monitor = (run / "0.monitor.csv").read_text().splitlines()[2:]
     assert monitor and all(int(row.split(",")[1]) == EPISODE for row in monitor)
     columns = _csv_columns(run / "progress.csv")
-    expected = {"train/critic_loss", "train/actor_loss", "time/fps", "time/env_s", "time/sample_s", "time/update_s"}
+    expected = {"train/critic_loss", "train/actor_loss", "time/fps", "time/env_s", "time/act_s", "time/callbacks_s",
+                "time/update_s", "time/env_ms_per_step"}  # fmt: skip
     assert expected <= columns
+    # SAC's train() is timed whole (it reports no phases); CoReSAC's sampling comes from its update observers.
+    assert ("time/sample_s" in columns) == (algo == "coresac")
     if algo == "coresac":
         losses = {"model_loss", "contrastive_loss", "kl_loss", "reward_loss", "inverse_dynamics_loss", "ent_coef_loss"}
         assert {f"train/{name}" for name in losses} <= columns

@@ -1,10 +1,15 @@
 """Callbacks ``sb3_core.zoo.train`` adds to every run: CSV logs, a timing breakdown, resumable checkpoints and (``-P``) a
 progress display that counts updates too.
 
-They are plain SB3 callbacks, usable without rl_zoo3::
+They are plain SB3 callbacks, usable without rl_zoo3 (the env in a :class:`StepTimingVecEnv`, so that the timing
+breakdown has the env's share; the callbacks timed apart as the timing callback's children)::
 
-    model.learn(n, callback=[CSVLoggerCallback("run/progress.csv"), TimingCallback(),
-                             ResumableCheckpointCallback(10_000, "run"), TrainingProgressCallback()])
+    model = CoReSAC("CnnPolicy", StepTimingVecEnv(DummyVecEnv([make_env])))
+    model.learn(n, callback=[TrainingProgressCallback(), TimingCallback([ResumableCheckpointCallback(10_000, "run")]),
+                             CSVLoggerCallback("run/progress.csv")])
+
+None of them replaces a method of the model, its env, its buffer or another callback: they observe the training
+through SB3's callback events, CoReSAC's ``update_observers`` and the env wrapper.
 """
 
 from __future__ import annotations
@@ -12,13 +17,14 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.logger import CSVOutputFormat
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_core.zoo.checkpoint import drop_resumable_state, prune_checkpoints, save_checkpoint
 
@@ -198,115 +204,159 @@ class DivergenceCallback(BaseCallback):
         return True
 
 
-class TimingCallback(BaseCallback):
-    """Log where wall time goes, cumulated since training started.
+class StepTimingVecEnv(VecEnvWrapper):
+    """A VecEnv wrapper that adds up the wall time spent stepping the envs it wraps (``step_async`` and
+    ``step_wait``: simulation, rendering, distractions, the automatic reset at an episode's end, and every wrapper
+    below it); :class:`TimingCallback` reports it as ``time/env_s``.
 
-    * ``time/env_s``: inside ``env.step`` (simulation, rendering, distractions);
-    * ``time/act_s``: the rest of data collection (policy forward, latent filtering, storing transitions);
-    * ``time/callbacks_s``: inside the ``timed_callbacks`` (evaluation, checkpoints), which run during collection;
-    * ``time/sample_s``: inside the replay buffer's ``sample``/``sample_sequences`` during ``train()``;
-    * ``time/update_s``: the rest of ``train()`` (forward, losses, backward, optimizer steps);
-    * ``time/env_ms_per_step`` and ``time/update_ms_per_grad_step``: per-unit costs;
-    * for models with CoReSAC's ``update_observers`` (per-phase timers inside ``train()``), also
-      ``time/world_model_s``, ``time/critic_s``, ``time/actor_s``; ``sample`` then comes from the same timers.
+    ``sb3_core.zoo.experiment`` builds every env in one (the evaluation env too, so that both have the same wrapper
+    chain, as SB3's ``sync_envs_normalization`` walks them side by side).
 
-    The hooks wrap the env's ``step`` and the buffer's sampling methods on the instances, and only while they are
-    needed (the sampling hooks only during ``train()``), so saved models and pickled buffers never contain them.
-
-    :param timed_callbacks: callbacks whose ``on_step`` time is reported apart from ``act``.
+    :param venv: the env to time.
     """
 
-    _SAMPLE_METHODS = ("sample", "sample_sequences")
+    def __init__(self, venv: VecEnv):
+        super().__init__(venv)
+        #: Seconds spent stepping so far.
+        self.seconds = 0.0
+
+    def step_async(self, actions: np.ndarray) -> None:
+        start = time.perf_counter()
+        try:
+            self.venv.step_async(actions)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def step_wait(self) -> VecEnvStepReturn:
+        start = time.perf_counter()
+        try:
+            return self.venv.step_wait()
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def reset(self) -> VecEnvObs:
+        return self.venv.reset()
+
+
+def step_timer(env: VecEnv | None) -> StepTimingVecEnv | None:
+    """The :class:`StepTimingVecEnv` in ``env``'s wrapper chain, ``None`` when it has none."""
+    while isinstance(env, VecEnvWrapper):
+        if isinstance(env, StepTimingVecEnv):
+            return env
+        env = env.venv
+    return None
+
+
+class TimingCallback(CallbackList):
+    """Log where wall time goes, cumulated since training started.
+
+    * ``time/env_s``: stepping the env (simulation, rendering, distractions), for a training env built in a
+      :class:`StepTimingVecEnv` (as ``sb3_core.zoo.train`` builds it; without one, this time is part of ``act``);
+    * ``time/act_s``: the rest of data collection (policy forward, latent filtering, storing transitions);
+    * ``time/callbacks_s``: inside the ``timed_callbacks`` (evaluation, checkpoints), which run during collection;
+    * ``time/update_s``: ``train()`` (forward, losses, backward, optimizer steps), less the sampling where it is
+      measured;
+    * ``time/env_ms_per_step`` and ``time/update_ms_per_grad_step``: per-unit costs;
+    * for models with CoReSAC's ``update_observers`` (per-phase timers inside ``train()``), also ``time/sample_s``
+      (the replay buffer's sampling), ``time/world_model_s``, ``time/critic_s``, ``time/actor_s``. SB3's SAC and
+      RADSAC report no phases: their ``train()`` is timed as a whole, sampling included in ``time/update_s``.
+
+    Nothing is replaced on the env, the buffer or the callbacks: the env is timed by its wrapper, the update phases
+    by the algorithm's own hook, and the ``timed_callbacks`` are this callback's children (as in SB3's
+    ``CallbackList``, in their order), whose ``on_step`` it times.
+
+    :param timed_callbacks: callbacks whose ``on_step`` time is reported apart from ``act``; they run as children
+        of this one, so they must not also be passed to ``learn`` on their own.
+    """
 
     def __init__(self, timed_callbacks: list[BaseCallback] | None = None, verbose: int = 0):
-        super().__init__(verbose)
-        self.timed_callbacks = list(timed_callbacks or [])
-        self.totals = {"env": 0.0, "act": 0.0, "callbacks": 0.0, "sample": 0.0, "update": 0.0}
+        super().__init__(list(timed_callbacks or []))
+        self.verbose = verbose
+        self.totals = {"act": 0.0, "callbacks": 0.0, "update": 0.0}
+        self._env_timer: StepTimingVecEnv | None = None
+        self._env_seconds_at_start = 0.0
         self._env_steps = 0
         self._updates_at_start = 0
         self._phase_start = 0.0
         self._in_train = False
-        self._depth = dict.fromkeys(self.totals, 0)
-        self._patched_buffer: Any = None
         self._own_phases = False
         self._phase_seconds: dict[str, float] = {}
         self._env_at_phase = self._callbacks_at_phase = self._sample_at_phase = 0.0
 
-    # ---------------------------------------------------------------------------------------------- hooks
-    def _timed(self, key: str, method: Callable[..., Any]) -> Callable[..., Any]:
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            # Only the outermost call counts (sample() may call sample_sequences()).
-            self._depth[key] += 1
-            start = time.perf_counter()
-            try:
-                return method(*args, **kwargs)
-            finally:
-                self._depth[key] -= 1
-                if self._depth[key] == 0:
-                    self.totals[key] += time.perf_counter() - start
+    @property
+    def timed_callbacks(self) -> list[BaseCallback]:
+        """The callbacks whose ``on_step`` is timed (this callback's children)."""
+        return self.callbacks
 
-        return timed
-
+    # ---------------------------------------------------------------------------------------------- events
     def _on_training_start(self) -> None:
-        env = self.model.get_env()
-        if env is not None and "step" not in vars(env):
-            env.step = self._timed("env", env.step)  # type: ignore[method-assign]
-        for callback in self.timed_callbacks:
-            if "on_step" not in vars(callback):
-                callback.on_step = self._timed("callbacks", callback.on_step)  # type: ignore[method-assign]
+        super()._on_training_start()
+        self._env_timer = step_timer(self.model.get_env())
+        if self._env_timer is not None:
+            # The env's steps before this callback's first learn() are not counted; a later learn() adds to them.
+            self._env_seconds_at_start = self._env_timer.seconds - self.totals.get("env", 0.0)
+            self.totals = {"env": self.totals.get("env", 0.0), **self.totals}
         self._updates_at_start = getattr(self.model, "_n_updates", 0)
         self._phase_start = time.perf_counter()
         # CoReSAC times its own update phases for its update observers.
         observers = getattr(self.model, "update_observers", None)
         self._own_phases = isinstance(observers, list)
-        if self._own_phases and self._on_update not in observers:
-            observers.append(self._on_update)
+        if self._own_phases:
+            self.totals.setdefault("sample", 0.0)
+            if self._on_update not in observers:
+                observers.append(self._on_update)
 
     def _on_rollout_start(self) -> None:
         now = time.perf_counter()
         if self._in_train:
             # The time between the end of a rollout and the start of the next one is train().
-            self._unpatch_buffer()
             self._collect_phases()
             self.totals["update"] += now - self._phase_start - self._sample_in_phase
             self._in_train = False
             self._record()
         self._phase_start = now
-        self._env_at_phase = self.totals["env"]
+        self._env_at_phase = self._env_seconds()
         self._callbacks_at_phase = self.totals["callbacks"]
+        super()._on_rollout_start()
 
     def _on_step(self) -> bool:
         self._env_steps += self.training_env.num_envs
-        return True
+        start = time.perf_counter()
+        try:
+            return super()._on_step()
+        finally:
+            self.totals["callbacks"] += time.perf_counter() - start
 
     def _on_rollout_end(self) -> None:
         now = time.perf_counter()
-        other = self.totals["env"] - self._env_at_phase + self.totals["callbacks"] - self._callbacks_at_phase
+        other = self._env_seconds() - self._env_at_phase + self.totals["callbacks"] - self._callbacks_at_phase
         self.totals["act"] += now - self._phase_start - other
         self._phase_start = now
         self._in_train = True
-        self._sample_at_phase = self.totals["sample"]
-        self._patch_buffer()
+        self._sample_at_phase = self.totals.get("sample", 0.0)
         self._record()
+        super()._on_rollout_end()
 
     def _on_training_end(self) -> None:
-        self._unpatch_buffer()
         if self._own_phases and self.model is not None:
             observers = self.model.update_observers  # type: ignore[attr-defined]
             if self._on_update in observers:
                 observers.remove(self._on_update)
             self._own_phases = False
-        env = self.model.get_env() if self.model is not None else None
-        if env is not None and "step" in vars(env):
-            del env.step
-        for callback in self.timed_callbacks:
-            vars(callback).pop("on_step", None)
         self._in_train = False
+        super()._on_training_end()
 
     # ---------------------------------------------------------------------------------------------- helpers
+    def _env_seconds(self) -> float:
+        """Seconds the training env has spent stepping since training started (0 without a timer)."""
+        if self._env_timer is None:
+            return 0.0
+        self.totals["env"] = self._env_timer.seconds - self._env_seconds_at_start
+        return self.totals["env"]
+
     @property
     def _sample_in_phase(self) -> float:
-        return self.totals["sample"] - self._sample_at_phase
+        return self.totals.get("sample", 0.0) - self._sample_at_phase
 
     def _on_update(self, report: Any) -> None:
         for name, seconds in report.phase_seconds.items():
@@ -317,25 +367,11 @@ class TimingCallback(BaseCallback):
             self.totals[name] = self.totals.get(name, 0.0) + seconds
         self._phase_seconds.clear()
 
-    def _patch_buffer(self) -> None:
-        buffer = getattr(self.model, "replay_buffer", None)
-        if buffer is None or self._patched_buffer is not None or self._own_phases:
-            return
-        for name in self._SAMPLE_METHODS:
-            if hasattr(buffer, name):
-                setattr(buffer, name, self._timed("sample", getattr(buffer, name)))
-        self._patched_buffer = buffer
-
-    def _unpatch_buffer(self) -> None:
-        buffer, self._patched_buffer = self._patched_buffer, None
-        if buffer is not None:
-            for name in self._SAMPLE_METHODS:
-                vars(buffer).pop(name, None)
-
     def _record(self) -> None:
+        self._env_seconds()
         for key, value in self.totals.items():
             self.logger.record(f"time/{key}_s", round(value, 3))
-        if self._env_steps:
+        if self._env_steps and self._env_timer is not None:
             self.logger.record("time/env_ms_per_step", round(1000 * self.totals["env"] / self._env_steps, 3))
         updates = getattr(self.model, "_n_updates", 0) - self._updates_at_start
         if updates:

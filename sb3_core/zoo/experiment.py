@@ -10,7 +10,9 @@ What it changes, and why:
 * Evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``; a resumed run's envs ``seed + step``, so neither replays
   a training episode.
 * ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo.checkpoint`) instead of model-only ones, and
-  every run writes ``progress.csv`` and the ``time/*`` breakdown.
+  every run writes ``progress.csv`` and the ``time/*`` breakdown: every env it builds is a
+  :class:`~sb3_core.zoo.callbacks.StepTimingVecEnv`, and evaluations and checkpoints run as the children of the
+  :class:`~sb3_core.zoo.callbacks.TimingCallback` (nothing of the env, the buffer or a callback is replaced).
 * ``-i CHECKPOINT.zip`` restores model, optimizers, replay buffer and RNG states, keeps the step counter and trains
   up to the same ``n_timesteps`` total; ``evaluations.npz`` of the new run folder continues the old one, and its
   evaluations and checkpoints fall on the same steps as in an uninterrupted run. A final model zip resumes at the
@@ -39,6 +41,7 @@ import os
 import re
 import shlex
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +50,13 @@ import yaml
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import (
+    BaseCallback,
+    CallbackList,
+    CheckpointCallback,
+    EvalCallback,
+    ProgressBarCallback,
+)
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.errors import TrainingDivergedError
@@ -59,6 +68,7 @@ from sb3_core.zoo.callbacks import (
     DivergenceCallback,
     EarlyRowsCallback,
     ResumableCheckpointCallback,
+    StepTimingVecEnv,
     TimingCallback,
     TrainingProgressCallback,
     UpdateThreadsCallback,
@@ -261,9 +271,12 @@ class CoreExperimentManager(ExperimentManager):
         if eval_env:
             self.verbose = 0  # the wrappers are the training env's; rl_zoo3 would print each one twice
         try:
-            return super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
+            env = super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
         finally:
             self.seed, self.verbose = seed, verbose
+        # The time spent stepping, for TimingCallback's time/env_s. The evaluation env gets the wrapper too: SB3's
+        # sync_envs_normalization walks the training and evaluation envs' wrappers side by side.
+        return StepTimingVecEnv(env)
 
     # ------------------------------------------------------------------------------------------------ callbacks
     def create_callbacks(self) -> None:
@@ -274,30 +287,33 @@ class CoreExperimentManager(ExperimentManager):
         for i, callback in enumerate(self.callbacks):
             if isinstance(callback, ProgressBarCallback):
                 # Stays first: rl_zoo3's learn() ends callbacks[0] to close the bar.
-                self.callbacks[i] = TrainingProgressCallback()
+                callback = TrainingProgressCallback()
             elif isinstance(callback, CheckpointCallback):
-                self.callbacks[i] = ResumableCheckpointCallback(
+                callback = ResumableCheckpointCallback(
                     self.save_freq, self.save_path, verbose=self.verbose, supersedes=previous_run
                 )
-                self.callbacks[i].n_calls = calls_before
-            elif isinstance(callback, EvalCallback) and type(callback) is EvalCallback:
-                # The same callback, its evaluations.npz written atomically (a kill cannot truncate the curve).
-                callback.__class__ = AtomicEvalCallback
+                callback.n_calls = calls_before
+            elif type(callback) is EvalCallback:
+                # The same evaluation, its evaluations.npz written atomically (a kill cannot truncate the curve).
+                callback = _atomic_eval_callback(callback)
             if isinstance(callback, EvalCallback) and self.continue_training and self.resume_step:
                 callback.n_calls = calls_before
                 previous = os.path.join(os.path.dirname(self.trained_agent), "evaluations.npz")
                 copied = preload_evaluations(callback, previous, self.resume_step)  # written at training start
                 if copied and self.verbose:
                     print(f"Continuing {previous}: {copied} evaluations up to step {self.resume_step}")
-        # An evaluation and a checkpoint at the same step: the evaluation first, so the checkpoint's continuation
-        # (which copies the evaluations up to its step) has it; a kill between the two lost it for good.
+            self.callbacks[i] = callback
         keep_first = 1 if self.callbacks and isinstance(self.callbacks[0], TrainingProgressCallback) else 0
         first, rest = self.callbacks[:keep_first], self.callbacks[keep_first:]
-        rest.sort(key=lambda c: isinstance(c, ResumableCheckpointCallback))  # stable: checkpoints last
-        self.callbacks = first + rest
-        timed = [c for c in self.callbacks if isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
-        self.callbacks += [CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")), TimingCallback(timed)]
-        self.callbacks += [EarlyRowsCallback(), DivergenceCallback()]
+        # Evaluations and checkpoints run as the timing callback's children, which time them apart from acting.
+        # An evaluation and a checkpoint at the same step: the evaluation first, so the checkpoint's continuation
+        # (which copies the evaluations up to its step) has it; a kill between the two lost it for good.
+        timed = [c for c in rest if isinstance(c, EvalCallback)] + [
+            c for c in rest if isinstance(c, ResumableCheckpointCallback)
+        ]
+        rest = [c for c in rest if not isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
+        self.callbacks = [*first, *rest, CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")),
+                          TimingCallback(timed), EarlyRowsCallback(), DivergenceCallback()]  # fmt: skip
         if self.update_threads_file:
             self.callbacks.append(UpdateThreadsCallback(self.update_threads_file))
 
@@ -349,7 +365,7 @@ class CoreExperimentManager(ExperimentManager):
                 # A checkpoint at the last step whose final save was cut short: write the final state now, and
                 # the curve it continues (written at training start otherwise).
                 print("The run's training is done; writing its final model and state")
-                for callback in self.callbacks:
+                for callback in _all_callbacks(self.callbacks):
                     if getattr(callback, "preloaded", False):
                         write_evaluations(callback)
                 return
@@ -391,7 +407,7 @@ class CoreExperimentManager(ExperimentManager):
             raise ConfigError("-optimize finished, but writing its report needs pandas: pip install pandas") from None
 
     def save_trained_model(self, model: BaseAlgorithm) -> None:
-        # After an interrupted learn() the timing hooks may still sit on the buffer: take them off before pickling.
+        # An interrupted learn() ended no callback: those observing the updates leave the model's update_observers.
         for callback in self.callbacks:
             # Started callbacks only (learn() may have had nothing left to train).
             if isinstance(callback, (TimingCallback, TrainingProgressCallback)) and getattr(callback, "model", None):
@@ -433,6 +449,32 @@ class CoreExperimentManager(ExperimentManager):
         if not argv:  # not started through sb3_core.zoo.train: what it needs at least
             argv = ["--algo", self.algo, "--env", self.env_name.gym_id, "-f", self.log_folder]
         return shlex.join(["python", "-m", "sb3_core.zoo.train", *argv, "-i", self.save_path])
+
+
+def _atomic_eval_callback(callback: EvalCallback) -> AtomicEvalCallback:
+    """An :class:`~sb3_core.zoo.callbacks.AtomicEvalCallback` with the settings of the ``EvalCallback`` rl_zoo3 made
+    (its evaluation env, ``callback_on_new_best``, frequency, episodes, paths)."""
+    return AtomicEvalCallback(
+        callback.eval_env,
+        callback_on_new_best=callback.callback_on_new_best,
+        callback_after_eval=callback.callback,
+        n_eval_episodes=callback.n_eval_episodes,
+        eval_freq=callback.eval_freq,
+        log_path=None if callback.log_path is None else os.path.dirname(callback.log_path),
+        best_model_save_path=callback.best_model_save_path,
+        deterministic=callback.deterministic,
+        render=callback.render,
+        verbose=callback.verbose,
+        warn=callback.warn,
+    )
+
+
+def _all_callbacks(callbacks: list[BaseCallback]) -> Iterator[BaseCallback]:
+    """``callbacks`` and, inside each ``CallbackList`` (the timing callback), its children."""
+    for callback in callbacks:
+        yield callback
+        if isinstance(callback, CallbackList):
+            yield from _all_callbacks(callback.callbacks)
 
 
 def _relative_to(path: str, start: str) -> str:
