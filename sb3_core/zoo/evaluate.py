@@ -45,7 +45,7 @@ def make_env(env_id: str, env_kwargs: dict[str, Any], seed: int, frame_stack: in
     if frame_stack is not None and frame_stack > 1:
         env = VecFrameStack(env, frame_stack)  # rl_zoo3's order: stack HWC frames, then transpose
     space = env.observation_space
-    if is_image_space(space) and not is_image_space_channels_first(space):  # type: ignore[arg-type]
+    if isinstance(space, gym.spaces.Box) and is_image_space(space) and not is_image_space_channels_first(space):
         env = VecTransposeImage(env)
     return env
 
@@ -98,11 +98,12 @@ def evaluate(
             return_episode_rewards=True,
             callback=lambda local, _: show(local["episode_rewards"]),
         )
-        show(list(returns))  # evaluate_policy records the last episode after its last callback
+        # With return_episode_rewards, the per-episode lists (SB3 types the result as either form).
+        assert isinstance(returns, list) and isinstance(lengths, list)
+        show(returns)  # evaluate_policy records the last episode after its last callback
     finally:
         bar.close()
         env.close()
-    returns = np.asarray(returns, dtype=float)
     mean, stderr = mean_stderr_floats(returns)
     return {
         "mean": mean,

@@ -121,7 +121,7 @@ def final_table(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             by_seed: dict[str, dict[str, float]] = {}
             for row in mine:
                 by_seed.setdefault(str(row["seed"]), {})[row["env"]] = float(row["mean"])
-            complete = [np.mean(list(v.values())) for v in by_seed.values() if set(v) == set(envs)]
+            complete = [float(np.mean(list(v.values()))) for v in by_seed.values() if set(v) == set(envs)]
             table.append({"variant": variant, "env": f"mean over {len(envs)} envs", **_mean_stderr(complete)})
     return table
 

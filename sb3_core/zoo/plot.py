@@ -273,19 +273,23 @@ def results_curves(rows: Sequence[dict[str, object]]) -> list[Curve]:
         variant, env = str(row["variant"]), str(row["env"])
         running = (variant, env) in has_finished and not is_finished(row)
         key = (variant, f"{env} (in progress)" if running else env)
-        by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
-        by_seed[int(row["env_steps"])] = row  # type: ignore[call-overload]
+        # A row's values are typed object (collect's text and numbers, or read_results' numbers); int() and float()
+        # take both, typeshed only str or numbers: hence the ignores of this function.
+        by_step = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
+        by_step[int(row["env_steps"])] = row  # type: ignore[call-overload]
     out = []
     for (variant, env), by_seed in groups.items():
         steps = sorted(set.intersection(*(set(r) for r in by_seed.values())))
         if not steps:
             continue
-        means = np.array([[float(by_seed[s][x]["mean_return"]) for x in steps] for s in by_seed])  # type: ignore
+        means = np.array(
+            [[float(by_seed[s][x]["mean_return"]) for x in steps] for s in by_seed]  # type: ignore[arg-type]
+        )
         if len(by_seed) == 1:
             (seed,) = by_seed
-            n = np.array([int(by_seed[seed][x]["n_episodes"]) for x in steps])  # type: ignore[call-overload]
+            n_episodes = np.array([int(by_seed[seed][x]["n_episodes"]) for x in steps])  # type: ignore[call-overload]
             std = np.array([float(by_seed[seed][x]["std_return"]) for x in steps])  # type: ignore[arg-type]
-            stderr = stderr_from_std(std, n)
+            stderr = np.asarray(stderr_from_std(std, n_episodes))  # an array, for arrays
         else:
             stderr = mean_stderr(means, axis=0)[1]
         n = len(by_seed)
