@@ -259,3 +259,11 @@ def test_progress_csv_has_a_row_with_the_timing_breakdown_after_the_first_episod
     steps = [int(row["time/total_timesteps"]) for row in rows]
     assert steps[:2] == [EPISODE, 2 * EPISODE], steps  # a row after each of the first episodes' updates
     assert rows[0]["time/update_ms_per_grad_step"] and rows[0]["train/contrastive_loss"]
+
+
+def test_rl_zoo3_is_left_as_it_was(sac_logs):
+    """train.main hands rl_zoo3 a manager of ours for its call only."""
+    import rl_zoo3.exp_manager
+    import rl_zoo3.train
+
+    assert rl_zoo3.train.ExperimentManager is rl_zoo3.exp_manager.ExperimentManager

@@ -29,19 +29,21 @@ What it changes, and why:
 * ``-P`` shows :class:`~sb3_core.zoo.callbacks.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
 * ``--update-threads-file FILE`` (written by the sweep): the updates take the torch threads the file names
   (:class:`~sb3_core.zoo.callbacks.UpdateThreadsCallback`).
+
+The manager's own settings are constructor arguments (:class:`CoreExperimentManager`); ``sb3_core.zoo.train`` hands
+rl_zoo3's ``train()`` a factory that passes them.
 """
 
 from __future__ import annotations
 
 import collections
 import contextlib
-import inspect
 import io
 import os
+import pprint
 import re
 import shlex
-import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -95,39 +97,35 @@ _CLI_DEFAULTS = {"eval_freq": "eval_freq", "eval_episodes": "n_eval_episodes", "
 
 
 class CoreExperimentManager(ExperimentManager):
-    """rl_zoo3's ExperimentManager plus the protocol above. ``sb3_core.zoo.train`` installs it in ``rl_zoo3.train``."""
+    """rl_zoo3's ExperimentManager plus the protocol above.
 
-    #: CLI flags given explicitly (``eval_freq``, ``eval_episodes``, ``save_freq``); set by ``sb3_core.zoo.train``.
-    explicit_cli: frozenset[str] = frozenset()
-    #: The ``config.yml`` of the run being resumed, used as the config (``-i`` without ``-conf``); set by
-    #: ``sb3_core.zoo.train``.
-    run_config: str | None = None
-    #: The run folder of the newest manager (``sb3_core.zoo.train`` removes it when the start failed).
-    last_save_path: str | None = None
-    #: The newest manager, for the resume command of an error line.
-    last_manager: CoreExperimentManager | None = None
-    #: The command line as the user typed it (without the program), for the printed resume command; set by
-    #: ``sb3_core.zoo.train``.
-    user_argv: tuple[str, ...] = ()
-    #: ``--update-threads-file``: the file that sets the updates' torch threads as the run goes; set by
-    #: ``sb3_core.zoo.train``.
-    update_threads_file: str | None = None
-    #: ``-params``, ``--env-kwargs`` and ``--eval-env-kwargs`` read as data by ``sb3_core.zoo.train``
-    #: (``take_dict_options``), given to rl_zoo3's manager in place of its ``eval``ed ones.
-    cli_dicts: dict[str, dict[str, Any] | None] = {}
+    Takes rl_zoo3's arguments (``args``, ``algo``, ``env_id``, ``log_folder``, ... as ``rl_zoo3.train`` passes them)
+    and these, keyword only:
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        if any(value is not None for value in self.cli_dicts.values()):
-            bound = inspect.signature(ExperimentManager.__init__).bind(self, *args, **kwargs)
-            for name, value in self.cli_dicts.items():
-                if value is not None:
-                    bound.arguments[name] = value
-                    setattr(bound.arguments["args"], name, value)  # what args.yml records
-            args, kwargs = bound.args[1:], bound.kwargs
+    :param explicit_cli: which of ``eval_freq``, ``eval_episodes`` and ``save_freq`` (argparse dests) the command line
+        gave: those keep the value passed; the others take the config's ``eval_freq``, ``n_eval_episodes`` and
+        ``save_freq`` where it has them.
+    :param run_config: the ``config.yml`` of the run being resumed, when it serves as the config (``-i`` without
+        ``-conf``); ``config`` is then that file.
+    :param user_argv: the command line as the user typed it (without the program), for the printed resume command.
+    :param update_threads_file: ``--update-threads-file``: the file that sets the updates' torch threads as the run
+        goes (:class:`~sb3_core.zoo.callbacks.UpdateThreadsCallback`); ``None``: the run's own threads throughout.
+    """
+
+    def __init__(
+        self,
+        *args: Any,
+        explicit_cli: frozenset[str] = frozenset(),
+        run_config: str | None = None,
+        user_argv: Sequence[str] = (),
+        update_threads_file: str | None = None,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(*args, **kwargs)
-        self._claim_run_folder()
-        CoreExperimentManager.last_save_path = self.save_path
-        CoreExperimentManager.last_manager = self
+        self.explicit_cli = frozenset(explicit_cli)
+        self.run_config = run_config
+        self.user_argv = tuple(user_argv)
+        self.update_threads_file = update_threads_file
         #: Whether training was stopped with Ctrl-C (a resumable checkpoint is then written).
         self.interrupted = False
         self._used: dict[str, int] = {}
@@ -139,6 +137,9 @@ class CoreExperimentManager(ExperimentManager):
                     self._resume_state = load_pickle(rng_path, "RNG state")
                 except UnsafeFileError as e:
                     raise ConfigError(str(e)) from None
+        # Last, when nothing else can fail: a manager that was not made leaves no folder behind.
+        self._claim_run_folder()
+        if self.continue_training:
             # args.yml records the continuation, so the parts of one run can be joined (seed, curve, steps).
             previous = os.path.dirname(os.path.abspath(self.trained_agent))
             self.args.continues_run = _relative_to(previous, self.save_path)
@@ -174,47 +175,14 @@ class CoreExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------------------------------------ config
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        env_id = self.env_name.gym_id
+        where = f"{env_id} in {self.config}"
         if self.run_config is not None and os.path.abspath(self.config) == os.path.abspath(self.run_config):
-            return self._read_run_config()
-        where = f"{self.env_name.gym_id} in {self.config}"
-        config_ids = read_config(self.config) if self.config.endswith((".yml", ".yaml")) else None
-        if config_ids is not None and self.env_name.gym_id not in config_ids and "default" not in config_ids:
-            raise ConfigError(f"no entry for env ID {self.env_name.gym_id!r} in {self.config}")
-        return self._read_entry(where)
-
-    def _read_run_config(self) -> tuple[dict[str, Any], dict[str, Any]]:
-        """Read a run's ``config.yml`` (one entry, with rl_zoo3's OrderedDict tags) as a one-ID config file."""
-        run_config = self.config
-        try:
-            # Written by rl_zoo3 with yaml.dump (OrderedDict tags); read as data, never as code.
-            entry = _plain(read_settings(run_config))
-        except (OSError, yaml.YAMLError, UnsafeFileError) as e:
-            raise ConfigError(f"cannot read the resumed run's config {run_config}: {e}") from None
-        if not isinstance(entry, dict):
-            raise ConfigError(f"the resumed run's config {run_config} is not a mapping of hyperparameters")
-        print(f"Resuming with the hyperparameters of the run: {run_config}")
-        with tempfile.TemporaryDirectory() as folder:
-            converted = os.path.join(folder, "config.yml")
-            with open(converted, "w") as f:
-                yaml.safe_dump({self.env_name.gym_id: entry}, f)
-            self.config = converted
-            printed = io.StringIO()
-            try:
-                with contextlib.redirect_stdout(printed):
-                    return self._read_entry(f"{self.env_name.gym_id} in {run_config}")
-            finally:
-                self.config = run_config
-                # rl_zoo3 names the file it read: the run's config, not the temporary copy (gone after this).
-                print(printed.getvalue().replace(converted, run_config), end="")
-
-    def _read_entry(self, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
-        # Keep rl_zoo3 from replacing the YAML env_kwargs with the CLI ones: merge them ourselves below.
-        cli_env_kwargs, self.env_kwargs = self.env_kwargs, {}
-        # rl_zoo3 prints the whole entry (about 55 lines) as it reads it: hold that back until the checks pass, so a
-        # mistake is the one line the user sees.
-        dump = io.StringIO()
-        with contextlib.redirect_stdout(dump):
-            hyperparams, saved = super().read_hyperparameters()
+            hyperparams, saved, listing = self._select_entry({env_id: self._read_run_config()})
+        elif self.config.endswith((".yml", ".yaml")):
+            hyperparams, saved, listing = self._select_entry(read_config(self.config))
+        else:
+            hyperparams, saved, listing = self._read_python_config()
         for key in LITERAL_KEYS:
             # rl_zoo3 eval()s these when they are strings (a config's `policy_kwargs: "dict(...)"`): read them as
             # data here, so it is handed the value and evaluates nothing.
@@ -226,6 +194,8 @@ class CoreExperimentManager(ExperimentManager):
         cli_keys = frozenset(self.custom_hyperparams or ())
         check_hyperparams(hyperparams, ALGOS[self.algo], where, cli_keys=cli_keys)
 
+        # --env-kwargs updates the entry's env_kwargs key by key (rl_zoo3 would replace the mapping whole).
+        cli_env_kwargs = self.env_kwargs
         env_kwargs = {**(hyperparams.get("env_kwargs") or {}), **cli_env_kwargs}
         eval_env_kwargs = {
             **env_kwargs,
@@ -233,12 +203,13 @@ class CoreExperimentManager(ExperimentManager):
             **(self._eval_env_kwargs_args or {}),
         }
         # Each mapping is checked where it was written, so a typo on the command line is not blamed on the file.
-        env_id = self.env_name.gym_id
         check_env_kwargs(env_id, hyperparams.get("env_kwargs"), f"env_kwargs, {where}")
         check_env_kwargs(env_id, cli_env_kwargs, "from --env-kwargs")
         check_env_kwargs(env_id, hyperparams.get("eval_env_kwargs"), f"eval_env_kwargs, {where}")
         check_env_kwargs(env_id, self._eval_env_kwargs_args, "from --eval-env-kwargs")
-        print(dump.getvalue(), end="")
+        # rl_zoo3 lists the whole entry (about 55 lines) as it reads it: shown once the checks pass, so a mistake is
+        # the one line the user sees.
+        print(listing, end="")
         hyperparams["env_kwargs"] = saved["env_kwargs"] = env_kwargs
         saved["eval_env_kwargs"] = eval_env_kwargs
         self.env_kwargs, self.eval_env_kwargs = env_kwargs, eval_env_kwargs
@@ -253,6 +224,67 @@ class CoreExperimentManager(ExperimentManager):
         for key in RUN_KEYS:
             hyperparams.pop(key, None)
         return hyperparams, saved
+
+    def _select_entry(self, entries: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any], str]:
+        """What rl_zoo3's ``read_hyperparameters`` makes of a config file, from its entries already read as data: the
+        env ID's entry (else ``atari`` for an Atari ID, else ``default``), updated with the Optuna trial's values
+        (``--storage``, ``--study-name``, ``--trial-id``) and then ``-params``.
+
+        rl_zoo3's method reads the file itself (``yaml.safe_load`` of ``self.config``): handed the entries here, a
+        resumed run's ``config.yml`` (read with the safe loader, its OrderedDict tags as data) needs no converted copy.
+
+        :return: the hyperparameters, the sorted copy ``config.yml`` records, and the listing rl_zoo3 would print.
+        """
+        env_id = self.env_name.gym_id
+        lines = [f"Loading hyperparameters from: {self.config}"]
+        if env_id in entries:
+            entry = entries[env_id]
+        elif self._is_atari and "atari" in entries:
+            entry = entries["atari"]
+        elif "default" in entries:
+            lines.append("Using 'default' hyperparameters")
+            entry = entries["default"]
+        else:
+            raise ConfigError(f"no entry for env ID {env_id!r} in {self.config}")
+        hyperparams = dict(entry or {})
+        if self.storage and self.study_name and self.trial_id:
+            lines.append("Loading from Optuna study...")
+            hyperparams.update(self.load_trial(self.storage, self.study_name, self.trial_id))
+        if self.custom_hyperparams is not None:
+            hyperparams.update(self.custom_hyperparams)
+        saved = collections.OrderedDict((key, hyperparams[key]) for key in sorted(hyperparams))
+        lines.append("Default hyperparameters for environment (ones being tuned will be overridden):")
+        lines.append(pprint.pformat(saved))
+        return hyperparams, saved, "\n".join(lines) + "\n"
+
+    def _read_python_config(self) -> tuple[dict[str, Any], dict[str, Any], str]:
+        """rl_zoo3's ``read_hyperparameters`` of a Python config (a ``.py`` file it ``exec``s, or a module it imports),
+        and what it printed.
+
+        Only rl_zoo3's method runs such a config (this package executes no config), and it prints the entry as it
+        reads it: its output is captured so that it is shown after the checks, as for a YAML config. Its own merge of
+        ``--env-kwargs`` (the mapping replaced whole) is kept out: :meth:`read_hyperparameters` merges them.
+        """
+        cli_env_kwargs, self.env_kwargs = self.env_kwargs, {}
+        listing = io.StringIO()
+        try:
+            with contextlib.redirect_stdout(listing):
+                hyperparams, saved = super().read_hyperparameters()
+        finally:
+            self.env_kwargs = cli_env_kwargs
+        return hyperparams, saved, listing.getvalue()
+
+    def _read_run_config(self) -> dict[str, Any]:
+        """The one entry of a resumed run's ``config.yml`` (rl_zoo3's ``yaml.dump`` output), read as data."""
+        try:
+            # Written with OrderedDict tags; read as data, never as code.
+            entry = _plain(read_settings(self.config))
+        except (OSError, yaml.YAMLError, UnsafeFileError) as e:
+            raise ConfigError(f"cannot read the resumed run's config {self.config}: {e}") from None
+        if not isinstance(entry, dict):
+            raise ConfigError(f"the resumed run's config {self.config} is not a mapping of hyperparameters")
+        print(f"Resuming with the hyperparameters of the run: {self.config}")
+        return entry
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         # Record what the run used, not rl_zoo3's CLI defaults: a resumed run (and a reader) takes them from here.
@@ -486,7 +518,8 @@ def _relative_to(path: str, start: str) -> str:
 
 
 def _plain(value: Any) -> Any:
-    """``value`` with OrderedDicts as dicts and tuples as lists, so ``yaml.safe_dump`` can write it."""
+    """``value`` with OrderedDicts as dicts and tuples as lists: a run's ``config.yml`` entry as the YAML config it
+    came from reads (rl_zoo3's ``yaml.dump`` tagged them)."""
     if isinstance(value, (dict, collections.OrderedDict)):
         return {key: _plain(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):

@@ -27,10 +27,13 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 
 from __future__ import annotations
 
+import contextlib
 import errno
+import inspect
 import os
 import shutil
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -203,7 +206,7 @@ def check_params(items: list[str], option: str = "-params") -> dict[str, Any]:
 
 def take_dict_options(argv: list[str]) -> tuple[list[str], dict[str, dict[str, Any] | None]]:
     """``argv`` without ``-params``, ``--env-kwargs`` and ``--eval-env-kwargs``, and their values read as data
-    (``None`` for an option not given), for :class:`~sb3_core.zoo.experiment.CoreExperimentManager` to use instead
+    (``None`` for an option not given), given to :class:`~sb3_core.zoo.experiment.CoreExperimentManager` instead
     of rl_zoo3's ``eval``.
 
     :param argv: the command line.
@@ -225,50 +228,103 @@ def main(argv: list[str] | None = None) -> None:
     """Console entry point (``coresac-train``)."""
     import rl_zoo3.train
 
-    from sb3_core.zoo.experiment import CoreExperimentManager
-
     argv = list(sys.argv[1:] if argv is None else argv)
-    CoreExperimentManager.user_argv = tuple(argv)
-    argv, CoreExperimentManager.update_threads_file = take_update_threads_file(argv)
+    user_argv = tuple(argv)
+    argv, update_threads_file = take_update_threads_file(argv)
     cli.register_algorithms()
-    argv, CoreExperimentManager.explicit_cli, CoreExperimentManager.run_config = prepare_argv(argv)
-    argv, CoreExperimentManager.cli_dicts = take_dict_options(argv)
-    CoreExperimentManager.last_save_path = None
-    rl_zoo3.train.ExperimentManager = CoreExperimentManager  # type: ignore[misc]
+    argv, explicit_cli, run_config = prepare_argv(argv)
+    argv, dict_options = take_dict_options(argv)
+    managers = _ManagerFactory(dict_options, explicit_cli=explicit_cli, run_config=run_config, user_argv=user_argv,
+                               update_threads_file=update_threads_file)  # fmt: skip
+    # rl_zoo3's train() parses sys.argv (it takes no argument list).
     saved_argv, sys.argv = sys.argv, [PROG, *argv]
     terminated = _TerminationAsInterrupt()
     try:
-        with terminated:
+        with terminated, _rl_zoo3_builds(managers):
             rl_zoo3.train.train()
     except ConfigError as e:
-        _remove_if_empty(CoreExperimentManager.last_save_path)
+        _remove_if_empty(managers.save_path)
         cli.fail(PROG, str(e))
     except OSError as e:
         if e.errno not in _WRITE_ERRNOS:
             raise
-        _report_write_failure(e, CoreExperimentManager.last_manager)
+        _report_write_failure(e, managers.manager)
     except TrainingDivergedError as e:
         # Raised inside learn(): rl_zoo3 saves no final model, so the run's checkpoints are the last good state.
-        saved = CoreExperimentManager.last_save_path
-        print(f"{PROG}: error: {e}; stopped, nothing saved after it (the run's checkpoints stay in {saved})",
-              file=sys.stderr)  # fmt: skip
+        print(f"{PROG}: error: {e}; stopped, nothing saved after it (the run's checkpoints stay in "
+              f"{managers.save_path})", file=sys.stderr)  # fmt: skip
         raise SystemExit(1) from None
     except KeyboardInterrupt:
         # Ctrl-C before training started (while envs or the model were built): nothing to resume.
-        _remove_if_empty(CoreExperimentManager.last_save_path)
+        _remove_if_empty(managers.save_path)
         print(f"{PROG}: interrupted before training started", file=sys.stderr)
         raise SystemExit(128 + int(terminated.received) if terminated.received else 130) from None
     except BaseException:
-        _remove_if_empty(CoreExperimentManager.last_save_path)
+        _remove_if_empty(managers.save_path)
         raise
     finally:
         sys.argv = saved_argv
     # The run folder is claimed when the manager is made: a mode that trains nothing there (-optimize) leaves it empty.
-    _remove_if_empty(CoreExperimentManager.last_save_path)
+    _remove_if_empty(managers.save_path)
     if terminated.received:
         # Saved like Ctrl-C; the exit status still says the process was terminated (128 + SIGTERM), as a
         # scheduler expects.
         raise SystemExit(128 + int(terminated.received))
+
+
+class _ManagerFactory:
+    """Makes the :class:`~sb3_core.zoo.experiment.CoreExperimentManager` that ``rl_zoo3.train.train()`` asks for:
+    rl_zoo3's arguments, with this command line's options as the manager's own constructor arguments; keeps it for
+    what :func:`main` does after the run (the run folder to remove, the resume command of an error line).
+
+    :param dict_options: ``-params``, ``--env-kwargs`` and ``--eval-env-kwargs`` read as data
+        (:func:`take_dict_options`; ``None``: not given). They were taken off rl_zoo3's command line, so that it
+        ``eval``s none of them; given in place of its (empty) ones, and recorded in ``args.yml``.
+    :param options: the manager's keyword arguments (``explicit_cli``, ``run_config``, ``user_argv``,
+        ``update_threads_file``).
+    """
+
+    def __init__(self, dict_options: dict[str, dict[str, Any] | None], **options: Any) -> None:
+        self.dict_options = dict_options
+        self.options = options
+        #: The manager made, once made.
+        self.manager: Any = None
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        from rl_zoo3.exp_manager import ExperimentManager
+
+        from sb3_core.zoo.experiment import CoreExperimentManager
+
+        bound = inspect.signature(ExperimentManager).bind(*args, **kwargs)
+        for name, value in self.dict_options.items():
+            if value is not None:
+                bound.arguments[name] = value
+                setattr(bound.arguments["args"], name, value)  # what args.yml records
+        self.manager = CoreExperimentManager(*bound.args, **bound.kwargs, **self.options)
+        return self.manager
+
+    @property
+    def save_path(self) -> str | None:
+        """The run folder of the manager made (``None`` before one was)."""
+        return None if self.manager is None else self.manager.save_path
+
+
+@contextlib.contextmanager
+def _rl_zoo3_builds(factory: _ManagerFactory) -> Iterator[None]:
+    """While active, ``rl_zoo3.train.train()`` builds its manager with ``factory``.
+
+    rl_zoo3's ``train()`` parses the command line and builds the manager in one function, naming the class as a
+    global of its module, with no argument or hook to pass another: setting that global is the one way to hand in
+    a manager of ours short of copying its parser (some 60 options). Put back on the way out.
+    """
+    import rl_zoo3.train
+
+    previous = rl_zoo3.train.ExperimentManager
+    rl_zoo3.train.ExperimentManager = factory  # type: ignore[misc,assignment]
+    try:
+        yield
+    finally:
+        rl_zoo3.train.ExperimentManager = previous  # type: ignore[misc]
 
 
 #: Errors of a write that the user can fix (space, quota, file size limit, permissions, read-only file system).
