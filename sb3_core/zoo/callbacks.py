@@ -301,7 +301,7 @@ class TimingCallback(CallbackList):
         # CoReSAC times its own update phases for its update observers.
         observers = getattr(self.model, "update_observers", None)
         self._own_phases = isinstance(observers, list)
-        if self._own_phases:
+        if isinstance(observers, list):
             self.totals.setdefault("sample", 0.0)
             if self._on_update not in observers:
                 observers.append(self._on_update)

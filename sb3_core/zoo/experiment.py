@@ -340,9 +340,8 @@ class CoreExperimentManager(ExperimentManager):
         # Evaluations and checkpoints run as the timing callback's children, which time them apart from acting.
         # An evaluation and a checkpoint at the same step: the evaluation first, so the checkpoint's continuation
         # (which copies the evaluations up to its step) has it; a kill between the two lost it for good.
-        timed = [c for c in rest if isinstance(c, EvalCallback)] + [
-            c for c in rest if isinstance(c, ResumableCheckpointCallback)
-        ]
+        timed: list[BaseCallback] = [c for c in rest if isinstance(c, EvalCallback)]
+        timed += [c for c in rest if isinstance(c, ResumableCheckpointCallback)]
         rest = [c for c in rest if not isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
         self.callbacks = [*first, *rest, CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")),
                           TimingCallback(timed), EarlyRowsCallback(), DivergenceCallback()]  # fmt: skip
@@ -398,7 +397,7 @@ class CoreExperimentManager(ExperimentManager):
                 # the curve it continues (written at training start otherwise).
                 print("The run's training is done; writing its final model and state")
                 for callback in _all_callbacks(self.callbacks):
-                    if getattr(callback, "preloaded", False):
+                    if isinstance(callback, EvalCallback) and getattr(callback, "preloaded", False):
                         write_evaluations(callback)
                 return
             # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
