@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="the encoder's precision (default: auto, as coresac-cpu trains)")
     parser.add_argument("--checkpoint", type=Path, default=None,
                         help="a coresac-cpu checkpoint zip (rl_model_N_steps.zip) to continue, with the replay buffer "
-                        "saved beside it (rl_model_replay_buffer_N_steps.pkl); default: a new model")  # fmt: skip
+                        "saved beside it (rl_model_replay_buffer_N_steps.pkl); default: a new model")
     args = parser.parse_args(argv)
 
     th.set_num_threads(args.threads)

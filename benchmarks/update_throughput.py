@@ -98,7 +98,7 @@ class FrameSpecEnv(gym.Env):
     def __init__(self, size: int, action_dim: int = 6, proprio_dim: int = 0):
         image = spaces.Box(0, 255, (size, size, 3), dtype=np.uint8)
         self.observation_space = image if not proprio_dim else spaces.Dict(
-            {"image": image, "proprio": spaces.Box(-np.inf, np.inf, (proprio_dim,), dtype=np.float32)})  # fmt: skip
+            {"image": image, "proprio": spaces.Box(-np.inf, np.inf, (proprio_dim,), dtype=np.float32)})
         self.action_space = spaces.Box(-1.0, 1.0, (action_dim,), dtype=np.float32)
 
     def reset(self, *, seed=None, options=None):
@@ -163,7 +163,7 @@ def build_model(row: Row, args: Args) -> CoReSAC:
     common = dict(critic_model_update=row.mode, mixed_precision=row.mixed_precision, device=args.device, seed=0)
     if args.config == "paper":
         return CoReSAC("CnnPolicy", FrameSpecEnv(args.frame_size or 100), policy_kwargs=policy_kwargs,
-                       buffer_size=args.episodes * 250, gradient_steps=1, **common)  # fmt: skip
+                       buffer_size=args.episodes * 250, gradient_steps=1, **common)
     from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 
     env_id, episode_steps, action_dim, proprio_dim = CPU_CONFIGS[args.config]
@@ -235,7 +235,7 @@ def conv_layer_profile(model: CoReSAC, repeats: int = 3) -> list[dict[str, float
     images = model.batch_size * model.sequence_length
     side, channels = extractor.crop_size, convs[0].in_channels
     autocast = (th.autocast(device_type=model.device.type, dtype=th.bfloat16) if model.encoder_precision == "bf16"
-                else contextlib.nullcontext())  # fmt: skip
+                else contextlib.nullcontext())
     profile: list[dict[str, float | str]] = []
     for index, conv in enumerate(convs):
         x = th.rand(images, channels, side, side, device=model.device).contiguous(memory_format=encoder.memory_format)
@@ -255,7 +255,7 @@ def conv_layer_profile(model: CoReSAC, repeats: int = 3) -> list[dict[str, float
         backward_flops = forward_flops * (2.0 if index > 0 else 1.0)
         profile.append({"layer": f"conv{index} {channels}->{conv.out_channels} s{conv.stride[0]} {side}->{out.shape[-1]}",
                         "forward_flops": forward_flops, "forward_s": forward_s,
-                        "backward_flops": backward_flops, "backward_s": backward_s})  # fmt: skip
+                        "backward_flops": backward_flops, "backward_s": backward_s})
         conv.zero_grad(set_to_none=True)
         side, channels = out.shape[-1], conv.out_channels
     return profile
@@ -301,7 +301,7 @@ def conv_flops_per_update(model: CoReSAC) -> float:
     for hook in hooks:
         hook.remove()
     forward = [2.0 * out[2] * out[3] * c.out_channels * c.in_channels * c.kernel_size[0] * c.kernel_size[1]
-               for c, out in zip(convs, shapes)]  # fmt: skip
+               for c, out in zip(convs, shapes)]
     per_image = 3.0 * sum(forward) - forward[0]
     passes = 2 if model.critic_model_update == "sequential" else 1
     return passes * model.batch_size * model.sequence_length * per_image
@@ -334,15 +334,15 @@ def main() -> None:
     device = get_device(args.device)
     features = ", ".join(name for name, present in cpu_bf16_features().items() if present) or "no native bf16"
     print(f"torch {th.__version__}, {th.get_num_threads()} threads, CPU capability {th.backends.cpu.get_cpu_capability()} "
-          f"({features}), {os.cpu_count()} CPUs, device {device}, load average before: {os.getloadavg()[0]:.2f}")  # fmt: skip
+          f"({features}), {os.cpu_count()} CPUs, device {device}, load average before: {os.getloadavg()[0]:.2f}")
     if device.type == "cuda":
         print(f"GPU: {th.cuda.get_device_name(device)}")
     if args.config == "paper":
         print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size or 100}x{args.frame_size or 100} frames, "
-              "paper model sizes\n")  # fmt: skip
+              "paper model sizes\n")
     else:
         print(f"coresac-cpu ({CPU_CONFIGS[args.config][0]}): its batch, sequence length, crops and model sizes; s/update and CPU-s "
-              f"from the fastest of {args.blocks} blocks of {args.updates} updates, counted by _n_updates\n")  # fmt: skip
+              f"from the fastest of {args.blocks} blocks of {args.updates} updates, counted by _n_updates\n")
     table = rows(args, device)
     results = [(row, run_in_fresh_process(row, args)) for row in table]
     if args.config == "cpu-door":  # the DCS CPU config's first row, in this script, as the ratio's baseline
@@ -351,7 +351,7 @@ def main() -> None:
         dcs_result = run_in_fresh_process(dcs_row, dcs)
     baseline = next((r["total"] for row, r in results if row.label == AUTHORS_SCHEME), None)
     header = (f"{'configuration':>22} {'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | "
-              f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'RSS GiB':>7} | {'vs authors':>10}")  # fmt: skip
+              f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'RSS GiB':>7} | {'vs authors':>10}")
     print(header)
     print("-" * len(header))
     for row, r in results:
@@ -364,19 +364,19 @@ def main() -> None:
     print("\nCPU-s: this process's CPU seconds per update; unlike wall time it barely changes when other processes "
           "share the cores, at least with --threads 1.")
     print(f"median of {args.updates} updates after {args.warmup} warm-up; RSS: each row's peak resident memory; load average after: "
-          f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")  # fmt: skip
+          f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")
     row, first = results[0]
     print_layers(first)
     layout = "NHWC" if row.channels_last else "NCHW"
     summary = (f"{row.label}: {first['total']:.2f} s/update ({first['cpu_s']:.2f} CPU-s; {row.mode}, {first['precision']}, "
                f"{layout}, --config {args.config}) on {device} with CPU capability "
-               f"{th.backends.cpu.get_cpu_capability()} ({features}), load average {os.getloadavg()[0]:.2f}")  # fmt: skip
+               f"{th.backends.cpu.get_cpu_capability()} ({features}), load average {os.getloadavg()[0]:.2f}")
     if baseline:
         summary += f"; {baseline / first['total']:.2f}x the in-run authors' scheme ({baseline:.2f} s/update)"
     if args.config == "cpu-door":
         summary += (f"; {dcs_result['cpu_s'] / first['cpu_s']:.2f}x fewer CPU-s than coresac-cpu's cartpole update "
                     f"in the same script ({dcs_result['total']:.2f} s/update, {dcs_result['cpu_s']:.2f} CPU-s, "
-                    f"{dcs_result['precision']})")  # fmt: skip
+                    f"{dcs_result['precision']})")
     if device.type == "cpu":
         # The distance to the limit: the convolutions' FLOPs per second against a large matmul in the same threads
         # and precision (the convolutions are most of an update's arithmetic).
@@ -386,7 +386,7 @@ def main() -> None:
         summary += (f"; convolutions {conv_flops / 1e9:.1f} GFLOP in {conv_s:.3f} s = {conv_flops / conv_s / 1e9:.1f} "
                     f"GFLOP/s = {100 * conv_flops / conv_s / matmul:.0f} % of a 2048^2 "
                     f"{str(dtype).removeprefix('torch.')} matmul ({matmul / 1e9:.1f} GFLOP/s, same threads); "
-                    f"{100 * conv_s / float(first['total']):.0f} % of the update's time")  # fmt: skip
+                    f"{100 * conv_s / float(first['total']):.0f} % of the update's time")
     print(summary)
 
 
@@ -405,13 +405,13 @@ def print_layers(result: dict) -> None:  # type: ignore[type-arg]
     for layer in result["layers"]:
         print(f"{layer['layer']:>26} | {layer['forward_flops'] / 1e9:9.2f} {1e3 * layer['forward_s']:7.1f} "
               f"{layer['forward_flops'] / layer['forward_s'] / 1e9:7.1f} | {layer['backward_flops'] / 1e9:9.2f} "
-              f"{1e3 * layer['backward_s']:7.1f} {layer['backward_flops'] / layer['backward_s'] / 1e9:7.1f}")  # fmt: skip
+              f"{1e3 * layer['backward_s']:7.1f} {layer['backward_flops'] / layer['backward_s'] / 1e9:7.1f}")
     forward = sum(layer["forward_s"] for layer in result["layers"])
     backward = sum(layer["backward_s"] for layer in result["layers"])
     # Where the conv passes fall: both forwards and the model loss's backward in world_model (sequential), the
     # critic loss's backward through Theta in critic; the joint update's one backward is in critic.
     conv_in = ({"world_model": 2 * forward + backward, "critic": backward} if result["passes"] == 2
-               else {"world_model": forward, "critic": backward})  # fmt: skip
+               else {"world_model": forward, "critic": backward})
     parts = []
     for phase in ("sample", "world_model", "critic", "actor"):
         rest = float(result[phase]) - conv_in.get(phase, 0.0)

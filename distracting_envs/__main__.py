@@ -52,7 +52,9 @@ def _preview(args: argparse.Namespace) -> int:
 
         close = difflib.get_close_matches(args.id, distracting_envs.list_ids(), n=5, cutoff=0.6)
         hint = f" Similar: {', '.join(close)}." if close else ""
-        print(f"error: unknown environment ID {args.id!r} (see `python -m distracting_envs list`).{hint}", file=sys.stderr)
+        print(
+            f"error: unknown environment ID {args.id!r} (see `python -m distracting_envs list`).{hint}", file=sys.stderr
+        )
         return 2
     if not args.out.lower().endswith((".gif", ".png")):
         print(f"error: --out must end in .gif or .png, got {args.out!r}", file=sys.stderr)
@@ -111,8 +113,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     preview.add_argument("--out", required=True, help="output file ending in .gif or .png")
     preview.add_argument("--steps", type=int, default=50, help="agent steps to record (default 50)")
     preview.add_argument("--seed", type=int, default=0)
-    preview.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
-                         help="constructor kwargs, values in JSON (e.g. height=84 render_quality=\"fast\")")
+    preview.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help='constructor kwargs, values in JSON (e.g. height=84 render_quality="fast")',
+    )
     preview.set_defaults(run=_preview)
     davis = commands.add_parser("check-davis", help="check a DAVIS 2017 JPEGImages/480p folder")
     davis.add_argument("path")

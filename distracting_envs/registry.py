@@ -65,10 +65,20 @@ def dcs_envs() -> list[RegisteredEnv]:
         add("clean", distractions=())
         for mode in MODES:
             for difficulty in DIFFICULTIES:
-                add(f"{mode}-{difficulty}", distractions=DISTRACTION_TYPES, difficulty=difficulty, dynamic=mode == "dynamic")
+                add(
+                    f"{mode}-{difficulty}",
+                    distractions=DISTRACTION_TYPES,
+                    difficulty=difficulty,
+                    dynamic=mode == "dynamic",
+                )
             for kind in DISTRACTION_TYPES:
                 for difficulty in DIFFICULTIES:
-                    add(f"{mode}-{kind}-{difficulty}", distractions=(kind,), difficulty=difficulty, dynamic=mode == "dynamic")
+                    add(
+                        f"{mode}-{kind}-{difficulty}",
+                        distractions=(kind,),
+                        difficulty=difficulty,
+                        dynamic=mode == "dynamic",
+                    )
     return entries
 
 

@@ -27,11 +27,11 @@ from stable_baselines3.sac import SAC
 from sb3_core import losses, update
 from sb3_core.allocator import keep_freed_memory
 from sb3_core.buffers import SequenceReplayBuffer
+from sb3_core.errors import TrainingDivergedError
 from sb3_core.policies import CoReActor, CoReCritic, CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.progress import GrowingProgressBarCallback
 from sb3_core.rollouts import RecurrentRollouts
-from sb3_core.errors import TrainingDivergedError
 from sb3_core.save_util import CheckedLoad
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
@@ -48,10 +48,23 @@ _CHOICES = {
 }
 
 #: The options :meth:`CoReSAC.check_options` checks (the constructor and the CLI's early check both call it).
-_CHECKED_OPTIONS = (*_CHOICES, "sequence_length", "update_ratio", "batch_size", "kl_balance",
-                    "critic_model_learning_rate", "critic_grads_into_model", "ent_coef", "ent_coef_learning_rate",
-                    "initial_log_ent_coef", "reward_coef", "inverse_dynamics_coef", "reconstruction_coef",
-                    "contrastive_coef", "inverse_temperature_learning_rate")  # fmt: skip
+_CHECKED_OPTIONS = (
+    *_CHOICES,
+    "sequence_length",
+    "update_ratio",
+    "batch_size",
+    "kl_balance",
+    "critic_model_learning_rate",
+    "critic_grads_into_model",
+    "ent_coef",
+    "ent_coef_learning_rate",
+    "initial_log_ent_coef",
+    "reward_coef",
+    "inverse_dynamics_coef",
+    "reconstruction_coef",
+    "contrastive_coef",
+    "inverse_temperature_learning_rate",
+)
 
 
 def _options_doing_nothing(given: Mapping[str, Any]) -> list[tuple[str, bool, str]]:
@@ -71,9 +84,13 @@ def _options_doing_nothing(given: Mapping[str, Any]) -> list[tuple[str, bool, st
         ("inverse_dynamics_loss", given["inverse_dynamics_coef"] == 0, "inverse_dynamics_coef=0 drops the term"),
         ("ent_coef_update", not learnt_alpha, fixed_alpha),
         ("ent_coef_learning_rate", not learnt_alpha, fixed_alpha),
-        ("initial_log_ent_coef", given["ent_coef"] != "auto",
-         "only ent_coef='auto' starts from it ('auto_<x>' starts at log x; a number is fixed)"),
+        (
+            "initial_log_ent_coef",
+            given["ent_coef"] != "auto",
+            "only ent_coef='auto' starts from it ('auto_<x>' starts at log x; a number is fixed)",
+        ),
     ]
+
 
 #: The options that turn CoReSAC's world-model losses into the paper's literal equations (section 2.2): the plain
 #: KL of equation 2 with beta = 0.01 and no free nats, squared-error reward, no 0.5 on inverse dynamics. The
@@ -81,6 +98,7 @@ def _options_doing_nothing(given: Mapping[str, Any]) -> list[tuple[str, bool, st
 PAPER_EQUATIONS: dict[str, Any] = dict(
     kl_balance=None, free_nats=0.0, reward_loss="mse", inverse_dynamics_loss="squared"
 )
+
 
 class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
     """CoRe: SAC on the posterior latent of a contrastively trained recurrent state-space model.
@@ -379,18 +397,27 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
         if given["batch_size"] < 1:
             raise ValueError(f"batch_size (number of sequences) must be positive, got {given['batch_size']}")
         if given["kl_balance"] is not None and not 0.0 <= given["kl_balance"] <= 1.0:
-            raise ValueError(f"kl_balance must be in [0, 1], or None for the paper's plain KL; got {given['kl_balance']}")
+            raise ValueError(
+                f"kl_balance must be in [0, 1], or None for the paper's plain KL; got {given['kl_balance']}"
+            )
         if given["critic_model_learning_rate"] is not None and (
             given["critic_model_update"] != "sequential" or not given["critic_grads_into_model"]
         ):
-            why = ("the joint update steps Theta once, with the model optimizer" if given["critic_model_update"] == "joint"
-                   else "critic_grads_into_model=False gives the critic no step on Theta")  # fmt: skip
-            raise ValueError(f"critic_model_learning_rate={given['critic_model_learning_rate']} would do nothing: "
-                             f"{why}; it sets the lr of the critic's step on Theta in the sequential update only")  # fmt: skip
+            why = (
+                "the joint update steps Theta once, with the model optimizer"
+                if given["critic_model_update"] == "joint"
+                else "critic_grads_into_model=False gives the critic no step on Theta"
+            )
+            raise ValueError(
+                f"critic_model_learning_rate={given['critic_model_learning_rate']} would do nothing: "
+                f"{why}; it sets the lr of the critic's step on Theta in the sequential update only"
+            )
         for name, ignored, why in _options_doing_nothing(given):
             if ignored and given[name] != signature[name].default:
-                raise ValueError(f"{name}={given[name]!r} would do nothing: {why}; leave it at its default "
-                                 f"({signature[name].default!r}) or change the option that turns it off")  # fmt: skip
+                raise ValueError(
+                    f"{name}={given[name]!r} would do nothing: {why}; leave it at its default "
+                    f"({signature[name].default!r}) or change the option that turns it off"
+                )
 
     # ------------------------------------------------------------------------------------------ setup
     def _setup_model(self) -> None:
@@ -445,8 +472,13 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
         return state_dicts, ["ent_coef_tensor"]
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_last_latent", "update_observers", "encoder_precision",
-                "precision_reason"]
+        return [
+            *super()._excluded_save_params(),
+            "_last_latent",
+            "update_observers",
+            "encoder_precision",
+            "precision_reason",
+        ]
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """Scale every param group's own lr by the schedule's progress (SB3's version would set them all equal)."""

@@ -40,11 +40,14 @@ class GatingNetwork(nn.Module):
     def __init__(self, in_channels: int, channels: int = 16):
         super().__init__()
         self.net = nn.Sequential(
-            nn.Conv2d(in_channels, channels, 5, padding=2), nn.ELU(),
-            nn.Conv2d(channels, channels, 5, padding=2), nn.ELU(),
-            nn.Conv2d(channels, channels, 5, padding=2), nn.ELU(),
+            nn.Conv2d(in_channels, channels, 5, padding=2),
+            nn.ELU(),
+            nn.Conv2d(channels, channels, 5, padding=2),
+            nn.ELU(),
+            nn.Conv2d(channels, channels, 5, padding=2),
+            nn.ELU(),
             nn.Conv2d(channels, 1, 1),
-        )  # fmt: skip
+        )
 
     def forward(self, images: th.Tensor) -> th.Tensor:
         return th.sigmoid(self.net(images))
@@ -312,9 +315,10 @@ def _split_observation_space(observation_space: gym.Space) -> tuple[str | None, 
     unsupported spaces."""
     if isinstance(observation_space, spaces.Dict):
         images = {
-            key: space for key, space in observation_space.spaces.items()
+            key: space
+            for key, space in observation_space.spaces.items()
             if isinstance(space, spaces.Box) and is_image_space(space, check_channels=False)
-        }  # fmt: skip
+        }
         if len(images) != 1:
             raise ValueError(
                 f"CoRe's MultiInputPolicy needs exactly one image in the Dict observation space, found {list(images)} "

@@ -46,9 +46,7 @@ def contrastive_loss(
         logits = logits.flatten(0, 1)  # rows (n, t), columns t'
         targets = th.arange(x.shape[1], device=x.device).repeat(x.shape[0])
         by_row = F.cross_entropy(logits, targets)
-        by_col = F.cross_entropy(
-            (inverse_temperature * th.bmm(y, x.transpose(1, 2))).flatten(0, 1), targets
-        )
+        by_col = F.cross_entropy((inverse_temperature * th.bmm(y, x.transpose(1, 2))).flatten(0, 1), targets)
         return 0.5 * (by_row + by_col)
     x = features.flatten(0, 1)
     y = predictions.flatten(0, 1)
@@ -104,10 +102,9 @@ def kl_loss(
         raise ValueError(f"kl_balance must be in [0, 1] or None (plain KL), got {balance}")
     kl_prior_side = gaussian_kl(mean_q.detach(), log_std_q.detach(), mean_p, log_std_p)
     kl_post_side = gaussian_kl(mean_q, log_std_q, mean_p.detach(), log_std_p.detach())
-    return (
-        (1.0 - balance) * th.clamp(kl_prior_side, min=free_nats).mean()
-        + balance * th.clamp(kl_post_side, min=free_nats).mean()
-    )
+    return (1.0 - balance) * th.clamp(kl_prior_side, min=free_nats).mean() + balance * th.clamp(
+        kl_post_side, min=free_nats
+    ).mean()
 
 
 #: Reward losses: the authors' Huber loss (smooth L1, beta = 1; ``train.py``) and the paper's squared error.
@@ -206,9 +203,7 @@ class WorldModelObjective:
             terms["reward_loss"] = reward_loss(predicted, rewards[:-1], self.reward_loss)
         if self.inverse_dynamics_coef > 0:
             predicted = policy.inverse_dynamics_head(th.cat([posterior_state[:-1], posterior_state[1:]], dim=-1))
-            terms["inverse_dynamics_loss"] = inverse_dynamics_loss(
-                predicted, actions[:-1], self.inverse_dynamics_loss
-            )
+            terms["inverse_dynamics_loss"] = inverse_dynamics_loss(predicted, actions[:-1], self.inverse_dynamics_loss)
         return terms
 
     def total(self, terms: dict[str, th.Tensor]) -> th.Tensor:

@@ -76,9 +76,14 @@ class RandomCropReplayBuffer(ReplayBuffer):
                 f"crop_size={crop_size} must be in [1, {side}] for observations of shape {observation_space.shape}"
             )
         super().__init__(
-            buffer_size, observation_space, action_space, device, n_envs, optimize_memory_usage,
+            buffer_size,
+            observation_space,
+            action_space,
+            device,
+            n_envs,
+            optimize_memory_usage,
             handle_timeout_termination,
-        )  # fmt: skip
+        )
         self.crop_size = crop_size
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
@@ -115,7 +120,9 @@ class RADEncoder(BaseFeaturesExtractor):
         if not 0 < crop_size <= min(height, width):
             raise ValueError(f"crop_size={crop_size} must be in [1, {min(height, width)}] for {height}x{width} frames")
         self.crop_size = crop_size
-        self.encoder = PixelEncoder(in_channels, crop_size, channels=channels, strides=strides, feature_dim=features_dim)
+        self.encoder = PixelEncoder(
+            in_channels, crop_size, channels=channels, strides=strides, feature_dim=features_dim
+        )
         #: Set by :meth:`share_convs_of`: this encoder's convolutions belong to another and get no gradient here.
         self.convs_detached = False
 

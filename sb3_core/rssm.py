@@ -227,7 +227,8 @@ class RSSM(nn.Module):
                 prior_mean, prior_log_std = self.prior(deter_seq[1:])
                 prior_sample = prior_mean + th.exp(prior_log_std) * th.stack(prior_noise)
                 prior = Gaussian(
-                    th.cat([zeros[None], prior_mean]), th.cat([zeros[None], prior_log_std]),
+                    th.cat([zeros[None], prior_mean]),
+                    th.cat([zeros[None], prior_log_std]),
                     th.cat([initial_noise[None], prior_sample]),
                 )
             else:

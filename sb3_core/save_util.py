@@ -118,8 +118,16 @@ class CheckedLoad:
         weights-only loader either way. The project's tools (evaluate, enjoy, video) always load that way.
         """
         # A mixin: its super() is the SB3 algorithm class listed after it, which mypy does not see from here.
-        return load_checked(super().load, path, env=env, device=device, custom_objects=custom_objects,  # type: ignore[misc]
-                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)  # fmt: skip
+        return load_checked(
+            super().load,
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,  # type: ignore[misc]
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
 
 
 # ---------------------------------------------------------------------------------------------------- untrusted files
@@ -131,8 +139,11 @@ def pickled_entries(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, di
     """
     with zipfile.ZipFile(check_model_file(path)) as archive:
         data = json.loads(archive.read("data").decode())
-    return {key: {k: v for k, v in value.items() if k != ":serialized:"}
-            for key, value in data.items() if isinstance(value, dict) and ":serialized:" in value}  # fmt: skip
+    return {
+        key: {k: v for k, v in value.items() if k != ":serialized:"}
+        for key, value in data.items()
+        if isinstance(value, dict) and ":serialized:" in value
+    }
 
 
 def safe_custom_objects(
@@ -189,8 +200,10 @@ def safe_custom_objects(
             objects[key] = _named_class(checked, key, meta, _buffer_classes())
         elif key == "policy_kwargs":
             if policy_kwargs is None:
-                raise ModelFileError(f"{checked}: its policy_kwargs are pickled (they hold a class); pass the run's "
-                                     "policy_kwargs (from its config.yml) to load it without unpickling")  # fmt: skip
+                raise ModelFileError(
+                    f"{checked}: its policy_kwargs are pickled (they hold a class); pass the run's "
+                    "policy_kwargs (from its config.yml) to load it without unpickling"
+                )
             objects[key] = policy_kwargs
         elif key == "train_freq":
             objects[key] = inspect.signature(algorithm_class).parameters["train_freq"].default
@@ -223,8 +236,10 @@ def _named_class(path: Any, key: str, meta: dict[str, Any], candidates: set[type
         if candidate.__module__ == module and candidate.__name__ in names:
             return candidate
     accepted = ", ".join(sorted(f"{c.__module__}.{c.__name__}" for c in candidates))
-    raise ModelFileError(f"{path}: its {key} is {module}.{'/'.join(sorted(names)) or '?'}, which is not one of "
-                         f"{accepted}; it is not loaded (unpickling it would run code from the file)")  # fmt: skip
+    raise ModelFileError(
+        f"{path}: its {key} is {module}.{'/'.join(sorted(names)) or '?'}, which is not one of "
+        f"{accepted}; it is not loaded (unpickling it would run code from the file)"
+    )
 
 
 def _buffer_classes() -> set[type]:
@@ -266,8 +281,10 @@ def recorded_space(path: Any, key: str, meta: dict[str, Any]) -> Any:
         items = re.findall(rf"'(\w+)': {_BOX_REPR.pattern}", str(meta.get("spaces", "")))
         if items:
             return spaces.Dict({name: _uniform_box(low, high, shape, dtype) for name, low, high, shape, dtype in items})
-    raise ModelFileError(f"{path}: its {key} ({kind or '?'}) cannot be rebuilt from the text the zip records; pass "
-                         "the env's spaces (observation_space=, action_space=) to load it without unpickling")  # fmt: skip
+    raise ModelFileError(
+        f"{path}: its {key} ({kind or '?'}) cannot be rebuilt from the text the zip records; pass "
+        "the env's spaces (observation_space=, action_space=) to load it without unpickling"
+    )
 
 
 def _uniform_box(low: str, high: str, shape_text: str, dtype_name: str) -> Any:

@@ -30,7 +30,7 @@ def main() -> None:
         else:
             return
         if name == target and (not caller or (frame.f_code.co_name if event == "c_call" else
-                                               frame.f_back and frame.f_back.f_code.co_name) == caller):  # fmt: skip
+                                               frame.f_back and frame.f_back.f_code.co_name) == caller):
             seen += 1
             if seen == int(count):
                 os.kill(os.getpid(), signal.SIGKILL)

@@ -62,7 +62,7 @@ def code_blocks(text: str) -> list[dict]:
         blocks.append(
             dict(language=language, line=start + 1, code=textwrap.dedent("\n".join(body)) + "\n",
                  norun=previous in NORUN_MARKERS)
-        )  # fmt: skip
+        )
         i = j + 1
     return blocks
 
@@ -91,7 +91,7 @@ def test_the_marker_parser_sees_norun_and_languages() -> None:
     text = "\n".join(
         ["```python", "a = 1", "```", "", NORUN, "", "```python", "b = 2", "```", "```bash", "ls", "```",
          "    ```python", "    c = 3", "    ```", "<!-- snippet: no-run -->", "```python", "d = 4", "```"]
-    )  # fmt: skip
+    )
     blocks = code_blocks(text)
     assert [(b["language"], b["norun"], b["code"]) for b in blocks] == [
         ("python", False, "a = 1\n"),
@@ -127,7 +127,7 @@ def test_page_examples_run(page: Path, tmp_path: Path) -> None:
     result = subprocess.run(
         [sys.executable, "-c", _RUNNER], input=json.dumps(blocks), cwd=tmp_path, env=env, capture_output=True,
         text=True, timeout=600,
-    )  # fmt: skip
+    )
     assert result.returncode == 0, f"an example in {relative} failed:\n{result.stdout}\n{result.stderr}"
 
 
@@ -135,7 +135,7 @@ def test_site_builds_strictly(tmp_path: Path) -> None:
     result = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
         capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+    )
     assert result.returncode == 0, f"mkdocs build --strict failed:\n{result.stdout}\n{result.stderr}"
     api = (tmp_path / "site" / "api" / "sb3_core" / "index.html").read_text(encoding="utf-8")
     # The listed members, inherited ones included (SB3 defines predict, save and load).
@@ -188,7 +188,7 @@ def markdown_tables(text: str) -> list[tuple[list[str], list[list[str]]]]:
 def _default_rows(header: str) -> list[tuple[str, str]]:
     """(first cell, default cell) of each row of the coresac.md table whose second column is ``header``."""
     tables = [rows for head, rows in markdown_tables((DOCS / "coresac.md").read_text(encoding="utf-8"))
-              if len(head) > 1 and head[1] == header]  # fmt: skip
+              if len(head) > 1 and head[1] == header]
     assert len(tables) == 1, f"coresac.md has {len(tables)} tables with a {header!r} column"
     return [(row[0], row[1]) for row in tables[0]]
 
@@ -206,7 +206,7 @@ def _signature_defaults(cls: type) -> dict:
     import inspect
 
     return {name: p.default for name, p in inspect.signature(cls.__init__).parameters.items()
-            if p.default is not inspect.Parameter.empty}  # fmt: skip
+            if p.default is not inspect.Parameter.empty}
 
 
 def test_the_defaults_table_is_coresacs_signature() -> None:

@@ -59,7 +59,7 @@ def xvfb(screen: str = "640x480x24", *options: str) -> Iterator[str]:
     server = subprocess.Popen(
         [binary, "-displayfd", str(write_end), "-screen", "0", screen, "-nolisten", "tcp", *options],
         pass_fds=(write_end,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
+    )
     os.close(write_end)
     # Xvfb writes the number and the newline separately, and dies (EPIPE) if the pipe closes in between: read both.
     received = b""
@@ -93,7 +93,7 @@ def _run_human(env_id: str, kwargs: dict, display: str) -> subprocess.CompletedP
     return subprocess.run(
         [sys.executable, "-c", CHILD, env_id, json.dumps(kwargs)],
         env=environ, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+    )
 
 
 @pytest.mark.parametrize(

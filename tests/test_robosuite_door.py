@@ -35,10 +35,10 @@ def test_twelve_door_ids_with_their_settings():
     assert set(distracting_envs.list_ids()) >= set(entries)
     assert entries["Robosuite/door-jaco-color-lighting-camera-pixels-v0"] == {
         "robot": "Jaco", "randomize_color_lighting": True, "randomize_camera": True, "pixels_only": True,
-    }  # fmt: skip
+    }
     assert entries["Robosuite/door-panda-clean-v0"] == {
         "robot": "Panda", "randomize_color_lighting": False, "randomize_camera": False, "pixels_only": False,
-    }  # fmt: skip
+    }
     for env_id in entries:
         assert gym.spec(env_id).entry_point == "distracting_envs.robosuite.door:make_door_env"
 
@@ -101,7 +101,7 @@ def tiny_model() -> mujoco.MjModel:
 
 def _fields(model: mujoco.MjModel) -> dict[str, np.ndarray]:
     names = ("geom_rgba", "mat_rgba", "mat_specular", "mat_reflectance", "tex_data", "light_pos", "light_dir",
-             "light_diffuse", "light_active", "cam_pos", "cam_quat", "cam_fovy")  # fmt: skip
+             "light_diffuse", "light_active", "cam_pos", "cam_quat", "cam_fovy")
     return {name: getattr(model, name).copy() for name in names}
 
 
@@ -206,7 +206,7 @@ def test_each_distraction_reports_its_current_values(tiny_model):
         "color_geom_rgb", "color_material_rgb", "color_material_reflectance", "color_texture_patterns",
         "light_pos", "light_dir", "light_diffuse", "light_specular", "light_ambient", "light_active", "camera_pos",
         "camera_quat", "camera_fovy",
-    }  # fmt: skip
+    }
     ball = mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_GEOM, "red_ball")
     front = mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_CAMERA, "front")
     np.testing.assert_allclose(state["color_geom_rgb"], tiny_model.geom_rgba[[ball], :3], atol=1e-6)
@@ -229,11 +229,11 @@ def test_each_distraction_reports_its_current_values(tiny_model):
 
 def test_info_holds_the_episodes_distraction_values():
     env = gym.make("Robosuite/door-panda-color-lighting-camera-pixels-v0", render_size=32, render_quality="fast",
-                   horizon=3, recolor_textures=False)  # fmt: skip
+                   horizon=3, recolor_textures=False)
     try:
         _, info = env.reset(seed=0)
         for key in ("color_geom_rgb", "color_material_rgb", "light_pos", "light_dir", "light_diffuse",
-                    "light_active", "camera_pos", "camera_quat", "camera_fovy"):  # fmt: skip
+                    "light_active", "camera_pos", "camera_quat", "camera_fovy"):
             assert key in info, sorted(info)
         model = env.unwrapped.task.sim.model._model
         camera = env.unwrapped._camera_id

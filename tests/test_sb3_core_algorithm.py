@@ -88,7 +88,7 @@ def test_learn_logs_every_loss_and_keeps_the_update_ratio() -> None:
         "train/contrastive_loss", "train/kl_loss", "train/reward_loss", "train/inverse_dynamics_loss",
         "train/critic_loss", "train/actor_loss", "train/ent_coef", "train/ent_coef_loss", "train/inverse_temperature",
         "train/model_loss", "train/n_updates", "train/learning_rate", "rollout/ep_rew_mean",
-    }  # fmt: skip
+    }
     assert expected <= output.keys
     # Training starts after the episode that crosses learning_starts; 0.5 updates per step collected since.
     assert model._n_updates == 0.5 * (96 - 32)
@@ -326,7 +326,7 @@ def test_ablation_options_train(options) -> None:
 
 def test_critic_gradients_reach_the_encoder_only_when_enabled() -> None:
     for into_model in (True, False):
-        model = make_model(learning_starts=16, critic_grads_into_model=into_model, contrastive_coef=0.0, kl_coef=0.0, reward_coef=0.0, inverse_dynamics_coef=0.0)  # fmt: skip
+        model = make_model(learning_starts=16, critic_grads_into_model=into_model, contrastive_coef=0.0, kl_coef=0.0, reward_coef=0.0, inverse_dynamics_coef=0.0)
         model.learn(16)
         before = model.policy.features_extractor.encoder.convs[0].weight.clone()
         model.gradient_steps = 1

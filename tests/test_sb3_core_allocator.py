@@ -59,7 +59,7 @@ def run_child(malloc: str | None) -> dict:
     if malloc is not None:
         environ[MALLOC_ENV] = malloc
     out = subprocess.run([sys.executable, "-c", CHILD, str(TESTS), str(ROUNDS)], env=environ, capture_output=True, text=True,
-                         timeout=300)  # fmt: skip
+                         timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 

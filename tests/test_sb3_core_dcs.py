@@ -34,7 +34,7 @@ def test_short_learn_on_dcs_logs_every_loss(tmp_path) -> None:
     model = CoReSAC(
         "CnnPolicy", env, policy_kwargs=tiny_dcs_policy_kwargs(), buffer_size=1_000, learning_starts=25, batch_size=4,
         sequence_length=8, seed=0, device="cpu",
-    )  # fmt: skip
+    )
     keys = Keys()
     model.set_logger(Logger(None, [keys]))
     model.learn(75, log_interval=1)

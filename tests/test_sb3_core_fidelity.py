@@ -33,7 +33,7 @@ def make_model(env=None, **overrides) -> CoReSAC:
 def test_first_step_takes_no_gru_step_and_sends_no_gradient_into_the_gru() -> None:
     th.manual_seed(0)
     rssm = RSSM(obs_feature_dim=6, action_dim=2, deterministic_dim=8, stochastic_dim=4,
-                obs_mlp_sizes=[16, 16], gru_mlp_sizes=[16, 16], prior_sizes=[16], posterior_sizes=[16])  # fmt: skip
+                obs_mlp_sizes=[16, 16], gru_mlp_sizes=[16, 16], prior_sizes=[16], posterior_sizes=[16])
     embeds, actions = th.randn(3, 5, 16), th.randn(3, 5, 2)
     seq = rssm.observe(embeds, actions)
     assert th.equal(seq.deter[0], th.zeros(5, 8))
@@ -153,7 +153,7 @@ def test_the_authors_optimizer_construction_steps_theta_at_the_model_lr_in_the_c
     encoder, rssm, q_heads = th.nn.Linear(4, 4), th.nn.GRUCell(4, 4), th.nn.Linear(4, 1)
     inverse_temperature = th.nn.Parameter(th.ones(()))
     model_groups = [{"params": encoder.parameters()}, {"params": rssm.parameters()},
-                    {"params": [inverse_temperature], "lr": 2e-3}]  # fmt: skip
+                    {"params": [inverse_temperature], "lr": 2e-3}]
     model_adam = th.optim.Adam(model_groups, lr=3e-4)
     critic_groups = [{"params": q_heads.parameters()}]
     critic_groups.extend(model_groups)
@@ -230,7 +230,7 @@ def test_proprioception_is_encoded_into_the_contrastive_target() -> None:
 def _buffer_of_episodes(n_episodes: int, length: int, distinct: bool) -> SequenceReplayBuffer:
     env = CuePixelEnv(episode_length=length)
     buffer = SequenceReplayBuffer(n_episodes * length, env.observation_space, env.action_space, "cpu",
-                                  sequence_length=8, distinct_episodes=distinct)  # fmt: skip
+                                  sequence_length=8, distinct_episodes=distinct)
     obs = np.zeros((1, *env.observation_space.shape), dtype=np.uint8)
     for episode in range(n_episodes):
         for t in range(length):

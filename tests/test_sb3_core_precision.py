@@ -67,13 +67,13 @@ def test_fp32_never_enters_autocast(monkeypatch) -> None:
 
 
 def _loss_curves(mixed_precision: str, frames: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
-                 updates: int, seed: int = 0) -> dict[str, np.ndarray]:  # fmt: skip
+                 updates: int, seed: int = 0) -> dict[str, np.ndarray]:
     """Per-update losses of a small CoReSAC trained on a fixed buffer of DCS frames."""
     from gymnasium import spaces
     from stable_baselines3.common.logger import configure
 
     kwargs = tiny_kwargs(mixed_precision=mixed_precision, batch_size=8, sequence_length=16, buffer_size=len(frames),
-                         seed=seed)  # fmt: skip
+                         seed=seed)
     kwargs["policy_kwargs"]["features_extractor_kwargs"].update(crop_size=56, feature_dim=50, cnn_channels=16)
     env = CuePixelEnv(size=64)
     env.observation_space = spaces.Box(0, 255, frames.shape[1:], np.uint8)
@@ -82,7 +82,7 @@ def _loss_curves(mixed_precision: str, frames: np.ndarray, actions: np.ndarray, 
     for t, frame in enumerate(frames):
         last = (t + 1) % 125 == 0
         model.replay_buffer.add(frame.transpose(2, 0, 1)[None], None, actions[t][None], rewards[t][None],
-                                np.array([last]), [{"TimeLimit.truncated": last}])  # fmt: skip
+                                np.array([last]), [{"TimeLimit.truncated": last}])
     model.gradient_steps = 1
     curves: dict[str, list[float]] = {}
     for _ in range(updates):
@@ -123,5 +123,5 @@ def test_bf16_losses_follow_fp32_on_dcs_frames() -> None:
         fp32, other_seed, bf16 = (curves[name][key] for name in ("fp32", "fp32 seed 1", "bf16"))
         tolerance = max(0.1 * abs(fp32), 2 * abs(other_seed - fp32))
         print(f"{key}: fp32 {fp32:.4f}, fp32 other seed {other_seed:.4f}, bf16 {bf16:.4f} "
-              f"({100 * (bf16 - fp32) / abs(fp32):+.1f} %, tolerance {tolerance:.4f})")  # fmt: skip
+              f"({100 * (bf16 - fp32) / abs(fp32):+.1f} %, tolerance {tolerance:.4f})")
         assert abs(bf16 - fp32) <= tolerance, key

@@ -82,7 +82,7 @@ def test_a_crop_larger_than_the_frames_fails_before_any_env_is_built(tmp_path, c
     ):
         with pytest.raises(SystemExit):
             train.main(["--algo", algo, "-conf", conf, "--env", "DCS/cartpole-swingup-clean-v0",
-                        "-f", str(tmp_path / "logs"), "-params", item])  # fmt: skip
+                        "-f", str(tmp_path / "logs"), "-params", item])
         line = capsys.readouterr().err.strip()
         assert "crop_size (from -params) must be in [1, 64] for the 64x64 frames" in line, line
         assert not (tmp_path / "logs").exists() or not any((tmp_path / "logs").rglob("*.zip"))
@@ -93,7 +93,7 @@ def test_a_crop_larger_than_the_frames_fails_before_any_env_is_built(tmp_path, c
     [
         ("sequence_length:1", "sequence_length must be at least 2 (one transition), got 1 (from -params)"),
         ("reconstruction_coef:2.0", "reconstruction_coef=2.0 would do nothing: representation_loss='contrastive' has "
-                                    "no reconstruction term"),  # fmt: skip
+                                    "no reconstruction term"),
         ("kl_balance:1.5", "kl_balance must be in [0, 1]"),
     ],
 )

@@ -64,7 +64,7 @@ def _enjoy_command(logs: Path, *extra: str) -> list[str]:
     return [
         sys.executable, "-m", "sb3_core.zoo.enjoy", "--algo", "sac", "--env", TOY_ID, "-f", str(logs), "--exp-id", "1",
         "-n", str(2 * EPISODE), "--gym-packages", "test_zoo_toy_env", *extra,
-    ]  # fmt: skip
+    ]
 
 
 def test_enjoy_without_a_display_says_so_in_one_line(sac_logs):
@@ -211,7 +211,7 @@ def test_plot_joins_a_stopped_run_and_its_continuation_into_one_curve(tmp_path, 
     # (as train did then), its evaluations.npz continuing the first one's up to 1250.
     first = _part(tmp_path, 1, 7, [625, 1250, 1875], [10.0, 20.0, 99.0], "")
     second = _part(tmp_path, 2, 860102570, [625, 1250, 1875, 2500], [10.0, 20.0, 30.0, 40.0],
-                   str(first / "rl_model_1250_steps.zip"))  # fmt: skip
+                   str(first / "rl_model_1250_steps.zip"))
     legend, lines = _plotted(tmp_path, [first, second], capsys)
     # One seed, the whole curve (cartpole: 8 environment steps per agent step), the first part's 99 after its
     # checkpoint replaced by the continuation's 30.
@@ -228,7 +228,7 @@ def test_plot_joins_parts_named_by_a_relative_path_and_keeps_other_seeds_apart(t
     first = _part(logs, 1, 7, [625, 1250], [10.0, 20.0], "")
     # -i as the user typed it, relative to the directory train ran in (not this one).
     second = _part(logs, 2, 7, [625, 1250, 1875], [10.0, 20.0, 30.0],
-                   "logs/coresac/DCS-cartpole-swingup-clean-v0_1/rl_model_1250_steps.zip")  # fmt: skip
+                   "logs/coresac/DCS-cartpole-swingup-clean-v0_1/rl_model_1250_steps.zip")
     other = _part(logs, 3, 8, [625, 1250, 1875], [0.0, 2.0, 4.0], "")
     legend, lines = _plotted(tmp_path, [first, second, other], capsys)
     assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (2 seeds): last at 15000 env steps: 17.0")
@@ -267,7 +267,7 @@ def test_plot_joins_parts_by_the_continuation_record_train_writes(tmp_path, caps
     args = second / "DCS-cartpole-swingup-clean-v0" / "args.yml"
     record = yaml.safe_load(args.read_text())
     args.write_text(yaml.safe_dump({**record, "continues_run": f"../{first.name}", "resume_step": 1250,
-                                    "trained_agent": "/elsewhere/rl_model_1250_steps.zip"}))  # fmt: skip
+                                    "trained_agent": "/elsewhere/rl_model_1250_steps.zip"}))
     legend, lines = _plotted(tmp_path, [first, second], capsys)
     assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 15000 env steps: 30.0")
 
@@ -277,7 +277,7 @@ def test_video_shows_progress_with_the_return_so_far(sac_logs, tmp_path, capsys)
     err = capsys.readouterr().err
     assert "video" in err and "4/4" in err and "step" in err and "return" in err
     video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "w.gif"), "-n", "4",
-               "--no-progress"])  # fmt: skip
+               "--no-progress"])
     assert "4/4" not in capsys.readouterr().err
 
 
@@ -345,7 +345,7 @@ def _results_file(tmp_path, rows):
         for variant, env, seed, step, mean, success in rows:
             writer.writerow({"algo": variant, "variant": variant, "env": env, "seed": seed, "env_steps": step,
                              "agent_steps": step, "mean_return": mean, "std_return": 1.0, "n_episodes": 10,
-                             "finished": "True", "run_dir": "x", "success_rate": success})  # fmt: skip
+                             "finished": "True", "run_dir": "x", "success_rate": success})
     return path
 
 
@@ -354,14 +354,14 @@ def test_plot_by_env_draws_a_panel_per_env_with_its_own_floors_and_the_anchor_in
     results = _results_file(tmp_path, [
         ("coresac", cheetah, 0, 10_000, 5.0, ""), ("coresac", cheetah, 1, 10_000, 7.0, ""),
         ("radsac", cheetah, 0, 10_000, 1.0, ""), ("coresac", walker, 0, 10_000, 30.0, ""),
-    ])  # fmt: skip
+    ])
     floors = tmp_path / "floors.csv"
     floors.write_text(f"env,floor,policy,n_episodes,mean,stderr\n{cheetah},uniform random,random,20,13.4,1.1\n"
-                      f"{walker},uniform random,random,20,41.4,1.9\n{walker},best constant,constant +1.00,20,32.3,3.9\n")  # fmt: skip
+                      f"{walker},uniform random,random,20,41.4,1.9\n{walker},best constant,constant +1.00,20,32.3,3.9\n")
     anchor = tmp_path / "anchor.csv"
     anchor.write_text("env_steps,mean\n0,0\n10000,20\n")
     plot.run([str(results), "--by-env", "--floors", str(floors), "--anchor", f"published={anchor}",
-              "-o", str(tmp_path / "p.png")])  # fmt: skip
+              "-o", str(tmp_path / "p.png")])
     axes = [ax for ax in saved_figures[0].axes if ax.get_visible()]
     assert [ax.get_title() for ax in axes] == [cheetah, walker]
     labels = [{line.get_label() for line in ax.get_lines()} for ax in axes]
@@ -374,7 +374,7 @@ def test_plot_by_env_draws_a_panel_per_env_with_its_own_floors_and_the_anchor_in
 def test_plot_by_env_success_rate_and_its_errors(tmp_path, saved_figures, capsys):
     door = "Robosuite/door-panda-color-lighting-v0"
     results = _results_file(tmp_path, [("coresac", door, 0, 20_000, 3.0, "0.0"), ("coresac", door, 0, 40_000, 90.0, "0.3"),
-                                       ("coresac", "DCS/cheetah-run-dynamic-medium-v0", 0, 10_000, 5.0, "")])  # fmt: skip
+                                       ("coresac", "DCS/cheetah-run-dynamic-medium-v0", 0, 10_000, 5.0, "")])
     plot.run([str(results), "--metric", "success_rate", "-o", str(tmp_path / "s.png")])
     (ax,) = [ax for ax in saved_figures[0].axes if ax.get_visible()]  # cheetah reports no success: no panel
     (line,) = ax.get_lines()
@@ -384,7 +384,7 @@ def test_plot_by_env_success_rate_and_its_errors(tmp_path, saved_figures, capsys
     assert max(band) == pytest.approx(0.3 + math.sqrt(0.3 * 0.7 / 9), rel=1e-6)
     for argv, message in ((["--by-env", str(tmp_path / "run_folder")], "give that one file"),
                           ([str(results), "--by-env", "--reference", "r=1"], "--floors CSV"),
-                          ([str(results), "--anchor", "nolabel"], "expected LABEL=CSV")):  # fmt: skip
+                          ([str(results), "--anchor", "nolabel"], "expected LABEL=CSV")):
         with pytest.raises(SystemExit):
             plot.run(argv)
         assert message in capsys.readouterr().err

@@ -23,7 +23,7 @@ REAL_IDS = {
         "height": 64, "width": 64, "render_height": 64, "render_width": 64, "render_quality": "fast",
     },
     "Robosuite/door-panda-clean-pixels-v0": {"render_size": 64, "render_quality": "fast", "horizon": 5},
-}  # fmt: skip
+}
 WINDOW_SIDE = 64 * 8
 
 # One child for both IDs (torch and rl_zoo3 take seconds to import). For each: an untrained SAC on the real env,
@@ -85,7 +85,7 @@ def enjoy_screenshots(tmp_path_factory) -> tuple[Path, subprocess.CompletedProce
         result = subprocess.run(
             [sys.executable, "-c", CHILD, str(out), json.dumps(REAL_IDS)],
             env={**environ, "DISPLAY": display}, capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
+        )
     return out, result
 
 

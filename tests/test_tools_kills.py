@@ -51,19 +51,19 @@ QUICK = {"posix.replace@_atomic_write:7", "posix.replace@_move_evaluations:2", "
 def _conf(tmp_path: Path) -> Path:
     conf = tmp_path / "conf.yml"
     entry = {**TINY["coresac"], "n_timesteps": 240, "eval_freq": 80, "save_freq": 80, "n_eval_episodes": 1,
-             "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": 20}}  # fmt: skip
+             "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": 20}}
     conf.write_text(yaml.safe_dump({TOY_ID: entry}))
     return conf
 
 
 def _train(logs: Path, *extra: str) -> list[str]:
     return ["--algo", "coresac", "--env", TOY_ID, "-f", str(logs), "--gym-packages", "test_zoo_toy_env",
-            "--seed", "3", "--num-threads", "1", *extra]  # fmt: skip
+            "--seed", "3", "--num-threads", "1", *extra]
 
 
 @pytest.mark.parametrize("moment, complete", [
     pytest.param(m, c, marks=() if m in QUICK else pytest.mark.slow) for m, c in MOMENTS
-])  # fmt: skip
+])
 def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_checkpoint(moment, complete, tmp_path):
     from sb3_core.zoo import plot
     from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
@@ -71,12 +71,12 @@ def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_ch
 
     logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
     killed = subprocess.run([sys.executable, str(HERE / "kill_at.py"), moment, *_train(logs, "-conf", str(_conf(tmp_path)))],
-                            env=_environ(), capture_output=True, text=True, timeout=300)  # fmt: skip
+                            env=_environ(), capture_output=True, text=True, timeout=300)
     assert killed.returncode == -signal.SIGKILL, f"{moment} never struck:\n{killed.stderr[-2000:]}"
     assert checkpoint_step(latest_checkpoint(run)) == complete  # the newest complete state is intact
 
     resumed = subprocess.run([sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
-                             env=_environ(), capture_output=True, text=True, timeout=300)  # fmt: skip
+                             env=_environ(), capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     second = logs / "coresac" / f"{NAME}_2"
     args = load_yaml(second / NAME / "args.yml")

@@ -35,7 +35,7 @@ def _conf(tmp_path: Path, **extra: object) -> Path:
 
 
 def _start_and_interrupt(command: list[str], monitor: Path, episodes: int,
-                         signum: int = signal.SIGINT) -> subprocess.CompletedProcess:  # fmt: skip
+                         signum: int = signal.SIGINT) -> subprocess.CompletedProcess:
     """Start a run, press Ctrl-C (SIGINT; or send ``signum``) after ``episodes`` episodes, wait for it to exit."""
     # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
     process = subprocess.Popen(
@@ -98,7 +98,7 @@ def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
     assert 3 * EPISODE <= steps < 1000 and (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
     assert f"Interrupted at step {steps}" in stopped.stdout and "Resume with: " in stopped.stdout
     resumed = subprocess.run(_resume_command(logs, first, "-n", str(steps + 2 * EPISODE)), env=_environ(),
-                             capture_output=True, text=True, timeout=240)  # fmt: skip
+                             capture_output=True, text=True, timeout=240)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert f"Resuming at step {steps}" in resumed.stdout and "Restored RNG states" in resumed.stdout
 
@@ -108,7 +108,7 @@ def _resume_command(logs: Path, trained_agent: Path, *extra: str) -> list[str]:
     return [
         sys.executable, "-m", "sb3_core.zoo.train", "--algo", "coresac", "--env", TOY_ID, "-f", str(logs),
         "-i", str(trained_agent), "--gym-packages", "test_zoo_toy_env", "--num-threads", "1", *extra,
-    ]  # fmt: skip
+    ]
 
 
 def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):
@@ -155,9 +155,9 @@ def test_seeds_launched_together_into_one_folder_each_get_their_own_run(tmp_path
     logs = tmp_path / "logs"
     commands = [[sys.executable, "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
                  "-f", str(logs), "--gym-packages", "test_zoo_toy_env", "--seed", str(seed), "--eval-freq", "-1"]
-                for seed in range(3)]  # fmt: skip
+                for seed in range(3)]
     processes = [subprocess.Popen(c, env=_environ(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                 for c in commands]  # fmt: skip
+                 for c in commands]
     results = [p.communicate(timeout=240) for p in processes]
     assert all(p.returncode == 0 for p in processes), [err[-2000:] for _, err in results]
     runs = sorted((logs / "sac").glob(f"{NAME}_*"))
@@ -183,7 +183,7 @@ def test_a_write_that_fails_is_one_line_naming_the_file_and_what_was_kept(tmp_pa
         resource.setrlimit(resource.RLIMIT_FSIZE, (700_000, resource.RLIM_INFINITY))
 
     result = subprocess.run(_command("coresac", conf, logs), env=_environ(), capture_output=True, text=True,
-                            timeout=240, preexec_fn=limit_file_size)  # fmt: skip
+                            timeout=240, preexec_fn=limit_file_size)
     assert result.returncode == 1, result.stderr[-3000:]
     line = result.stderr.strip().splitlines()[-1]
     run = logs / "coresac" / f"{NAME}_1"

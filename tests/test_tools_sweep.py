@@ -93,7 +93,7 @@ def killed_sweep(tmp_path_factory):
         "seeds": [0],
         "variants": {"sac": {"algo": "sac", "conf": str(conf)},
                      "sac-tau": {"algo": "sac", "conf": str(conf), "params": {"tau": 0.01}}},
-    }))  # fmt: skip
+    }))
     folder = tmp / "out"
     command = _sweep_command(folder, "--grid", str(grid))
     killed_cell = folder / "sac-tau" / TOY_NAME / "seed0"
@@ -116,7 +116,7 @@ def killed_sweep(tmp_path_factory):
             process.kill()
     return {"folder": folder, "command": command, "output": output, "returncode": process.returncode,
             "killed_cell": killed_cell, "worker": worker, "killed_at": killed_at, "grid": grid,
-            "interrupted_cell": tmp / "interrupted_cell"}  # fmt: skip
+            "interrupted_cell": tmp / "interrupted_cell"}
 
 
 def test_killed_worker_is_retried_by_ray_and_resumes_from_its_checkpoint(killed_sweep):
@@ -208,7 +208,7 @@ def test_ctrl_c_stops_the_sweep_with_one_line_saying_how_to_finish_the_grid(tmp_
     folder = tmp_path / "out"
     process = subprocess.Popen(_sweep_command(folder, "--grid", str(grid)), env=_environ(), stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True,
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     monitor = folder / "sac" / TOY_NAME / "seed0" / "sac" / f"{TOY_NAME}_1" / "0.monitor.csv"
     deadline = time.monotonic() + 240
     while _episodes_logged(monitor) < 2:
@@ -218,5 +218,5 @@ def test_ctrl_c_stops_the_sweep_with_one_line_saying_how_to_finish_the_grid(tmp_
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130, err[-3000:]
     assert err.strip().splitlines()[-1].startswith("sb3_core.zoo.sweep: interrupted: the running cells stopped; the "
-                                                   "same command finishes the grid")  # fmt: skip
+                                                   "same command finishes the grid")
     assert "Traceback" not in err

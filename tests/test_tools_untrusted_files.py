@@ -47,7 +47,7 @@ def coresac_run(tmp_path_factory) -> Path:
     conf = root / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["coresac"], "n_timesteps": 160}}))
     train.main(["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(root / "logs"), "--seed", "1",
-                "--save-freq", "120", "--eval-freq", "80", "--eval-episodes", "1"])  # fmt: skip
+                "--save-freq", "120", "--eval-freq", "80", "--eval-episodes", "1"])
     return root / "logs" / "coresac" / f"{NAME}_1"
 
 
@@ -108,7 +108,7 @@ def test_tools_reading_a_run_folder_refuse_a_yaml_payload_in_one_line(tool, core
         "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", folder, "-n", "1", "--no-progress"]),
         "video": lambda: video.main(["--env", TOY_ID, "-f", folder, "-o", str(tmp_path / "v.mp4"), "--no-progress"]),
         "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                        "-i", str(run)]),  # fmt: skip
+                                        "-i", str(run)]),
     }
     line = _exit_line(capsys, calls[tool])
     assert "os.system" in line and "read as data" in line
@@ -123,7 +123,7 @@ def test_literals_are_read_and_code_is_refused(marker):
                                                                                 "activation_fn": nn.ReLU}
     assert parse_literal("-3e-4") == -3e-4 and parse_literal("'joint'") == "joint" and parse_literal("(1, 'episode')")
     for text in (f"__import__('os').system('touch {marker}') or 0.99", "open('x')", "nn.Module.__subclasses__()",
-                 "[x for x in ()]", "gamma"):  # fmt: skip
+                 "[x for x in ()]", "gamma"):
         with pytest.raises(UnsafeFileError, match="is not a literal value"):
             parse_literal(text)
     assert not marker.exists()
@@ -133,7 +133,7 @@ def test_literals_are_read_and_code_is_refused(marker):
 def test_train_reads_key_value_options_as_data(option, tmp_path, marker, capsys):
     payload = f"gamma:__import__('os').system('touch {marker}') or 0.99"
     line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path),
-                                                  option, payload]))  # fmt: skip
+                                                  option, payload]))
     assert option in line and "is not a literal value" in line
     assert not marker.exists()
 
@@ -143,7 +143,7 @@ def test_train_passes_parsed_params_to_the_run(tmp_path):
     conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["sac"], "n_timesteps": 40}}))
     train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs"), "--seed", "0",
                 "-params", "gamma:0.9", "policy_kwargs:dict(net_arch=[8], activation_fn=nn.Tanh)",
-                "--env-kwargs", "height:8", "--eval-freq", "-1"])  # fmt: skip
+                "--env-kwargs", "height:8", "--eval-freq", "-1"])
     run = tmp_path / "logs" / "sac" / f"{NAME}_1"
     config, args = load_yaml(run / NAME / "config.yml"), load_yaml(run / NAME / "args.yml")
     assert config["gamma"] == 0.9 and args["hyperparams"]["gamma"] == 0.9 and args["env_kwargs"]["height"] == 8
@@ -158,7 +158,7 @@ def test_a_policy_kwargs_string_in_a_config_is_read_as_data(tmp_path, marker, ca
     entry = {**TINY["sac"], "policy_kwargs": f"__import__('os').system('touch {marker}')"}
     conf.write_text(yaml.safe_dump({TOY_ID: entry}))
     line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
-                                                  "-f", str(tmp_path / "logs")]))  # fmt: skip
+                                                  "-f", str(tmp_path / "logs")]))
     assert "policy_kwargs" in line and "is not a literal value" in line
     assert not marker.exists()
 
@@ -167,13 +167,13 @@ def test_sweep_reads_params_and_grid_policy_kwargs_as_data(tmp_path, marker, cap
     payload = f"__import__('os').system('touch {marker}')"
     with pytest.raises(SystemExit):
         sweep.run(["-f", str(tmp_path / "s"), "--algo", "sac", "--env", TOY_ID,
-                   "-params", f"gamma:{payload}", "--dry-run"])  # fmt: skip
+                   "-params", f"gamma:{payload}", "--dry-run"])
     assert "is not a literal value" in capsys.readouterr().err
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: TINY["sac"]}))
     grid = tmp_path / "grid.yml"
     grid.write_text(yaml.safe_dump({"envs": [TOY_ID], "variants": {
-        "sac": {"algo": "sac", "conf": str(conf), "params": {"policy_kwargs": payload}}}}))  # fmt: skip
+        "sac": {"algo": "sac", "conf": str(conf), "params": {"policy_kwargs": payload}}}}))
     with pytest.raises(SystemExit):
         sweep.run(["-f", str(tmp_path / "s"), "--grid", str(grid), "--dry-run"])
     assert "policy_kwargs" in capsys.readouterr().err
@@ -212,7 +212,7 @@ def test_a_model_zip_loads_and_acts_without_unpickling_any_entry(coresac_run, tm
     obs = np.random.default_rng(0).integers(0, 256, (1, *reference.observation_space.shape), dtype=np.uint8)
     start = np.ones(1, dtype=bool)
     assert np.array_equal(model.predict(obs, episode_start=start, deterministic=True)[0],
-                          reference.predict(obs, episode_start=start, deterministic=True)[0])  # fmt: skip
+                          reference.predict(obs, episode_start=start, deterministic=True)[0])
     assert model.observation_space == reference.observation_space
     assert not marker.exists()
 
@@ -260,7 +260,7 @@ def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run,
     assert marker.exists()
     marker.unlink()
     line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                                  "-i", str(run), "-n", "200"]))  # fmt: skip
+                                                  "-i", str(run), "-n", "200"]))
     assert "posix.system" in line or "os.system" in line
     assert "refusing to unpickle" in line
     assert not marker.exists()
@@ -272,7 +272,7 @@ def test_enjoy_loads_a_model_zip_without_unpickling_and_refuses_a_yaml_payload(c
     run = _copy(coresac_run, tmp_path)
     _zip_with_payload(coresac_run / f"{NAME}.zip", run / f"{NAME}.zip", marker, ("policy_class", "lr_schedule"))
     argv = ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "logs"), "--exp-id", "1", "-n", "3",
-            "--no-render", "--gym-packages", "test_zoo_toy_env"]  # fmt: skip
+            "--no-render", "--gym-packages", "test_zoo_toy_env"]
     enjoy.main(argv)
     assert not marker.exists()
     _yaml_payload(run / NAME / "config.yml", marker)

@@ -44,7 +44,7 @@ def test_gap_and_its_standard_error_at_each_summary_step(tmp_path):
     with open(folder / "comparison.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["env"], r["env_steps"], r["n_seeds_a"], r["n_seeds_b"]) for r in rows] == [
-        (DYNAMIC, "10000", "3", "2"), (DYNAMIC, "20000", "3", "2")]  # fmt: skip
+        (DYNAMIC, "10000", "3", "2"), (DYNAMIC, "20000", "3", "2")]
     gap = np.mean([300.0, 420.0, 330.0]) - np.mean([150.0, 170.0])
     gap_stderr = math.sqrt(_stderr([300.0, 420.0, 330.0]) ** 2 + _stderr([150.0, 170.0]) ** 2)
     assert float(rows[1]["gap"]) == pytest.approx(gap, abs=1e-3)  # the CSV keeps 3 decimals
@@ -53,7 +53,7 @@ def test_gap_and_its_standard_error_at_each_summary_step(tmp_path):
     lines = (folder / "comparison.md").read_text().splitlines()
     assert lines[0] == "| env | env steps | coresac | radsac | gap coresac − radsac | s.e. of the gap | gap / s.e. |"
     assert lines[3] == (f"| `{DYNAMIC}` | 20K | 350.0 ± 36.1 (3 seeds) | 160.0 ± 10.0 (2 seeds) | 190.0 | "
-                        f"{gap_stderr:.1f} | {gap / gap_stderr:.1f} |")  # fmt: skip
+                        f"{gap_stderr:.1f} | {gap / gap_stderr:.1f} |")
 
 
 def test_a_variant_with_one_seed_has_a_gap_but_no_standard_error(tmp_path):
@@ -66,7 +66,7 @@ def test_a_variant_with_one_seed_has_a_gap_but_no_standard_error(tmp_path):
         (row,) = list(csv.DictReader(f))
     assert (row["gap"], row["stderr_a"], row["gap_stderr"], row["gap_in_stderrs"]) == ("140.000", "", "", "")
     assert (folder / "comparison.md").read_text().splitlines()[2].endswith("| 300.0 (1 seed) | 160.0 ± 10.0 (2 seeds) "
-                                                                           "| 140.0 | – | – |")  # fmt: skip
+                                                                           "| 140.0 | – | – |")
 
 
 @pytest.mark.parametrize("compare, message", [
@@ -74,7 +74,7 @@ def test_a_variant_with_one_seed_has_a_gap_but_no_standard_error(tmp_path):
                          "coresac-clean, radsac"),
     (("radsac", "radsac"), "two different variants, got 'radsac' twice"),
     (("coresac", "coresac-clean"), f"coresac ({DYNAMIC}) and coresac-clean ({CLEAN}) share no environment"),
-])  # fmt: skip
+])
 def test_a_bad_pair_is_one_error_line_and_writes_no_file(tmp_path, capsys, compare, message):
     folder = tmp_path / "sweep"
     _run(folder, "coresac", DYNAMIC, 0, [300.0])

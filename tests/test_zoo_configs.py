@@ -56,11 +56,11 @@ def _repeated_defaults(entry: dict, algo_class: type) -> list[str]:
 
     def same(mapping: dict, defaults: dict, prefix: str, keep=frozenset()) -> list[str]:
         return [f"{prefix}{key}: {value!r}" for key, value in mapping.items()
-                if key not in keep and key in defaults and same_value(value, defaults[key])]  # fmt: skip
+                if key not in keep and key in defaults and same_value(value, defaults[key])]
 
     def own(cls: type) -> dict:
         return {name: p.default for name, p in inspect.signature(cls.__init__).parameters.items()
-                if p.default is not inspect.Parameter.empty}  # fmt: skip
+                if p.default is not inspect.Parameter.empty}
 
     found = same(entry, constructor_defaults(algo_class), "", REQUIRED_KEYS)
     policy_class = algo_class.policy_aliases[entry.get("policy", "CnnPolicy")]
@@ -87,9 +87,9 @@ def test_the_default_check_sees_a_repeated_default():
 
     entry = {"policy": "CnnPolicy", "batch_size": 32, "sequence_length": 16,
              "policy_kwargs": {"log_std_max": 2.0, "net_arch": [256],
-                               "features_extractor_kwargs": {"crop_size": 84, "stochastic_dim": 32}}}  # fmt: skip
+                               "features_extractor_kwargs": {"crop_size": 84, "stochastic_dim": 32}}}
     assert _repeated_defaults(entry, CoReSAC) == ["batch_size: 32", "policy_kwargs.log_std_max: 2.0",
-                                                   "policy_kwargs.features_extractor_kwargs.crop_size: 84"]  # fmt: skip
+                                                   "policy_kwargs.features_extractor_kwargs.crop_size: 84"]
     # A value of another type is another value: 1 is not reward_coef's 1.0, 0 is not optimize_memory_usage's False.
     assert _repeated_defaults({"policy": "CnnPolicy", "reward_coef": 1, "optimize_memory_usage": 0}, CoReSAC) == []
 
@@ -139,7 +139,7 @@ def test_coresac_entries_carry_the_paper_hyperparameters():
     paper = with_defaults(load_hyperparams("DCS/cheetah-run-dynamic-medium-v0", conf_file="coresac-paper"), CoReSAC)
     assert {key: paper[key] for key in PAPER_EQUATIONS} == PAPER_EQUATIONS
     assert {key: value for key, value in paper.items() if key not in PAPER_EQUATIONS} == {
-        key: value for key, value in entry.items() if key not in PAPER_EQUATIONS}  # fmt: skip
+        key: value for key, value in entry.items() if key not in PAPER_EQUATIONS}
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))
@@ -227,7 +227,7 @@ def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
     assert set(coresac) - set(CPU_DOOR_IDS) == set(sac) == set(CPU_IDS)
     for env_id in CPU_IDS:
         shared = ("env_kwargs", "eval_env_kwargs", "n_timesteps", "eval_freq", "n_eval_episodes", "buffer_size",
-                  "learning_starts", "save_freq")  # fmt: skip
+                  "learning_starts", "save_freq")
         assert {key: sac[env_id][key] for key in shared} == {key: coresac[env_id][key] for key in shared}
 
 
@@ -235,9 +235,9 @@ def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
 def test_cpu_configs_cover_the_six_tasks_at_100k_environment_steps_with_the_whole_run_in_the_buffer(name):
     entries = {env_id: entry for env_id, entry in _entries(name).items() if env_id.startswith("DCS/")}
     tasks = {env_id.removeprefix("DCS/").removesuffix("-clean-v0").removesuffix("-dynamic-medium-v0")
-             for env_id in entries}  # fmt: skip
+             for env_id in entries}
     assert tasks == {"ball_in_cup-catch", "cartpole-swingup", "cheetah-run", "finger-spin", "reacher-easy",
-                     "walker-walk"}  # fmt: skip
+                     "walker-walk"}
     assert {env_id.split("-", 2)[-1] for env_id in entries} == {"clean-v0", "dynamic-medium-v0"}
     repeats = {"cartpole": 8, "ball_in_cup": 4, "cheetah": 4, "reacher": 4, "finger": 2, "walker": 2}
     for env_id, entry in entries.items():
@@ -267,7 +267,7 @@ def test_the_cpu_door_config_halves_the_papers_image_sides_and_holds_the_whole_2
         assert extractor["crop_size"] * 2 == reference_extractor["crop_size"] == 128
         assert extractor["cnn_strides"] == reference_extractor["cnn_strides"] == [2, 2, 1, 1, 1]
         assert entry["policy"] == reference["policy"] == ("CnnPolicy" if env_id.endswith("-pixels-v0") else
-                                                          "MultiInputPolicy")  # fmt: skip
+                                                          "MultiInputPolicy")
         assert entry["n_timesteps"] == entry["buffer_size"] == 200_000
         assert entry["eval_freq"] == entry["save_freq"] == 20_000 and entry["n_eval_episodes"] == 10
         assert "eval_env_kwargs" not in entry  # the door has no video split

@@ -97,7 +97,7 @@ def test_a_bad_params_value_is_the_one_line_printed_not_under_the_hyperparameter
 
     with pytest.raises(SystemExit):
         train.main(["--algo", "coresac", "-conf", "coresac-cpu", "--env", "DCS/cartpole-swingup-clean-v0",
-                    "-params", "batch_size:-3"])  # fmt: skip
+                    "-params", "batch_size:-3"])
     captured = capsys.readouterr()
     assert "batch_size" in captured.err and "must be an integer >= 1" in captured.err
     assert "Default hyperparameters" not in captured.out

@@ -39,7 +39,7 @@ def _manager(tmp_path, **options):
     args = argparse.Namespace(algo="sac", env=TOY_ID, seed=1)
     return CoreExperimentManager(args, "sac", TOY_ID, str(tmp_path / "logs"), eval_freq=100, n_eval_episodes=5,
                                  save_freq=100, config=str(conf), seed=1, log_interval=-1, verbose=0,
-                                 **options)  # fmt: skip
+                                 **options)
 
 
 def test_a_manager_built_with_explicit_arguments_trains_a_tiny_run(tmp_path, capsys):

@@ -113,7 +113,7 @@ def test_train_writes_model_evaluations_and_csv_logs(algo, request):
     assert monitor and all(int(row.split(",")[1]) == EPISODE for row in monitor)
     columns = _csv_columns(run / "progress.csv")
     expected = {"train/critic_loss", "train/actor_loss", "time/fps", "time/env_s", "time/act_s", "time/callbacks_s",
-                "time/update_s", "time/env_ms_per_step"}  # fmt: skip
+                "time/update_s", "time/env_ms_per_step"}
     assert expected <= columns
     # SAC's train() is timed whole (it reports no phases); CoReSAC's sampling comes from its update observers.
     assert ("time/sample_s" in columns) == (algo == "coresac")
@@ -219,7 +219,7 @@ def test_evaluate_and_video_stack_frames_as_the_run_was_trained(stacked_sac_logs
     record = evaluate.run(["--algo", "sac", "--env", TOY_ID, "-f", str(stacked_sac_logs), "-n", "2", "--no-progress"])
     assert record["lengths"] == [EPISODE + VALIDATION_EXTRA_STEPS] * 2
     out = video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(stacked_sac_logs), "-o", str(tmp_path / "s.gif"),
-                     "-n", "3"])  # fmt: skip
+                     "-n", "3"])
     frames = imageio.mimread(out)
     assert len(frames) == 3 and frames[0].shape[-1] == 3  # the newest of the stacked frames, as RGB
 
@@ -235,7 +235,7 @@ def test_train_coresac_on_a_dcs_id(tmp_path):
         "-n", "250", "--eval-freq", "250", "--eval-episodes", "1", "--save-freq", "250", "--seed", "0",
         "-params", *overrides, "policy_kwargs:dict(net_arch=[16],features_extractor_kwargs=dict(crop_size=32))",
         "--env-kwargs", *env_kwargs,
-    ])  # fmt: skip
+    ])
     run = logs / "coresac" / "DCS-cartpole-swingup-dynamic-medium-v0_1"
     assert list(np.load(run / "evaluations.npz")["timesteps"]) == [250]
     # The checkpoint's model stays; the finished run's resumable state is its final model's.
@@ -253,7 +253,7 @@ def test_progress_csv_has_a_row_with_the_timing_breakdown_after_the_first_episod
     import csv
 
     logs = _train(tmp_path_factory, "coresac", {**TINY_CORESAC, "n_timesteps": 3 * EPISODE, "learning_starts": 10,
-                                                "eval_freq": -1})  # fmt: skip
+                                                "eval_freq": -1})
     with open(_run(logs, "coresac") / "progress.csv", newline="") as f:
         rows = [row for row in csv.DictReader(f) if row.get("time/total_timesteps")]
     steps = [int(row["time/total_timesteps"]) for row in rows]

@@ -72,7 +72,9 @@ class DavisVideoSource(VideoSource):
     :param cache_bytes: how many bytes of decoded videos to keep.
     """
 
-    def __init__(self, path: str | os.PathLike, required_videos: Sequence[str] = (), cache_bytes: int = DEFAULT_CACHE_BYTES):
+    def __init__(
+        self, path: str | os.PathLike, required_videos: Sequence[str] = (), cache_bytes: int = DEFAULT_CACHE_BYTES
+    ):
         super().__init__(cache_bytes)
         self.path = os.path.abspath(os.path.expanduser(os.fspath(path)))
         if not os.path.isdir(self.path):
@@ -221,7 +223,9 @@ def generate_video(rng: np.random.Generator, n: int) -> np.ndarray:
 _shared_sources: dict[str, VideoSource] = {}
 
 
-def default_video_source(background_dataset_path: str | os.PathLike | None, required_videos: Sequence[str]) -> VideoSource:
+def default_video_source(
+    background_dataset_path: str | os.PathLike | None, required_videos: Sequence[str]
+) -> VideoSource:
     """The DAVIS folder given (or named by ``$DCS_DAVIS_PATH``), else the built-in procedural videos (with one warning).
 
     Sources are shared within a process, keyed by path, so their caches are too. The folder is checked for

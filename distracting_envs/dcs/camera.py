@@ -20,7 +20,6 @@ import numpy as np
 from distracting_envs.dcs.difficulty import CameraSettings
 from distracting_envs.dcs.wrapper import Distraction
 
-
 # Scalar math uses the `math` module: these run at every physics step, where NumPy's per-call overhead on
 # 3-vectors would dominate the camera's cost.
 
@@ -95,7 +94,9 @@ class CameraDistraction(Distraction):
         model, data, cam = physics.model, physics.data, self.camera_id
         mode = model.cam_mode[cam]
         if mode not in (mujoco.mjtCamLight.mjCAMLIGHT_FIXED, mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM):
-            raise ValueError(f"The camera distraction supports fixed and trackcom cameras; camera {cam} has mode {mode}.")
+            raise ValueError(
+                f"The camera distraction supports fixed and trackcom cameras; camera {cam} has mode {mode}."
+            )
         self._track_com = mode == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
         position = data.cam_xpos[cam].copy()
         com = data.subtree_com[1].copy()

@@ -121,10 +121,16 @@ def build_distraction_wrappers(
     distractions = check_distractions(distractions, difficulty, overrides)
     if "background" in distractions:
         background = _background(
-            domain, difficulty, dynamic, background_texture_size, split=canonical_split(split),
-            dataset_path=background_dataset_path, background_videos=background_videos, video_alpha=video_alpha,
+            domain,
+            difficulty,
+            dynamic,
+            background_texture_size,
+            split=canonical_split(split),
+            dataset_path=background_dataset_path,
+            background_videos=background_videos,
+            video_alpha=video_alpha,
             overrides=background_kwargs,
-        )  # fmt: skip
+        )
         env = DistractionWrapper(env, background)
     if "camera" in distractions:
         upper = domain not in UNLIMITED_QUADRANT_DOMAINS

@@ -89,6 +89,9 @@ def write_synthetic_davis(
         frames = generate_video(np.random.default_rng([seed, index]), max(64, min(512, height)))[:num_frames]
         for t, frame in enumerate(frames):
             image = cv2.resize(frame, (width, height), interpolation=cv2.INTER_CUBIC)
-            cv2.imwrite(os.path.join(folder, f"{t:05d}.jpg"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR),
-                        [cv2.IMWRITE_JPEG_QUALITY, quality])
+            cv2.imwrite(
+                os.path.join(folder, f"{t:05d}.jpg"),
+                cv2.cvtColor(image, cv2.COLOR_RGB2BGR),
+                [cv2.IMWRITE_JPEG_QUALITY, quality],
+            )
     return path

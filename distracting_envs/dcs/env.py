@@ -172,15 +172,20 @@ class DistractingControlEnv(gym.Env):
         self.background_texture_size = background_texture_size
         # No dm_control time limit unless asked for: the env counts the episode length itself.
         self._base = load_suite(
-            domain, task, task_kwargs={"time_limit": float("inf"), **(task_kwargs or {})},
-            environment_kwargs=environment_kwargs, visualize_reward=visualize_reward,
-        )  # fmt: skip
+            domain,
+            task,
+            task_kwargs={"time_limit": float("inf"), **(task_kwargs or {})},
+            environment_kwargs=environment_kwargs,
+            visualize_reward=visualize_reward,
+        )
         self.physics = self._base.physics
         cameras = int(self.physics.model.ncam)
         if not -1 <= self.camera_id < cameras:
             # dm_control would fail at the first render, deep in reset(), with an IndexError.
-            raise ValueError(f"camera_id={self.camera_id}: {domain}-{task} has {cameras} cameras, so camera_id must be "
-                             f"in 0..{cameras - 1} (or -1, the free camera)")  # fmt: skip
+            raise ValueError(
+                f"camera_id={self.camera_id}: {domain}-{task} has {cameras} cameras, so camera_id must be "
+                f"in 0..{cameras - 1} (or -1, the free camera)"
+            )
         self._configure_rendering()
         self._dm_env = build_distraction_wrappers(
             self._base,
@@ -207,8 +212,12 @@ class DistractingControlEnv(gym.Env):
         )
         pixels_space = gym.spaces.Box(0, 255, (height, width, 3), dtype=np.uint8)
         self._state_specs = self._base.observation_spec()
-        self.observation_space = pixels_space if self.pixels_only else gym.spaces.Dict(
-            {**{key: _state_space(spec) for key, spec in self._state_specs.items()}, PIXELS_KEY: pixels_space}
+        self.observation_space = (
+            pixels_space
+            if self.pixels_only
+            else gym.spaces.Dict(
+                {**{key: _state_space(spec) for key, spec in self._state_specs.items()}, PIXELS_KEY: pixels_space}
+            )
         )
         self.metadata = {
             **self.metadata,
@@ -275,8 +284,10 @@ class DistractingControlEnv(gym.Env):
         """The task's own state features, as dm_control's state-based suite observes them (e.g. cartpole:
         ``position`` = cart x, cos and sin of the pole angle; ``velocity``), for probes of a learned
         representation and for state-based baselines. The agent's observation stays the pixels."""
-        return {key: np.array(value, dtype=np.float64) for key, value in
-                self._base.task.get_observation(self.physics).items()}  # fmt: skip
+        return {
+            key: np.array(value, dtype=np.float64)
+            for key, value in self._base.task.get_observation(self.physics).items()
+        }
 
     def render(self) -> np.ndarray | None:
         self._check_open()

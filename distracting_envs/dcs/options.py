@@ -193,9 +193,12 @@ def load_suite(
             )
     try:
         return suite.load(
-            domain, task, task_kwargs=task_kwargs, environment_kwargs=environment_kwargs or None,
+            domain,
+            task,
+            task_kwargs=task_kwargs,
+            environment_kwargs=environment_kwargs or None,
             visualize_reward=bool(visualize_reward),
-        )  # fmt: skip
+        )
     except TypeError as error:  # e.g. an environment_kwargs key this task already sets itself
         raise ValueError(
             f"dm_control's {domain}-{task} refused task_kwargs={task_kwargs} / "

@@ -163,9 +163,11 @@ class RobosuiteDoorEnv(gym.Env[DoorObs, np.ndarray]):
         proprio_dim = int(sum(np.size(v) for v in proprio_parts))
         proprio_space = spaces.Box(-np.inf, np.inf, (proprio_dim,), np.float32)
         # gymnasium types a Dict space's samples as dict[str, Space]; they are dict[str, ndarray] (DoorObs).
-        self.observation_space = pixels_space if self.pixels_only else cast(
-            spaces.Space[DoorObs], spaces.Dict({IMAGE_KEY: pixels_space, PROPRIO_KEY: proprio_space})
-        )  # fmt: skip
+        self.observation_space = (
+            pixels_space
+            if self.pixels_only
+            else cast(spaces.Space[DoorObs], spaces.Dict({IMAGE_KEY: pixels_space, PROPRIO_KEY: proprio_space}))
+        )
         low, high = self._task.action_spec
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 

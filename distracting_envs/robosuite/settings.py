@@ -55,11 +55,24 @@ PROPRIO_KEY = "proprio"
 #: robosuite 1.5's (50-D Panda, 58-D Jaco: it adds joint positions, joint accelerations and the eef-site quaternion).
 PROPRIO_KEYS: dict[str, tuple[str, ...]] = {
     "core": (
-        "robot0_joint_pos_cos", "robot0_joint_pos_sin", "robot0_joint_vel", "robot0_eef_pos", "robot0_eef_quat",
-        "robot0_gripper_qpos", "robot0_gripper_qvel",
+        "robot0_joint_pos_cos",
+        "robot0_joint_pos_sin",
+        "robot0_joint_vel",
+        "robot0_eef_pos",
+        "robot0_eef_quat",
+        "robot0_gripper_qpos",
+        "robot0_gripper_qvel",
     ),
     "full": (
-        "robot0_joint_pos", "robot0_joint_pos_cos", "robot0_joint_pos_sin", "robot0_joint_vel", "robot0_joint_acc",
-        "robot0_eef_pos", "robot0_eef_quat", "robot0_eef_quat_site", "robot0_gripper_qpos", "robot0_gripper_qvel",
+        "robot0_joint_pos",
+        "robot0_joint_pos_cos",
+        "robot0_joint_pos_sin",
+        "robot0_joint_vel",
+        "robot0_joint_acc",
+        "robot0_eef_pos",
+        "robot0_eef_quat",
+        "robot0_eef_quat_site",
+        "robot0_gripper_qpos",
+        "robot0_gripper_qvel",
     ),
-}  # fmt: skip
+}

@@ -196,9 +196,11 @@ class DivergenceCallback(BaseCallback):
 
         for key, value in self.model.logger.name_to_value.items():
             if key.startswith("train/") and isinstance(value, (int, float)) and not math.isfinite(value):
-                raise TrainingDivergedError(f"{key} is {value} after the updates up to agent step "
-                                            f"{self.model.num_timesteps}: training diverged (learning rates too high, "
-                                            "or non-finite observations or rewards)")  # fmt: skip
+                raise TrainingDivergedError(
+                    f"{key} is {value} after the updates up to agent step "
+                    f"{self.model.num_timesteps}: training diverged (learning rates too high, "
+                    "or non-finite observations or rewards)"
+                )
 
     def _on_step(self) -> bool:
         return True
@@ -475,8 +477,13 @@ def write_evaluations(eval_callback: EvalCallback) -> None:
     extra = {"successes": eval_callback.evaluations_successes} if eval_callback.evaluations_successes else {}
     temporary = os.path.join(os.path.dirname(eval_callback.log_path), ".evaluations.tmp")
     os.makedirs(os.path.dirname(temporary), exist_ok=True)
-    np.savez(temporary, timesteps=eval_callback.evaluations_timesteps, results=eval_callback.evaluations_results,
-             ep_lengths=eval_callback.evaluations_length, **extra)  # fmt: skip
+    np.savez(
+        temporary,
+        timesteps=eval_callback.evaluations_timesteps,
+        results=eval_callback.evaluations_results,
+        ep_lengths=eval_callback.evaluations_length,
+        **extra,
+    )
     _move_evaluations(temporary + ".npz", eval_callback.log_path + ".npz")
 
 
@@ -494,8 +501,10 @@ def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike
 
     data = read_evaluations(npz_path)
     if data is None:
-        print(f"WARNING: {npz_path} cannot be read (cut off mid-write?): this continuation's curve starts at its "
-              "own evaluations")  # fmt: skip
+        print(
+            f"WARNING: {npz_path} cannot be read (cut off mid-write?): this continuation's curve starts at its "
+            "own evaluations"
+        )
         return 0
     keep = data["timesteps"] <= up_to_step
     eval_callback.evaluations_timesteps = [int(t) for t in data["timesteps"][keep]]
@@ -703,8 +712,14 @@ class TrainingProgressCallback(BaseCallback):
             self._progress.update(self._updates_task, info=f"{seconds / self.updates_done:.2f} s/update")
 
 
-def _progress_line(steps: int, total: int, updates: int | None, updates_total: int | None,
-                   seconds_per_update: float | None, left: float | None) -> str:  # fmt: skip
+def _progress_line(
+    steps: int,
+    total: int,
+    updates: int | None,
+    updates_total: int | None,
+    seconds_per_update: float | None,
+    left: float | None,
+) -> str:
     """The plain progress line of :class:`TrainingProgressCallback` for a non-terminal output."""
     line = f"progress: agent steps {steps}/{total} ({100 * steps / max(total, 1):.1f}%)"
     if updates is not None:

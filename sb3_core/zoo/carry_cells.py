@@ -48,8 +48,10 @@ def carry(source: Path, target: Path, renames: dict[str, str], envs: list[str] |
         cells = [row for row in csv.DictReader(f) if row["variant"] in renames and row["status"] == "finished"]
     if envs is not None:
         results, cells = ([row for row in rows if row["env"] in envs] for rows in (results, cells))
-    for rows, columns, name in ((results, RESULT_COLUMNS + OPTIONAL_RESULT_COLUMNS, RESULTS_FILE),
-                                (cells, CELL_COLUMNS, CELLS_FILE)):
+    for rows, columns, name in (
+        (results, RESULT_COLUMNS + OPTIONAL_RESULT_COLUMNS, RESULTS_FILE),
+        (cells, CELL_COLUMNS, CELLS_FILE),
+    ):
         with open(target / name, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore", restval="")
             writer.writeheader()
@@ -61,8 +63,13 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("source", type=Path, help="results folder to read")
     parser.add_argument("target", type=Path, help="results folder to write")
-    parser.add_argument("--variant", action="append", required=True, metavar="OLD[=NEW]",
-                        help="a variant to carry, and its new name; repeat for each")  # fmt: skip
+    parser.add_argument(
+        "--variant",
+        action="append",
+        required=True,
+        metavar="OLD[=NEW]",
+        help="a variant to carry, and its new name; repeat for each",
+    )
     parser.add_argument("--env", nargs="+", default=None, help="carry only these env IDs")
     args = parser.parse_args(argv)
     renames = dict(item.split("=", 1) if "=" in item else (item, item) for item in args.variant)

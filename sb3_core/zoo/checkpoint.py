@@ -224,7 +224,8 @@ def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_mo
     steps = sorted(
         int(m["steps"])
         for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip"))
-        if (m := CHECKPOINT_ZIP.match(os.path.basename(name))) and m["prefix"] == prefix
+        if (m := CHECKPOINT_ZIP.match(os.path.basename(name)))
+        and m["prefix"] == prefix
         and (not manifests or is_complete(name))
     )
     kept = set(steps[max(len(steps) - keep, 0) :])

@@ -84,7 +84,7 @@ def check_can_render(env_id: str) -> None:
         if not {"human", "rgb_array", "rgb_array_list"} & set(modes):
             cli.fail(PROG, f"{env_id} cannot be shown in a window (render modes {modes}); pass --no-render")
     if importlib.util.find_spec("pygame") is None:
-        cli.fail(PROG, "showing the episode needs pygame: pip install -e \".[human]\" (or pass --no-render)")
+        cli.fail(PROG, 'showing the episode needs pygame: pip install -e ".[human]" (or pass --no-render)')
     headless = not any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"))
     if sys.platform.startswith("linux") and headless:
         cli.fail(
@@ -113,8 +113,15 @@ def _runs(algo_folder: Path) -> list[str]:
     return sorted(p.name for p in algo_folder.iterdir() if p.is_dir() and re.fullmatch(r".+_\d+", p.name))
 
 
-def check_run(folder: str, algo: str, env_id: str, exp_id: int, load_best: bool = False,
-              load_checkpoint: str | None = None, load_last_checkpoint: bool = False) -> None:
+def check_run(
+    folder: str,
+    algo: str,
+    env_id: str,
+    exp_id: int,
+    load_best: bool = False,
+    load_checkpoint: str | None = None,
+    load_last_checkpoint: bool = False,
+) -> None:
     """One error line when rl_zoo3's ``enjoy`` would find no run or no model for these options (it asserts, or raises a
     traceback): which folder and file it looks for, which runs or models are there, and how to get one.
 
@@ -141,9 +148,12 @@ def check_run(folder: str, algo: str, env_id: str, exp_id: int, load_best: bool 
         run = algo_folder / f"{name}_{exp_id}"
     if not run.is_dir():
         there = (
-            "the folder does not exist" if not algo_folder.is_dir()
-            else f"runs there: {', '.join(runs)}" if runs else "it holds no runs"
-        )  # fmt: skip
+            "the folder does not exist"
+            if not algo_folder.is_dir()
+            else f"runs there: {', '.join(runs)}"
+            if runs
+            else "it holds no runs"
+        )
         wanted = f"run {name}_{exp_id}" if exp_id > 0 else f"run of {algo} on {env_id}"
         cli.fail(
             PROG,
@@ -185,8 +195,15 @@ def main(argv: list[str] | None = None) -> None:
         cli.check_env_id(PROG, args.env, args.gym_packages)
         run = _run_options(argv)
         if args.env is not None and HUB_FOLDER not in run.folder and re.fullmatch(r"-?\d+", run.exp_id):
-            check_run(run.folder, args.algo, args.env, int(run.exp_id), run.load_best, run.load_checkpoint,
-                      run.load_last_checkpoint)  # fmt: skip
+            check_run(
+                run.folder,
+                args.algo,
+                args.env,
+                int(run.exp_id),
+                run.load_best,
+                run.load_checkpoint,
+                run.load_last_checkpoint,
+            )
         if args.env is not None:
             check_run_files(run.folder, args.algo, args.env)
         if not args.no_render:

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from sb3_core.zoo import protocol
-from sb3_core.zoo.hyperparams import ConfigError
 from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
+from sb3_core.zoo.hyperparams import ConfigError
 from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_policy_kwargs, run_settings
 from sb3_core.zoo.seed_statistics import mean_stderr_floats, sample_std
 
@@ -130,8 +130,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--split", default=None, help=f"video split (default: {protocol.EVAL_SPLIT} when the env has splits)"
     )
     parser.add_argument("-n", "--n-episodes", type=int, default=protocol.PAPER_EVAL_EPISODES)
-    parser.add_argument("--seed", type=int, default=0,
-                        help="seed of the env and of every RNG the model draws from (same seed, same returns)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the env and of every RNG the model draws from (same seed, same returns)",
+    )
     parser.add_argument("--stochastic", action="store_true", help="sample actions (default: deterministic)")
     parser.add_argument("--device", default="auto")
     parser.add_argument("--env-kwargs", type=str, nargs="+", action=KeyValues, help="override env kwargs (k:v)")

@@ -48,7 +48,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -63,7 +62,6 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import protocol
-from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
 from sb3_core.zoo.callbacks import (
     AtomicEvalCallback,
     CSVLoggerCallback,
@@ -77,7 +75,6 @@ from sb3_core.zoo.callbacks import (
     preload_evaluations,
     write_evaluations,
 )
-from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
 from sb3_core.zoo.checkpoint import (
     drop_resumable_state,
     files_of_model,
@@ -87,7 +84,9 @@ from sb3_core.zoo.checkpoint import (
     save_checkpoint,
     save_final_state,
 )
+from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
 from sb3_core.zoo.runs import final_model, model_step, read_settings
+from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
 
 #: Keys whose string values rl_zoo3 ``eval``s (``exp_manager._preprocess_hyperparams``): read as literals instead.
 LITERAL_KEYS = ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs", "normalize", "monitor_kwargs")
@@ -343,8 +342,14 @@ class CoreExperimentManager(ExperimentManager):
         timed: list[BaseCallback] = [c for c in rest if isinstance(c, EvalCallback)]
         timed += [c for c in rest if isinstance(c, ResumableCheckpointCallback)]
         rest = [c for c in rest if not isinstance(c, (EvalCallback, ResumableCheckpointCallback))]
-        self.callbacks = [*first, *rest, CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")),
-                          TimingCallback(timed), EarlyRowsCallback(), DivergenceCallback()]  # fmt: skip
+        self.callbacks = [
+            *first,
+            *rest,
+            CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")),
+            TimingCallback(timed),
+            EarlyRowsCallback(),
+            DivergenceCallback(),
+        ]
         if self.update_threads_file:
             self.callbacks.append(UpdateThreadsCallback(self.update_threads_file))
 
@@ -359,13 +364,21 @@ class CoreExperimentManager(ExperimentManager):
         policy_kwargs = hyperparams.pop("policy_kwargs", None)
         cls = ALGOS[self.algo]
         try:
-            custom_objects = safe_custom_objects(self.trained_agent, cls, env.observation_space, env.action_space,
-                                                 policy_kwargs=policy_kwargs)  # fmt: skip
+            custom_objects = safe_custom_objects(
+                self.trained_agent, cls, env.observation_space, env.action_space, policy_kwargs=policy_kwargs
+            )
         except ModelFileError as e:
             raise ConfigError(str(e)) from None
-        model = cls.load(self.trained_agent, env=env, seed=self.seed, tensorboard_log=self.tensorboard_log,
-                         verbose=self.verbose, device=self.device, custom_objects=custom_objects,
-                         **hyperparams)  # fmt: skip
+        model = cls.load(
+            self.trained_agent,
+            env=env,
+            seed=self.seed,
+            tensorboard_log=self.tensorboard_log,
+            verbose=self.verbose,
+            device=self.device,
+            custom_objects=custom_objects,
+            **hyperparams,
+        )
         try:  # the replay buffer (a final model's replay_buffer.pkl too) and RNG states, unpickled safely
             load_training_state(model, self.trained_agent, verbose=self.verbose)
         except UnsafeFileError as e:
@@ -388,9 +401,11 @@ class CoreExperimentManager(ExperimentManager):
             finished = trained == final_model(trained.parent, self.env_name.gym_id) and is_complete(trained)
             if steps <= 0 and finished:
                 # Nothing to train: say so before anything is written (rl_zoo3 would save a copy of the model).
-                raise ConfigError(f"-i {self.trained_agent}: the run is at step {model.num_timesteps}, already at its "
-                                  f"n_timesteps {self.n_timesteps}; pass -n N (a total, more than "
-                                  f"{model.num_timesteps}) to train it further")  # fmt: skip
+                raise ConfigError(
+                    f"-i {self.trained_agent}: the run is at step {model.num_timesteps}, already at its "
+                    f"n_timesteps {self.n_timesteps}; pass -n N (a total, more than "
+                    f"{model.num_timesteps}) to train it further"
+                )
             print(f"Resuming at step {model.num_timesteps}: {max(steps, 0)} steps left to {self.n_timesteps}")
             if steps <= 0:
                 # A checkpoint at the last step whose final save was cut short: write the final state now, and
@@ -416,9 +431,11 @@ class CoreExperimentManager(ExperimentManager):
             # torch.distributions validates its parameters: NaN weights surface as a tensor dump from Normal.
             if "Expected parameter" not in str(e):
                 raise
-            raise TrainingDivergedError(f"the policy's action distribution got non-finite parameters at agent step "
-                                        f"{model.num_timesteps}: training diverged (learning rates too high, or "
-                                        "non-finite observations or rewards)") from None  # fmt: skip
+            raise TrainingDivergedError(
+                f"the policy's action distribution got non-finite parameters at agent step "
+                f"{model.num_timesteps}: training diverged (learning rates too high, or "
+                "non-finite observations or rewards)"
+            ) from None
         finally:
             if self.callbacks:
                 self.callbacks[0].on_training_end()

@@ -55,11 +55,25 @@ def evaluate_final(cell: Cell, episodes: int) -> dict[str, Any]:
     model = _final_model(cell)
     if model is None:
         raise RuntimeError(f"{cell.label}: not finished, no final model to evaluate")
-    argv = ["--algo", cell.variant.algo, "--env", cell.env_id, "--model", str(model), "-n", str(episodes),
-            "--seed", str(cell.seed), "--no-progress", "--num-threads", "1"]  # fmt: skip
+    argv = [
+        "--algo",
+        cell.variant.algo,
+        "--env",
+        cell.env_id,
+        "--model",
+        str(model),
+        "-n",
+        str(episodes),
+        "--seed",
+        str(cell.seed),
+        "--no-progress",
+        "--num-threads",
+        "1",
+    ]
     record = evaluate.run(argv)
-    kept = {key: record[key] for key in ("mean", "stderr", "std", "n_episodes", "returns", "seed", "split",
-                                         "num_timesteps")}  # fmt: skip
+    kept = {
+        key: record[key] for key in ("mean", "stderr", "std", "n_episodes", "returns", "seed", "split", "num_timesteps")
+    }
     kept.update(model=str(model), variant=cell.variant.name, algo=cell.variant.algo, env=cell.env_id)
     path = cell.log_folder / FINAL_FILE
     partial = path.with_name(path.name + ".partial")
@@ -95,11 +109,17 @@ def collect_finals(folder: str | Path) -> list[dict[str, Any]]:
         if record is None or "env" not in record:
             continue
         key = (str(record["variant"]), str(record["env"]), path.parent.name.removeprefix("seed"))
-        rows[key] = {"variant": key[0], "algo": record["algo"], "env": key[1], "seed": key[2],
-                     "n_episodes": record["n_episodes"],
-                     "mean": round(float(record["mean"]), 3), "stderr": round(float(record["stderr"]), 3),
-                     # Relative to the sweep folder, as results.csv's run_dir: no machine's absolute path ships.
-                     "model": relative_run_dir(record["model"], root) if record.get("model") else ""}  # fmt: skip
+        rows[key] = {
+            "variant": key[0],
+            "algo": record["algo"],
+            "env": key[1],
+            "seed": key[2],
+            "n_episodes": record["n_episodes"],
+            "mean": round(float(record["mean"]), 3),
+            "stderr": round(float(record["stderr"]), 3),
+            # Relative to the sweep folder, as results.csv's run_dir: no machine's absolute path ships.
+            "model": relative_run_dir(record["model"], root) if record.get("model") else "",
+        }
     recorded = root / RECORDED_DIR / FINAL_CSV
     if recorded.is_file():
         with open(recorded, newline="") as f:
@@ -142,11 +162,22 @@ def write_finals(folder: str | Path) -> list[Path]:
         writer.writeheader()
         writer.writerows(rows)
     episodes = sorted({str(row["n_episodes"]) for row in rows})
-    lines = [f"Final models on {'/'.join(episodes)} validation episodes each: mean ± s.e. over seeds.", "",
-             "| variant | env | final return | seeds |", "|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"Final models on {'/'.join(episodes)} validation episodes each: mean ± s.e. over seeds.",
+        "",
+        "| variant | env | final return | seeds |",
+        "|---|---|---|---|",
+    ]
     for entry in final_table(rows):
-        value = "–" if not entry["n_seeds"] else (f"{entry['mean']:.1f}" if math.isnan(entry["stderr"])
-                                                  else f"{entry['mean']:.1f} ± {entry['stderr']:.1f}")  # fmt: skip
+        value = (
+            "–"
+            if not entry["n_seeds"]
+            else (
+                f"{entry['mean']:.1f}"
+                if math.isnan(entry["stderr"])
+                else f"{entry['mean']:.1f} ± {entry['stderr']:.1f}"
+            )
+        )
         lines.append(f"| {entry['variant']} | `{entry['env']}` | {value} | {entry['n_seeds']} |")
     (folder / FINAL_MD).write_text("\n".join(lines) + "\n")
     return [folder / FINAL_CSV, folder / FINAL_MD]

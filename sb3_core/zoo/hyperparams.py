@@ -360,9 +360,7 @@ def check_hyperparams(
             _check_value(key, value, params[key].annotation, source(key))
     for key in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "save_freq", "frame_stack"):
         if key in hyperparams and not _is_int(hyperparams[key]):
-            raise ConfigError(
-                f"hyperparameter {key!r} ({source(key)}) must be an integer, got {hyperparams[key]!r}"
-            )
+            raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be an integer, got {hyperparams[key]!r}")
     for key, (lowest, highest, accepted) in VALUE_RANGES.items():
         value = hyperparams.get(key)
         if isinstance(value, (int, float)) and not isinstance(value, bool) and not lowest <= value <= highest:
@@ -582,5 +580,3 @@ def _type_name(annotation: Any) -> str:
 
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
-
-

@@ -23,8 +23,10 @@ from pathlib import Path
 import numpy as np
 
 #: What ``--metric`` may draw: the results.csv column and the y-axis label.
-METRICS = {"return": ("mean_return", "evaluation return (mean ± s.e.)"),
-           "success_rate": ("success_rate", "success rate (mean ± s.e.)")}  # fmt: skip
+METRICS = {
+    "return": ("mean_return", "evaluation return (mean ± s.e.)"),
+    "success_rate": ("success_rate", "success rate (mean ± s.e.)"),
+}
 
 
 @dataclasses.dataclass
@@ -51,7 +53,9 @@ def read_floors(path: str | Path) -> dict[str, list[tuple[str, float]]]:
             try:
                 floors.setdefault(row["env"], []).append((row["floor"], float(row["mean"])))
             except ValueError:
-                raise ValueError(f"{path}: floor {row['floor']!r} of {row['env']}: mean {row['mean']!r} is not a number")
+                raise ValueError(
+                    f"{path}: floor {row['floor']!r} of {row['env']}: mean {row['mean']!r} is not a number"
+                ) from None
     return floors
 
 
@@ -125,7 +129,7 @@ def plot_by_env(
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
         ax.legend(fontsize="x-small")
-    for ax in list(axes.flat)[len(envs):]:
+    for ax in list(axes.flat)[len(envs) :]:
         ax.set_visible(False)
     if title:
         fig.suptitle(title)

@@ -93,8 +93,9 @@ def load_run(path: str | Path) -> Run:
         raise FileNotFoundError(_no_evaluation(folder, settings))
     data = read_evaluations(npz)
     if data is None:
-        raise FileNotFoundError(f"{npz} cannot be read (cut off mid-write by a kill?); its run's newer folders "
-                                "hold the whole curve")  # fmt: skip
+        raise FileNotFoundError(
+            f"{npz} cannot be read (cut off mid-write by a kill?); its run's newer folders hold the whole curve"
+        )
     # EnvName is the ID with "/" -> "-"; args.yml has the real ID.
     env_id = settings.get("env") or run_env_name(folder).replace("-", "/", 1)
     algo = settings.get("algo") or folder.parent.name
@@ -107,10 +108,17 @@ def load_run(path: str | Path) -> Run:
     resumed = settings.get("resume_step")
     if resumed is None and trained_agent:
         resumed = model_step(str(trained_agent))  # a checkpoint's name, or a final model's data
-    return Run(folder, f"{algo} {env_id}", env_id, steps, returns, None if seed is None else int(seed),
-               None if trained_agent is None else str(trained_agent),
-               None if resumed is None else int(resumed) * repeat,
-               None if not continues else (folder / str(continues)).resolve())  # fmt: skip
+    return Run(
+        folder,
+        f"{algo} {env_id}",
+        env_id,
+        steps,
+        returns,
+        None if seed is None else int(seed),
+        None if trained_agent is None else str(trained_agent),
+        None if resumed is None else int(resumed) * repeat,
+        None if not continues else (folder / str(continues)).resolve(),
+    )
 
 
 def _no_evaluation(folder: Path, settings: dict) -> str:
@@ -121,8 +129,10 @@ def _no_evaluation(folder: Path, settings: dict) -> str:
     step, every = latest_step(folder), int(eval_freq)
     at = f"at agent step {step}" if step else "before its first logged step"
     due = (step // every + 1) * every if step >= every else every
-    return (f"no evaluation has happened yet: the run is {at} and evaluates every {every} agent steps "
-            f"(eval_freq), so the first evaluation is due at agent step {due}")  # fmt: skip
+    return (
+        f"no evaluation has happened yet: the run is {at} and evaluates every {every} agent steps "
+        f"(eval_freq), so the first evaluation is due at agent step {due}"
+    )
 
 
 def _continued_folder(run: Run, candidates: list[Run]) -> Run | None:
@@ -162,8 +172,14 @@ def join_parts(runs: list[Run]) -> list[Run]:
         found = _continued_folder(run, runs)
         if found is None and run.trained_agent is None and run.seed is not None:
             # Of several earlier parts, the latest one ends right before this one.
-            earlier = [o for o in runs if o is not run and o.trained_agent is None and o.seed == run.seed
-                       and o.env_steps[-1] < run.env_steps[0]]  # fmt: skip
+            earlier = [
+                o
+                for o in runs
+                if o is not run
+                and o.trained_agent is None
+                and o.seed == run.seed
+                and o.env_steps[-1] < run.env_steps[0]
+            ]
             found = max(earlier, key=lambda o: o.env_steps[-1]) if earlier else None
         if found is not None:
             parent[id(run)] = found
@@ -211,8 +227,11 @@ def _drop_abandoned_continuations(
             kept = max(kids, key=lambda c: (reach(c), run_number(c.folder)))
             for other in kids:
                 if other is not kept:
-                    print(f"{PROG}: {other.folder} is an abandoned continuation of {parent[id(other)].folder} "
-                          f"({kept.folder} continues it further): left out", file=sys.stderr)  # fmt: skip
+                    print(
+                        f"{PROG}: {other.folder} is an abandoned continuation of {parent[id(other)].folder} "
+                        f"({kept.folder} continues it further): left out",
+                        file=sys.stderr,
+                    )
                     drop(other)
             children[key] = [kept]
     return [r for r in runs if id(r) not in dropped], children
@@ -223,8 +242,10 @@ def _join(earlier: Run, later: Run) -> Run:
     keep_old, keep_new = earlier.env_steps <= cut, later.env_steps > cut
     # A resume may change n_eval_episodes: pad the shorter evaluations with NaN (aggregate skips them).
     episodes = max(earlier.returns.shape[1], later.returns.shape[1])
-    old, new = (np.pad(r.returns, ((0, 0), (0, episodes - r.returns.shape[1])), constant_values=np.nan)
-                for r in (earlier, later))  # fmt: skip
+    old, new = (
+        np.pad(r.returns, ((0, 0), (0, episodes - r.returns.shape[1])), constant_values=np.nan)
+        for r in (earlier, later)
+    )
     return dataclasses.replace(
         earlier,
         env_steps=np.concatenate([earlier.env_steps[keep_old], later.env_steps[keep_new]]),
@@ -378,8 +399,9 @@ def draw_curve(ax: Any, curve: Curve, label: str | None = None, color: str | Non
     # A single evaluation is a point, which a plain line would not draw.
     marker = "o" if len(curve.env_steps) == 1 else None
     (line,) = ax.plot(curve.env_steps, curve.mean, label=label or curve.legend, marker=marker, color=color)
-    ax.fill_between(curve.env_steps, curve.mean - curve.stderr, curve.mean + curve.stderr, color=line.get_color(),
-                    alpha=0.25)  # fmt: skip
+    ax.fill_between(
+        curve.env_steps, curve.mean - curve.stderr, curve.mean + curve.stderr, color=line.get_color(), alpha=0.25
+    )
 
 
 def draw_references(ax: Any, references: Sequence[tuple[str, float]]) -> None:
@@ -407,15 +429,28 @@ def run(argv: list[str] | None = None) -> Path:
     parser.add_argument("--labels", nargs="+", default=None, help="one label per curve, in order of appearance")
     parser.add_argument("--title", default=None)
     parser.add_argument("--csv", default=None, help="also write the aggregated curves to this CSV file")
-    parser.add_argument("--reference", nargs="+", action="extend", default=[], metavar="LABEL=VALUE",
-                        help="dashed horizontal lines, e.g. 'random actions=119.4'")  # fmt: skip
+    parser.add_argument(
+        "--reference",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="LABEL=VALUE",
+        help="dashed horizontal lines, e.g. 'random actions=119.4'",
+    )
     panels = parser.add_argument_group("one panel per env of a results.csv (sb3_core.zoo.panels)")
     panels.add_argument("--by-env", action="store_true", help="a panel per env, a curve per variant in each")
-    panels.add_argument("--metric", default="return", choices=["return", "success_rate"],
-                        help="what the panels draw (default: return)")  # fmt: skip
+    panels.add_argument(
+        "--metric", default="return", choices=["return", "success_rate"], help="what the panels draw (default: return)"
+    )
     panels.add_argument("--floors", default=None, help="CSV of per-env floors (env, floor, mean): dashed lines")
-    panels.add_argument("--anchor", nargs="+", action="extend", default=[], metavar="LABEL=CSV",
-                        help="a published curve (CSV: env_steps, mean) drawn in every panel")  # fmt: skip
+    panels.add_argument(
+        "--anchor",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="LABEL=CSV",
+        help="a published curve (CSV: env_steps, mean) drawn in every panel",
+    )
     args = parser.parse_args(argv)
     by_env = args.by_env or args.floors or args.anchor or args.metric != "return"
     if by_env:

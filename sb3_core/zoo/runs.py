@@ -158,8 +158,18 @@ def run_settings(run: Path) -> dict[str, Any]:
             data = dict(read_settings(path) or {})
         except UnsafeFileError as e:
             raise ConfigError(str(e)) from None
-        for key in ("env", "algo", "seed", "env_kwargs", "eval_env_kwargs", "frame_stack", "eval_freq",
-                    "trained_agent", "continues_run", "resume_step"):
+        for key in (
+            "env",
+            "algo",
+            "seed",
+            "env_kwargs",
+            "eval_env_kwargs",
+            "frame_stack",
+            "eval_freq",
+            "trained_agent",
+            "continues_run",
+            "resume_step",
+        ):
             if data.get(key) is not None:
                 settings[key] = data[key]
         if path.name == "config.yml":
@@ -181,8 +191,13 @@ def _settings_files(run: Path) -> list[Path]:
     line's values, which ``args.yml`` records, win)."""
     if not run.is_dir():
         return []
-    return [sub / name for sub in run.iterdir() if sub.is_dir() for name in ("config.yml", "args.yml")
-            if (sub / name).is_file()]  # fmt: skip
+    return [
+        sub / name
+        for sub in run.iterdir()
+        if sub.is_dir()
+        for name in ("config.yml", "args.yml")
+        if (sub / name).is_file()
+    ]
 
 
 def target_timesteps(run: Path) -> int | None:
@@ -281,8 +296,9 @@ def run_policy_kwargs(settings: dict[str, Any]) -> dict[str, Any] | None:
     return dict(value) if isinstance(value, dict) else None
 
 
-def load_model(algo: str, path: str | os.PathLike, device: str = "auto",
-               policy_kwargs: dict[str, Any] | None = None) -> Any:  # fmt: skip
+def load_model(
+    algo: str, path: str | os.PathLike, device: str = "auto", policy_kwargs: dict[str, Any] | None = None
+) -> Any:
     """Load a model to act with: a tiny replay buffer and no learning-rate schedule (neither is needed), and
     nothing of the zip unpickled (:func:`sb3_core.save_util.safe_custom_objects`): the file may be someone else's.
 

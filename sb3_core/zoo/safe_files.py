@@ -73,8 +73,10 @@ def parse_literal(text: str) -> Any:
     return _build(tree.body, text)
 
 
-_ACCEPTED = ("accepted are numbers, strings (text needs quotes), True/False/None, lists, tuples, dicts, "
-             f"dict(key=value), float('inf') and the names {', '.join(_SHORT_NAMES)}")  # fmt: skip
+_ACCEPTED = (
+    "accepted are numbers, strings (text needs quotes), True/False/None, lists, tuples, dicts, "
+    f"dict(key=value), float('inf') and the names {', '.join(_SHORT_NAMES)}"
+)
 
 
 def _build(node: ast.AST, text: str) -> Any:
@@ -92,9 +94,14 @@ def _build(node: ast.AST, text: str) -> Any:
     elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
         if node.func.id == "dict" and not node.args and all(k.arg is not None for k in node.keywords):
             return {k.arg: _build(k.value, text) for k in node.keywords}
-        if (node.func.id == "float" and len(node.args) == 1 and not node.keywords
-                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, (str, float))
-                and str(node.args[0].value).strip().lower() in ("inf", "-inf", "+inf", "nan")):  # fmt: skip
+        if (
+            node.func.id == "float"
+            and len(node.args) == 1
+            and not node.keywords
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, (str, float))
+            and str(node.args[0].value).strip().lower() in ("inf", "-inf", "+inf", "nan")
+        ):
             return float(node.args[0].value)
     elif isinstance(node, (ast.Name, ast.Attribute)):
         name = ast.unparse(node)
@@ -141,7 +148,9 @@ def _ordered_dict(loader: RunFileLoader, node: yaml.Node) -> collections.Ordered
     try:
         return collections.OrderedDict((key, value) for key, value in pairs)
     except (TypeError, ValueError):
-        raise yaml.constructor.ConstructorError(None, None, "an OrderedDict of malformed pairs", node.start_mark)
+        raise yaml.constructor.ConstructorError(
+            None, None, "an OrderedDict of malformed pairs", node.start_mark
+        ) from None
 
 
 def _python_tuple(loader: RunFileLoader, node: yaml.Node) -> tuple:
@@ -151,8 +160,12 @@ def _python_tuple(loader: RunFileLoader, node: yaml.Node) -> tuple:
 def _python_name(loader: RunFileLoader, suffix: str, node: yaml.Node) -> Any:
     if suffix in _BY_QUALNAME:
         return _BY_QUALNAME[suffix]
-    raise yaml.constructor.ConstructorError(None, None, f"!!python/name:{suffix} is not one of the names a run file "
-                                            f"may hold ({', '.join(_SHORT_NAMES)})", node.start_mark)  # fmt: skip
+    raise yaml.constructor.ConstructorError(
+        None,
+        None,
+        f"!!python/name:{suffix} is not one of the names a run file may hold ({', '.join(_SHORT_NAMES)})",
+        node.start_mark,
+    )
 
 
 RunFileLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
@@ -175,27 +188,43 @@ def load_yaml(source: str | os.PathLike | io.TextIOBase) -> Any:
     except yaml.constructor.ConstructorError as e:
         mark = e.problem_mark or e.context_mark
         at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
-        raise UnsafeFileError(f"{name}{at}: {e.problem}; run files are read as data only: plain YAML, rl_zoo3's "
-                              "OrderedDict and tuples") from None  # fmt: skip
+        raise UnsafeFileError(
+            f"{name}{at}: {e.problem}; run files are read as data only: plain YAML, rl_zoo3's OrderedDict and tuples"
+        ) from None
 
 
 # ---------------------------------------------------------------------------------------------------- pickles
 #: What a checkpoint's replay buffer and RNG state pickles may name: data containers and their rebuild helpers,
 #: none of which runs code it is given.
-PICKLE_ALLOWED = frozenset({
-    ("builtins", "slice"), ("builtins", "set"), ("builtins", "frozenset"), ("builtins", "complex"),
-    ("collections", "OrderedDict"), ("collections", "deque"),
-    ("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray", "_reconstruct"),
-    ("numpy.core.multiarray", "scalar"), ("numpy.core.numeric", "_frombuffer"),
-    ("numpy._core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "scalar"),
-    ("numpy._core.numeric", "_frombuffer"),
-    ("numpy.random._pickle", "__bit_generator_ctor"), ("numpy.random._pickle", "__generator_ctor"),
-    ("numpy.random._pickle", "__randomstate_ctor"),
-    ("gymnasium.spaces.box", "Box"), ("gymnasium.spaces.dict", "Dict"), ("gymnasium.spaces.discrete", "Discrete"),
-    ("torch", "device"), ("torch._utils", "_rebuild_tensor_v2"),
-    ("sb3_core.buffers", "SequenceReplayBuffer"),
-    ("stable_baselines3.common.buffers", "ReplayBuffer"), ("stable_baselines3.common.buffers", "DictReplayBuffer"),
-})  # fmt: skip
+PICKLE_ALLOWED = frozenset(
+    {
+        ("builtins", "slice"),
+        ("builtins", "set"),
+        ("builtins", "frozenset"),
+        ("builtins", "complex"),
+        ("collections", "OrderedDict"),
+        ("collections", "deque"),
+        ("numpy", "ndarray"),
+        ("numpy", "dtype"),
+        ("numpy.core.multiarray", "_reconstruct"),
+        ("numpy.core.multiarray", "scalar"),
+        ("numpy.core.numeric", "_frombuffer"),
+        ("numpy._core.multiarray", "_reconstruct"),
+        ("numpy._core.multiarray", "scalar"),
+        ("numpy._core.numeric", "_frombuffer"),
+        ("numpy.random._pickle", "__bit_generator_ctor"),
+        ("numpy.random._pickle", "__generator_ctor"),
+        ("numpy.random._pickle", "__randomstate_ctor"),
+        ("gymnasium.spaces.box", "Box"),
+        ("gymnasium.spaces.dict", "Dict"),
+        ("gymnasium.spaces.discrete", "Discrete"),
+        ("torch", "device"),
+        ("torch._utils", "_rebuild_tensor_v2"),
+        ("sb3_core.buffers", "SequenceReplayBuffer"),
+        ("stable_baselines3.common.buffers", "ReplayBuffer"),
+        ("stable_baselines3.common.buffers", "DictReplayBuffer"),
+    }
+)
 
 
 def _storage_from_bytes(data: bytes) -> Any:
@@ -226,5 +255,7 @@ def load_pickle(path: str | os.PathLike, what: str = "file") -> Any:
         try:
             return _AllowListUnpickler(f).load()
         except UnsafeFileError as e:
-            raise UnsafeFileError(f"{path}: this {what} names {e}, which a replay buffer or RNG state never holds; "
-                                  "refusing to unpickle it (resume only from runs you made)") from None  # fmt: skip
+            raise UnsafeFileError(
+                f"{path}: this {what} names {e}, which a replay buffer or RNG state never holds; "
+                "refusing to unpickle it (resume only from runs you made)"
+            ) from None

@@ -150,7 +150,9 @@ def share_idle_cores(cells: Sequence[Cell], total_cpus: int, cpus_per_run: int) 
     return shares
 
 
-def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False, final_episodes: int = 0) -> dict[str, Any]:
+def run_cell(
+    cell: Cell, train_args: Sequence[str], share_threads: bool = False, final_episodes: int = 0
+) -> dict[str, Any]:
     """Train one cell to its full step count, resuming from its newest checkpoint; skip it when finished.
 
     This is the body of each Ray task: Ray re-runs it when its worker process dies, and it then resumes. Training
@@ -173,8 +175,13 @@ def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False,
         if needs_final_evaluation(cell, final_episodes):
             evaluate_final(cell, final_episodes)
             status = "evaluated"
-        return {"cell": cell.label, "run_dir": str(state.finished), "steps": state.steps, "wall_s": 0.0,
-                "status": status}  # fmt: skip
+        return {
+            "cell": cell.label,
+            "run_dir": str(state.finished),
+            "steps": state.steps,
+            "wall_s": 0.0,
+            "status": status,
+        }
     argv = train_argv(cell, train_args, state.resume_from)
     if share_threads:
         argv += ["--update-threads-file", str(cell.log_folder / UPDATE_THREADS_FILE)]
@@ -194,16 +201,25 @@ def run_cell(cell: Cell, train_args: Sequence[str], share_threads: bool = False,
     wall = time.monotonic() - start
     after = cell_state(cell)
     status = "finished" if after.finished is not None else "failed"
-    _append_json(cell.log_folder / ATTEMPTS_FILE, {"pid": os.getpid(), "status": status, "exit_code": code,
-                                                   "steps": after.steps, "wall_s": round(wall, 1)})  # fmt: skip
+    _append_json(
+        cell.log_folder / ATTEMPTS_FILE,
+        {"pid": os.getpid(), "status": status, "exit_code": code, "steps": after.steps, "wall_s": round(wall, 1)},
+    )
     if after.finished is None:
         tail = _tail(cell.log_folder / LOG_FILE)
-        raise RuntimeError(f"{cell.label}: training exited with code {code} at step {after.steps}; "
-                           f"log {cell.log_folder / LOG_FILE}:\n{tail}")  # fmt: skip
+        raise RuntimeError(
+            f"{cell.label}: training exited with code {code} at step {after.steps}; "
+            f"log {cell.log_folder / LOG_FILE}:\n{tail}"
+        )
     if needs_final_evaluation(cell, final_episodes):
         evaluate_final(cell, final_episodes)
-    return {"cell": cell.label, "run_dir": str(after.finished), "steps": after.steps, "wall_s": wall,
-            "status": "finished"}  # fmt: skip
+    return {
+        "cell": cell.label,
+        "run_dir": str(after.finished),
+        "steps": after.steps,
+        "wall_s": wall,
+        "status": "finished",
+    }
 
 
 def machine_record(cell: Cell) -> dict[str, str]:
@@ -222,8 +238,11 @@ def machine_record(cell: Cell) -> dict[str, str]:
         precision = {"no": "fp32", "bf16": "bf16"}[resolve_mixed_precision(choice, th.device("cpu"))[0]]
     else:
         precision = "fp32"  # the SAC baselines have no mixed-precision option
-    return {"commit": source_commit(), "cpu_capability": str(th.backends.cpu.get_cpu_capability()),
-            "precision": precision}  # fmt: skip
+    return {
+        "commit": source_commit(),
+        "cpu_capability": str(th.backends.cpu.get_cpu_capability()),
+        "precision": precision,
+    }
 
 
 def source_commit() -> str:
@@ -232,10 +251,16 @@ def source_commit() -> str:
 
     root = Path(__file__).resolve().parents[2]
     try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                check=True, timeout=10).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, check=True, timeout=10).stdout.strip()  # fmt: skip
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return ""
     return commit + ("-dirty" if dirty else "")
@@ -249,8 +274,10 @@ def _train_logged(argv: list[str], log: Path) -> int:
     sys.stderr.flush()
     saved = os.dup(1), os.dup(2)
     with open(log, "ab", buffering=0) as f:
-        f.write(f"\n===== {datetime.datetime.now().isoformat(timespec='seconds')} pid {os.getpid()}: "
-                f"python -m sb3_core.zoo.train {' '.join(argv)}\n".encode())  # fmt: skip
+        f.write(
+            f"\n===== {datetime.datetime.now().isoformat(timespec='seconds')} pid {os.getpid()}: "
+            f"python -m sb3_core.zoo.train {' '.join(argv)}\n".encode()
+        )
         # File-descriptor level, so output of C extensions and of rl_zoo3's prints lands in the cell's log too.
         os.dup2(f.fileno(), 1)
         os.dup2(f.fileno(), 2)
@@ -309,8 +336,9 @@ def load_grid(path: str | os.PathLike) -> dict[str, Any]:
             raise SweepError(f"--grid {path}: variant {name!r} needs at least 'algo'")
         unknown = set(spec) - _VARIANT_KEYS
         if unknown:
-            raise SweepError(f"--grid {path}: variant {name!r}: unknown key(s) {sorted(unknown)}; "
-                             f"known: {sorted(_VARIANT_KEYS)}")  # fmt: skip
+            raise SweepError(
+                f"--grid {path}: variant {name!r}: unknown key(s) {sorted(unknown)}; known: {sorted(_VARIANT_KEYS)}"
+            )
         if spec.get("params") is not None and not isinstance(spec["params"], dict):
             raise SweepError(f"--grid {path}: variant {name!r}: params must be a mapping of hyperparameters")
     return grid
@@ -414,15 +442,21 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
         entries = read_config(conf) if conf and conf.endswith((".yml", ".yaml")) else None
         for env_id in sorted({cell.env_id for cell in cells if cell.variant == variant}):
             if env_id not in gym.registry:
-                raise SweepError(f"{where}: unknown env ID {env_id!r} (not registered; "
-                                 "`python -m distracting_envs list` prints this project's IDs)")  # fmt: skip
+                raise SweepError(
+                    f"{where}: unknown env ID {env_id!r} (not registered; "
+                    "`python -m distracting_envs list` prints this project's IDs)"
+                )
             if entries is not None and env_id not in entries and "default" not in entries:
                 raise SweepError(f"{where}: no entry for env ID {env_id!r} in {conf}")
             if entries is not None and variant.algo in ALGORITHMS and isinstance(entries.get(env_id), dict):
                 # The check sb3_core.zoo.train makes, before any cluster starts: a typo fails here, not in every cell.
                 try:
-                    check_hyperparams({**entries[env_id], **dict(variant.params)}, algorithm_class(variant.algo),
-                                      f"{env_id} in {conf}", cli_keys=[key for key, _ in variant.params])  # fmt: skip
+                    check_hyperparams(
+                        {**entries[env_id], **dict(variant.params)},
+                        algorithm_class(variant.algo),
+                        f"{env_id} in {conf}",
+                        cli_keys=[key for key, _ in variant.params],
+                    )
                 except ConfigError as e:
                     raise SweepError(f"{where}: {e}") from None
 
@@ -460,8 +494,15 @@ def run_sweep(
         state = cell_state(cell)
         if state.finished is not None and not needs_final_evaluation(cell, final_episodes):
             print(f"{PROG}: {cell.label}: finished ({state.steps} steps in {state.finished}), skipped")
-            results.append({"cell": cell.label, "run_dir": str(state.finished), "steps": state.steps,
-                            "wall_s": 0.0, "status": "skipped"})  # fmt: skip
+            results.append(
+                {
+                    "cell": cell.label,
+                    "run_dir": str(state.finished),
+                    "steps": state.steps,
+                    "wall_s": 0.0,
+                    "status": "skipped",
+                }
+            )
         else:
             todo.append(cell)
     if not todo:
@@ -482,8 +523,10 @@ def run_sweep(
     try:
         resources = ray.cluster_resources()
         if cpus_per_run > resources.get("CPU", 0) or gpus_per_run > resources.get("GPU", 0):
-            raise SweepError(f"each run asks for {cpus_per_run} CPU(s) and {gpus_per_run} GPU(s), but the cluster "
-                             f"has {resources.get('CPU', 0)} CPU(s) and {resources.get('GPU', 0)} GPU(s)")  # fmt: skip
+            raise SweepError(
+                f"each run asks for {cpus_per_run} CPU(s) and {gpus_per_run} GPU(s), but the cluster "
+                f"has {resources.get('CPU', 0)} CPU(s) and {resources.get('GPU', 0)} GPU(s)"
+            )
         task = ray.remote(
             num_cpus=cpus_per_run,
             num_gpus=gpus_per_run,
@@ -504,13 +547,21 @@ def run_sweep(
             cell = pending.pop(done[0])
             try:
                 result = ray.get(done[0])
-                print(f"{PROG}: {cell.label}: {result['status']} at {result['steps']} steps "
-                      f"in {result['wall_s']:.0f} s ({len(results) + 1}/{len(cells)})")  # fmt: skip
+                print(
+                    f"{PROG}: {cell.label}: {result['status']} at {result['steps']} steps "
+                    f"in {result['wall_s']:.0f} s ({len(results) + 1}/{len(cells)})"
+                )
             except Exception as e:  # RayTaskError (the run failed) or WorkerCrashedError (retries used up)
                 message = str(getattr(e, "cause", None) or e)
                 print(f"{PROG}: {cell.label}: FAILED: {message}", file=sys.stderr)
-                result = {"cell": cell.label, "run_dir": None, "steps": cell_state(cell).steps, "wall_s": 0.0,
-                          "status": "failed", "error": message}  # fmt: skip
+                result = {
+                    "cell": cell.label,
+                    "run_dir": None,
+                    "steps": cell_state(cell).steps,
+                    "wall_s": 0.0,
+                    "status": "failed",
+                    "error": message,
+                }
             results.append(result)
             if share_threads:
                 for running, threads in share_idle_cores(list(pending.values()), total_cpus, int(cpus_per_run)).items():
@@ -588,29 +639,60 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--algo", nargs="+", default=None, help="algorithms, one variant each")
     parser.add_argument("--env", nargs="+", default=None, help="env IDs")
     parser.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (default: 0, or the grid's)")
-    parser.add_argument("-conf", "--conf-file", dest="conf", nargs="+", default=None,
-                        help="config for one algorithm (packaged name or path), or ALGO=CONF per algorithm")
-    parser.add_argument("-params", "--hyperparams", dest="params", nargs="+", default=None,
-                        help="extra hyperparameters for every cell, key:value as in sb3_core.zoo.train (with --grid: "
-                             "added to each variant's params, over the same key)")
+    parser.add_argument(
+        "-conf",
+        "--conf-file",
+        dest="conf",
+        nargs="+",
+        default=None,
+        help="config for one algorithm (packaged name or path), or ALGO=CONF per algorithm",
+    )
+    parser.add_argument(
+        "-params",
+        "--hyperparams",
+        dest="params",
+        nargs="+",
+        default=None,
+        help="extra hyperparameters for every cell, key:value as in sb3_core.zoo.train (with --grid: "
+        "added to each variant's params, over the same key)",
+    )
     parser.add_argument("--grid", default=None, help="grid YAML file: variants (algo, conf, params, envs), envs, seeds")
     parser.add_argument("--variant", nargs="+", default=None, help="run only these variants of the grid file")
     parser.add_argument("--cpus-per-run", type=float, default=1, help="CPUs each run holds (default 1)")
     parser.add_argument("--gpus-per-run", type=float, default=0, help="GPUs each run holds (default 0)")
-    parser.add_argument("--address", default=None,
-                        help="an existing Ray cluster: auto, HOST:6379 or ray://HOST:10001 (default: start one here)")
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="an existing Ray cluster: auto, HOST:6379 or ray://HOST:10001 (default: start one here)",
+    )
     parser.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray cluster (default: all)")
-    parser.add_argument("--max-retries", type=int, default=DEFAULT_MAX_RETRIES,
-                        help=f"re-runs of a cell whose worker died (default {DEFAULT_MAX_RETRIES})")
-    parser.add_argument("--final-episodes", type=int, default=None,
-                        help="evaluate each finished cell's final model on N validation episodes (default: the grid's "
-                        "final_episodes, else none)")  # fmt: skip
-    parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
-                        help="environment steps of the summary table (default: each row's last common step)")
-    parser.add_argument("--dry-run", action="store_true",
-                        help="print each cell's state, progress (step, last evaluation, measured rate, time left) "
-                             "and command; run nothing")
-    return parser  # fmt: skip
+    parser.add_argument(
+        "--max-retries",
+        type=int,
+        default=DEFAULT_MAX_RETRIES,
+        help=f"re-runs of a cell whose worker died (default {DEFAULT_MAX_RETRIES})",
+    )
+    parser.add_argument(
+        "--final-episodes",
+        type=int,
+        default=None,
+        help="evaluate each finished cell's final model on N validation episodes (default: the grid's "
+        "final_episodes, else none)",
+    )
+    parser.add_argument(
+        "--summary-steps",
+        nargs="+",
+        type=int,
+        default=None,
+        help="environment steps of the summary table (default: each row's last common step)",
+    )
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print each cell's state, progress (step, last evaluation, measured rate, time left) "
+        "and command; run nothing",
+    )
+    return parser
 
 
 def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
@@ -631,16 +713,21 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
         envs = args.env if args.env is not None else (grid or {}).get("envs") or []
         seeds = args.seed if args.seed is not None else (grid or {}).get("seeds", [0])
         train_args = [str(a) for a in (grid or {}).get("train_args") or []] + train_args
-        cells = make_cells(args.folder, variants, envs, seeds, seeds_chosen=args.seed is not None,
-                           order=str((grid or {}).get("order", "variants")))  # fmt: skip
+        cells = make_cells(
+            args.folder,
+            variants,
+            envs,
+            seeds,
+            seeds_chosen=args.seed is not None,
+            order=str((grid or {}).get("order", "variants")),
+        )
         check_cells(cells, train_args)
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
     if args.dry_run:
         for cell in cells:
             state = cell_state(cell)
-            what = ("finished" if state.finished else f"resume from step {state.steps}" if state.resume_from
-                    else "new")  # fmt: skip
+            what = "finished" if state.finished else f"resume from step {state.steps}" if state.resume_from else "new"
             argv = train_argv(cell, with_threads(train_args, args.cpus_per_run), state.resume_from)
             # What the cell has cost so far and will cost, read while it runs (its files are flushed as it goes).
             print(f"{cell.label}: {what}; {cell_progress(cell).describe()}")
@@ -648,10 +735,19 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
             print(f"    {shlex.join(['python', '-m', 'sb3_core.zoo.train', *argv])}")
         return []
     try:
-        final_episodes = args.final_episodes if args.final_episodes is not None else int(
-            (grid or {}).get("final_episodes", 0))
-        results = run_sweep(cells, train_args, args.cpus_per_run, args.gpus_per_run, args.address, args.num_cpus,
-                            args.max_retries, final_episodes)  # fmt: skip
+        final_episodes = (
+            args.final_episodes if args.final_episodes is not None else int((grid or {}).get("final_episodes", 0))
+        )
+        results = run_sweep(
+            cells,
+            train_args,
+            args.cpus_per_run,
+            args.gpus_per_run,
+            args.address,
+            args.num_cpus,
+            args.max_retries,
+            final_episodes,
+        )
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
     from sb3_core.zoo import sweep_results
@@ -660,8 +756,11 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
     print(f"{PROG}: wrote {', '.join(str(p) for p in written)}")
     failed = [r for r in results if r["status"] == "failed"]
     if failed:
-        print(f"{PROG}: {len(failed)} of {len(results)} cells failed (their train.log says why); the same command "
-              "retries them and skips the finished ones", file=sys.stderr)  # fmt: skip
+        print(
+            f"{PROG}: {len(failed)} of {len(results)} cells failed (their train.log says why); the same command "
+            "retries them and skips the finished ones",
+            file=sys.stderr,
+        )
         raise SystemExit(1)
     return results
 
@@ -672,8 +771,11 @@ def main(argv: list[str] | None = None) -> None:
         run(argv)
     except KeyboardInterrupt:
         # Ray stops the cells with the driver; each resumes from its newest checkpoint on the next run.
-        print(f"\n{PROG}: interrupted: the running cells stopped; the same command finishes the grid (finished cells "
-              "are skipped, the others resume from their newest checkpoint)", file=sys.stderr)  # fmt: skip
+        print(
+            f"\n{PROG}: interrupted: the running cells stopped; the same command finishes the grid (finished cells "
+            "are skipped, the others resume from their newest checkpoint)",
+            file=sys.stderr,
+        )
         raise SystemExit(130) from None
 
 

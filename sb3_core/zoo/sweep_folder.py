@@ -24,8 +24,19 @@ from sb3_core.zoo.runs import checkpoint_step, env_name, final_model, run_folder
 ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
 
 #: Columns of ``results.csv``.
-RESULT_COLUMNS = ("algo", "variant", "env", "seed", "env_steps", "agent_steps", "mean_return", "std_return",
-                  "n_episodes", "finished", "run_dir")  # fmt: skip
+RESULT_COLUMNS = (
+    "algo",
+    "variant",
+    "env",
+    "seed",
+    "env_steps",
+    "agent_steps",
+    "mean_return",
+    "std_return",
+    "n_episodes",
+    "finished",
+    "run_dir",
+)
 #: Columns a ``results.csv`` may have after :data:`RESULT_COLUMNS`: the share of an evaluation's episodes that ended
 #: in success (the door's ``is_success``), blank for envs that report none and in files written before it.
 OPTIONAL_RESULT_COLUMNS = ("success_rate",)
@@ -181,8 +192,11 @@ class CellProgress:
     def describe(self) -> str:
         """One line: ``step 1200/62500 (1.9%), last evaluation at step 1000: 123.4, 2.50 steps/s, about 6h 49m
         left`` (steps are agent steps; what is not known yet is said so)."""
-        parts = [f"step {self.steps}/{self.target} ({100 * self.steps / self.target:.1f}%)" if self.target
-                 else f"step {self.steps} (target not recorded yet)"]  # fmt: skip
+        parts = [
+            f"step {self.steps}/{self.target} ({100 * self.steps / self.target:.1f}%)"
+            if self.target
+            else f"step {self.steps} (target not recorded yet)"
+        ]
         if self.last_eval is None:
             parts.append("no evaluation yet")
         else:
@@ -220,11 +234,17 @@ def _recent_rate(rows: list[dict[str, str]]) -> float | None:
 
     # Rows before the first one with a train/ value were logged in the warm-up, before any gradient step.
     updating = next((k for k, r in enumerate(rows) if any(v for key, v in r.items() if key.startswith("train/"))), 0)
-    timed = [(float(r["time/total_timesteps"]), float(r["time/time_elapsed"])) for r in rows[updating:]
-             if r.get("time/total_timesteps") and r.get("time/time_elapsed")]  # fmt: skip
+    timed = [
+        (float(r["time/total_timesteps"]), float(r["time/time_elapsed"]))
+        for r in rows[updating:]
+        if r.get("time/total_timesteps") and r.get("time/time_elapsed")
+    ]
     newest = timed[-RATE_INTERVALS - 1 :]
-    rates = [(steps_b - steps_a) / (time_b - time_a) for (steps_a, time_a), (steps_b, time_b) in zip(newest, newest[1:])
-             if time_b > time_a and steps_b > steps_a]  # fmt: skip
+    rates = [
+        (steps_b - steps_a) / (time_b - time_a)
+        for (steps_a, time_a), (steps_b, time_b) in zip(newest, newest[1:])
+        if time_b > time_a and steps_b > steps_a
+    ]
     return float(np.median(rates)) if rates else None
 
 
@@ -255,8 +275,11 @@ def cell_progress(cell: Cell) -> CellProgress:
             if len(data["timesteps"]):
                 last_eval = (int(data["timesteps"][-1]), float(np.mean(data["results"][-1])))
     # Finished elsewhere (its run folder is not here): its recorded rows stand. Read only when no evaluation is here.
-    recorded = (recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
-                if last_eval is None else None)  # fmt: skip
+    recorded = (
+        recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
+        if last_eval is None
+        else None
+    )
     if recorded:
         newest = max(recorded, key=lambda row: int(row["agent_steps"]))  # type: ignore[call-overload]
         last_eval = (int(newest["agent_steps"]), float(newest["mean_return"]))  # type: ignore[call-overload,arg-type]
@@ -266,8 +289,9 @@ def cell_progress(cell: Cell) -> CellProgress:
         starts = [r for r in records if "argv" in r]
         ends = [r for r in records if "status" in r]
         # Ended attempts follow their starts in order (one process at a time per cell).
-        done = sum(max(int(end.get("steps", 0)) - int(start.get("resume_step") or 0), 0)
-                   for start, end in zip(starts, ends))  # fmt: skip
+        done = sum(
+            max(int(end.get("steps", 0)) - int(start.get("resume_step") or 0), 0) for start, end in zip(starts, ends)
+        )
         wall = sum(float(end.get("wall_s", 0.0)) for end in ends)
         rate = done / wall if done and wall > 0 else None
     return CellProgress(steps, target, last_eval, rate)
@@ -301,11 +325,19 @@ def read_results(path: str | Path, folder: str | Path | None = None) -> list[dic
         rows: list[dict[str, object]] = []
         for row in reader:
             run_dir = Path(row["run_dir"])
-            rows.append({**row, "seed": int(row["seed"]), "env_steps": int(row["env_steps"]),
-                         "agent_steps": int(row["agent_steps"]), "mean_return": float(row["mean_return"]),
-                         "std_return": float(row["std_return"]), "n_episodes": int(row["n_episodes"]),
-                         "success_rate": float(row["success_rate"]) if row.get("success_rate") else None,
-                         "run_dir": str(run_dir if run_dir.is_absolute() else (base / run_dir).resolve())})  # fmt: skip
+            rows.append(
+                {
+                    **row,
+                    "seed": int(row["seed"]),
+                    "env_steps": int(row["env_steps"]),
+                    "agent_steps": int(row["agent_steps"]),
+                    "mean_return": float(row["mean_return"]),
+                    "std_return": float(row["std_return"]),
+                    "n_episodes": int(row["n_episodes"]),
+                    "success_rate": float(row["success_rate"]) if row.get("success_rate") else None,
+                    "run_dir": str(run_dir if run_dir.is_absolute() else (base / run_dir).resolve()),
+                }
+            )
     return rows
 
 

@@ -48,14 +48,13 @@ from sb3_core.zoo import protocol
 # The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
 # curves of a results file in plot, so this module imports both and neither imports it.
 from sb3_core.zoo.plot import plot_results  # noqa: F401
-from sb3_core.zoo.plot import results_curves as curves
 from sb3_core.zoo.runs import run_folders, run_settings
 from sb3_core.zoo.seed_statistics import mean_stderr_floats, sample_std
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
     ATTEMPTS_FILE,
     CELLS_FILE,
-    RECORDED_DIR,
     OPTIONAL_RESULT_COLUMNS,
+    RECORDED_DIR,
     RESULT_COLUMNS,
     RESULTS_FILE,
     Cell,
@@ -80,8 +79,23 @@ PROG = "sb3_core.zoo.sweep_results"
 SUMMARY_COLUMNS = ("algo", "variant", "env", "env_steps", "n_seeds", "mean", "stderr")
 
 #: Columns of ``cells.csv``.
-CELL_COLUMNS = ("variant", "algo", "env", "seed", "status", "agent_steps", "attempts", "wall_s", "unended",
-                "trained_s", "hosts", "commits", "precisions", "cpu_capabilities", *HEALTH_COLUMNS)  # fmt: skip
+CELL_COLUMNS = (
+    "variant",
+    "algo",
+    "env",
+    "seed",
+    "status",
+    "agent_steps",
+    "attempts",
+    "wall_s",
+    "unended",
+    "trained_s",
+    "hosts",
+    "commits",
+    "precisions",
+    "cpu_capabilities",
+    *HEALTH_COLUMNS,
+)
 
 SUMMARY_CSV, SUMMARY_MD = "summary.csv", "summary.md"
 
@@ -125,18 +139,28 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
             data = np.load(run / "evaluations.npz")
             results = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
             # SB3's EvalCallback stores "successes" only where the env reports is_success (the door).
-            successes = (np.asarray(data["successes"], dtype=float).reshape(len(results), -1)
-                         if "successes" in data.files and np.size(data["successes"]) else None)  # fmt: skip
+            successes = (
+                np.asarray(data["successes"], dtype=float).reshape(len(results), -1)
+                if "successes" in data.files and np.size(data["successes"])
+                else None
+            )
             for index, (step, returns) in enumerate(zip(np.asarray(data["timesteps"]), results)):
-                rows.append({
-                    "algo": algo_dir.name, "variant": variant, "env": env_id, "seed": seed,
-                    "env_steps": int(step) * repeat, "agent_steps": int(step),
-                    "mean_return": float(returns.mean()),
-                    "std_return": sample_std(returns),
-                    "n_episodes": len(returns), "finished": finished,
-                    "run_dir": relative_run_dir(run, root),
-                    "success_rate": f"{successes[index].mean():.3f}" if successes is not None else "",
-                })  # fmt: skip
+                rows.append(
+                    {
+                        "algo": algo_dir.name,
+                        "variant": variant,
+                        "env": env_id,
+                        "seed": seed,
+                        "env_steps": int(step) * repeat,
+                        "agent_steps": int(step),
+                        "mean_return": float(returns.mean()),
+                        "std_return": sample_std(returns),
+                        "n_episodes": len(returns),
+                        "finished": finished,
+                        "run_dir": relative_run_dir(run, root),
+                        "success_rate": f"{successes[index].mean():.3f}" if successes is not None else "",
+                    }
+                )
     scanned = {(r["variant"], r["env"], r["seed"]) for r in rows}
     for key, recorded in recorded_finished_cells(root).items():
         if key not in scanned:
@@ -163,17 +187,28 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
         key = (seed_dir.parent.parent.name, env, seed_dir.name.removeprefix("seed"))
         folders = run_folders(seed_dir / algo, env) if algo else []
         rows[key] = {
-            "variant": key[0], "algo": algo, "env": env, "seed": key[2],
-            "status": ends[-1]["status"] if ends else "running or killed", "agent_steps": ends[-1]["steps"] if ends else "",
-            "attempts": len(starts), "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
+            "variant": key[0],
+            "algo": algo,
+            "env": env,
+            "seed": key[2],
+            "status": ends[-1]["status"] if ends else "running or killed",
+            "agent_steps": ends[-1]["steps"] if ends else "",
+            "attempts": len(starts),
+            "wall_s": round(sum(float(r.get("wall_s", 0.0)) for r in ends), 1),
             "unended": len(starts) - len(ends),
             "trained_s": trained_seconds(folders),
             "hosts": " ".join(sorted({str(r.get("host", "")) for r in starts})),
             # Per attempt, in order ("?" for an attempt recorded before the sweep wrote the field).
-            **{column: " ".join(str(r.get(field) or "?") for r in starts) for column, field in
-               (("commits", "commit"), ("precisions", "precision"), ("cpu_capabilities", "cpu_capability"))},
+            **{
+                column: " ".join(str(r.get(field) or "?") for r in starts)
+                for column, field in (
+                    ("commits", "commit"),
+                    ("precisions", "precision"),
+                    ("cpu_capabilities", "cpu_capability"),
+                )
+            },
             **contrastive_health(folders, env),
-        }  # fmt: skip
+        }
     previous = root / RECORDED_DIR / CELLS_FILE
     if previous.is_file():
         with open(previous, newline="") as f:
@@ -337,15 +372,28 @@ def main(argv: list[str] | None = None) -> None:
     """(Re)write a sweep folder's results files (``python -m sb3_core.zoo.sweep_results FOLDER``)."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("folder", help="the sweep folder (-f of sb3_core.zoo.sweep)")
-    parser.add_argument("--summary-steps", nargs="+", type=int, default=None,
-                        help="environment steps of the summary table (default: each row's last common step)")
-    parser.add_argument("--window-steps", type=int, default=None,
-                        help="also write each cell's mean return per window of this many environment steps "
-                             "(windows.csv, windows.md)")  # fmt: skip
-    parser.add_argument("--compare", nargs=2, metavar=("VARIANT_A", "VARIANT_B"), default=None,
-                        help="also write the gap VARIANT_A - VARIANT_B at each summary step, in standard errors "
-                             "(comparison.csv, comparison.md)")  # fmt: skip
-    parser.add_argument("-o", "--plot", default=None, help="also draw results.csv to this figure")  # fmt: skip
+    parser.add_argument(
+        "--summary-steps",
+        nargs="+",
+        type=int,
+        default=None,
+        help="environment steps of the summary table (default: each row's last common step)",
+    )
+    parser.add_argument(
+        "--window-steps",
+        type=int,
+        default=None,
+        help="also write each cell's mean return per window of this many environment steps (windows.csv, windows.md)",
+    )
+    parser.add_argument(
+        "--compare",
+        nargs=2,
+        metavar=("VARIANT_A", "VARIANT_B"),
+        default=None,
+        help="also write the gap VARIANT_A - VARIANT_B at each summary step, in standard errors "
+        "(comparison.csv, comparison.md)",
+    )
+    parser.add_argument("-o", "--plot", default=None, help="also draw results.csv to this figure")
     args = parser.parse_args(argv)
     if not Path(args.folder).is_dir():
         parser.exit(2, f"{PROG}: error: {args.folder} is not a folder\n")

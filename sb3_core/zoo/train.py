@@ -41,8 +41,8 @@ import yaml
 
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
-from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo.checkpoint import files_of_model, is_complete, latest_checkpoint, uses_manifests
+from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo.runs import (
     checkpoint_step,
     continued_run,
@@ -119,8 +119,11 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
         if model is None:
             parent = continued_run(run)
             if parent is not None:
-                cli.fail(PROG, f"-i {trained_agent}: this continuation of {parent} stopped before its first checkpoint; "
-                               f"resume from the folder it continues: -i {newest_resumable(parent, env_id)}")  # fmt: skip
+                cli.fail(
+                    PROG,
+                    f"-i {trained_agent}: this continuation of {parent} stopped before its first checkpoint; "
+                    f"resume from the folder it continues: -i {newest_resumable(parent, env_id)}",
+                )
             cli.fail(PROG, f"-i {trained_agent}: no checkpoint (rl_model_*_steps.zip) or final model in this folder")
     elif trained_agent.endswith(".zip") and os.path.isfile(trained_agent):
         model, run = Path(trained_agent), Path(trained_agent).parent
@@ -129,8 +132,10 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
             if uses_manifests(run):
                 if not is_complete(model):
                     # Stopped with Ctrl-C (its checkpoint holds the buffer), or killed during the final save.
-                    print(f"{PROG}: {model.name} has no complete state beside it: resuming from {checkpoint}, "
-                          "the newest complete checkpoint")  # fmt: skip
+                    print(
+                        f"{PROG}: {model.name} has no complete state beside it: resuming from {checkpoint}, "
+                        "the newest complete checkpoint"
+                    )
                     model = checkpoint
             # A stopped run's final model: the checkpoint written with it (Ctrl-C, same step) holds the replay buffer.
             elif not (run / "rng_state.pkl").is_file() and checkpoint_step(checkpoint) == saved_step(model):
@@ -143,8 +148,11 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
         newer = newest_resumable(run, env_id)
         if newer != run.resolve():
             # A continuation saved a newer state and deleted this one's buffers: resuming here would start empty.
-            cli.fail(PROG, f"-i {trained_agent}: its replay buffer and RNG state were superseded by the continuation "
-                           f"{newer}; resume the run from there: -i {newer}")  # fmt: skip
+            cli.fail(
+                PROG,
+                f"-i {trained_agent}: its replay buffer and RNG state were superseded by the continuation "
+                f"{newer}; resume the run from there: -i {newer}",
+            )
     config = settings_file(run, env_id or "", "config.yml")
     return str(model), (str(config) if use_run_config and config.is_file() else None)
 
@@ -185,8 +193,11 @@ def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[st
 
 
 #: rl_zoo3's ``key:value`` options (its StoreDict ``eval``s each value), by the ExperimentManager argument they fill.
-DICT_OPTIONS = {"hyperparams": ("-params", "--hyperparams"), "env_kwargs": ("--env-kwargs",),
-                "eval_env_kwargs": ("--eval-env-kwargs",)}  # fmt: skip
+DICT_OPTIONS = {
+    "hyperparams": ("-params", "--hyperparams"),
+    "env_kwargs": ("--env-kwargs",),
+    "eval_env_kwargs": ("--eval-env-kwargs",),
+}
 
 
 def check_params(items: list[str], option: str = "-params") -> dict[str, Any]:
@@ -234,8 +245,13 @@ def main(argv: list[str] | None = None) -> None:
     cli.register_algorithms()
     argv, explicit_cli, run_config = prepare_argv(argv)
     argv, dict_options = take_dict_options(argv)
-    managers = _ManagerFactory(dict_options, explicit_cli=explicit_cli, run_config=run_config, user_argv=user_argv,
-                               update_threads_file=update_threads_file)  # fmt: skip
+    managers = _ManagerFactory(
+        dict_options,
+        explicit_cli=explicit_cli,
+        run_config=run_config,
+        user_argv=user_argv,
+        update_threads_file=update_threads_file,
+    )
     # rl_zoo3's train() parses sys.argv (it takes no argument list).
     saved_argv, sys.argv = sys.argv, [PROG, *argv]
     terminated = _TerminationAsInterrupt()
@@ -251,8 +267,10 @@ def main(argv: list[str] | None = None) -> None:
         _report_write_failure(e, managers.manager)
     except TrainingDivergedError as e:
         # Raised inside learn(): rl_zoo3 saves no final model, so the run's checkpoints are the last good state.
-        print(f"{PROG}: error: {e}; stopped, nothing saved after it (the run's checkpoints stay in "
-              f"{managers.save_path})", file=sys.stderr)  # fmt: skip
+        print(
+            f"{PROG}: error: {e}; stopped, nothing saved after it (the run's checkpoints stay in {managers.save_path})",
+            file=sys.stderr,
+        )
         raise SystemExit(1) from None
     except KeyboardInterrupt:
         # Ctrl-C before training started (while envs or the model were built): nothing to resume.

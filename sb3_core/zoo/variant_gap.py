@@ -56,8 +56,7 @@ class VariantGap:
 
 
 #: Columns of ``comparison.csv``.
-COMPARISON_COLUMNS = (*(field.name for field in dataclasses.fields(VariantGap)), "gap", "gap_stderr",
-                      "gap_in_stderrs")  # fmt: skip
+COMPARISON_COLUMNS = (*(field.name for field in dataclasses.fields(VariantGap)), "gap", "gap_stderr", "gap_in_stderrs")
 
 
 def variant_gaps(summary: Sequence, variant_a: str, variant_b: str) -> list[VariantGap]:
@@ -74,8 +73,10 @@ def variant_gaps(summary: Sequence, variant_a: str, variant_b: str) -> list[Vari
     variants = sorted({row.variant for row in summary})
     for name in (variant_a, variant_b):
         if name not in variants:
-            raise ValueError(f"--compare: no variant {name!r} has evaluations at the summary steps; those that do: "
-                             f"{', '.join(variants) or 'none (no evaluations yet)'}")
+            raise ValueError(
+                f"--compare: no variant {name!r} has evaluations at the summary steps; those that do: "
+                f"{', '.join(variants) or 'none (no evaluations yet)'}"
+            )
     if variant_a == variant_b:
         raise ValueError(f"--compare needs two different variants, got {variant_a!r} twice")
     rows_b = {(row.env, row.env_steps): row for row in summary if row.variant == variant_b}
@@ -87,16 +88,20 @@ def variant_gaps(summary: Sequence, variant_a: str, variant_b: str) -> list[Vari
     if not gaps:
         envs_a = sorted({row.env for row in summary if row.variant == variant_a})
         envs_b = sorted({row.env for row in summary if row.variant == variant_b})
-        raise ValueError(f"--compare: {variant_a} ({', '.join(envs_a)}) and {variant_b} ({', '.join(envs_b)}) share "
-                         "no environment and summary step; variants are compared on the same environment")
+        raise ValueError(
+            f"--compare: {variant_a} ({', '.join(envs_a)}) and {variant_b} ({', '.join(envs_b)}) share "
+            "no environment and summary step; variants are compared on the same environment"
+        )
     return sorted(gaps, key=lambda gap: (gap.env, gap.env_steps))
 
 
 def comparison_markdown(gaps: Sequence[VariantGap]) -> str:
     """The gaps as a Markdown table, a row per (env, step)."""
     a, b = gaps[0].variant_a, gaps[0].variant_b
-    lines = [f"| env | env steps | {a} | {b} | gap {a} − {b} | s.e. of the gap | gap / s.e. |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"| env | env steps | {a} | {b} | gap {a} − {b} | s.e. of the gap | gap / s.e. |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for gap in gaps:
         z = "–" if math.isnan(gap.gap_in_stderrs) else f"{gap.gap_in_stderrs:.1f}"
         spread = "–" if math.isnan(gap.gap_stderr) else f"{gap.gap_stderr:.1f}"

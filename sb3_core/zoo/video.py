@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from sb3_core.zoo import protocol
-from sb3_core.zoo.hyperparams import ConfigError
 from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
+from sb3_core.zoo.hyperparams import ConfigError
 from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_policy_kwargs, run_settings
 
 PROG = "sb3_core.zoo.video"
@@ -219,7 +219,13 @@ def run(argv: list[str] | None = None) -> Path:
             env_kwargs["split"] = args.split or protocol.EVAL_SPLIT
         model = load_model(args.algo, model_path, args.device, run_policy_kwargs(settings))
         frames, total, fps = record_episode(
-            model, args.env, env_kwargs, args.seed, args.max_steps, not args.stochastic, settings["frame_stack"],
+            model,
+            args.env,
+            env_kwargs,
+            args.seed,
+            args.max_steps,
+            not args.stochastic,
+            settings["frame_stack"],
             progress=not args.no_progress,
         )
         out = write_video(frames, args.out, args.fps or fps)

@@ -55,8 +55,9 @@ def window_means(rows: Sequence[dict[str, object]], width: int) -> list[WindowMe
     :raises ValueError: ``width`` is not a positive number of steps.
     """
     if width <= 0:
-        raise ValueError(f"--window-steps must be a positive number of environment steps (the window width), "
-                         f"got {width}")
+        raise ValueError(
+            f"--window-steps must be a positive number of environment steps (the window width), got {width}"
+        )
     cells: dict[tuple[str, str, int, str], dict[int, list[float]]] = {}
     finished: dict[tuple[str, str, int, str], bool] = {}
     for row in rows:
@@ -73,8 +74,19 @@ def window_means(rows: Sequence[dict[str, object]], width: int) -> list[WindowMe
     for key in sorted(cells):
         variant, env, seed, algo = key
         for index, returns in sorted(cells[key].items()):
-            means.append(WindowMean(algo, variant, env, seed, finished[key], index * width, (index + 1) * width,
-                                    len(returns), float(np.mean(returns))))  # fmt: skip
+            means.append(
+                WindowMean(
+                    algo,
+                    variant,
+                    env,
+                    seed,
+                    finished[key],
+                    index * width,
+                    (index + 1) * width,
+                    len(returns),
+                    float(np.mean(returns)),
+                )
+            )
     return means
 
 
@@ -106,8 +118,9 @@ def windows_markdown(means: Sequence[WindowMean]) -> str:
     if not by_cell:
         lines.append("\nNo run has an evaluation yet.")
     else:
-        lines.append("\nEach column: the mean of a cell's evaluation returns after its first step, up to and including "
-                     "its last.")  # fmt: skip
+        lines.append(
+            "\nEach column: the mean of a cell's evaluation returns after its first step, up to and including its last."
+        )
     return "\n".join(lines) + "\n"
 
 

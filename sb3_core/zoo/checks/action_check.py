@@ -27,8 +27,19 @@ import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
 from sb3_core.zoo import evaluate, protocol, runs, sweep_results
 from sb3_core.zoo.checks.appended_csv import appended_rows
 
-COLUMNS = ("variant", "seed", "env", "split", "episode", "return", "action_mean", "action_std", "saturated",
-           "sign_changes", "steps")  # fmt: skip
+COLUMNS = (
+    "variant",
+    "seed",
+    "env",
+    "split",
+    "episode",
+    "return",
+    "action_mean",
+    "action_std",
+    "saturated",
+    "sign_changes",
+    "steps",
+)
 SATURATED = 0.95
 CONSTANT_ACTIONS = np.round(np.linspace(-1.0, 1.0, 21), 1)
 
@@ -40,8 +51,9 @@ class ConstantPolicy:
         self.action = np.zeros(action_shape, dtype=np.float32)
         self.action[0] = value
 
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = False) -> tuple[np.ndarray, None]:  # fmt: skip
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False
+    ) -> tuple[np.ndarray, None]:
         return np.tile(self.action, (len(observation), 1)), None
 
 
@@ -63,8 +75,12 @@ def episode_actions(model: Any, env: Any) -> tuple[np.ndarray, float]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
-    parser.add_argument("--sweep-folder", type=Path, default=None,
-                        help="the folder its run_dir values are relative to (default: the results file's folder)")
+    parser.add_argument(
+        "--sweep-folder",
+        type=Path,
+        default=None,
+        help="the folder its run_dir values are relative to (default: the results file's folder)",
+    )
     parser.add_argument("--env", required=True, help="check the cells trained on this ID")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     parser.add_argument("-n", "--n-episodes", type=int, default=3, help="episodes per cell (default 3)")
@@ -99,14 +115,24 @@ def main(argv: list[str] | None = None) -> None:
                 model = ConstantPolicy(constant, env.action_space.shape)
             for episode in range(args.n_episodes):
                 actions, total = episode_actions(model, env)
-                record = {"variant": variant, "seed": seed, "env": args.env, "split": split or "-",
-                          "episode": episode, "return": f"{total:.3f}", "action_mean": f"{actions.mean():.4f}",
-                          "action_std": f"{actions.std():.4f}",
-                          "saturated": f"{np.mean(np.abs(actions) > SATURATED):.3f}",
-                          "sign_changes": int(np.sum(np.diff(np.sign(actions)) != 0)), "steps": len(actions)}
+                record = {
+                    "variant": variant,
+                    "seed": seed,
+                    "env": args.env,
+                    "split": split or "-",
+                    "episode": episode,
+                    "return": f"{total:.3f}",
+                    "action_mean": f"{actions.mean():.4f}",
+                    "action_std": f"{actions.std():.4f}",
+                    "saturated": f"{np.mean(np.abs(actions) > SATURATED):.3f}",
+                    "sign_changes": int(np.sum(np.diff(np.sign(actions)) != 0)),
+                    "steps": len(actions),
+                }
                 write(record)
-                print(f"{variant} seed {seed} episode {episode}: return {total:.1f}, action mean "
-                      f"{actions.mean():+.2f} std {actions.std():.3f}, {record['sign_changes']} sign changes")
+                print(
+                    f"{variant} seed {seed} episode {episode}: return {total:.1f}, action mean "
+                    f"{actions.mean():+.2f} std {actions.std():.3f}, {record['sign_changes']} sign changes"
+                )
             env.close()
 
 

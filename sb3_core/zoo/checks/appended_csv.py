@@ -14,8 +14,11 @@ from typing import Any
 
 
 @contextmanager
-def appended_rows(path: Path, columns: Sequence[str], key: Sequence[str],
-                  ) -> Iterator[tuple[set[tuple[str, ...]], Callable[[dict[str, Any]], None]]]:  # fmt: skip
+def appended_rows(
+    path: Path,
+    columns: Sequence[str],
+    key: Sequence[str],
+) -> Iterator[tuple[set[tuple[str, ...]], Callable[[dict[str, Any]], None]]]:
     """Open ``path`` to append rows of ``columns``, writing the header if the file is new.
 
     :param path: the CSV file.

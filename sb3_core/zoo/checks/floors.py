@@ -32,9 +32,10 @@ from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 from sb3_core.zoo.seed_statistics import mean_stderr_floats
 
 #: The six tasks of the paper's table, under dynamic-medium distractions.
-SIX_TASKS = tuple(f"DCS/{task}-dynamic-medium-v0" for task in ("ball_in_cup-catch", "cartpole-swingup",
-                                                                 "cheetah-run", "finger-spin", "reacher-easy",
-                                                                 "walker-walk"))  # fmt: skip
+SIX_TASKS = tuple(
+    f"DCS/{task}-dynamic-medium-v0"
+    for task in ("ball_in_cup-catch", "cartpole-swingup", "cheetah-run", "finger-spin", "reacher-easy", "walker-walk")
+)
 COLUMNS = ("env", "policy", "episode", "return", "steps")
 SUMMARY_COLUMNS = ("env", "floor", "policy", "n_episodes", "mean", "stderr")
 
@@ -73,8 +74,16 @@ def summarize(rows: list[dict[str, str]]) -> list[dict[str, object]]:
             if policy not in returns:
                 continue
             mean, stderr = mean_stderr_floats(returns[policy])
-            out.append({"env": env_id, "floor": floor, "policy": policy, "n_episodes": len(returns[policy]),
-                        "mean": round(mean, 1), "stderr": round(stderr, 1)})  # fmt: skip
+            out.append(
+                {
+                    "env": env_id,
+                    "floor": floor,
+                    "policy": policy,
+                    "n_episodes": len(returns[policy]),
+                    "mean": round(mean, 1),
+                    "stderr": round(stderr, 1),
+                }
+            )
     return out
 
 
@@ -101,8 +110,9 @@ def main(argv: list[str] | None = None) -> None:
                     if (env_id, policy, str(episode)) in done:
                         continue
                     total, steps = play(env, policy, args.seed + episode)
-                    write({"env": env_id, "policy": policy, "episode": episode, "return": f"{total:.3f}",
-                           "steps": steps})  # fmt: skip
+                    write(
+                        {"env": env_id, "policy": policy, "episode": episode, "return": f"{total:.3f}", "steps": steps}
+                    )
                     done.add((env_id, policy, str(episode)))
                     print(f"{env_id} {policy} episode {episode}: {total:.1f}", flush=True)
 

@@ -61,8 +61,13 @@ def features_fn(model: Any) -> Any:
     return sac
 
 
-def collect(model: Any, env_id: str, env_kwargs: dict[str, Any], frame_stack: int | None, seeds: range,
-            ) -> tuple[np.ndarray, np.ndarray, list[str]]:  # fmt: skip
+def collect(
+    model: Any,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    frame_stack: int | None,
+    seeds: range,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Features and task states of every step of one episode per seed, uniform random actions seeded alike."""
     env = evaluate.make_env(env_id, env_kwargs, seeds[0], frame_stack)
     base = env.envs[0].unwrapped
@@ -128,8 +133,12 @@ def untrained_copy(model: Any, seed: int = 0) -> Any:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
-    parser.add_argument("--sweep-folder", type=Path, default=None,
-                        help="the folder its run_dir values are relative to (default: the results file's folder)")
+    parser.add_argument(
+        "--sweep-folder",
+        type=Path,
+        default=None,
+        help="the folder its run_dir values are relative to (default: the results file's folder)",
+    )
     parser.add_argument("--env", required=True, help="probe the cells trained on this ID")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     args = parser.parse_args(argv)
@@ -153,17 +162,31 @@ def main(argv: list[str] | None = None) -> None:
                 model = untrained_copy(model)
             settings = runs.run_settings(run_dir)
             kwargs = dict(settings["env_kwargs"] or {})
-            x_fit, y_fit, names = collect(model, args.env, {**kwargs, "split": "train"}, settings["frame_stack"],
-                                          FIT_SEEDS)  # fmt: skip
+            x_fit, y_fit, names = collect(
+                model, args.env, {**kwargs, "split": "train"}, settings["frame_stack"], FIT_SEEDS
+            )
             probe = ridge_fit(x_fit, y_fit)
             for split in ("train", "validation"):
                 x, y, _ = collect(model, args.env, {**kwargs, "split": split}, settings["frame_stack"], TEST_SEEDS)
                 scores = r2_scores(probe(x), y)
-                print(f"{variant} seed {seed}, {split} backgrounds: R² " +
-                      ", ".join(f"{n} {r:.2f}" for n, r in zip(names, scores)) + f"; mean {scores.mean():.2f}")
+                print(
+                    f"{variant} seed {seed}, {split} backgrounds: R² "
+                    + ", ".join(f"{n} {r:.2f}" for n, r in zip(names, scores))
+                    + f"; mean {scores.mean():.2f}"
+                )
                 for name, score in [*zip(names, scores), ("mean", scores.mean())]:
-                    write({"variant": variant, "seed": seed, "env": args.env, "eval_split": split, "target": name,
-                           "r2": f"{score:.4f}", "n_fit": len(x_fit), "n_test": len(x)})
+                    write(
+                        {
+                            "variant": variant,
+                            "seed": seed,
+                            "env": args.env,
+                            "eval_split": split,
+                            "target": name,
+                            "r2": f"{score:.4f}",
+                            "n_fit": len(x_fit),
+                            "n_test": len(x),
+                        }
+                    )
 
 
 if __name__ == "__main__":

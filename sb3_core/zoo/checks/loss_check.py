@@ -37,8 +37,14 @@ def losses_at(folder: Path, env_id: str, env_steps: list[int]) -> dict[int, dict
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--run", nargs=2, action="append", required=True, metavar=("LABEL", "FOLDER"),
-                        help="a label and a run folder; repeat for each run")  # fmt: skip
+    parser.add_argument(
+        "--run",
+        nargs=2,
+        action="append",
+        required=True,
+        metavar=("LABEL", "FOLDER"),
+        help="a label and a run folder; repeat for each run",
+    )
     parser.add_argument("--env-steps", nargs="+", type=int, required=True, help="environment steps of the rows")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to write")
     args = parser.parse_args(argv)
@@ -52,9 +58,16 @@ def main(argv: list[str] | None = None) -> None:
         if missing:
             parser.error(f"{folder}: no training log row or evaluation at environment steps {missing}")
         for steps in args.env_steps:
-            rows.append({"run": label, "env": run.env_id, "seed": run.seed, "env_steps": steps,
-                         **{name: f"{value:.3f}" for name, value in losses[steps].items()},
-                         "eval_return": f"{returns[steps]:.1f}"})  # fmt: skip
+            rows.append(
+                {
+                    "run": label,
+                    "env": run.env_id,
+                    "seed": run.seed,
+                    "env_steps": steps,
+                    **{name: f"{value:.3f}" for name, value in losses[steps].items()},
+                    "eval_return": f"{returns[steps]:.1f}",
+                }
+            )
     with open(args.output, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()

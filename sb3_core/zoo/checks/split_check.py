@@ -18,10 +18,9 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-
-import distracting_envs
 import numpy as np
 
+import distracting_envs
 from sb3_core.zoo import evaluate, runs, sweep_results
 from sb3_core.zoo.checks.appended_csv import appended_rows
 
@@ -58,8 +57,9 @@ class UniformRandomPolicy:
         self.action_space = action_space
         self.action_space.seed(seed)
 
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = False) -> tuple[np.ndarray, None]:  # fmt: skip
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False
+    ) -> tuple[np.ndarray, None]:
         return np.stack([self.action_space.sample() for _ in range(len(observation))]), None
 
 
@@ -69,16 +69,22 @@ def random_policy_record(env_id: str, env_kwargs: dict[str, Any], n_episodes: in
     action_space = probe_env.action_space
     probe_env.close()
     summary = evaluate.evaluate(UniformRandomPolicy(action_space, seed), env_id, env_kwargs, n_episodes, seed)
-    print(f"uniform random actions on {env_id} ({env_kwargs.get('split', '-')}): "
-          f"{summary['mean']:.1f} ± {summary['stderr']:.1f}")  # fmt: skip
+    print(
+        f"uniform random actions on {env_id} ({env_kwargs.get('split', '-')}): "
+        f"{summary['mean']:.1f} ± {summary['stderr']:.1f}"
+    )
     return {"env_steps": 0, **summary}
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
-    parser.add_argument("--sweep-folder", type=Path, default=None,
-                        help="the folder its run_dir values are relative to (default: the results file's folder)")
+    parser.add_argument(
+        "--sweep-folder",
+        type=Path,
+        default=None,
+        help="the folder its run_dir values are relative to (default: the results file's folder)",
+    )
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     parser.add_argument("-n", "--n-episodes", type=int, default=5)
     parser.add_argument("--random-episodes", type=int, default=20, help="episodes of the uniform-random floor")
@@ -109,18 +115,39 @@ def main(argv: list[str] | None = None) -> None:
                         env_kwargs["split"] = split
                     record = random_policy_record(eval_env, env_kwargs, args.random_episodes, args.seed)
                 else:
-                    argv_eval = ["--algo", algo, "--env", eval_env, "--train-env", env_id,
-                                 "--model", str(model), "-n", str(args.n_episodes), "--seed", str(args.seed),
-                                 "--no-progress"]  # fmt: skip
+                    argv_eval = [
+                        "--algo",
+                        algo,
+                        "--env",
+                        eval_env,
+                        "--train-env",
+                        env_id,
+                        "--model",
+                        str(model),
+                        "-n",
+                        str(args.n_episodes),
+                        "--seed",
+                        str(args.seed),
+                        "--no-progress",
+                    ]
                     if split is not None:
                         argv_eval += ["--split", split]
                     record = evaluate.run(argv_eval)
-                write({
-                    "variant": variant, "algo": "-" if variant == "random" else algo, "train_env": env_id,
-                    "seed": seed, "eval_env": eval_env, "split": split or "-", "env_steps": record["env_steps"],
-                    "mean": f"{record['mean']:.3f}", "stderr": f"{record['stderr']:.3f}",
-                    "n_episodes": record["n_episodes"],
-                })  # fmt: skip
+                write(
+                    {
+                        "variant": variant,
+                        "algo": "-" if variant == "random" else algo,
+                        "train_env": env_id,
+                        "seed": seed,
+                        "eval_env": eval_env,
+                        "split": split or "-",
+                        "env_steps": record["env_steps"],
+                        "mean": f"{record['mean']:.3f}",
+                        "stderr": f"{record['stderr']:.3f}",
+                        "n_episodes": record["n_episodes"],
+                    }
+                )
+
 
 if __name__ == "__main__":
     main()
