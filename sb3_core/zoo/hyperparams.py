@@ -36,6 +36,9 @@ import yaml
 
 from sb3_core.zoo.cli import ZOO_ALGOS, is_number_text
 
+if typing.TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
 #: Keys that rl_zoo3's ExperimentManager consumes itself (the rest go to the algorithm's constructor).
 ZOO_KEYS = frozenset(
     {
@@ -187,7 +190,8 @@ def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict
     :return: ``(model_kwargs, run)``; ``run`` holds ``n_timesteps``, ``env_kwargs``, ``eval_env_kwargs`` (already
         merged over ``env_kwargs``) and the other rl_zoo3/protocol keys present.
     """
-    model_kwargs, run = {}, {}
+    model_kwargs: dict[str, Any] = {}
+    run: dict[str, Any] = {}
     for key, value in copy.deepcopy(hyperparams).items():
         (run if key in ZOO_KEYS | RUN_KEYS else model_kwargs)[key] = value
     run.setdefault("env_kwargs", {})
@@ -225,7 +229,7 @@ def _own_defaults(cls: Any) -> dict[str, Any] | None:
     not a class, or a ``**kwargs`` the class may fill in code (``RADSACPolicy`` sets its extractor so)."""
     if not isinstance(cls, type):
         return None
-    params = inspect.signature(cls.__init__).parameters
+    params = init_signature(cls).parameters
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
         return None
     return {
@@ -310,7 +314,7 @@ def without_defaults(hyperparams: dict[str, Any], algo_class: type) -> dict[str,
     return out
 
 
-def algorithm_class(algo: str) -> type:
+def algorithm_class(algo: str) -> type[BaseAlgorithm]:
     """Import the class behind an algorithm name of :data:`ALGORITHMS` (or of rl_zoo3's table when installed)."""
     if algo in ALGORITHMS:
         module, name = ALGORITHMS[algo].split(":")
@@ -426,7 +430,11 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None, where: str)
     if not env_kwargs:
         return
     try:
-        creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+        entry_point = gym.spec(env_id).entry_point
+        if entry_point is None:  # registered without one: gym.make will report it
+            return
+        # a "module:name" string or the creator itself, as gym.make takes it
+        creator = gym.envs.registration.load_env_creator(entry_point) if isinstance(entry_point, str) else entry_point
         signature = inspect.signature(creator)
     except Exception:  # entry point not importable yet, or no signature: gym.make will report it
         return
@@ -445,7 +453,7 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None, where: str)
 # Type checks against annotations. Only what can be decided is rejected; unknown annotations accept any value.
 
 
-def _init_parameters(cls: type) -> dict[str, inspect.Parameter]:
+def _init_parameters(cls: type[Any]) -> dict[str, inspect.Parameter]:
     """The constructor's parameters with resolved annotations. A ``**kwargs`` that a subclass passes on to its base
     (``RADSAC`` to SB3's ``SAC``) is replaced by the base's parameters, so its keys are still checked."""
     own = _own_init_parameters(cls)
@@ -459,8 +467,14 @@ def _init_parameters(cls: type) -> dict[str, inspect.Parameter]:
     return own
 
 
-def _own_init_parameters(cls: type) -> dict[str, inspect.Parameter]:
-    signature = inspect.signature(cls.__init__)
+def init_signature(cls: type[Any]) -> inspect.Signature:
+    """The signature of ``cls.__init__`` (with ``self``): what the class itself declares, not what ``cls(...)``
+    accepts through a metaclass or ``__new__``."""
+    return inspect.signature(cls.__init__)
+
+
+def _own_init_parameters(cls: type[Any]) -> dict[str, inspect.Parameter]:
+    signature = init_signature(cls)
     try:
         hints = typing.get_type_hints(cls.__init__)
     except Exception:
@@ -578,5 +592,5 @@ def _type_name(annotation: Any) -> str:
     return str(annotation).replace("typing.", "")
 
 
-def _is_int(value: Any) -> bool:
+def _is_int(value: Any) -> typing.TypeGuard[int]:
     return isinstance(value, int) and not isinstance(value, bool)
