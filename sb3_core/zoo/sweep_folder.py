@@ -15,6 +15,7 @@ import csv
 import dataclasses
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -156,7 +157,7 @@ def cell_state(cell: Cell) -> CellState:
             best = candidate if best is None or candidate[:2] > best[:2] else best
     recorded = recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
     if recorded:  # finished elsewhere (its run folder is not here): the recorded result stands
-        return CellState(Path(str(recorded[-1]["run_dir"])), None, max(int(r["agent_steps"]) for r in recorded))
+        return CellState(Path(str(recorded[-1]["run_dir"])), None, max(row_int(r, "agent_steps") for r in recorded))
     return CellState(None, best[2], best[0]) if best else CellState(None, None, 0)
 
 
@@ -352,6 +353,22 @@ def seeds_mean_label(mean: float, stderr: float, n_seeds: int) -> str:
     return f"{mean:.1f} (1 seed)" if math.isnan(stderr) else f"{mean:.1f} ± {stderr:.1f} ({n_seeds} seeds)"
 
 
+def row_int(row: Mapping[str, object], key: str) -> int:
+    """A whole-number column of a results row: an int from collecting, a number or its text read back."""
+    value = row[key]
+    if not isinstance(value, (int, float, str)):
+        raise TypeError(f"column {key!r} of a results row is not a number: {value!r}")
+    return int(value)
+
+
+def row_float(row: Mapping[str, object], key: str) -> float:
+    """A numeric column of a results row (a float from collecting, a number or its text read back)."""
+    value = row[key]
+    if not isinstance(value, (int, float, str)):
+        raise TypeError(f"column {key!r} of a results row is not a number: {value!r}")
+    return float(value)
+
+
 def is_finished(row: dict[str, object]) -> bool:
     """Whether a results row belongs to a finished cell (a bool from collecting, a string read back)."""
     return row["finished"] in (True, "True")
@@ -369,7 +386,7 @@ def finished_cells(
     cells: dict[tuple[str, str, int], list[dict[str, object]]] = {}
     for row in read_results(path, folder):
         if is_finished(row):
-            cells.setdefault((str(row["variant"]), str(row["env"]), int(row["seed"])), []).append(row)  # type: ignore
+            cells.setdefault((str(row["variant"]), str(row["env"]), row_int(row, "seed")), []).append(row)
     return cells
 
 

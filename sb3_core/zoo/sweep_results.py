@@ -67,6 +67,8 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     read_results,
     recorded_finished_cells,
     relative_run_dir,
+    row_float,
+    row_int,
     seeds_mean_label,
     steps_label,
 )
@@ -166,7 +168,7 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
     for key, recorded in recorded_finished_cells(root).items():
         if key not in scanned:
             rows.extend({**row, "run_dir": relative_run_dir(str(row["run_dir"]), root)} for row in recorded)
-    rows.sort(key=lambda r: (str(r["variant"]), str(r["env"]), r["seed"], r["env_steps"]))  # type: ignore[return-value]
+    rows.sort(key=lambda r: (str(r["variant"]), str(r["env"]), r["seed"], r["env_steps"]))
     return rows
 
 
@@ -270,16 +272,16 @@ def summarize(rows: Sequence[dict[str, object]], steps: Sequence[int] | None = N
     groups: dict[tuple[str, str, str], dict[int, dict[int, float]]] = {}
     for row in rows:
         key = (str(row["variant"]), str(row["env"]), str(row["algo"]))
-        by_seed = groups.setdefault(key, {}).setdefault(int(row["seed"]), {})  # type: ignore[call-overload]
-        by_seed[int(row["env_steps"])] = float(row["mean_return"])  # type: ignore[arg-type]
+        by_seed = groups.setdefault(key, {}).setdefault(row_int(row, "seed"), {})
+        by_seed[row_int(row, "env_steps")] = row_float(row, "mean_return")
     summary = []
-    for (variant, env, algo), by_seed in sorted(groups.items()):
+    for (variant, env, algo), returns_by_seed in sorted(groups.items()):
         wanted = steps
         if wanted is None:
-            common = set.intersection(*(set(returns) for returns in by_seed.values()))
+            common = set.intersection(*(set(returns) for returns in returns_by_seed.values()))
             wanted = [max(common)] if common else []
         for step in wanted:
-            values = [returns[step] for returns in by_seed.values() if step in returns]
+            values = [returns[step] for returns in returns_by_seed.values() if step in returns]
             if not values:
                 continue
             mean, stderr = mean_stderr_floats(values)
@@ -303,8 +305,8 @@ def summary_markdown(summary: Sequence[SummaryRow], steps: Sequence[int] | None 
     for (variant, algo, env), by_step in cells.items():
         values = []
         for step in steps:
-            row = by_step.get(step)
-            values.append("–" if row is None else seeds_mean_label(row.mean, row.stderr, row.n_seeds))
+            cell = by_step.get(step)
+            values.append("–" if cell is None else seeds_mean_label(cell.mean, cell.stderr, cell.n_seeds))
         lines.append(f"| {variant} | {algo} | `{env}` | " + " | ".join(values) + " |")
     if not cells:
         lines.append("\nNo run has an evaluation at these steps yet.")
@@ -351,11 +353,11 @@ def write_results(
         writer.writerows(cell_rows)
     summary_csv = folder / SUMMARY_CSV
     with open(summary_csv, "w", newline="") as f:
-        writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(SUMMARY_COLUMNS)
+        table = csv.writer(f, lineterminator="\n")
+        table.writerow(SUMMARY_COLUMNS)
         for s in summary:
             stderr = "" if math.isnan(s.stderr) else f"{s.stderr:.3f}"
-            writer.writerow([s.algo, s.variant, s.env, s.env_steps, s.n_seeds, f"{s.mean:.3f}", stderr])
+            table.writerow([s.algo, s.variant, s.env, s.env_steps, s.n_seeds, f"{s.mean:.3f}", stderr])
     summary_md = folder / SUMMARY_MD
     summary_md.write_text(summary_markdown(summary, steps))
     written = [results, cells, summary_csv, summary_md]
