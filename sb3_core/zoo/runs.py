@@ -18,7 +18,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from sb3_core.zoo.hyperparams import ConfigError, algorithm_class
+from sb3_core.zoo.hyperparams import ConfigError, algorithm_class, init_signature
 from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
 
 #: Replay capacity when a model is loaded only to act.
@@ -263,7 +263,7 @@ def is_empty_run(folder: str | os.PathLike) -> bool:
 
     :param folder: a run folder (``logs/{algo}/{EnvName}_{k}``).
     """
-    for root, _, files in os.walk(folder):
+    for root, _, files in os.walk(os.fspath(folder)):
         for name in files:
             path = Path(root) / name
             if name in _SETUP_FILES or path.stat().st_size == 0:
@@ -278,7 +278,11 @@ def accepts_kwarg(env_id: str, name: str) -> bool:
     """Whether the env behind ``env_id`` takes the constructor argument ``name``."""
     import gymnasium as gym
 
-    creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+    entry_point = gym.spec(env_id).entry_point
+    if entry_point is None:
+        raise ConfigError(f"{env_id} is registered without an entry point")
+    # a "module:name" string or the creator itself, as gym.make takes it
+    creator = gym.envs.registration.load_env_creator(entry_point) if isinstance(entry_point, str) else entry_point
     params = inspect.signature(creator).parameters
     return name in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
@@ -310,7 +314,7 @@ def load_model(
 
     cls = algorithm_class(algo)
     kwargs: dict[str, Any] = {"verbose": 0}
-    if "buffer_size" in inspect.signature(cls.__init__).parameters:
+    if "buffer_size" in init_signature(cls).parameters:
         kwargs["buffer_size"] = INFERENCE_BUFFER_SIZE
     try:
         custom_objects = safe_custom_objects(path, cls, policy_kwargs=policy_kwargs)
