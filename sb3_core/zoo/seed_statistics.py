@@ -8,17 +8,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import overload
 
 import numpy as np
 
 
-def mean_stderr(values: Sequence[float] | np.ndarray, axis: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+@overload
+def mean_stderr(values: Sequence[float] | np.ndarray, axis: None = None) -> tuple[float, float]: ...
+@overload
+def mean_stderr(values: Sequence[float] | np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]: ...
+def mean_stderr(
+    values: Sequence[float] | np.ndarray, axis: int | None = None
+) -> tuple[float | np.ndarray, float | np.ndarray]:
     """Mean and standard error of ``values`` along ``axis`` (``None``: all of them).
 
     :param values: one value per run (or per episode); with ``axis``, an array with runs along that axis.
     :param axis: the axis the runs lie on.
-    :return: ``(mean, stderr)``, floats for ``axis=None``, else arrays without that axis; ``nan`` for the mean of
-        nothing and for the standard error of fewer than two values.
+    :return: ``(mean, stderr)``, floats (``np.float64``) for ``axis=None``, else arrays without that axis (for
+        one-dimensional ``values`` numpy scalars, which act as 0-d arrays); ``nan`` for the mean of nothing and for
+        the standard error of fewer than two values.
     """
     array = np.asarray(values, dtype=float)
     n = array.size if axis is None else array.shape[axis]
