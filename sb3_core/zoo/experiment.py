@@ -384,7 +384,7 @@ class CoreExperimentManager(ExperimentManager):
         except UnsafeFileError as e:
             raise ConfigError(str(e)) from None
         # The loaded _last_obs belongs to the killed process's envs: reset the new ones at learn().
-        model._last_obs = None  # type: ignore[assignment]
+        model._last_obs = None
         return model
 
     def learn(self, model: BaseAlgorithm) -> None:
