@@ -119,11 +119,11 @@ class CheckedLoad:
         """
         # A mixin: its super() is the SB3 algorithm class listed after it, which mypy does not see from here.
         return load_checked(
-            super().load,
+            super().load,  # type: ignore[misc]
             path,
             env=env,
             device=device,
-            custom_objects=custom_objects,  # type: ignore[misc]
+            custom_objects=custom_objects,
             print_system_info=print_system_info,
             force_reset=force_reset,
             **kwargs,

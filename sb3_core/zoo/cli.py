@@ -11,7 +11,7 @@ import argparse
 import difflib
 import importlib
 import sys
-from typing import Any
+from typing import Any, NoReturn
 
 #: Algorithms this project ships configs for, as "module:Class".
 ZOO_ALGOS: dict[str, str] = {"coresac": "sb3_core.core_sac:CoReSAC", "radsac": "sb3_core.rad_sac:RADSAC"}
@@ -84,7 +84,7 @@ def set_num_threads(threads: int) -> None:
         torch.set_num_threads(threads)
 
 
-def fail(prog: str, message: str) -> None:
+def fail(prog: str, message: str) -> NoReturn:
     """Exit with one error line, the way argparse reports a bad argument."""
     print(f"{prog}: error: {message}", file=sys.stderr)
     raise SystemExit(2)

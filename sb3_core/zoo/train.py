@@ -143,7 +143,6 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
                 model = checkpoint
     else:
         cli.fail(PROG, f"-i {trained_agent}: not a model .zip file or a run folder")
-    assert model is not None  # every branch that leaves it None ends in cli.fail, which exits (typed -> None)
     files = files_of_model(model)
     if not files["replay_buffer"].is_file() and not files["rng_state"].is_file():
         newer = newest_resumable(run, env_id)
