@@ -9,7 +9,7 @@ import pytest
 from rich.console import Console
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core.zoo.callbacks import TrainingProgressCallback, estimate_remaining, expected_updates
+from sb3_core.zoo.progress_display import TrainingProgressCallback, estimate_remaining, expected_updates
 from test_zoo_resume import TINY
 from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 
@@ -95,7 +95,7 @@ def test_progress_writes_plain_lines_when_the_output_is_not_a_terminal(capsys):
 
     from pixel_toy_envs import CuePixelEnv, tiny_kwargs
     from sb3_core import CoReSAC
-    from sb3_core.zoo.callbacks import TrainingProgressCallback
+    from sb3_core.zoo.progress_display import TrainingProgressCallback
 
     model = CoReSAC("CnnPolicy", CuePixelEnv(), **tiny_kwargs(buffer_size=200))
     log = Console(file=io.StringIO(), force_terminal=False)

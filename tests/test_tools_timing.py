@@ -13,7 +13,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core.zoo.callbacks import StepTimingVecEnv, TimingCallback, step_timer
+from sb3_core.zoo.timing import StepTimingVecEnv, TimingCallback, step_timer
 from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 
 SLEEP = 0.01  # seconds per env step (the toy env's step_sleep)

@@ -43,7 +43,8 @@ def _manager(tmp_path, **options):
 
 
 def test_a_manager_built_with_explicit_arguments_trains_a_tiny_run(tmp_path, capsys):
-    from sb3_core.zoo.callbacks import AtomicEvalCallback, StepTimingVecEnv, TimingCallback
+    from sb3_core.zoo.callbacks import AtomicEvalCallback
+    from sb3_core.zoo.timing import StepTimingVecEnv, TimingCallback
     from sb3_core.zoo.experiment import CoreExperimentManager
 
     user_argv = ("--algo", "sac", "--env", TOY_ID, "--eval-freq", "100")

@@ -11,8 +11,8 @@ What it changes, and why:
   a training episode.
 * ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo.checkpoint`) instead of model-only ones, and
   every run writes ``progress.csv`` and the ``time/*`` breakdown: every env it builds is a
-  :class:`~sb3_core.zoo.callbacks.StepTimingVecEnv`, and evaluations and checkpoints run as the children of the
-  :class:`~sb3_core.zoo.callbacks.TimingCallback` (nothing of the env, the buffer or a callback is replaced).
+  :class:`~sb3_core.zoo.timing.StepTimingVecEnv`, and evaluations and checkpoints run as the children of the
+  :class:`~sb3_core.zoo.timing.TimingCallback` (nothing of the env, the buffer or a callback is replaced).
 * ``-i CHECKPOINT.zip`` restores model, optimizers, replay buffer and RNG states, keeps the step counter and trains
   up to the same ``n_timesteps`` total; ``evaluations.npz`` of the new run folder continues the old one, and its
   evaluations and checkpoints fall on the same steps as in an uninterrupted run. A final model zip resumes at the
@@ -26,7 +26,7 @@ What it changes, and why:
   the older replay buffers, also those of the folder a continuation continues.
 * ``config.yml``/``args.yml`` record the ``n_timesteps``, ``eval_freq``, ``n_eval_episodes`` and ``save_freq`` the
   run used (rl_zoo3 records its CLI defaults, e.g. ``eval_freq: 25000`` where the YAML said 1250).
-* ``-P`` shows :class:`~sb3_core.zoo.callbacks.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
+* ``-P`` shows :class:`~sb3_core.zoo.progress_display.TrainingProgressCallback` (steps and updates) instead of SB3's bar.
 * ``--update-threads-file FILE`` (written by the sweep): the updates take the torch threads the file names
   (:class:`~sb3_core.zoo.callbacks.UpdateThreadsCallback`).
 
@@ -68,9 +68,6 @@ from sb3_core.zoo.callbacks import (
     DivergenceCallback,
     EarlyRowsCallback,
     ResumableCheckpointCallback,
-    StepTimingVecEnv,
-    TimingCallback,
-    TrainingProgressCallback,
     UpdateThreadsCallback,
     preload_evaluations,
     write_evaluations,
@@ -85,8 +82,10 @@ from sb3_core.zoo.checkpoint import (
     save_final_state,
 )
 from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
+from sb3_core.zoo.progress_display import TrainingProgressCallback
 from sb3_core.zoo.runs import final_model, model_step, read_settings
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
+from sb3_core.zoo.timing import StepTimingVecEnv, TimingCallback
 
 #: Keys whose string values rl_zoo3 ``eval``s (``exp_manager._preprocess_hyperparams``): read as literals instead.
 LITERAL_KEYS = ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs", "normalize", "monitor_kwargs")
