@@ -14,3 +14,24 @@
 The first three append to a CSV through :mod:`sb3_core.zoo.checks.appended_csv`, so an interrupted check continues.
 Throughput is measured by the scripts under ``benchmarks/``, not here.
 """
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def results_parser(description: str) -> argparse.ArgumentParser:
+    """The arguments of every check of a finished grid: its ``results.csv`` and the folder its run folders are in.
+
+    :param description: the check's one-line description (its module docstring's first paragraph).
+    """
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
+    parser.add_argument(
+        "--sweep-folder",
+        type=Path,
+        default=None,
+        help="the folder its run_dir values are relative to (default: the results file's folder)",
+    )
+    return parser

@@ -17,7 +17,6 @@ Rows already in ``-o`` are not measured again.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +24,7 @@ import numpy as np
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
 from sb3_core.zoo import evaluate, protocol, runs, sweep_results
+from sb3_core.zoo.checks import results_parser
 from sb3_core.zoo.checks.appended_csv import appended_rows
 
 COLUMNS = (
@@ -73,14 +73,7 @@ def episode_actions(model: Any, env: Any) -> tuple[np.ndarray, float]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
-    parser.add_argument(
-        "--sweep-folder",
-        type=Path,
-        default=None,
-        help="the folder its run_dir values are relative to (default: the results file's folder)",
-    )
+    parser = results_parser(__doc__.split("\n\n")[0])
     parser.add_argument("--env", required=True, help="check the cells trained on this ID")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     parser.add_argument("-n", "--n-episodes", type=int, default=3, help="episodes per cell (default 3)")

@@ -17,7 +17,6 @@ Rows already in ``-o`` are not probed again.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +25,7 @@ import torch as th
 
 import distracting_envs  # noqa: F401  (registers the DCS/... IDs)
 from sb3_core.zoo import evaluate, runs, sweep_results
+from sb3_core.zoo.checks import results_parser
 from sb3_core.zoo.checks.appended_csv import appended_rows
 
 COLUMNS = ("variant", "seed", "env", "eval_split", "target", "r2", "n_fit", "n_test")
@@ -131,14 +131,7 @@ def untrained_copy(model: Any, seed: int = 0) -> Any:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
-    parser.add_argument(
-        "--sweep-folder",
-        type=Path,
-        default=None,
-        help="the folder its run_dir values are relative to (default: the results file's folder)",
-    )
+    parser = results_parser(__doc__.split("\n\n")[0])
     parser.add_argument("--env", required=True, help="probe the cells trained on this ID")
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     args = parser.parse_args(argv)

@@ -12,7 +12,6 @@ is ``sb3_core.zoo.evaluate`` (deterministic actions, the run's own env kwargs, t
 
 from __future__ import annotations
 
-import argparse
 import re
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ import numpy as np
 
 import distracting_envs
 from sb3_core.zoo import evaluate, runs, sweep_results
+from sb3_core.zoo.checks import results_parser
 from sb3_core.zoo.checks.appended_csv import appended_rows
 
 COLUMNS = ("variant", "algo", "train_env", "seed", "eval_env", "split", "env_steps", "mean", "stderr", "n_episodes")
@@ -77,14 +77,7 @@ def random_policy_record(env_id: str, env_kwargs: dict[str, Any], n_episodes: in
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("results", type=Path, help="a sweep's results.csv (sb3_core.zoo.sweep_results)")
-    parser.add_argument(
-        "--sweep-folder",
-        type=Path,
-        default=None,
-        help="the folder its run_dir values are relative to (default: the results file's folder)",
-    )
+    parser = results_parser(__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", type=Path, required=True, help="CSV to append to")
     parser.add_argument("-n", "--n-episodes", type=int, default=5)
     parser.add_argument("--random-episodes", type=int, default=20, help="episodes of the uniform-random floor")
