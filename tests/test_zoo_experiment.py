@@ -10,23 +10,14 @@ import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import cli
-from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
+from test_zoo_toy_env import TINY_SAC, TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 
-STEPS = 300
+STEPS = TINY_SAC["n_timesteps"]
 
 ENTRY = {
-    "n_timesteps": STEPS,
-    "policy": "MlpPolicy",
-    "buffer_size": 1000,
-    "learning_starts": 100,
-    "batch_size": 16,
-    "train_freq": 4,
-    "policy_kwargs": {"net_arch": [16]},
-    "env_kwargs": {"height": 8, "width": 8, "episode_length": 20},
-    "eval_env_kwargs": {"split": "validation"},
+    **TINY_SAC,
     "eval_freq": 150,  # the command line's 100 wins: eval_freq is in explicit_cli
     "save_freq": 150,  # wins over the 100 passed: save_freq is not
-    "n_eval_episodes": 2,
 }
 
 

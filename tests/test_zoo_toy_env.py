@@ -17,6 +17,22 @@ TOY_ID = "ZooToy/pixel-target-v0"
 #: Extra steps per episode on the validation split.
 VALIDATION_EXTRA_STEPS = 5
 
+#: The toy's episode length in the zoo tests, and a SAC entry small enough to train in seconds on it.
+TOY_EPISODE = 20
+TINY_SAC = {
+    "n_timesteps": 300,
+    "policy": "MlpPolicy",
+    "buffer_size": 1000,
+    "learning_starts": 100,
+    "batch_size": 16,
+    "train_freq": 4,
+    "policy_kwargs": {"net_arch": [16]},
+    "env_kwargs": {"height": 8, "width": 8, "episode_length": TOY_EPISODE},
+    "eval_env_kwargs": {"split": "validation"},
+    "eval_freq": 100,
+    "n_eval_episodes": 2,
+}
+
 
 class ToyPixelEnv(gym.Env):
     """The image's brightness encodes a target in [-1, 1]; the reward is ``1 - |action - target|``.

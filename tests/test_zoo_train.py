@@ -12,24 +12,16 @@ import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import enjoy, evaluate, plot, train, video
-from test_zoo_toy_env import TOY_ID, VALIDATION_EXTRA_STEPS, one_torch_thread  # noqa: F401  (fixture)
+from test_zoo_toy_env import (  # noqa: F401  (one_torch_thread: fixture)
+    TINY_SAC,
+    TOY_EPISODE,
+    TOY_ID,
+    VALIDATION_EXTRA_STEPS,
+    one_torch_thread,
+)
 
-EPISODE = 20
-STEPS = 300
-
-TINY_SAC = {
-    "n_timesteps": STEPS,
-    "policy": "MlpPolicy",
-    "buffer_size": 1000,
-    "learning_starts": 100,
-    "batch_size": 16,
-    "train_freq": 4,
-    "policy_kwargs": {"net_arch": [16]},
-    "env_kwargs": {"height": 8, "width": 8, "episode_length": EPISODE},
-    "eval_env_kwargs": {"split": "validation"},
-    "eval_freq": 100,
-    "n_eval_episodes": 2,
-}
+EPISODE = TOY_EPISODE
+STEPS = TINY_SAC["n_timesteps"]
 
 TINY_CORESAC = {
     "n_timesteps": STEPS,

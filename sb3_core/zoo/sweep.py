@@ -68,6 +68,7 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     Cell,
     CellState,
     Variant,
+    add_summary_steps_argument,
     attempts,
     cell_progress,
     cell_state,
@@ -679,13 +680,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="evaluate each finished cell's final model on N validation episodes (default: the grid's "
         "final_episodes, else none)",
     )
-    parser.add_argument(
-        "--summary-steps",
-        nargs="+",
-        type=int,
-        default=None,
-        help="environment steps of the summary table (default: each row's last common step)",
-    )
+    add_summary_steps_argument(parser)
     parser.add_argument(
         "--dry-run",
         action="store_true",

@@ -11,6 +11,7 @@ A cell's run folders are ``{folder}/{variant}/{EnvName}/seed{S}/{algo}/{EnvName}
 
 from __future__ import annotations
 
+import argparse
 import csv
 import dataclasses
 import json
@@ -23,6 +24,21 @@ from sb3_core.zoo.runs import checkpoint_step, env_name, final_model, run_folder
 
 #: Per-cell files in the cell folder: one JSON line per attempt, and the attempts' training output.
 ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
+
+
+def add_summary_steps_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--summary-steps``, the summary table's environment steps (``sweep`` and ``sweep_results`` both take it).
+
+    :param parser: the command line parser to extend
+    """
+    parser.add_argument(
+        "--summary-steps",
+        nargs="+",
+        type=int,
+        default=None,
+        help="environment steps of the summary table (default: each row's last common step)",
+    )
+
 
 #: Columns of ``results.csv``.
 RESULT_COLUMNS = (

@@ -60,6 +60,7 @@ from sb3_core.zoo.sweep_folder import (  # noqa: F401
     RESULTS_FILE,
     Cell,
     Variant,
+    add_summary_steps_argument,
     cell_state,
     finished_cells,
     is_finished,
@@ -375,13 +376,7 @@ def main(argv: list[str] | None = None) -> None:
     """(Re)write a sweep folder's results files (``python -m sb3_core.zoo.sweep_results FOLDER``)."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("folder", help="the sweep folder (-f of sb3_core.zoo.sweep)")
-    parser.add_argument(
-        "--summary-steps",
-        nargs="+",
-        type=int,
-        default=None,
-        help="environment steps of the summary table (default: each row's last common step)",
-    )
+    add_summary_steps_argument(parser)
     parser.add_argument(
         "--window-steps",
         type=int,
