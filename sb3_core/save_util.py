@@ -197,7 +197,7 @@ def safe_custom_objects(
             # Every algorithm class has policy_aliases; callers pass it as a plain type (hyperparams.algorithm_class).
             objects[key] = _named_class(checked, key, meta, set(algorithm_class.policy_aliases.values()))  # type: ignore[attr-defined]
         elif key == "replay_buffer_class":
-            objects[key] = _named_class(checked, key, meta, _buffer_classes())
+            objects[key] = _named_class(checked, key, meta, replay_buffer_classes())
         elif key == "policy_kwargs":
             if policy_kwargs is None:
                 raise ModelFileError(
@@ -242,12 +242,17 @@ def _named_class(path: Any, key: str, meta: dict[str, Any], candidates: set[type
     )
 
 
-def _buffer_classes() -> set[type]:
+def replay_buffer_classes() -> set[type]:
+    """The replay buffer classes a model zip may name and a resume pickle may hold: SB3's two and this package's.
+
+    Imported when called: ``core_sac`` and ``rad_sac`` import this module.
+    """
     from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 
     from sb3_core.buffers import SequenceReplayBuffer
+    from sb3_core.rad_sac import RandomCropReplayBuffer
 
-    return {ReplayBuffer, DictReplayBuffer, SequenceReplayBuffer}
+    return {ReplayBuffer, DictReplayBuffer, SequenceReplayBuffer, RandomCropReplayBuffer}
 
 
 def _check_space(path: Any, key: str, meta: dict[str, Any], space: Any) -> None:

@@ -101,6 +101,29 @@ def test_rad_sac_saves_and_loads_its_crop_and_shared_convolutions(tmp_path) -> N
     assert np.array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
 
 
+def test_rad_sac_files_load_through_the_no_code_loaders(tmp_path) -> None:
+    """The evaluate tool's zip loader and the resume's pickle loader accept RADSAC's own files: its crop buffer is
+    one of the replay buffer classes they allow (the six-task grid's final evaluations failed on it)."""
+    from sb3_core.save_util import safe_custom_objects
+    from sb3_core.zoo.safe_files import load_pickle
+
+    model = make_model()
+    model.learn(96)
+    model.save(tmp_path / "rad")
+    model.save_replay_buffer(tmp_path / "replay_buffer")
+    zip_path = tmp_path / "rad.zip"
+    objects = safe_custom_objects(zip_path, RADSAC)
+    assert objects["replay_buffer_class"] is RandomCropReplayBuffer
+    env = model.get_env()
+    loaded = RADSAC.load(zip_path, env=env, device="cpu", custom_objects=objects)
+    obs = env.reset()
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+    buffer = load_pickle(tmp_path / "replay_buffer.pkl", "replay_buffer")
+    assert isinstance(buffer, RandomCropReplayBuffer) and buffer.crop_size == 24
+    assert buffer.pos == model.replay_buffer.pos
+    assert np.array_equal(buffer.observations, model.replay_buffer.observations)
+
+
 def test_bad_policy_and_buffer_are_refused_with_what_is_accepted() -> None:
     env = make_vec_env(lambda: CuePixelEnv(size=28), n_envs=1)
     with pytest.raises(ValueError, match="use 'CnnPolicy'"):

@@ -12,8 +12,9 @@ from them is parsed as data:
   ``float('inf')`` and the names of :data:`SAFE_NAMES` (``nn.ReLU``, ``th.optim.AdamW``, ...). rl_zoo3 would
   ``eval`` them.
 * **Pickles** (a checkpoint's replay buffer and RNG state): :func:`load_pickle` unpickles only the classes and
-  functions of :data:`PICKLE_ALLOWED` (NumPy arrays and generators, gymnasium spaces, torch devices and tensors,
-  this package's and SB3's replay buffers); a pickle that names anything else is refused before it runs.
+  functions of :data:`PICKLE_ALLOWED` (NumPy arrays and generators, gymnasium spaces, torch devices and tensors)
+  and the replay buffers of :func:`sb3_core.save_util.replay_buffer_classes` (SB3's and this package's); a pickle
+  that names anything else is refused before it runs.
 * **Model zips**: :func:`sb3_core.save_util.safe_custom_objects` stands in for every pickled entry.
 
 Resume files (replay buffers, RNG states) are still pickles in format: keep resuming only runs you made.
@@ -220,11 +221,18 @@ PICKLE_ALLOWED = frozenset(
         ("gymnasium.spaces.discrete", "Discrete"),
         ("torch", "device"),
         ("torch._utils", "_rebuild_tensor_v2"),
-        ("sb3_core.buffers", "SequenceReplayBuffer"),
-        ("stable_baselines3.common.buffers", "ReplayBuffer"),
-        ("stable_baselines3.common.buffers", "DictReplayBuffer"),
     }
 )
+
+
+def _allowed_in_pickles(module: str, name: str) -> bool:
+    """Whether a pickle may name ``module.name``: :data:`PICKLE_ALLOWED` or a replay buffer class of
+    :func:`sb3_core.save_util.replay_buffer_classes` (the one list, shared with the model zip loader)."""
+    if (module, name) in PICKLE_ALLOWED:
+        return True
+    from sb3_core.save_util import replay_buffer_classes
+
+    return any((cls.__module__, cls.__name__) == (module, name) for cls in replay_buffer_classes())
 
 
 def _storage_from_bytes(data: bytes) -> Any:
@@ -239,7 +247,7 @@ class _AllowListUnpickler(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> Any:
         if (module, name) == ("torch.storage", "_load_from_bytes"):
             return _storage_from_bytes
-        if (module, name) in PICKLE_ALLOWED:
+        if _allowed_in_pickles(module, name):
             return super().find_class(module, name)
         raise UnsafeFileError(f"{module}.{name}")
 
