@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -43,6 +44,19 @@ def test_a_finished_cell_is_evaluated_once_on_its_final_model(tmp_path):
     # Relative to the sweep folder (shipped files hold no machine's path) and naming the model evaluated.
     assert not Path(rows[0]["model"]).is_absolute() and (tmp_path / rows[0]["model"]).resolve() == Path(record["model"])
     assert f"| sac | `{TOY_ID}` | {record['mean']:.1f} | 1 |" in (tmp_path / "final.md").read_text()
+    # A model the evaluate tool refuses (its zip names a policy class from another module): a plain error naming
+    # the cell, which a Ray worker reports instead of dying and being retried.
+    model = Path(record["model"])
+    with zipfile.ZipFile(model) as source:
+        items = {item.filename: source.read(item.filename) for item in source.infolist()}
+    data = json.loads(items["data"])
+    data["policy_class"]["__module__"] = "os"
+    items["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(model, "w") as target:
+        for name, content in items.items():
+            target.writestr(name, content)
+    with pytest.raises(RuntimeError, match=r"seed 1: the final evaluation of .* failed \(sb3_core.zoo.evaluate exited"):
+        evaluate_final(cell, 3)
 
 
 def test_the_multi_env_mean_is_taken_per_seed_then_across_seeds():

@@ -171,6 +171,23 @@ def test_finished_cells_are_skipped(killed_sweep):
     assert len(_results(folder)) == 6
 
 
+def test_finished_cells_get_only_their_final_evaluation_when_it_is_asked_for(killed_sweep, tmp_path):
+    folder = tmp_path / "copy"
+    shutil.copytree(killed_sweep["folder"], folder)
+    before = {p: p.stat().st_mtime_ns for p in folder.rglob("*.zip")}
+    command = _sweep_command(folder, "--grid", str(killed_sweep["grid"]), "--final-episodes", "1")
+    done = subprocess.run(command, env=_environ(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+    for variant in ("sac", "sac-tau"):
+        assert f"{variant} {TOY_ID} seed 0: submitted, finished at step {STEPS}, for its final evaluation only" in (
+            done.stdout
+        )
+    assert done.stdout.count(f"evaluated at {STEPS} steps") == 2, done.stdout
+    assert {p: p.stat().st_mtime_ns for p in folder.rglob("*.zip")} == before, "a finished cell was trained again"
+    with open(folder / "final.csv", newline="") as f:
+        assert sorted(row["variant"] for row in csv.DictReader(f)) == ["sac", "sac-tau"]
+
+
 def test_interrupted_cell_resumes_from_its_newest_checkpoint_and_new_cells_start(killed_sweep, tmp_path):
     # A new sweep whose seed 0 is the cell interrupted by SIGKILL between its 400 and 600 checkpoints.
     folder = tmp_path / "out"

@@ -44,11 +44,15 @@ def needs_final_evaluation(cell: Cell, episodes: int) -> bool:
     return record is None or record.get("n_episodes") != episodes or record.get("model") != str(model)
 
 
-def evaluate_final(cell: Cell, episodes: int) -> dict[str, Any]:
+def evaluate_final(cell: Cell, episodes: int, gym_packages: Sequence[str] = ()) -> dict[str, Any]:
     """Evaluate a finished cell's final model on ``episodes`` validation episodes, seeded with the cell's seed, and
     write ``final_evaluation.json`` (atomically).
 
-    :raises RuntimeError: the cell is not finished.
+    :param cell: the finished cell.
+    :param episodes: validation episodes to evaluate on.
+    :param gym_packages: modules that register the cell's env (the training's ``--gym-packages``).
+    :raises RuntimeError: the cell is not finished, or the evaluation failed (the error is the evaluate tool's; a
+        plain exception, so that a Ray worker reports it instead of dying and being retried).
     """
     from sb3_core.zoo import evaluate
 
@@ -70,7 +74,14 @@ def evaluate_final(cell: Cell, episodes: int) -> dict[str, Any]:
         "--num-threads",
         "1",
     ]
-    record = evaluate.run(argv)
+    if gym_packages:
+        argv += ["--gym-packages", *gym_packages]
+    try:
+        record = evaluate.run(argv)
+    except SystemExit as e:  # the tool's one-line error is on stderr already
+        raise RuntimeError(
+            f"{cell.label}: the final evaluation of {model} failed (sb3_core.zoo.evaluate exited with code {e.code})"
+        ) from None
     kept = {
         key: record[key] for key in ("mean", "stderr", "std", "n_episodes", "returns", "seed", "split", "num_timesteps")
     }

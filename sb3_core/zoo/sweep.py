@@ -170,11 +170,12 @@ def run_cell(
     """
     from sb3_core.zoo.final_evaluation import evaluate_final, needs_final_evaluation
 
+    packages = gym_packages(train_args)
     state = cell_state(cell)
     if state.finished is not None:
         status = "skipped"
         if needs_final_evaluation(cell, final_episodes):
-            evaluate_final(cell, final_episodes)
+            evaluate_final(cell, final_episodes, packages)
             status = "evaluated"
         return {
             "cell": cell.label,
@@ -213,7 +214,7 @@ def run_cell(
             f"log {cell.log_folder / LOG_FILE}:\n{tail}"
         )
     if needs_final_evaluation(cell, final_episodes):
-        evaluate_final(cell, final_episodes)
+        evaluate_final(cell, final_episodes, packages)
     return {
         "cell": cell.label,
         "run_dir": str(after.finished),
@@ -221,6 +222,16 @@ def run_cell(
         "wall_s": wall,
         "status": "finished",
     }
+
+
+def gym_packages(train_args: Sequence[str]) -> list[str]:
+    """The ``--gym-packages`` of a sweep's extra train options: the final evaluation needs the same env modules.
+
+    :param train_args: extra ``sb3_core.zoo.train`` options.
+    """
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--gym-packages", nargs="+", default=[])
+    return list(parser.parse_known_args(list(train_args))[0].gym_packages)
 
 
 def machine_record(cell: Cell) -> dict[str, str]:
@@ -541,7 +552,12 @@ def run_sweep(
         pending = {task.remote(cell, train_args, share_threads, final_episodes): cell for cell in todo}
         for cell in todo:
             state = cell_state(cell)
-            how = f"resuming from step {state.steps} ({state.resume_from})" if state.resume_from else "new"
+            if state.finished is not None:
+                how = f"finished at step {state.steps}, for its final evaluation only"
+            elif state.resume_from:
+                how = f"resuming from step {state.steps} ({state.resume_from})"
+            else:
+                how = "new"
             print(f"{PROG}: {cell.label}: submitted, {how}")
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
