@@ -34,6 +34,12 @@ def _conf(tmp_path: Path, **extra: object) -> Path:
     return conf
 
 
+#: The step count a run stopped after its third episode is logged may save: the monitor writes an episode's line
+#: inside that episode's last ``env.step``, and a signal landing before SB3 counts the step loses that one step
+#: (the interrupted step's transition is not stored; the resumed run starts a new episode anyway).
+FIRST_STEP_AFTER_3_EPISODES = 3 * EPISODE - 1
+
+
 def _start_and_interrupt(command: list[str], monitor: Path, episodes: int,
                          signum: int = signal.SIGINT) -> subprocess.CompletedProcess:
     """Start a run, press Ctrl-C (SIGINT; or send ``signum``) after ``episodes`` episodes, wait for it to exit."""
@@ -66,7 +72,7 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
     assert len(checkpoints) == 1, list(first.iterdir())
     steps = int(checkpoints[0].name.split("_")[2])
-    assert 3 * EPISODE <= steps < 1000
+    assert FIRST_STEP_AFTER_3_EPISODES <= steps < 1000
     assert (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
     assert f"Interrupted at step {steps}" in stopped.stdout and f"-i {first}" in stopped.stdout
 
@@ -95,7 +101,8 @@ def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
     checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
     assert len(checkpoints) == 1, list(first.iterdir())
     steps = int(checkpoints[0].name.split("_")[2])
-    assert 3 * EPISODE <= steps < 1000 and (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
+    assert FIRST_STEP_AFTER_3_EPISODES <= steps < 1000
+    assert (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
     assert f"Interrupted at step {steps}" in stopped.stdout and "Resume with: " in stopped.stdout
     resumed = subprocess.run(_resume_command(logs, first, "-n", str(steps + 2 * EPISODE)), env=_environ(),
                              capture_output=True, text=True, timeout=240)
