@@ -81,14 +81,18 @@ from sb3_core.zoo.checkpoint import (
     save_checkpoint,
     save_final_state,
 )
-from sb3_core.zoo.hyperparams import RUN_KEYS, ConfigError, check_env_kwargs, check_hyperparams, read_config
+from sb3_core.zoo.hyperparams import (
+    LITERAL_KEYS,
+    RUN_KEYS,
+    ConfigError,
+    check_env_kwargs,
+    check_hyperparams,
+    read_config,
+)
 from sb3_core.zoo.progress_display import TrainingProgressCallback
 from sb3_core.zoo.runs import final_model, model_step, read_settings
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
 from sb3_core.zoo.timing import StepTimingVecEnv, TimingCallback
-
-#: Keys whose string values rl_zoo3 ``eval``s (``exp_manager._preprocess_hyperparams``): read as literals instead.
-LITERAL_KEYS = ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs", "normalize", "monitor_kwargs")
 
 #: CLI flag (as an argparse dest) -> the YAML key that gives its default (also the ExperimentManager attribute).
 _CLI_DEFAULTS = {"eval_freq": "eval_freq", "eval_episodes": "n_eval_episodes", "save_freq": "save_freq"}

@@ -62,8 +62,9 @@ RUN_KEYS = frozenset({"eval_env_kwargs", "eval_freq", "n_eval_episodes", "save_f
 #: Constructor arguments rl_zoo3 passes itself; a YAML entry must not set them.
 _MANAGED_ARGS = frozenset({"env", "tensorboard_log", "seed", "verbose", "device", "_init_setup_model"})
 
-#: Keys rl_zoo3 ``eval()``s when they are strings (read as literals here instead).
-_EVAL_KEYS = frozenset({"policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"})
+#: Keys whose string values rl_zoo3 ``eval``s (``exp_manager._preprocess_hyperparams``): read as literals instead,
+#: by the experiment manager, and checked as literals here.
+LITERAL_KEYS = ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs", "normalize", "monitor_kwargs")
 
 #: Keys rl_zoo3 turns into schedules (``lin_<float>`` strings or numbers).
 _SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf", "delta_std"})
@@ -521,7 +522,7 @@ def _check_policy_kwargs(policy_kwargs: dict[str, Any], algo_class: type, policy
 
 
 def _check_value(key: str, value: Any, annotation: Any, where: str) -> None:
-    if key in _EVAL_KEYS and isinstance(value, str):
+    if key in LITERAL_KEYS and isinstance(value, str):
         # rl_zoo3 would eval() it; the manager reads it as a literal instead (sb3_core.zoo.safe_files): check that
         # here, so a grid's or config's bad value fails before anything is built.
         from sb3_core.zoo.safe_files import UnsafeFileError, parse_literal
