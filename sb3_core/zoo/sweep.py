@@ -168,9 +168,10 @@ def run_cell(
     :return: ``{"cell", "run_dir", "steps", "wall_s", "status"}``.
     :raises RuntimeError: the training run failed, or ended before its ``n_timesteps``.
     """
+    from sb3_core.zoo.cli import pre_parse
     from sb3_core.zoo.final_evaluation import evaluate_final, needs_final_evaluation
 
-    packages = gym_packages(train_args)
+    packages = pre_parse(list(train_args)).gym_packages  # the final evaluation needs the same env modules
     state = cell_state(cell)
     if state.finished is not None:
         status = "skipped"
@@ -222,16 +223,6 @@ def run_cell(
         "wall_s": wall,
         "status": "finished",
     }
-
-
-def gym_packages(train_args: Sequence[str]) -> list[str]:
-    """The ``--gym-packages`` of a sweep's extra train options: the final evaluation needs the same env modules.
-
-    :param train_args: extra ``sb3_core.zoo.train`` options.
-    """
-    parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument("--gym-packages", nargs="+", default=[])
-    return list(parser.parse_known_args(list(train_args))[0].gym_packages)
 
 
 def machine_record(cell: Cell) -> dict[str, str]:
