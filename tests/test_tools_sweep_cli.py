@@ -405,13 +405,13 @@ def test_cells_csv_sums_each_cells_attempts_counts_unended_ones_and_keeps_record
     # The first attempt was recorded before the sweep wrote the machine fields.
     records = [{"start": "t0", "host": "a", "argv": argv},  # killed: no end record, Ray ran it again
                {"start": "t1", "host": "b", "argv": argv, "commit": "abc123", "precision": "fp32",
-                "cpu_capability": "AVX512"},
+                "cpu_capability": "AVX512", "machine": "b:2ef55406"},
                {"status": "finished", "exit_code": 0, "steps": 2500, "wall_s": 10.5}]
     (run.parent.parent / "sweep_attempts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     sweep_results.write_results(folder)
     expected = {"variant": "sac", "algo": "sac", "env": CLEAN, "seed": "2", "status": "finished",
                 "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "trained_s": "", "hosts": "a b",
-                "commits": "? abc123", "precisions": "? fp32", "cpu_capabilities": "? AVX512",
+                "commits": "? abc123", "precisions": "? fp32", "cpu_capabilities": "? AVX512", "machines": "? b:2ef55406",
                 **dict.fromkeys(HEALTH_COLUMNS, "")}  # SAC has no contrastive loss
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]

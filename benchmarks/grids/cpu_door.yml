@@ -1,4 +1,4 @@
-# The door on a CPU (issue 43), stage 1: CoReSAC with coresac-cpu's door entry (128 px render, 72 px box, 64 px
+# The door on a CPU (issues 43 and 50), stage 1: CoReSAC with coresac-cpu's door entry (128 px render, 72 px box, 64 px
 # random crops, the CPU model sizes; zoo_configs/generate.py says why each) on Panda under color-and-lighting
 # distractions, image and proprioception, 200K environment steps (= agent steps: no action repeat), 10 evaluation
 # episodes every 20K with return and success rate (evaluations.npz "successes"). One seed; a second if stage 1
@@ -15,5 +15,7 @@
 envs: [Robosuite/door-panda-color-lighting-v0]
 seeds: [0]
 final_episodes: 20
+# The one-pass update (critic_model_update: joint), the six-task table's CoReSAC row (issue 54, benchmarks/grids/
+# cpu_six_tasks.yml): docs/training.md, "The door on a CPU", gives its cost against the two-pass update's.
 variants:
-  coresac: {algo: coresac, conf: coresac-cpu}
+  coresac-joint: {algo: coresac, conf: coresac-cpu, params: {critic_model_update: joint}}

@@ -28,6 +28,11 @@ envs:
 seeds: [0, 1, 2]
 order: envs
 final_episodes: 20  # each finished cell's final model on 20 validation episodes: final.csv, final.md (the table)
+# coresac-joint (issue 54): the one-pass update (critic_model_update: joint, one encoder and RSSM pass per update
+# instead of two, 1.8x fewer CPU-s per update on AVX2). Its three cartpole cells are the check: unless their 100K
+# mean is more than 1.5 s.e. of the difference below the sequential cells' (coresac, kept as a measured row), it is
+# the table's CoReSAC row on every task. The package's defaults stay the authors' two-pass update.
 variants:
-  coresac: {algo: coresac, conf: coresac-cpu}
+  coresac: {algo: coresac, conf: coresac-cpu, envs: [DCS/cartpole-swingup-dynamic-medium-v0]}
+  coresac-joint: {algo: coresac, conf: coresac-cpu, params: {critic_model_update: joint}}
   radsac: {algo: radsac, conf: radsac-cpu}

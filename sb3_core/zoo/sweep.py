@@ -227,7 +227,8 @@ def run_cell(
 
 def machine_record(cell: Cell) -> dict[str, str]:
     """What an attempt ran on, for ``cells.csv``: the package's git commit (``-dirty`` with uncommitted changes to
-    tracked files), torch's CPU capability, and the precision the cell's algorithm trains in on this machine.
+    tracked files), torch's CPU capability, the precision the cell's algorithm trains in on this machine, and the
+    machine's identity (:func:`machine_identity`).
 
     :param cell: the cell about to run.
     """
@@ -245,7 +246,21 @@ def machine_record(cell: Cell) -> dict[str, str]:
         "commit": source_commit(),
         "cpu_capability": str(th.backends.cpu.get_cpu_capability()),
         "precision": precision,
+        "machine": machine_identity(),
     }
+
+
+def machine_identity() -> str:
+    """``HOSTNAME:BOOT`` with the first 8 characters of the kernel's boot id: one value per boot of one machine.
+
+    The hostname alone is the same on every VM of a fleet; the boot id tells a resumed cell (same boot) from one
+    restarted on a machine that came back empty (a new boot). ``HOSTNAME`` alone where the kernel has no boot id.
+    """
+    try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()[:8]
+    except OSError:
+        return socket.gethostname()
+    return f"{socket.gethostname()}:{boot}"
 
 
 def source_commit() -> str:

@@ -13,7 +13,8 @@ Files written in the sweep folder (:func:`write_results`):
   recorded in ``{folder}/recorded/results.csv`` whose run folders are not here (a sweep continued on another
   machine from a copy of a shipped results folder, see :data:`RECORDED_DIR`) keep their rows.
 * ``cells.csv``: ``variant, algo, env, seed, status, agent_steps, attempts, wall_s, unended, trained_s, hosts,
-  commits, precisions, cpu_capabilities`` (the last three per attempt, in order),
+  commits, precisions, cpu_capabilities, machines`` (the last four per attempt, in order; a machine is
+  ``HOSTNAME:BOOT``, so a restart on a machine that came back empty shows as a new one),
   one row per cell from its ``sweep_attempts.jsonl``: what each run cost (``wall_s``: training seconds summed over
   its attempts that ended; ``unended``: attempts with no end record, killed with their machine or session, or still
   running, whose time ``wall_s`` cannot hold; ``trained_s``: the seconds behind the cell's newest model, from the
@@ -98,6 +99,7 @@ CELL_COLUMNS = (
     "commits",
     "precisions",
     "cpu_capabilities",
+    "machines",
     *HEALTH_COLUMNS,
 )
 
@@ -209,6 +211,7 @@ def collect_cells(folder: str | Path) -> list[dict[str, object]]:
                     ("commits", "commit"),
                     ("precisions", "precision"),
                     ("cpu_capabilities", "cpu_capability"),
+                    ("machines", "machine"),
                 )
             },
             **contrastive_health(folders, env),
