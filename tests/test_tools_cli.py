@@ -382,6 +382,19 @@ def test_plot_by_env_success_rate_and_its_errors(tmp_path, saved_figures, capsys
     # One seed: the band is the binomial spread over the 10 episodes, sqrt(p (1 - p) n / (n - 1)) / sqrt(n).
     band = ax.collections[0].get_paths()[0].vertices[:, 1]
     assert max(band) == pytest.approx(0.3 + math.sqrt(0.3 * 0.7 / 9), rel=1e-6)
+    # The floors drawn on a success panel are the floors' success rates, not their returns; DCS rows have none.
+    floors = tmp_path / "floors.csv"
+    floors.write_text("env,floor,policy,n_episodes,mean,stderr,success_rate\n"
+                      f"{door},uniform random,random,10,12.5,1.0,0.100\n{door},best constant,constant +0.25,10,30.0,2.0,\n")
+    plot.run([str(results), "--metric", "success_rate", "--floors", str(floors), "-o", str(tmp_path / "f.png")])
+    (ax,) = [ax for ax in saved_figures[1].axes if ax.get_visible()]
+    floor_lines = [line for line in ax.get_lines() if "random" in str(line.get_label())]
+    assert [line.get_label() for line in floor_lines] == ["uniform random (0.1)"]
+    assert list(floor_lines[0].get_ydata()) == [0.1, 0.1]
+    floors.write_text(f"env,floor,policy,n_episodes,mean,stderr\n{door},uniform random,random,10,12.5,1.0\n")
+    with pytest.raises(SystemExit):
+        plot.run([str(results), "--metric", "success_rate", "--floors", str(floors), "-o", str(tmp_path / "g.png")])
+    assert "missing columns: success_rate" in capsys.readouterr().err
     for argv, message in ((["--by-env", str(tmp_path / "run_folder")], "give that one file"),
                           ([str(results), "--by-env", "--reference", "r=1"], "--floors CSV"),
                           ([str(results), "--anchor", "nolabel"], "expected LABEL=CSV")):

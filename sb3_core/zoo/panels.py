@@ -7,7 +7,7 @@
 
 Each panel holds one curve per variant (mean ± standard error across seeds, as :func:`sb3_core.zoo.plot.results_curves`
 computes it), the floors of its env as dashed lines (a CSV with the columns ``env, floor, mean``, such as
-``sb3_core.zoo.checks.floors`` writes) and the anchor curves drawn in every panel (CSVs with ``env_steps, mean``: a
+``sb3_core.zoo.checks.floors`` writes; with ``--metric success_rate``, its ``success_rate`` column) and the anchor curves drawn in every panel (CSVs with ``env_steps, mean``: a
 published curve to compare with, labelled with its source). ``--metric success_rate`` draws the share of evaluation
 episodes that ended in success (the door's) instead of the return.
 """
@@ -38,23 +38,29 @@ class Anchor:
     values: np.ndarray
 
 
-def read_floors(path: str | Path) -> dict[str, list[tuple[str, float]]]:
-    """``env -> [(floor label, mean), ...]`` from a floors CSV (columns ``env, floor, mean``).
+def read_floors(path: str | Path, metric: str = "return") -> dict[str, list[tuple[str, float]]]:
+    """``env -> [(floor label, value), ...]`` from a floors CSV, such as ``sb3_core.zoo.checks.floors`` writes.
 
-    :raises ValueError: a column is missing or a mean is not a number.
+    :param path: the CSV (columns ``env, floor`` and ``mean``; with ``metric="success_rate"`` also ``success_rate``).
+    :param metric: what the panels draw (a key of :data:`METRICS`): the floors' mean return, or their success rate
+        (a floor whose env reports no success, an empty cell, is left out).
+    :raises ValueError: a column is missing or a value is not a number.
     """
+    column = {"return": "mean", "success_rate": "success_rate"}[metric]
     floors: dict[str, list[tuple[str, float]]] = {}
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
-        missing = {"env", "floor", "mean"} - set(reader.fieldnames or ())
+        missing = {"env", "floor", column} - set(reader.fieldnames or ())
         if missing:
-            raise ValueError(f"{path}: not a floors file (missing columns: {', '.join(sorted(missing))})")
+            raise ValueError(f"{path}: not a floors file of {metric} (missing columns: {', '.join(sorted(missing))})")
         for row in reader:
+            if column == "success_rate" and not row[column]:
+                continue
             try:
-                floors.setdefault(row["env"], []).append((row["floor"], float(row["mean"])))
+                floors.setdefault(row["env"], []).append((row["floor"], float(row[column])))
             except ValueError:
                 raise ValueError(
-                    f"{path}: floor {row['floor']!r} of {row['env']}: mean {row['mean']!r} is not a number"
+                    f"{path}: floor {row['floor']!r} of {row['env']}: {column} {row[column]!r} is not a number"
                 ) from None
     return floors
 

@@ -503,7 +503,7 @@ def _run_by_env(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Pa
     if args.reference or args.labels or args.csv:
         parser.error("--reference, --labels and --csv draw one axes; with --by-env give the floors as --floors CSV")
     try:
-        floors = panels.read_floors(args.floors) if args.floors else None
+        floors = panels.read_floors(args.floors, args.metric) if args.floors else None
         anchors = [panels.read_anchor(text) for text in args.anchor]
         out = panels.plot_by_env(read_results(args.runs[0]), args.out, args.metric, floors, anchors, args.title)
     except (OSError, ValueError) as e:

@@ -26,12 +26,20 @@ def appended_rows(
     :param key: the columns that name one measurement.
     :return: the ``key`` values (as strings) of the rows already in the file, and a function that writes one row
         and flushes it, so that a check killed midway keeps every row it measured.
+    :raises ValueError: the file exists with other columns.
     """
     done: set[tuple[str, ...]] = set()
     new_file = not path.is_file()
     if not new_file:
         with open(path, newline="") as f:
-            done = {tuple(row[name] for name in key) for row in csv.DictReader(f)}
+            reader = csv.DictReader(f)
+            if tuple(reader.fieldnames or ()) != tuple(columns):
+                # Rows of other columns appended under this header would be read back under the wrong names.
+                raise ValueError(
+                    f"{path}: its columns ({', '.join(reader.fieldnames or ())}) are not this check's "
+                    f"({', '.join(columns)}): write to a new file"
+                )
+            done = {tuple(row[name] for name in key) for row in reader}
     with open(path, "a", newline="") as out:
         writer = csv.DictWriter(out, fieldnames=columns)
         if new_file:
