@@ -260,6 +260,21 @@ def test_plot_says_when_a_run_not_yet_evaluated_will_be(tmp_path, capsys):
     assert str(never) in second and "does not evaluate (train with --eval-freq > 0)" in second
 
 
+def test_plot_on_a_folder_that_does_not_exist_is_one_line_saying_so(tmp_path, capsys):
+    """A shell pattern that matched nothing reaches plot as typed: one line that says no such folder exists, not a
+    note about evaluation frequency and argparse's usage."""
+    pattern = str(tmp_path / "coresac" / "nothing_*")
+    with pytest.raises(SystemExit) as exc:
+        plot.run([pattern, "-o", str(tmp_path / "x.png")])
+    assert exc.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line == f"sb3_core.zoo.plot: error: {pattern}: no such run folder or evaluations.npz (no folder matches this pattern)"
+    # Beside a real run, a missing one is skipped with the same reason.
+    run = _fake_run(tmp_path, 1, 1, [100, 200])
+    plot.run([str(run), str(tmp_path / "typo_1"), "-o", str(tmp_path / "c.png")])
+    assert f"skipping {tmp_path / 'typo_1'}: no such run folder or evaluations.npz" in capsys.readouterr().err
+
+
 def test_plot_joins_parts_by_the_continuation_record_train_writes(tmp_path, capsys):
     # sb3_core.zoo.train now keeps the seed and records the folder continued (relative) and the step resumed from.
     first = _part(tmp_path, 1, 7, [625, 1250, 1875], [10.0, 20.0, 99.0], "")

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from sb3_core.zoo import protocol
+from sb3_core.zoo.cli import fail
 from sb3_core.zoo.runs import model_step, read_evaluations, run_env_name, run_number, run_settings
 from sb3_core.zoo.seed_statistics import mean_stderr, stderr_from_std
 from sb3_core.zoo.sweep_folder import (
@@ -86,6 +87,8 @@ def load_run(path: str | Path) -> Run:
     :raises FileNotFoundError: no ``evaluations.npz`` (the message says when the first evaluation is due).
     """
     path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(_no_such_run(path))
     folder = path.parent if path.suffix == ".npz" else path
     npz = folder / "evaluations.npz"
     settings = run_settings(folder)
@@ -119,6 +122,12 @@ def load_run(path: str | Path) -> Run:
         None if resumed is None else int(resumed) * repeat,
         None if not continues else (folder / str(continues)).resolve(),
     )
+
+
+def _no_such_run(path: Path) -> str:
+    """Why ``path`` names no run: it does not exist (a shell pattern that matched nothing arrives as typed)."""
+    typed = any(c in str(path) for c in "*?[")
+    return "no such run folder or evaluations.npz" + (" (no folder matches this pattern)" if typed else "")
 
 
 def _no_evaluation(folder: Path, settings: dict) -> str:
@@ -468,6 +477,10 @@ def run(argv: list[str] | None = None) -> Path:
         print(f"wrote {out}")
         return out
     groups: dict[str, list[Run]] = {}
+    missing = [path for path in args.runs if not Path(path).exists()]
+    if len(missing) == len(args.runs):
+        # Nothing to draw and nothing to explain per folder: one line, not argparse's usage (the syntax was right).
+        fail(PROG, "; ".join(f"{path}: {_no_such_run(Path(path))}" for path in missing))
     for path in args.runs:
         try:
             run = load_run(path)
@@ -476,7 +489,7 @@ def run(argv: list[str] | None = None) -> Path:
             continue
         groups.setdefault(run.label, []).append(run)
     if not groups:
-        parser.error("none of the given runs has an evaluations.npz yet (each is named above, with why)")
+        fail(PROG, "none of the given runs has an evaluations.npz yet (each is named above, with why)")
     groups = {label: join_parts(runs) for label, runs in groups.items()}
     if args.labels and len(args.labels) != len(groups):
         parser.error(f"--labels: {len(args.labels)} given for {len(groups)} curves ({', '.join(groups)})")
