@@ -163,6 +163,30 @@ def test_resuming_a_superseded_or_dead_folder_names_the_folder_to_use(tmp_path, 
     assert line.endswith(f"-i {second}"), line
 
 
+def test_resuming_a_superseded_folder_says_only_that(tmp_path, capsys):
+    """The first part of a stopped and continued run holds a checkpoint zip (its buffers went to the continuation)
+    and a final model: ``-i`` on it names the continuation, and says nothing about resuming from the final model."""
+    import pytest
+
+    from sb3_core.zoo import train
+
+    conf = _conf(tmp_path, STOP_ID, n_timesteps=100, eval_freq=20, save_freq=40)
+    logs = tmp_path / "logs"
+    first, second = logs / "coresac" / f"{STOP_NAME}_1", logs / "coresac" / f"{STOP_NAME}_2"
+    argv = ["--algo", "coresac", "--env", STOP_ID, "-f", str(logs)]
+    CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 50, 0
+    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])  # stopped at 49, after the 40-step checkpoint
+    CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 30, 0
+    _train(capsys, [*argv, "-i", str(first)])  # the continuation, stopped too: it holds the run's state
+    assert (first / "rl_model_40_steps.zip").is_file() and (first / f"{STOP_NAME}.zip").is_file()
+    with pytest.raises(SystemExit):
+        train.main([*argv, "-i", str(first), "--gym-packages", "test_zoo_toy_env"])
+    captured = capsys.readouterr()
+    assert "resuming from the final model" not in captured.out + captured.err
+    (line,) = [line for line in captured.err.splitlines() if line.startswith("sb3_core.zoo.train: error:")]
+    assert f"superseded by the continuation {second}" in line and line.endswith(f"-i {second}"), line
+
+
 def test_resuming_a_finished_run_without_more_steps_says_to_pass_n(tmp_path, capsys):
     conf = _conf(tmp_path, test_zoo_toy_env.TOY_ID, n_timesteps=40, eval_freq=20, save_freq=40)
     logs = tmp_path / "logs"

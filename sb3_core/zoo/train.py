@@ -104,6 +104,7 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
     :param use_run_config: whether the run's own config should be returned (no ``-conf`` was given).
     :return: the zip path, and the config path (``None`` when not wanted or the run has none).
     """
+    note = None
     if os.path.isdir(trained_agent):
         run = Path(trained_agent)
         model = latest_checkpoint(run)
@@ -114,7 +115,9 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
             # The final model: a finished run's (its replay buffer and RNG states sit next to it, newer than any
             # checkpoint's), or one stopped before its first checkpoint by an older version (no buffer to restore).
             if model is None:
-                print(f"{PROG}: no checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}")
+                # Said once the state is known to be this folder's: a superseded folder's checkpoints are there, but
+                # incomplete (a continuation took their buffers), and the error below names the folder to use.
+                note = f"{PROG}: no complete checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}"
             model = final
         if model is None:
             parent = continued_run(run)
@@ -153,6 +156,8 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
                 f"-i {trained_agent}: its replay buffer and RNG state were superseded by the continuation "
                 f"{newer}; resume the run from there: -i {newer}",
             )
+    if note is not None:
+        print(note)
     config = settings_file(run, env_id or "", "config.yml")
     return str(model), (str(config) if use_run_config and config.is_file() else None)
 
