@@ -144,6 +144,24 @@ def test_a_failed_start_leaves_no_empty_run_folder(tmp_path):
     assert runs == []
 
 
+def test_a_bad_hyperparameter_leaves_no_empty_log_or_algorithm_folder(tmp_path, capsys):
+    """``-params batchsize:32`` fails after the run folder was claimed: the folders that start made (``-f`` and its
+    ``coresac/``) go with it; a ``-f`` that was there before stays."""
+    from sb3_core.zoo import train
+
+    conf, logs = _conf(tmp_path), tmp_path / "new" / "logs"
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "--gym-packages", "test_zoo_toy_env"]
+    with pytest.raises(SystemExit):
+        train.main([*argv, "-f", str(logs), "-params", "batchsize:32"])
+    assert "unknown hyperparameter 'batchsize'" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    with pytest.raises(SystemExit):
+        train.main([*argv, "-f", str(mine), "-params", "batchsize:32"])
+    assert mine.is_dir() and list(mine.iterdir()) == []
+
+
 def test_resuming_a_folder_without_any_model_says_so(tmp_path, capsys):
     from sb3_core.zoo import train
 

@@ -139,6 +139,8 @@ class CoreExperimentManager(ExperimentManager):
                     self._resume_state = load_pickle(rng_path, "RNG state")
                 except UnsafeFileError as e:
                     raise ConfigError(str(e)) from None
+        #: The folders above the run folder that making it created, deepest first (see :meth:`_claim_run_folder`).
+        self.created_folders: list[str] = []
         # Last, when nothing else can fail: a manager that was not made leaves no folder behind.
         self._claim_run_folder()
         if self.continue_training:
@@ -154,6 +156,12 @@ class CoreExperimentManager(ExperimentManager):
         match = re.fullmatch(r"(?P<stem>.*_)(?P<k>\d+)", self.save_path)
         if match is None:  # rl_zoo3's --uuid suffix: unique already
             return
+        # The folders above the run that this start makes (``-f`` and its algorithm folder, when new): a start that
+        # fails removes them with its empty run folder, so a typo leaves no empty ``logs/coresac/`` behind.
+        folder = os.path.abspath(self.log_path)
+        while not os.path.isdir(folder) and os.path.dirname(folder) != folder:
+            self.created_folders.append(folder)
+            folder = os.path.dirname(folder)
         os.makedirs(self.log_path, exist_ok=True)
         k = int(match["k"])
         while True:
@@ -163,6 +171,8 @@ class CoreExperimentManager(ExperimentManager):
                 break
             except FileExistsError:
                 k += 1
+            except FileNotFoundError:  # a failed start beside this one removed the new folders above: make them again
+                os.makedirs(self.log_path, exist_ok=True)
         self.save_path, self.params_path = candidate, f"{candidate}/{self.env_name}"
 
     @property

@@ -264,7 +264,7 @@ def main(argv: list[str] | None = None) -> None:
         with terminated, _rl_zoo3_builds(managers):
             rl_zoo3.train.train()
     except ConfigError as e:
-        _remove_if_empty(managers.save_path)
+        managers.remove_if_empty()
         cli.fail(PROG, str(e))
     except OSError as e:
         if e.errno not in _WRITE_ERRNOS:
@@ -279,16 +279,16 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(1) from None
     except KeyboardInterrupt:
         # Ctrl-C before training started (while envs or the model were built): nothing to resume.
-        _remove_if_empty(managers.save_path)
+        managers.remove_if_empty()
         print(f"{PROG}: interrupted before training started", file=sys.stderr)
         raise SystemExit(128 + int(terminated.received) if terminated.received else 130) from None
     except BaseException:
-        _remove_if_empty(managers.save_path)
+        managers.remove_if_empty()
         raise
     finally:
         sys.argv = saved_argv
     # The run folder is claimed when the manager is made: a mode that trains nothing there (-optimize) leaves it empty.
-    _remove_if_empty(managers.save_path)
+    managers.remove_if_empty()
     if terminated.received:
         # Saved like Ctrl-C; the exit status still says the process was terminated (128 + SIGTERM), as a
         # scheduler expects.
@@ -330,6 +330,18 @@ class _ManagerFactory:
     def save_path(self) -> str | None:
         """The run folder of the manager made (``None`` before one was)."""
         return None if self.manager is None else self.manager.save_path
+
+    def remove_if_empty(self) -> None:
+        """Remove the run folder if it holds nothing (:func:`_remove_if_empty`), and then the folders above it that
+        making it created (``-f``, its algorithm folder) if they are empty too."""
+        _remove_if_empty(self.save_path)
+        if self.save_path is None or os.path.isdir(self.save_path):
+            return
+        for folder in getattr(self.manager, "created_folders", []):
+            try:
+                os.rmdir(folder)  # only an empty folder: another run started into it keeps it
+            except OSError:
+                break
 
 
 @contextlib.contextmanager
