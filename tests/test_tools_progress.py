@@ -55,6 +55,29 @@ def test_progress_counts_every_update_and_shows_an_estimate_with_them():
     assert "mixed_precision='auto'" in first and ("fp32" in first or "bf16" in first)
 
 
+def test_the_start_up_line_is_one_line_and_does_not_repeat_the_precision(capsys):
+    """As ``train`` builds it (``verbose=1``), CoReSAC prints why it trains in its precision; the display's line
+    then names the precision once more, not the reason, and stays one line on an 80-column console."""
+    import torch as th
+
+    model = _model(verbose=1)
+    built = capsys.readouterr().out
+    assert built.count("mixed_precision='auto'") == 1
+    out = io.StringIO()
+    model.learn(30, callback=TrainingProgressCallback(console=Console(file=out, width=80, force_terminal=False)))
+    first = out.getvalue().splitlines()[0]
+    precision = {"no": "fp32", "bf16": "bf16"}[model.encoder_precision]
+    threads = th.get_num_threads()
+    capability = th.backends.cpu.get_cpu_capability()
+    expected = f"CoReSAC: device cpu, CPU capability {capability}, {threads} torch thread{'s' * (threads != 1)}"
+    assert first == f"{expected}, encoder {precision}"
+    # Without the model's own line (verbose=0) the reason is on the display's, still one line however long.
+    model = _model()
+    out = io.StringIO()
+    model.learn(30, callback=TrainingProgressCallback(console=Console(file=out, width=40, force_terminal=False)))
+    assert out.getvalue().splitlines()[0] == f"{expected}; {model.precision_reason}"
+
+
 def test_progress_estimate_during_updates_grows_with_the_update_time():
     """Mid-phase, the estimate counts the time spent in the running phase, so it does not freeze."""
     model = _model()

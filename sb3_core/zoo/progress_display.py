@@ -111,23 +111,32 @@ class TrainingProgressCallback(BaseCallback):
             self._updates_task = self._progress.add_task("updates", total=total, completed=updates_before, info="")
             self._updates_before = updates_before
             self.model.update_observers.append(self._on_update)  # type: ignore[attr-defined]
-        self._progress.console.print(self.compute_path())
+        # One line however narrow the console: rich would wrap it, and a log file would show it as two.
+        self._progress.console.print(self.compute_path(), soft_wrap=True, markup=False, highlight=False)
         self._progress.start()
 
     def compute_path(self) -> str:
         """The line shown above the bars: device, CPU capability and threads, and the model's training precision.
 
         Speed differs by several times between CPU kinds (fp32 on AVX2 against bf16 on AMX), so the first lines of
-        a run say which path it took.
+        a run say which path it took. A model that printed why it trains in its precision (CoReSAC at
+        ``verbose >= 1``, as ``sb3_core.zoo.train`` makes it) is not repeated: the line names the precision only.
         """
         import torch as th
 
         device = getattr(self.model, "device", None)
         where = f"device {device}"
         if device is None or getattr(device, "type", "cpu") == "cpu":
-            where += f", CPU capability {th.backends.cpu.get_cpu_capability()}, {th.get_num_threads()} torch threads"
+            threads = th.get_num_threads()
+            capability = th.backends.cpu.get_cpu_capability()
+            where += f", CPU capability {capability}, {threads} torch thread{'s' * (threads != 1)}"
         reason = getattr(self.model, "precision_reason", None)
-        return f"{type(self.model).__name__}: {where}" + (f"; {reason}" if reason else "")
+        if reason and self.model.verbose >= 1:  # the model printed the reason when it was built
+            precision = str(getattr(self.model, "encoder_precision", ""))
+            where += f", encoder {_PRECISION_NAMES.get(precision, precision)}"
+        elif reason:
+            where += f"; {reason}"
+        return f"{type(self.model).__name__}: {where}"
 
     def _on_step(self) -> bool:
         steps = self.model.num_timesteps
@@ -208,6 +217,10 @@ class TrainingProgressCallback(BaseCallback):
             if in_phase and self._phase_start is not None:
                 seconds += time.perf_counter() - self._phase_start
             self._progress.update(self._updates_task, info=f"{seconds / self.updates_done:.2f} s/update")
+
+
+#: ``encoder_precision`` as the start-up line names it.
+_PRECISION_NAMES = {"no": "fp32", "bf16": "bf16"}
 
 
 def _progress_line(
