@@ -7,6 +7,7 @@ import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import train
+from sb3_core.zoo.hyperparams import ConfigError
 from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 
 GOOD = {
@@ -76,6 +77,28 @@ def test_env_id_missing_from_the_config(tmp_path, capsys):
     with pytest.raises(SystemExit):
         train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path)])
     assert f"no entry for env ID '{TOY_ID}'" in capsys.readouterr().err
+
+
+def test_an_id_missing_from_a_cpu_config_lists_its_ids_and_the_full_config(tmp_path, capsys):
+    """The CPU config has 24 of the 162 IDs: the one line names them, and that without -conf the full config (which
+    has an entry for every ID) is used; the start leaves no folder."""
+    from sb3_core.zoo.hyperparams import config_dir, load_hyperparams, read_config
+
+    logs = tmp_path / "logs"
+    argv = ["--algo", "coresac", "-conf", "coresac-cpu", "--env", "DCS/cheetah-run-dynamic-hard-v0", "-f", str(logs)]
+    with pytest.raises(SystemExit) as exit_info:
+        train.main(argv)
+    assert exit_info.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    ids = sorted(key for key in read_config(str(config_dir() / "coresac-cpu.yml")) if not key.startswith("x-"))
+    assert len(ids) == 24 and all("/" in key for key in ids)
+    assert "did you mean DCS/cheetah-run-dynamic-medium-v0?" in line
+    assert f" It has 24: {', '.join(ids)}." in line
+    assert line.endswith(f" Dropping -conf uses the full config {config_dir() / 'coresac.yml'}, which has an entry for it.")
+    assert not logs.exists()
+    # The Python API says how to ask for the full config there.
+    with pytest.raises(ConfigError, match=r"It has 24: .*\. conf_file=None uses the full config"):
+        load_hyperparams("DCS/cheetah-run-dynamic-hard-v0", conf_file="coresac-cpu", check=False)
 
 
 def test_a_conf_that_is_no_file_packaged_config_or_module_is_one_line(capsys):

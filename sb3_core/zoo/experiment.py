@@ -87,6 +87,7 @@ from sb3_core.zoo.hyperparams import (
     ConfigError,
     check_env_kwargs,
     check_hyperparams,
+    no_entry_message,
     read_config,
 )
 from sb3_core.zoo.progress_display import TrainingProgressCallback
@@ -257,7 +258,9 @@ class CoreExperimentManager(ExperimentManager):
             lines.append("Using 'default' hyperparameters")
             entry = entries["default"]
         else:
-            raise ConfigError(f"no entry for env ID {env_id!r} in {self.config}")
+            # A resumed run's own config.yml (-i without -conf) has no -conf to drop.
+            default = None if self.run_config else "Dropping -conf"
+            raise ConfigError(no_entry_message(env_id, self.config, entries, self.algo, default))
         hyperparams = dict(entry or {})
         if self.storage and self.study_name and self.trial_id:
             lines.append("Loading from Optuna study...")

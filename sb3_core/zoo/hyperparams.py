@@ -173,15 +173,48 @@ def load_hyperparams(
     path = resolve_conf_file(conf_file, algo)
     config = read_config(path)
     if env_id not in config:
-        close = difflib.get_close_matches(env_id, [str(k) for k in config], n=1)
-        hint = f"; did you mean {close[0]}?" if close else ""
-        raise ConfigError(f"no entry for env ID {env_id!r} in {path}{hint}")
+        raise ConfigError(no_entry_message(env_id, path, config, algo, "conf_file=None"))
     entry = copy.deepcopy(config[env_id])
     if not isinstance(entry, dict):
         raise ConfigError(f"entry {env_id!r} in {path} must be a mapping of hyperparameters")
     if check:
         check_hyperparams(entry, algorithm_class(algo), where=f"{env_id} in {path}")
     return entry
+
+
+#: Up to this many IDs, a config that lacks an ID has them all listed in the error.
+_LISTED_IDS = 30
+
+
+def no_entry_message(
+    env_id: str, path: str | os.PathLike, config: dict[str, Any], algo: str, default: str | None
+) -> str:
+    """The error line for an env ID that a config has no entry for: the IDs it has (a CPU config has a few dozen of
+    the 162), the closest one, and whether the packaged full config, used without ``-conf``, has the ID.
+
+    :param env_id: the ID asked for.
+    :param path: the config file.
+    :param config: its entries.
+    :param algo: the algorithm, whose packaged ``{algo}.yml`` is the config by default.
+    :param default: how to ask for that default (on the command line: "Dropping -conf"); ``None``: not named.
+    """
+    # ``x-...`` entries are the packaged files' YAML anchors (zoo_configs/generate.py), not IDs.
+    ids = sorted(str(key) for key in config if not str(key).startswith("x-"))
+    close = difflib.get_close_matches(env_id, ids, n=1)
+    message = f"no entry for env ID {env_id!r} in {path}" + (f"; did you mean {close[0]}?" if close else "")
+    if len(ids) <= _LISTED_IDS:
+        message += f" It has {len(ids)}: {', '.join(ids)}."
+    else:
+        message += f" It has {len(ids)} IDs."
+    full = config_dir() / f"{algo}.yml"
+    if default is not None and full.is_file() and os.path.abspath(path) != str(full.resolve()):
+        try:
+            has_id = env_id in read_config(str(full))
+        except ConfigError:
+            has_id = False
+        if has_id:
+            message += f" {default} uses the full config {full}, which has an entry for it."
+    return message
 
 
 def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
