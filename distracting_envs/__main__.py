@@ -71,6 +71,14 @@ def _preview(args: argparse.Namespace) -> int:
         return 2
     rng = np.random.default_rng(args.seed)
     obs, _ = env.reset(seed=args.seed)
+    if args.id.startswith("Robosuite/"):
+        # Otherwise the bar sits at 0 with no word: robosuite's controllers are numba functions, compiled on the
+        # first step (13 s on a 2-core EPYC at load 2.8, 31 s on a 2-core AVX2 VM at load 7-10) and cached after.
+        print(
+            "preview: the first step compiles robosuite's controllers (numba; up to about 30 s on a 2-core CPU, "
+            "cached for later runs)",
+            file=sys.stderr,
+        )
     frames = [obs]
     for _ in tqdm(range(args.steps - 1), desc=f"preview {args.id}", unit="step", disable=args.steps < 20):
         action = rng.uniform(space.low, space.high).astype(np.float32)

@@ -90,3 +90,38 @@ def test_preview_suggests_the_closest_ids_and_names_a_misspelled_kwarg(tmp_path,
     assert main(["preview", "DCS/cheetah-run-clean-v0", "--out", out, "--env-kwargs", "heigth=64"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["error: DistractingControlEnv got an unexpected keyword argument 'heigth'; did you mean 'height'?"]
+
+
+class _FakeEnv:
+    """Stands in for an env in ``preview``: a Box action space and 8x8 frames, built and stepped in no time."""
+
+    metadata = {"render_fps": 25}
+
+    def __init__(self):
+        import gymnasium as gym
+        import numpy as np
+
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,))
+        self.frame = np.zeros((8, 8, 3), dtype=np.uint8)
+
+    def reset(self, seed=None):
+        return self.frame, {}
+
+    def step(self, action):
+        return self.frame, 0.0, False, False, {}
+
+    def close(self):
+        pass
+
+
+def test_preview_of_a_door_id_says_its_first_step_compiles(tmp_path, capsys, monkeypatch):
+    """robosuite compiles its controllers (numba) on the first step, half a minute on a 2-core CPU: the preview
+    says so before it, and only for the door."""
+    import gymnasium as gym
+
+    monkeypatch.setattr(gym, "make", lambda *args, **kwargs: _FakeEnv())
+    assert main(["preview", "Robosuite/door-panda-clean-pixels-v0", "--out", str(tmp_path / "d.png"), "--steps", "3"]) == 0
+    err = capsys.readouterr().err
+    assert "preview: the first step compiles robosuite's controllers (numba; up to about 30 s on a 2-core CPU" in err
+    assert main(["preview", "DCS/cheetah-run-clean-v0", "--out", str(tmp_path / "c.png"), "--steps", "3"]) == 0
+    assert "compiles" not in capsys.readouterr().err
