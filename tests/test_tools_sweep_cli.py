@@ -40,8 +40,9 @@ def test_grid_file_makes_distinct_folders_and_passes_variant_params(tmp_path, ca
         },
     }))
     sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
-    lines = capsys.readouterr().out.splitlines()
+    *lines, summary = capsys.readouterr().out.splitlines()
     assert len(lines) == 2 * (2 * 2 + 1 * 2), lines  # state, then command; the joint variant only on dynamic-medium
+    assert summary == "sb3_core.zoo.sweep: 6 cells: 0 finished, 6 to run (0 to resume, 6 new)"
     states, commands = lines[::2], lines[1::2]
     joint = [command for state, command in zip(states, commands) if state.startswith("coresac-joint")]
     assert len(joint) == 2 and all(DYNAMIC in s and ": new; step 0" in s for s in states if "joint" in s)
@@ -81,7 +82,7 @@ def test_a_variant_with_its_own_seeds_runs_those_and_seed_picks_among_them(tmp_p
 
     def cells(*extra: str) -> list[tuple[str, str]]:
         sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run", *extra])
-        states = capsys.readouterr().out.splitlines()[::2]
+        states = capsys.readouterr().out.splitlines()[:-1:2]  # the last line sums the grid up
         return [(state.split()[0], state.split(" seed ")[1].split(":")[0]) for state in states]
 
     assert cells() == [("coresac", "0"), ("coresac", "1"), ("coresac", "2"), ("coresac-clean", "0"),
@@ -116,7 +117,9 @@ def test_dry_run_shows_each_cells_step_last_evaluation_rate_and_time_left(tmp_pa
     (stopped.parent.parent / sweep.ATTEMPTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in records))
 
     sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "0", "1", "2", "--dry-run"])
-    states = capsys.readouterr().out.splitlines()[::2]
+    *lines, summary = capsys.readouterr().out.splitlines()
+    states = lines[::2]
+    assert summary == "sb3_core.zoo.sweep: 3 cells: 0 finished, 3 to run (2 to resume, 1 new)"
     # 7000 steps left at 2.5 steps/s: 2800 s, 47 minutes; 8000 at 2 steps/s: 4000 s, 1 h 7 min.
     assert states == [
         f"sac {CLEAN} seed 0: resume from step 1500; step 3000/10000 (30.0%), last evaluation at step 2000: 25.0, "
@@ -351,7 +354,7 @@ def test_results_reader_rejects_other_csv_files(tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
-def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
+def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path, capsys):
     """A sweep continued on another machine from a copy of a shipped results folder (``recorded/``): its finished
     cells are neither rerun nor dropped from the results; a recorded unfinished cell runs; the sweep's own last
     results.csv never counts (a run folder moved away here is not finished)."""
@@ -389,6 +392,10 @@ def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path):
     progress = cell_progress(Cell(Variant("sac", "sac"), CLEAN, 3, folder.resolve()))
     assert (progress.steps, progress.target, progress.last_eval) == (2500, 2500, (2500, float(rows[0]["mean_return"])))
     assert progress.describe() == f"step 2500/2500 (100.0%), last evaluation at step 2500: {progress.last_eval[1]:.1f}"
+    # The dry run ends with the grid's count: the recorded cell is finished, the unfinished one is to run.
+    sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "3", "4", "--dry-run"])
+    summary = capsys.readouterr().out.splitlines()[-1]
+    assert summary == "sb3_core.zoo.sweep: 2 cells: 1 finished, 1 to run (0 to resume, 1 new)"
 
     sweep_results.write_results(folder)
     kept = [(r["variant"], r["seed"], r["agent_steps"]) for r in sweep_results.read_results(folder / "results.csv")]
@@ -522,9 +529,10 @@ def test_shipped_grid_files_check_and_list_every_cell(tmp_path, capsys, grid):
     expected = sum(len(variant.get("envs", spec["envs"])) * len(variant.get("seeds", spec["seeds"]))
                    for variant in spec["variants"].values())
     sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
-    lines = capsys.readouterr().out.splitlines()
+    *lines, summary = capsys.readouterr().out.splitlines()
     states, commands = lines[::2], lines[1::2]
     assert len(states) == expected and all(": new; step 0" in state for state in states), states
+    assert summary == f"{sweep.PROG}: {expected} cells: 0 finished, {expected} to run (0 to resume, {expected} new)"
     for state, command in zip(states, commands):
         variant = spec["variants"][state.split()[0]]
         words = shlex.split(command)

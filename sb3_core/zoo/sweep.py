@@ -742,14 +742,21 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
     if args.dry_run:
+        counts = {"finished": 0, "resume": 0, "new": 0}
         for cell in cells:
             state = cell_state(cell)
             what = "finished" if state.finished else f"resume from step {state.steps}" if state.resume_from else "new"
+            counts[what.split()[0]] += 1
             argv = train_argv(cell, with_threads(train_args, args.cpus_per_run), state.resume_from)
             # What the cell has cost so far and will cost, read while it runs (its files are flushed as it goes).
             print(f"{cell.label}: {what}; {cell_progress(cell).describe()}")
             # Quoted for a shell: -params values such as critic_model_update:'joint' keep their quotes.
             print(f"    {shlex.join(['python', '-m', 'sb3_core.zoo.train', *argv])}")
+        # The grid at a glance, after a list that can be a hundred lines long.
+        print(
+            f"{PROG}: {len(cells)} cells: {counts['finished']} finished, {counts['resume'] + counts['new']} to run "
+            f"({counts['resume']} to resume, {counts['new']} new)"
+        )
         return []
     try:
         final_episodes = (
