@@ -12,6 +12,8 @@ import csv
 import math
 import re
 import statistics
+import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -151,3 +153,14 @@ def test_the_test_suites_cost_is_stated_once() -> None:
     for name, page in (("docs/index.md", INDEX), ("docs/benchmarks.md", BENCHMARKS)):
         figures = re.search(pattern, flat(page))
         assert figures and figures.groupdict() == readme.groupdict(), f"{name}: the README's {readme[0]}"
+
+
+def test_a_run_a_script_starts_in_the_background_ignores_sigint() -> None:
+    """The README's advice to stop such a run with SIGTERM holds here: a non-interactive shell starts a background
+    job with SIGINT ignored, and Python keeps that ignore instead of installing its KeyboardInterrupt handler."""
+    for page in (README, INDEX, (ROOT / "docs" / "training.md").read_text(encoding="utf-8")):
+        assert "starts with SIGINT ignored, and Python keeps that" in flat(page)
+    probe = f"{sys.executable} -c 'import signal; print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)'"
+    background = subprocess.run(["sh", "-c", f"{probe} & wait"], capture_output=True, text=True, timeout=60)
+    foreground = subprocess.run(["sh", "-c", probe], capture_output=True, text=True, timeout=60)
+    assert (background.stdout.strip(), foreground.stdout.strip()) == ("True", "False")
