@@ -87,6 +87,7 @@ from sb3_core.zoo.hyperparams import (
     ConfigError,
     check_env_kwargs,
     check_hyperparams,
+    no_entry_message,
     read_config,
 )
 from sb3_core.zoo.progress_display import TrainingProgressCallback
@@ -139,6 +140,8 @@ class CoreExperimentManager(ExperimentManager):
                     self._resume_state = load_pickle(rng_path, "RNG state")
                 except UnsafeFileError as e:
                     raise ConfigError(str(e)) from None
+        #: The folders above the run folder that making it created, deepest first (see :meth:`_claim_run_folder`).
+        self.created_folders: list[str] = []
         # Last, when nothing else can fail: a manager that was not made leaves no folder behind.
         self._claim_run_folder()
         if self.continue_training:
@@ -154,6 +157,12 @@ class CoreExperimentManager(ExperimentManager):
         match = re.fullmatch(r"(?P<stem>.*_)(?P<k>\d+)", self.save_path)
         if match is None:  # rl_zoo3's --uuid suffix: unique already
             return
+        # The folders above the run that this start makes (``-f`` and its algorithm folder, when new): a start that
+        # fails removes them with its empty run folder, so a typo leaves no empty ``logs/coresac/`` behind.
+        folder = os.path.abspath(self.log_path)
+        while not os.path.isdir(folder) and os.path.dirname(folder) != folder:
+            self.created_folders.append(folder)
+            folder = os.path.dirname(folder)
         os.makedirs(self.log_path, exist_ok=True)
         k = int(match["k"])
         while True:
@@ -163,6 +172,8 @@ class CoreExperimentManager(ExperimentManager):
                 break
             except FileExistsError:
                 k += 1
+            except FileNotFoundError:  # a failed start beside this one removed the new folders above: make them again
+                os.makedirs(self.log_path, exist_ok=True)
         self.save_path, self.params_path = candidate, f"{candidate}/{self.env_name}"
 
     @property
@@ -247,7 +258,9 @@ class CoreExperimentManager(ExperimentManager):
             lines.append("Using 'default' hyperparameters")
             entry = entries["default"]
         else:
-            raise ConfigError(f"no entry for env ID {env_id!r} in {self.config}")
+            # A resumed run's own config.yml (-i without -conf) has no -conf to drop.
+            default = None if self.run_config else "Dropping -conf"
+            raise ConfigError(no_entry_message(env_id, self.config, entries, self.algo, default))
         hyperparams = dict(entry or {})
         if self.storage and self.study_name and self.trial_id:
             lines.append("Loading from Optuna study...")
