@@ -503,14 +503,14 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
             total = self.update_ratio * gradient_steps + self._update_carry
             gradient_steps = int(total)
             self._update_carry = total - gradient_steps
-        gradient_steps += getattr(self, "_pending_updates", 0)  # a model saved before the attribute existed: 0
+        gradient_steps += self._pending_updates
         self._pending_updates = 0
         metrics: dict[str, list[float]] = defaultdict(list)
         completed = 0
         timer = update.PhaseTimer(self.device, enabled=bool(self.update_observers))
         try:
             for done in range(1, gradient_steps + 1):
-                for key, value in update.gradient_update(self, batch_size, timer).items():
+                for key, value in self._gradient_update(batch_size, timer).items():
                     if not math.isfinite(value):
                         # Stop at the first non-finite value: every later update would only spread it.
                         raise TrainingDivergedError(
@@ -532,6 +532,52 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for key, values in metrics.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))
+
+    def _gradient_update(self, n_sequences: int, timer: update.PhaseTimer | None = None) -> dict[str, float]:
+        """One update (:func:`sb3_core.update.gradient_update`) with this model's networks, buffer and options."""
+        settings = update.UpdateSettings(
+            objective=self._world_model_objective(),
+            sequence_length=self.sequence_length,
+            critic_model_update=self.critic_model_update,
+            critic_grads_into_model=self.critic_grads_into_model,
+            model_max_grad_norm=self.model_max_grad_norm,
+            critic_max_grad_norm=self.critic_max_grad_norm,
+            actor_max_grad_norm=self.actor_max_grad_norm,
+            gamma=self.gamma,
+            tau=self.tau,
+            encoder_precision=self.encoder_precision,
+        )
+        update_targets = (self._n_updates + 1) % self.target_update_interval == 0
+        return update.gradient_update(
+            self.policy, self.replay_buffer, settings, self._entropy_coefficient(), n_sequences, update_targets, timer
+        )
+
+    def _world_model_objective(self) -> losses.WorldModelObjective:
+        """J_M with this model's options."""
+        return losses.WorldModelObjective(
+            kl_coef=self.kl_coef,
+            free_nats=self.free_nats,
+            kl_balance=self.kl_balance,
+            representation_loss=self.representation_loss,
+            contrastive_coef=self.contrastive_coef,
+            reconstruction_coef=self.reconstruction_coef,
+            contrastive_from=self.contrastive_from,
+            contrastive_negatives=self.contrastive_negatives,
+            reward_coef=self.reward_coef,
+            reward_loss=self.reward_loss,
+            inverse_dynamics_coef=self.inverse_dynamics_coef,
+            inverse_dynamics_loss=self.inverse_dynamics_loss,
+        )
+
+    def _entropy_coefficient(self) -> update.EntropyCoefficient:
+        """SAC's alpha as the update steps it: learnt (``log_ent_coef``, ``ent_coef_optimizer``) or fixed."""
+        return update.EntropyCoefficient(
+            log_value=self.log_ent_coef,
+            optimizer=self.ent_coef_optimizer,
+            fixed=None if self.log_ent_coef is not None else self.ent_coef_tensor,
+            target_entropy=float(self.target_entropy),
+            update=self.ent_coef_update,
+        )
 
     def learn(
         self: SelfCoReSAC,

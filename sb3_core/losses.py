@@ -138,8 +138,7 @@ def inverse_dynamics_loss(predicted: th.Tensor, actions: th.Tensor, kind: str = 
 @dataclasses.dataclass(frozen=True)
 class WorldModelObjective:
     """J_M (paper section 2.2): which terms, in which form, with which weights. The fields are ``CoReSAC``'s options
-    of the same names and have no defaults here: ``CoReSAC``'s signature holds them (``from_options`` builds this
-    from a model)."""
+    of the same names and have no defaults here: ``CoReSAC``'s signature holds them."""
 
     kl_coef: float
     free_nats: float
@@ -153,11 +152,6 @@ class WorldModelObjective:
     reward_loss: str
     inverse_dynamics_coef: float
     inverse_dynamics_loss: str
-
-    @classmethod
-    def from_options(cls, options: object) -> WorldModelObjective:
-        """The objective of an object that has the options as attributes (a ``CoReSAC``)."""
-        return cls(**{field.name: getattr(options, field.name) for field in dataclasses.fields(cls)})
 
     def terms(
         self,

@@ -4,7 +4,10 @@ entropy coefficient and target critics.
 :meth:`sb3_core.CoReSAC.train` calls :func:`gradient_update` once per gradient step. This module decides what is
 computed, in which order, and which optimizer steps what; the formulas are in :mod:`sb3_core.losses`. The path of
 the batch: ``CoReSAC(batch_size=...)`` -> ``SAC.batch_size`` -> ``train(gradient_steps, batch_size)`` ->
-``gradient_update(model, n_sequences=batch_size)`` -> ``replay_buffer.sample_sequences(n_sequences, ...)``.
+``gradient_update(..., n_sequences=batch_size)`` -> ``replay_buffer.sample_sequences(n_sequences, ...)``.
+
+An update is given what it uses (the policy, the buffer, :class:`UpdateSettings`, :class:`EntropyCoefficient`), not
+the algorithm: this module imports none of ``CoReSAC``.
 """
 
 from __future__ import annotations
@@ -20,12 +23,12 @@ from stable_baselines3.common.utils import polyak_update
 
 from sb3_core import losses
 from sb3_core.augmentation import random_sequence_crop
-from sb3_core.buffers import SequenceSamples
+from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
 from sb3_core.extractor import CoReFeaturesExtractor
 from sb3_core.rssm import RSSMSequence
 
-if TYPE_CHECKING:  # the algorithm imports this module
-    from sb3_core.core_sac import CoReSAC
+if TYPE_CHECKING:  # annotations only
+    from sb3_core.policies import CoReSACPolicy
 
 #: The authors' entropy-coefficient step (``train.py``, ``configs/dcs/core.yaml``): Adam betas, gradient clip, cap.
 AUTHORS_ENT_COEF_BETAS = (0.5, 0.999)
@@ -34,6 +37,61 @@ AUTHORS_MAX_LOG_ENT_COEF = 3.0
 
 #: The phases of one update, in order, as :class:`UpdateReport` names them.
 PHASES = ("sample", "world_model", "critic", "actor")
+
+
+@dataclasses.dataclass(frozen=True)
+class UpdateSettings:
+    """The options one update reads (``CoReSAC``'s of the same names, where its docstring describes them).
+
+    :param objective: J_M, the world-model loss.
+    :param sequence_length: steps per sampled sequence.
+    :param critic_model_update: ``"sequential"`` or ``"joint"``.
+    :param critic_grads_into_model: whether the critic loss trains Theta.
+    :param model_max_grad_norm: clip of Theta's world-model step.
+    :param critic_max_grad_norm: clip of the Q heads.
+    :param actor_max_grad_norm: clip of the actor.
+    :param gamma: discount.
+    :param tau: Polyak coefficient of the target critics.
+    :param encoder_precision: ``"bf16"`` or ``"no"``, as resolved for the device (:mod:`sb3_core.precision`).
+    """
+
+    objective: losses.WorldModelObjective
+    sequence_length: int
+    critic_model_update: str
+    critic_grads_into_model: bool
+    model_max_grad_norm: float
+    critic_max_grad_norm: float
+    actor_max_grad_norm: float
+    gamma: float
+    tau: float
+    encoder_precision: str
+
+
+@dataclasses.dataclass(frozen=True)
+class EntropyCoefficient:
+    """SAC's alpha: learnt (``log_value`` and its ``optimizer``, SB3's ``log_ent_coef`` and ``ent_coef_optimizer``)
+    or ``fixed`` (SB3's ``ent_coef_tensor``).
+
+    :param target_entropy: H_target of the entropy step.
+    :param update: ``"authors"`` or ``"sb3"``, the form of the entropy step (``CoReSAC``'s ``ent_coef_update``).
+    """
+
+    log_value: th.Tensor | None
+    optimizer: th.optim.Optimizer | None
+    fixed: th.Tensor | None
+    target_entropy: float
+    update: str
+
+    @property
+    def learnt(self) -> bool:
+        return self.log_value is not None and self.optimizer is not None
+
+    def value(self) -> th.Tensor:
+        """alpha for this update's losses (no gradient into log alpha)."""
+        if self.log_value is not None:
+            return th.exp(self.log_value.detach())
+        assert self.fixed is not None, "alpha is either learnt or fixed"
+        return self.fixed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,82 +178,97 @@ def encode_sequences(
     return features, actions, extractor.observe_sequence(extractor.embed(features, vectors), actions, with_prior)
 
 
-def gradient_update(model: CoReSAC, n_sequences: int, timer: PhaseTimer | None = None) -> dict[str, float]:
-    """One gradient update of ``model``: world model (+ critic on Theta), critic, actor, entropy coefficient,
-    target critics. Returns the update's metrics (each loss term, gradient norms, health figures).
+def gradient_update(
+    policy: CoReSACPolicy,
+    replay_buffer: SequenceReplayBuffer,
+    settings: UpdateSettings,
+    alpha: EntropyCoefficient,
+    n_sequences: int,
+    update_targets: bool,
+    timer: PhaseTimer | None = None,
+) -> dict[str, float]:
+    """One gradient update: world model (+ critic on Theta), critic, actor, entropy coefficient, target critics.
+    Returns the update's metrics (each loss term, gradient norms, health figures).
 
-    :param model: the algorithm, whose options (``critic_model_update``, clip norms, ...) and state it updates.
-    :param n_sequences: sequences of ``model.sequence_length`` steps in the batch (CoReSAC's ``batch_size``).
+    :param policy: the networks and their optimizers, updated in place.
+    :param replay_buffer: where the batch is sampled.
+    :param settings: the options the update reads.
+    :param alpha: the entropy coefficient (stepped here when learnt).
+    :param n_sequences: sequences of ``settings.sequence_length`` steps in the batch (CoReSAC's ``batch_size``).
+    :param update_targets: Polyak-update the target critics after this update (``target_update_interval``).
     :param timer: where the phases' wall times go (none: not timed).
     """
-    timer = timer or PhaseTimer(model.device, enabled=False)
-    policy, extractor = model.policy, model.policy.features_extractor
+    device = policy.device
+    timer = timer or PhaseTimer(device, enabled=False)
+    extractor, objective = policy.features_extractor, settings.objective
     model_opt, critic_opt, actor_opt = policy.optimizers()
-    objective = losses.WorldModelObjective.from_options(model)
-    autocast = encoder_autocast(model.encoder_precision, model.device)
+    autocast = encoder_autocast(settings.encoder_precision, device)
     with timer.phase("sample"):
-        batch = model.replay_buffer.sample_sequences(n_sequences, model.sequence_length)
+        batch = replay_buffer.sample_sequences(n_sequences, settings.sequence_length)
         crops = random_sequence_crop(extractor.images(batch.observations), extractor.crop_size)
-    ent_coef = th.exp(model.log_ent_coef.detach()) if model.log_ent_coef is not None else model.ent_coef_tensor
+    ent_coef = alpha.value()
     rewards = batch.rewards.transpose(0, 1)
 
     with timer.phase("world_model"):
         floats = pixels(crops)
         features, actions, seq = encode_sequences(extractor, batch, floats, autocast)
+        # How much the encoder features vary across the batch (near 0: a collapsed encoder), on the world-model
+        # pass in both schemes.
+        feature_std = features.detach().flatten(0, 1).std(dim=0).mean()
         terms = objective.terms(policy, features, actions, rewards, crops, seq)
         model_loss = objective.total(terms)
-        if model.critic_model_update == "sequential":
+        if settings.critic_model_update == "sequential":
             model_opt.zero_grad(set_to_none=True)
             model_loss.backward()
-            model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), model.model_max_grad_norm)
+            model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), settings.model_max_grad_norm)
             model_opt.step()
             model_opt.zero_grad(set_to_none=True)
             # Re-run encoder and RSSM with the updated weights for the critic (the authors' second pass).
             # The critic needs only [posterior mean, h]: no prior heads (their noise is still drawn).
-            features, actions, seq = encode_sequences(extractor, batch, floats, autocast, with_prior=False)
+            _, actions, seq = encode_sequences(extractor, batch, floats, autocast, with_prior=False)
 
     with timer.phase("critic"):
         latent = extractor.latent(seq.deter, seq.posterior.mean)  # (T, N, S): [posterior mean, h]
-        target = losses.td_target(model.actor, model.critic_target, latent, batch, ent_coef, model.gamma)
+        target = losses.td_target(policy.actor, policy.critic_target, latent, batch, ent_coef, settings.gamma)
         mask = batch.transition_mask.transpose(0, 1).reshape(-1)
-        critic_input = latent if model.critic_grads_into_model else latent.detach()
-        critic_loss = losses.critic_loss(model.critic, critic_input, actions, target, mask)
+        critic_input = latent if settings.critic_grads_into_model else latent.detach()
+        critic_loss = losses.critic_loss(policy.critic, critic_input, actions, target, mask)
         critic_opt.zero_grad(set_to_none=True)
         critic_model_grad_norm = None
-        if model.critic_model_update == "joint":
+        if settings.critic_model_update == "joint":
             model_opt.zero_grad(set_to_none=True)
             (model_loss + critic_loss).backward()
-            model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), model.model_max_grad_norm)
+            model_grad_norm = th.nn.utils.clip_grad_norm_(policy.model_parameters(), settings.model_max_grad_norm)
             model_opt.step()
         else:
             critic_loss.backward()  # Theta's share is stepped by the critic optimizer's own Adam, unclipped
             critic_model_grad_norm = _grad_norm(extractor.parameters())
-        th.nn.utils.clip_grad_norm_(model.critic.parameters(), model.critic_max_grad_norm)
+        th.nn.utils.clip_grad_norm_(policy.critic.parameters(), settings.critic_max_grad_norm)
         critic_opt.step()
 
     with timer.phase("actor"):
-        actor_loss, log_prob = losses.actor_loss(model.actor, model.critic, latent, ent_coef)
+        actor_loss, log_prob = losses.actor_loss(policy.actor, policy.critic, latent, ent_coef)
         actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
-        th.nn.utils.clip_grad_norm_(model.actor.parameters(), model.actor_max_grad_norm)
+        th.nn.utils.clip_grad_norm_(policy.actor.parameters(), settings.actor_max_grad_norm)
         actor_opt.step()
 
         metrics = {name: value.item() for name, value in terms.items()}
-        if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
-            metrics["ent_coef_loss"] = entropy_coefficient_step(model, log_prob.detach())
-        if (model._n_updates + 1) % model.target_update_interval == 0:
-            polyak_update(model.critic.parameters(), model.critic_target.parameters(), model.tau)
+        if alpha.learnt:
+            metrics["ent_coef_loss"] = entropy_coefficient_step(alpha, log_prob.detach())
+        if update_targets:
+            polyak_update(policy.critic.parameters(), policy.critic_target.parameters(), settings.tau)
 
-    if model.representation_loss == "contrastive":
+    if objective.representation_loss == "contrastive":
         metrics["contrastive_chance"] = losses.contrastive_chance_level(
-            n_sequences, model.sequence_length - 1, model.contrastive_negatives == "same_sequence"
+            n_sequences, settings.sequence_length - 1, objective.contrastive_negatives == "same_sequence"
         )
     # World-model health: Theta's gradient by source (the model loss, the critic's own step on Theta when
-    # sequential) and how much the encoder features vary across the batch (near 0: a collapsed encoder).
+    # sequential) and the spread of the encoder features.
     metrics["model_grad_norm"] = float(model_grad_norm)
     if critic_model_grad_norm is not None:
         metrics["critic_model_grad_norm"] = critic_model_grad_norm
-    metrics["feature_std"] = float(features.detach().flatten(0, 1).std(dim=0).mean())
+    metrics["feature_std"] = float(feature_std)
     metrics.update(
         model_loss=model_loss.item(),
         critic_loss=critic_loss.item(),
@@ -206,19 +279,19 @@ def gradient_update(model: CoReSAC, n_sequences: int, timer: PhaseTimer | None =
     return metrics
 
 
-def entropy_coefficient_step(model: CoReSAC, log_prob: th.Tensor) -> float:
-    """One step of ``model``'s log alpha from the actor phase's (detached) log-probabilities; returns the loss.
-    ``ent_coef_update="authors"`` clips its gradient to norm 1 and caps log alpha at 3, as their code does."""
-    assert model.ent_coef_optimizer is not None and model.log_ent_coef is not None
-    loss = losses.ent_coef_loss(model.log_ent_coef, log_prob, float(model.target_entropy), model.ent_coef_update)
-    model.ent_coef_optimizer.zero_grad()
+def entropy_coefficient_step(alpha: EntropyCoefficient, log_prob: th.Tensor) -> float:
+    """One step of a learnt log alpha from the actor phase's (detached) log-probabilities; returns the loss.
+    ``update="authors"`` clips its gradient to norm 1 and caps log alpha at 3, as their code does."""
+    assert alpha.log_value is not None and alpha.optimizer is not None, "a fixed alpha takes no step"
+    loss = losses.ent_coef_loss(alpha.log_value, log_prob, alpha.target_entropy, alpha.update)
+    alpha.optimizer.zero_grad()
     loss.backward()
-    if model.ent_coef_update == "authors":
-        th.nn.utils.clip_grad_norm_([model.log_ent_coef], AUTHORS_ENT_COEF_MAX_GRAD_NORM)
-    model.ent_coef_optimizer.step()
-    if model.ent_coef_update == "authors":
+    if alpha.update == "authors":
+        th.nn.utils.clip_grad_norm_([alpha.log_value], AUTHORS_ENT_COEF_MAX_GRAD_NORM)
+    alpha.optimizer.step()
+    if alpha.update == "authors":
         with th.no_grad():
-            model.log_ent_coef.clamp_(max=AUTHORS_MAX_LOG_ENT_COEF)
+            alpha.log_value.clamp_(max=AUTHORS_MAX_LOG_ENT_COEF)
     return loss.item()
 
 

@@ -379,11 +379,11 @@ def test_an_interrupted_training_phase_finishes_its_updates_after_save_and_load(
 
     real_update, calls = update.gradient_update, []
 
-    def interrupted_on_the_third(model: CoReSAC, n_sequences: int, timer=None) -> dict:
-        calls.append(n_sequences)
+    def interrupted_on_the_third(*args, **kwargs) -> dict:
+        calls.append(args)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real_update(model, n_sequences, timer)
+        return real_update(*args, **kwargs)
 
     monkeypatch.setattr(update, "gradient_update", interrupted_on_the_third)
     before = model._n_updates

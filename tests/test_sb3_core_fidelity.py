@@ -18,7 +18,7 @@ from stable_baselines3.common.logger import Logger
 from torch.distributions import Normal, TransformedDistribution
 from torch.distributions.transforms import TanhTransform
 
-from sb3_core import PAPER_EQUATIONS, CoReSAC, SequenceReplayBuffer, losses, update
+from sb3_core import PAPER_EQUATIONS, CoReSAC, SequenceReplayBuffer, update
 from sb3_core.policies import CoReActor
 from sb3_core.rssm import RSSM
 
@@ -102,7 +102,7 @@ def test_entropy_coefficient_step_is_the_authors() -> None:
     log_alpha = float(model.log_ent_coef.item())
     moment, second = 0.0, 0.0
     for step, mean_log_prob in enumerate([3.0, -0.5], start=1):
-        update.entropy_coefficient_step(model, th.full((10,), mean_log_prob))
+        update.entropy_coefficient_step(model._entropy_coefficient(), th.full((10,), mean_log_prob))
         # By hand: d/dlog(alpha) of -alpha (H + mean log pi), clipped to norm 1, then Adam with betas (0.5, 0.999).
         grad = -math.exp(log_alpha) * (target + mean_log_prob)
         grad *= min(1.0, 1.0 / (abs(grad) + 1e-6))
@@ -114,7 +114,7 @@ def test_entropy_coefficient_step_is_the_authors() -> None:
     with th.no_grad():
         model.log_ent_coef.fill_(2.9995)
     for _ in range(5):  # each step raises log alpha by about lr = 1e-3: capped at 3
-        update.entropy_coefficient_step(model, th.full((10,), 50.0))
+        update.entropy_coefficient_step(model._entropy_coefficient(), th.full((10,), 50.0))
     assert model.log_ent_coef.item() == 3.0
     sb3 = make_model(ent_coef="auto_0.1", ent_coef_update="sb3")
     assert sb3.log_ent_coef.item() == pytest.approx(math.log(0.1))
@@ -216,7 +216,7 @@ def test_proprioception_is_encoded_into_the_contrastive_target() -> None:
     autocast = update.encoder_autocast(model.encoder_precision, model.device)
     features, actions, seq = update.encode_sequences(extractor, batch, update.pixels(crops), autocast)
     assert features.shape[-1] == 16 + 200
-    terms = losses.WorldModelObjective.from_options(model).terms(model.policy, features, actions, batch.rewards.transpose(0, 1), crops, seq)
+    terms = model._world_model_objective().terms(model.policy, features, actions, batch.rewards.transpose(0, 1), crops, seq)
     extractor.zero_grad(set_to_none=True)
     terms["contrastive_loss"].backward()
     assert all(p.grad is not None and p.grad.any() for p in extractor.vector_encoder.parameters() if p.dim() > 1)

@@ -8,7 +8,7 @@ import torch as th
 from pixel_toy_envs import CuePixelEnv, tiny_kwargs
 
 from sb3_core import CoReSAC
-from sb3_core import precision, update
+from sb3_core import precision
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -86,7 +86,7 @@ def _loss_curves(mixed_precision: str, frames: np.ndarray, actions: np.ndarray, 
     model.gradient_steps = 1
     curves: dict[str, list[float]] = {}
     for _ in range(updates):
-        for key, value in update.gradient_update(model, 8).items():
+        for key, value in model._gradient_update(8).items():
             curves.setdefault(key, []).append(value)
         model._n_updates += 1
     return {key: np.asarray(values) for key, values in curves.items()}
