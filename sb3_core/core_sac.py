@@ -28,11 +28,11 @@ from sb3_core import losses, update
 from sb3_core.allocator import keep_freed_memory
 from sb3_core.buffers import SequenceReplayBuffer
 from sb3_core.errors import TrainingDivergedError
+from sb3_core.model_file import CheckedLoad
 from sb3_core.policies import CoReActor, CoReCritic, CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
 from sb3_core.progress import GrowingProgressBarCallback
 from sb3_core.rollouts import RecurrentRollouts
-from sb3_core.save_util import CheckedLoad
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
 

@@ -35,7 +35,7 @@ from stable_baselines3.sac.policies import SACPolicy
 from sb3_core.allocator import keep_freed_memory
 from sb3_core.augmentation import center_crop, random_sequence_crop
 from sb3_core.extractor import PixelEncoder
-from sb3_core.save_util import CheckedLoad
+from sb3_core.model_file import CheckedLoad
 
 #: RAD's crop for DMC (its ``scripts/run.sh``): 100x100 frames, 84x84 windows.
 RAD_CROP_SIZE = 84

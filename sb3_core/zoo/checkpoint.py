@@ -200,7 +200,7 @@ def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike, model_path
     :param model_path: the final model zip (``{folder}/{ID}.zip``).
     :return: the paths written (as :func:`files_of_model` maps the final model).
     """
-    from sb3_core.save_util import check_model_file
+    from sb3_core.model_file import check_model_file
 
     paths = {"replay_buffer": Path(folder) / "replay_buffer.pkl", "rng_state": Path(folder) / "rng_state.pkl"}
     _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))

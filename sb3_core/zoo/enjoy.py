@@ -33,7 +33,8 @@ def _inference_class(cls: type) -> type:
     unpickles nothing of the zip (:func:`sb3_core.save_util.safe_custom_objects`: it may be someone else's)."""
 
     def load(klass, path, *args, **kwargs):
-        from sb3_core.save_util import ModelFileError, safe_custom_objects
+        from sb3_core.model_file import ModelFileError
+        from sb3_core.save_util import safe_custom_objects
 
         kwargs.setdefault("buffer_size", INFERENCE_BUFFER_SIZE)
         try:

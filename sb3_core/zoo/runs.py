@@ -136,7 +136,7 @@ def resolve_model(args: Any) -> tuple[Path, Path]:
     if args.model:
         model_path = Path(args.model)
         if not model_path.is_file():
-            from sb3_core.save_util import ACCEPTED
+            from sb3_core.model_file import ACCEPTED
 
             raise ConfigError(f"--model {model_path}: no such file; {ACCEPTED}")
         return model_path.parent, model_path
@@ -310,7 +310,8 @@ def load_model(
     :raises ConfigError: the file is missing, not a zip or damaged, or holds a pickled entry that cannot be
         replaced (one line naming it), for every algorithm.
     """
-    from sb3_core.save_util import ModelFileError, load_checked, safe_custom_objects
+    from sb3_core.model_file import ModelFileError, load_checked
+    from sb3_core.save_util import safe_custom_objects
 
     cls = algorithm_class(algo)
     kwargs: dict[str, Any] = {"verbose": 0}
