@@ -5,7 +5,7 @@
     python -m sb3_core.zoo.plot benchmarks/results/cpu_door/results.csv --by-env --metric success_rate \\
         --anchor "state SAC (robosuite benchmark)=benchmarks/results/cpu_door/state_sac_anchor.csv" -o success.png
 
-Each panel holds one curve per variant (mean ± standard error across seeds, as :func:`sb3_core.zoo.plot.results_curves`
+Each panel holds one curve per variant (mean ± standard error across seeds, as :func:`sb3_core.zoo.curves.results_curves`
 computes it), the floors of its env as dashed lines (a CSV with the columns ``env, floor, mean``, such as
 ``sb3_core.zoo.checks.floors`` writes; with ``--metric success_rate``, its ``success_rate`` column) and the anchor curves drawn in every panel (CSVs with ``env_steps, mean``: a
 published curve to compare with, labelled with its source). ``--metric success_rate`` draws the share of evaluation
@@ -21,6 +21,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from sb3_core.zoo.curves import draw_curve, draw_references, results_curves
 
 #: What ``--metric`` may draw: the results.csv column and the y-axis label.
 METRICS = {
@@ -108,8 +110,6 @@ def plot_by_env(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from sb3_core.zoo.plot import draw_curve, draw_references, results_curves
 
     if metric not in METRICS:
         raise ValueError(f"unknown metric {metric!r}; expected one of {', '.join(METRICS)}")

@@ -46,10 +46,10 @@ import numpy as np
 
 from sb3_core.zoo import protocol
 
-# The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here, as before), and the
-# curves of a results file in plot, so this module imports both and neither imports it.
+# The results rows are read by sweep and plot too: they live in sweep_folder (re-exported here), and the curves of a
+# results file in curves, so this module imports them and none of them imports it.
+from sb3_core.zoo.curves import results_curves as curves  # noqa: F401  (re-exported: sweep_results.curves)
 from sb3_core.zoo.plot import plot_results  # noqa: F401
-from sb3_core.zoo.plot import results_curves as curves  # noqa: F401  (re-exported: sweep_results.curves)
 from sb3_core.zoo.runs import run_folders, run_settings
 from sb3_core.zoo.seed_statistics import mean_stderr_floats, sample_std
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
