@@ -1,6 +1,7 @@
 """The one-way layering: the algorithm (sb3_core) imports neither the training tools (sb3_core.zoo) nor the
-environments; the environments import neither; the result checks are tools (sb3_core.zoo.checks) and benchmarks/ is
-only stand-alone throughput scripts that nothing imports; and a model saved before the tools moved still loads."""
+environments; the environments import neither; no module of the packages imports itself through others; the result
+checks are tools (sb3_core.zoo.checks) and benchmarks/ is only stand-alone throughput scripts that nothing imports;
+and a model saved before the tools moved still loads."""
 
 from __future__ import annotations
 
@@ -49,6 +50,81 @@ def _imported_top_level_names(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names.add(node.module.split(".")[0])
     return names
+
+
+def _package_modules() -> dict[str, Path]:
+    """Every module of the two packages by its dotted name (a package by its ``__init__.py``)."""
+    modules = {}
+    for package in ("sb3_core", "distracting_envs"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return modules
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports anywhere in its file: at the top, inside a function or under
+    ``TYPE_CHECKING`` (each is a dependency a reader follows). ``from a import b`` is an import of ``a.b`` where that
+    is a module, else of ``a``."""
+    modules = _package_modules()
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        imported = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(anchor + ([node.module] if node.module else []))
+                names = [f"{base}.{alias.name}" for alias in node.names]
+                imported |= {module if module in modules else base for module in names}
+        graph[name] = {target for target in imported if target in modules and target != name}
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan): each holds an import circle."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for target in sorted(graph[node]):
+            if target not in index:
+                visit(target)
+                low[node] = min(low[node], low[target])
+            elif target in stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def test_no_module_of_the_packages_imports_itself_through_others() -> None:
+    # A circle makes a reader hold both modules at once and breaks when one's top-level import moves; a lazy import
+    # or one under TYPE_CHECKING hides it from Python, not from the reader, so those count as well.
+    graph = _import_graph()
+    assert {"sb3_core.core_sac", "sb3_core.update", "sb3_core.zoo.plot"} <= set(graph)
+    assert "sb3_core.update" in graph["sb3_core.core_sac"] and "sb3_core.losses" in graph["sb3_core.update"]
+    assert _circles(graph) == []
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
 def test_nothing_imports_a_benchmark_script() -> None:
