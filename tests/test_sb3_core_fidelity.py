@@ -146,6 +146,18 @@ def test_sequential_update_runs_the_encoder_twice_and_steps_theta_with_the_criti
         assert not held
 
 
+def test_feature_std_is_the_world_model_pass_spread_in_both_schemes() -> None:
+    # The same weights, buffer and torch seed: the world-model pass is the same in both schemes (the sequential
+    # one's second pass, after the model step, is not), so the health figure of the encoder is the same number.
+    figures = {}
+    for scheme in ("sequential", "joint"):
+        model = make_model(learning_starts=100, critic_model_update=scheme)
+        model.learn(32)  # fills the buffer, no update yet
+        th.manual_seed(1)
+        figures[scheme] = model._gradient_update(4)["feature_std"]
+    assert figures["sequential"] == figures["joint"] > 0
+
+
 def test_the_authors_optimizer_construction_steps_theta_at_the_model_lr_in_the_critic_adam() -> None:
     """The authors' order (train.py): model Adam over the group dicts, then the critic Adam over the critic's
     parameters plus *the same dicts*. torch writes the first optimizer's defaults into those dicts, so the critic
