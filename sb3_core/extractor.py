@@ -8,6 +8,7 @@ besides SB3's stateless ``forward`` (one filtering step from the zero state) it 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import gymnasium as gym
@@ -74,13 +75,13 @@ class PixelEncoder(nn.Module):
         in_channels: int,
         crop_size: int,
         channels: int = 32,
-        strides: list[int] | None = None,
+        strides: Sequence[int] = (2, 1, 1, 1),
         feature_dim: int = 50,
         gating: bool = False,
         channels_last: bool = True,
     ):
         super().__init__()
-        strides = [2, 1, 1, 1] if strides is None else list(strides)
+        strides = list(strides)
         self.in_channels = in_channels
         self.gate = GatingNetwork(in_channels) if gating else None
         layers: list[nn.Module] = []
@@ -143,8 +144,8 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     :param min_std: minimum std of the softplus head.
     :param layer_norm_gru: LayerNorm GRU cell (authors' code, default) or ``torch.nn.GRUCell``.
     :param channels_last: NHWC convolutions (default; faster on CPU) or NCHW.
-    :param vector_encoder_sizes: widths of the vector MLP (``None``: the authors' [200, 200, 200]; ``[]``: no MLP,
-        raw vectors into ObsMLP only).
+    :param vector_encoder_sizes: widths of the vector MLP (the authors' [200, 200, 200]; ``[]``: no MLP, raw vectors
+        into ObsMLP only).
     :param propagate_mean_when_deterministic: with ``deterministic=True`` acting, feed the GRU the posterior mean
         instead of a sample. Off by default: the authors' evaluation (``propagate_deterministic: false``) only makes
         the action deterministic and keeps filtering with posterior samples, the inputs the GRU saw in training.
@@ -157,19 +158,19 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         crop_size: int = 84,
         feature_dim: int = 50,
         cnn_channels: int = 32,
-        cnn_strides: list[int] | None = None,
+        cnn_strides: Sequence[int] = (2, 1, 1, 1),
         gating: bool = False,
         deterministic_dim: int = 200,
         stochastic_dim: int = 64,
-        obs_mlp_sizes: list[int] | None = None,
-        gru_mlp_sizes: list[int] | None = None,
-        prior_sizes: list[int] | None = None,
-        posterior_sizes: list[int] | None = None,
+        obs_mlp_sizes: Sequence[int] = (256, 256),
+        gru_mlp_sizes: Sequence[int] = (400, 400),
+        prior_sizes: Sequence[int] = (400, 400, 400),
+        posterior_sizes: Sequence[int] = (400, 400),
         gaussian_head: str = "layernorm",
         min_std: float = 0.1,
         layer_norm_gru: bool = True,
         channels_last: bool = True,
-        vector_encoder_sizes: list[int] | None = None,
+        vector_encoder_sizes: Sequence[int] = (200, 200, 200),
         propagate_mean_when_deterministic: bool = False,
     ):
         super().__init__(observation_space, features_dim=stochastic_dim + deterministic_dim)
@@ -185,7 +186,7 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         vector_dim = sum(int(np.prod(space.shape)) for space in vector_spaces.values())
         self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating, channels_last)
         self.propagate_mean_when_deterministic = propagate_mean_when_deterministic
-        sizes = [200, 200, 200] if vector_encoder_sizes is None else list(vector_encoder_sizes)
+        sizes = list(vector_encoder_sizes)
         # The authors' other_obs_model: ELU after every layer, the last included.
         self.vector_encoder = (
             mlp(vector_dim, sizes[:-1], sizes[-1], output_activation=nn.ELU) if sizes and vector_dim else None

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -188,15 +189,15 @@ class CoReSACPolicy(BasePolicy):
         observation_space: spaces.Space,
         action_space: spaces.Box,
         lr_schedule: Schedule,
-        net_arch: list[int] | dict[str, list[int]] | None = None,
+        net_arch: Sequence[int] | dict[str, list[int]] = (1024, 1024, 1024),
         activation_fn: type[nn.Module] = nn.ReLU,
         n_critics: int = 2,
         log_std_min: float = -10.0,
         log_std_max: float = 2.0,
         actor_distribution: str = "authors",
-        decoder_sizes: list[int] | None = None,
-        reward_sizes: list[int] | None = None,
-        inverse_dynamics_sizes: list[int] | None = None,
+        decoder_sizes: Sequence[int] = (256, 256),
+        reward_sizes: Sequence[int] = (128, 128),
+        inverse_dynamics_sizes: Sequence[int] = (128, 128),
         pixel_decoder: bool = False,
         inverse_temperature_init: float = 1.0,
         features_extractor_class: type[CoReFeaturesExtractor] = CoReFeaturesExtractor,
@@ -222,20 +223,18 @@ class CoReSACPolicy(BasePolicy):
             optimizer_kwargs=optimizer_kwargs,
             squash_output=True,
         )
-        if net_arch is None:
-            net_arch = [1024, 1024, 1024]
         if isinstance(net_arch, dict):
             actor_arch, critic_arch = net_arch["pi"], net_arch["qf"]
         else:
-            actor_arch = critic_arch = net_arch
+            net_arch = actor_arch = critic_arch = list(net_arch)
         self.net_arch = net_arch
         self.activation_fn = activation_fn
         self.n_critics = n_critics
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
         self.actor_distribution = actor_distribution
-        self.decoder_sizes = [256, 256] if decoder_sizes is None else list(decoder_sizes)
-        self.reward_sizes = [128, 128] if reward_sizes is None else list(reward_sizes)
-        self.inverse_dynamics_sizes = [128, 128] if inverse_dynamics_sizes is None else list(inverse_dynamics_sizes)
+        self.decoder_sizes = list(decoder_sizes)
+        self.reward_sizes = list(reward_sizes)
+        self.inverse_dynamics_sizes = list(inverse_dynamics_sizes)
         self.pixel_decoder_enabled = pixel_decoder
         self.inverse_temperature_init = inverse_temperature_init
         action_dim = int(np.prod(action_space.shape))

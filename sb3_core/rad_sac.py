@@ -18,6 +18,7 @@ Frames are stacked outside, as for SB3's SAC (``frame_stack: 3`` in the zoo conf
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -113,7 +114,7 @@ class RADEncoder(BaseFeaturesExtractor):
         crop_size: int = RAD_CROP_SIZE,
         features_dim: int = 50,
         channels: int = 32,
-        strides: list[int] | None = None,
+        strides: Sequence[int] = (2, 1, 1, 1),
     ):
         super().__init__(observation_space, features_dim)
         in_channels, height, width = observation_space.shape
@@ -146,12 +147,23 @@ class RADSACPolicy(SACPolicy):
     """SB3's ``SACPolicy`` with a :class:`RADEncoder` for actor and critic, the actor's convolutions the critic's.
 
     The critic's optimizer trains the convolutions; the actor's trains the actor's own layers only.
+
+    :param net_arch: actor and critic widths, a list for both or ``dict(pi=[...], qf=[...])`` (RAD's [1024, 1024]).
+    :param kwargs: any other ``SACPolicy`` argument (the features extractor is a :class:`RADEncoder` unless given).
     """
 
-    def __init__(self, *args: Any, **kwargs: Any):
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: Sequence[int] | dict[str, list[int]] = (1024, 1024),
+        **kwargs: Any,
+    ):
         kwargs.setdefault("features_extractor_class", RADEncoder)
         kwargs["share_features_extractor"] = False  # the conv sharing is done here, detached, not SB3's way
-        super().__init__(*args, **kwargs)
+        arch = net_arch if isinstance(net_arch, dict) else list(net_arch)
+        super().__init__(observation_space, action_space, lr_schedule, net_arch=arch, **kwargs)
 
     def _build(self, lr_schedule: Schedule) -> None:
         self.critic = self.make_critic(features_extractor=None)
@@ -200,7 +212,7 @@ class RADSAC(CheckedLoad, SAC):
     :param gradient_steps: updates per collection (RAD: 1).
     :param ent_coef: ``"auto_0.1"``: learned, from RAD's initial temperature 0.1.
     :param target_update_interval: Polyak update every this many updates (RAD: 2).
-    :param policy_kwargs: SAC policy kwargs; ``net_arch`` defaults to RAD's [1024, 1024].
+    :param policy_kwargs: :class:`RADSACPolicy` kwargs (``net_arch``: RAD's [1024, 1024]).
     :param replay_buffer_kwargs: extra :class:`RandomCropReplayBuffer` kwargs (``crop_size`` is filled in).
     :param kwargs: any other :class:`~stable_baselines3.SAC` argument.
     """
@@ -235,7 +247,6 @@ class RADSAC(CheckedLoad, SAC):
                 f"RADSAC has no policy {policy!r}: it learns from images, use 'CnnPolicy' (frames stacked outside)"
             )
         policy_kwargs = dict(policy_kwargs or {})
-        policy_kwargs.setdefault("net_arch", [1024, 1024])
         extractor_kwargs = dict(policy_kwargs.get("features_extractor_kwargs") or {})
         extractor_kwargs["crop_size"] = crop_size
         policy_kwargs["features_extractor_kwargs"] = extractor_kwargs

@@ -14,6 +14,7 @@ put a LayerNorm on an all-zero input, whose Jacobian ``gamma / sqrt(eps)`` of ab
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import torch as th
@@ -105,19 +106,17 @@ class RSSM(nn.Module):
         action_dim: int,
         deterministic_dim: int = 200,
         stochastic_dim: int = 64,
-        obs_mlp_sizes: list[int] | None = None,
-        gru_mlp_sizes: list[int] | None = None,
-        prior_sizes: list[int] | None = None,
-        posterior_sizes: list[int] | None = None,
+        obs_mlp_sizes: Sequence[int] = (256, 256),
+        gru_mlp_sizes: Sequence[int] = (400, 400),
+        prior_sizes: Sequence[int] = (400, 400, 400),
+        posterior_sizes: Sequence[int] = (400, 400),
         gaussian_head: str = "layernorm",
         min_std: float = 0.1,
         layer_norm_gru: bool = True,
     ):
         super().__init__()
-        obs_mlp_sizes = [256, 256] if obs_mlp_sizes is None else list(obs_mlp_sizes)
-        gru_mlp_sizes = [400, 400] if gru_mlp_sizes is None else list(gru_mlp_sizes)
-        prior_sizes = [400, 400, 400] if prior_sizes is None else list(prior_sizes)
-        posterior_sizes = [400, 400] if posterior_sizes is None else list(posterior_sizes)
+        obs_mlp_sizes, gru_mlp_sizes = list(obs_mlp_sizes), list(gru_mlp_sizes)
+        prior_sizes, posterior_sizes = list(prior_sizes), list(posterior_sizes)
         self.deterministic_dim, self.stochastic_dim, self.action_dim = deterministic_dim, stochastic_dim, action_dim
         self.embed_dim = obs_mlp_sizes[-1]
         self.obs_mlp = mlp(obs_feature_dim, obs_mlp_sizes[:-1], obs_mlp_sizes[-1], output_layer_norm=True)

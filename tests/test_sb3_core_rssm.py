@@ -43,3 +43,22 @@ def test_batched_priors_and_predrawn_noise_match_the_step_by_step_filter(batch: 
     no_prior = rssm.observe(embeds, actions, with_prior=False)
     assert no_prior.prior is None and th.equal(no_prior.posterior.sample, seq.posterior.sample)
     assert th.equal(after_batched, th.rand(1))
+
+
+def test_the_sizes_a_module_passes_on_have_the_same_default_in_both_signatures() -> None:
+    # CoReFeaturesExtractor passes its sizes to the RSSM and its strides to PixelEncoder, as RADEncoder does; each
+    # class states its defaults (so each is usable, and readable, alone) and they must agree.
+    import inspect
+
+    from sb3_core.extractor import CoReFeaturesExtractor, PixelEncoder
+    from sb3_core.rad_sac import RADEncoder
+
+    def defaults(cls: type) -> dict:
+        return {k: p.default for k, p in inspect.signature(cls).parameters.items() if p.default is not p.empty}
+
+    extractor, rssm, pixels, rad = (defaults(c) for c in (CoReFeaturesExtractor, RSSM, PixelEncoder, RADEncoder))
+    shared = set(extractor) & set(rssm)
+    assert {"obs_mlp_sizes", "prior_sizes", "deterministic_dim", "gaussian_head"} <= shared
+    assert {key: extractor[key] for key in shared} == {key: rssm[key] for key in shared}
+    assert extractor["cnn_strides"] == pixels["strides"] == rad["strides"] == (2, 1, 1, 1)
+    assert extractor["cnn_channels"] == pixels["channels"] == rad["channels"]

@@ -135,7 +135,7 @@ def test_coresac_entries_carry_the_paper_hyperparameters():
     assert (entry["learning_rate"], entry["critic_learning_rate"], entry["actor_learning_rate"]) == (3e-4, 1e-3, 1e-3)
     assert (entry["kl_coef"], entry["reward_coef"], entry["inverse_dynamics_coef"]) == (0.01, 1.0, 1.0)
     assert entry["policy_kwargs"]["features_extractor_kwargs"]["crop_size"] == 84
-    assert entry["policy_kwargs"]["net_arch"] == [1024, 1024, 1024]
+    assert list(entry["policy_kwargs"]["net_arch"]) == [1024, 1024, 1024]
     paper = with_defaults(load_hyperparams("DCS/cheetah-run-dynamic-medium-v0", conf_file="coresac-paper"), CoReSAC)
     assert {key: paper[key] for key in PAPER_EQUATIONS} == PAPER_EQUATIONS
     assert {key: value for key, value in paper.items() if key not in PAPER_EQUATIONS} == {

@@ -14,8 +14,6 @@
 
 x-coresac-paper-dcs: &coresac-paper-dcs
   policy: CnnPolicy
-  policy_kwargs:
-    net_arch: [1024, 1024, 1024]
   kl_balance: null
   free_nats: 0.0
   reward_loss: mse
@@ -219,7 +217,6 @@ DCS/walker-walk-dynamic-color-hard-v0: *coresac-paper-walker-walk
 x-coresac-paper-robosuite: &coresac-paper-robosuite
   policy: CnnPolicy
   policy_kwargs:
-    net_arch: [1024, 1024, 1024]
     features_extractor_kwargs:
       crop_size: 128
       cnn_strides: [2, 2, 1, 1, 1]

@@ -14,8 +14,6 @@
 
 x-coresac-dcs: &coresac-dcs
   policy: CnnPolicy
-  policy_kwargs:
-    net_arch: [1024, 1024, 1024]
   env_kwargs: {height: 100, width: 100, render_height: 240, render_width: 320}
   eval_env_kwargs: {split: validation}
   n_eval_episodes: 10
@@ -215,7 +213,6 @@ DCS/walker-walk-dynamic-color-hard-v0: *coresac-walker-walk
 x-coresac-robosuite: &coresac-robosuite
   policy: CnnPolicy
   policy_kwargs:
-    net_arch: [1024, 1024, 1024]
     features_extractor_kwargs:
       crop_size: 128
       cnn_strides: [2, 2, 1, 1, 1]

@@ -48,12 +48,9 @@ CORESAC_AUTHORS: dict[str, Any] = {"policy": "CnnPolicy"}
 #: The paper's literal world-model equations (section 2.2) instead of the authors' code: sb3_core.PAPER_EQUATIONS.
 CORESAC_PAPER_EQUATIONS: dict[str, Any] = {**CORESAC_AUTHORS, **PAPER_EQUATIONS}
 
-#: The actor's and critics' [1024] x 3 of appendix A, written out: CoReSACPolicy's signature default is ``None``
-#: (which it builds as [1024] x 3). The DCS encoder sees the default random 84x84 crops of the 100x100 frames.
-CORESAC_DCS_POLICY_KWARGS: dict[str, Any] = {"net_arch": [1024, 1024, 1024]}
-#: Robosuite: random 128x128 crops of a 144x144 box of the 256x256 frontview frame; two stride-2 convs.
+#: Robosuite: random 128x128 crops of a 144x144 box of the 256x256 frontview frame; two stride-2 convs. (The DCS
+#: encoder sees the default random 84x84 crops of the 100x100 frames, and both the default [1024] x 3 heads.)
 CORESAC_DOOR_POLICY_KWARGS: dict[str, Any] = {
-    **CORESAC_DCS_POLICY_KWARGS,
     "features_extractor_kwargs": {"crop_size": 128, "cnn_strides": [2, 2, 1, 1, 1]},
 }
 #: CoRe's Robosuite crop box (top, left, height, width) of the upright 256x256 frame (robosuite-door.md, section 3).
@@ -73,14 +70,9 @@ SAC_BASELINE: dict[str, Any] = {
 #: SAC+RAD (sb3_core.rad_sac.RADSAC), the CoRe paper's SAC+RAD baseline: RADSAC's defaults are RAD's DMC settings
 #: (Laskin et al. 2020, the RAD code's scripts/run.sh and train.py defaults) where SB3's SAC can express them: random
 #: 84x84 crops per sampled batch of the 100x100 frames (as CoReSAC's), batch 128, lr 1e-3, tau 0.01, one update per
-#: agent step. The config adds three stacked frames (replay: 2 x 100K x 100x100x9 uint8 = 18 GB, as SB3's SAC) and
-#: writes RAD's [1024, 1024] heads: RADSAC fills them in code when ``policy_kwargs`` has no ``net_arch``, and
-#: RADSACPolicy takes ``**kwargs``, so no signature states them.
-RADSAC_BASELINE: dict[str, Any] = {
-    "policy": "CnnPolicy",
-    "frame_stack": 3,
-    "policy_kwargs": {"net_arch": [1024, 1024]},
-}
+#: agent step, RAD's [1024, 1024] heads (RADSACPolicy's). The config adds three stacked frames (replay: 2 x 100K x
+#: 100x100x9 uint8 = 18 GB, as SB3's SAC).
+RADSAC_BASELINE: dict[str, Any] = {"policy": "CnnPolicy", "frame_stack": 3}
 
 
 def group_name(entry: RegisteredEnv) -> str:
@@ -224,8 +216,9 @@ _EXAMPLE_ID = "DCS/cheetah-run-dynamic-medium-v0"
 
 
 def _coresac_common(entry: RegisteredEnv) -> dict[str, Any]:
-    policy_kwargs = CORESAC_DCS_POLICY_KWARGS if entry.family == "dcs" else CORESAC_DOOR_POLICY_KWARGS
-    return {**CORESAC_AUTHORS, "policy_kwargs": policy_kwargs}
+    if entry.family == "dcs":
+        return dict(CORESAC_AUTHORS)
+    return {**CORESAC_AUTHORS, "policy_kwargs": CORESAC_DOOR_POLICY_KWARGS}
 
 
 def _coresac_paper_common(entry: RegisteredEnv) -> dict[str, Any]:
@@ -428,9 +421,9 @@ RADSAC = ConfigSpec(
 #: 0.9 GB on cartpole, 3.7 GB at action repeat 2).
 RADSAC_CPU: dict[str, Any] = {
     **RADSAC_BASELINE,
+    "policy_kwargs": {"net_arch": [256, 256]},
     "crop_size": CORESAC_CPU["policy_kwargs"]["features_extractor_kwargs"]["crop_size"],
     "batch_size": 64,
-    "policy_kwargs": {"net_arch": [256, 256]},
     "env_kwargs": dict(CORESAC_CPU["env_kwargs"]),
     "n_eval_episodes": CORESAC_CPU["n_eval_episodes"],
 }

@@ -15,8 +15,6 @@
 x-radsac-dcs: &radsac-dcs
   policy: CnnPolicy
   frame_stack: 3
-  policy_kwargs:
-    net_arch: [1024, 1024]
   env_kwargs: {height: 100, width: 100, render_height: 240, render_width: 320}
   eval_env_kwargs: {split: validation}
   n_eval_episodes: 10

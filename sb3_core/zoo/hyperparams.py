@@ -259,13 +259,12 @@ def constructor_defaults(algo_class: type) -> dict[str, Any]:
 
 
 def _own_defaults(cls: Any) -> dict[str, Any] | None:
-    """The keyword defaults of a policy's or features extractor's own signature; ``None`` where they cannot be read:
-    not a class, or a ``**kwargs`` the class may fill in code (``RADSACPolicy`` sets its extractor so)."""
+    """The keyword defaults a policy's or features extractor's own signature states; ``None`` for what is not a
+    class. What a ``**kwargs`` passes on is not read: the class may fill it in code (``RADSACPolicy`` sets its
+    extractor so, whose ``crop_size`` ``RADSAC`` sets)."""
     if not isinstance(cls, type):
         return None
     params = init_signature(cls).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return None
     return {
         name: p.default
         for name, p in params.items()
@@ -609,7 +608,7 @@ def _matches(value: Any, annotation: Any) -> bool | None:
             results = [_matches(v, a) for v, a in zip(value, args)]
             return False if any(r is False for r in results) else True
         return True
-    if origin is list or annotation is list:
+    if origin in (list, collections.abc.Sequence) or annotation is list:
         return isinstance(value, (list, tuple))
     if origin is dict or annotation is dict:
         return isinstance(value, dict)
