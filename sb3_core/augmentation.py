@@ -9,11 +9,16 @@ from __future__ import annotations
 import torch as th
 
 
-def _check_size(height: int, width: int, size: int) -> None:
-    if size > height or size > width:
+def check_crop_size(size: int, height: int, width: int) -> None:
+    """The check of every ``crop_size``, where each cropper is built (CoReSAC's features extractor, RADSAC's encoder
+    and buffer) and at each crop: the window must fit the frames.
+
+    :raises ValueError: naming the crop and the frames.
+    """
+    if not 0 < size <= min(height, width):
         raise ValueError(
-            f"crop_size={size} is larger than the {height}x{width} observation. Render larger frames (the paper "
-            "renders 100x100, crops 84x84) or pass policy_kwargs=dict(features_extractor_kwargs=dict(crop_size=...))."
+            f"crop_size={size} must be in [1, {min(height, width)}] for {height}x{width} frames: render larger "
+            "frames (the paper renders 100x100 and crops 84x84) or take a smaller crop"
         )
 
 
@@ -26,7 +31,7 @@ def random_sequence_crop(frames: th.Tensor, size: int, generator: th.Generator |
     :return: ``(N, T, C, size, size)`` crops (a new tensor).
     """
     n_seq, _, _, height, width = frames.shape
-    _check_size(height, width, size)
+    check_crop_size(size, height, width)
     top = th.randint(0, height - size + 1, (n_seq,), device=frames.device, generator=generator)
     left = th.randint(0, width - size + 1, (n_seq,), device=frames.device, generator=generator)
     return crop_at(frames, top, left, size)
@@ -58,6 +63,6 @@ def center_crop(images: th.Tensor, size: int) -> th.Tensor:
     :param size: side of the square crop.
     """
     height, width = images.shape[-2:]
-    _check_size(height, width, size)
+    check_crop_size(size, height, width)
     top, left = (height - size) // 2, (width - size) // 2
     return images[..., top : top + size, left : left + size]

@@ -79,8 +79,6 @@ class SequenceReplayBuffer(ReplayBuffer):
     ):
         # Deliberately skip ReplayBuffer.__init__: it would allocate next_observations as well.
         super(ReplayBuffer, self).__init__(buffer_size, observation_space, action_space, device, n_envs=n_envs)
-        if sequence_length < 2:
-            raise ValueError(f"sequence_length must be at least 2 (one transition), got {sequence_length}")
         self.buffer_size = max(buffer_size // n_envs, 1)
         self.optimize_memory_usage = False
         self.handle_timeout_termination = handle_timeout_termination
@@ -139,7 +137,7 @@ class SequenceReplayBuffer(ReplayBuffer):
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle only the filled rows until the buffer wraps: a checkpoint early in a run is as large as its data,
-        not as the buffer's capacity (154 MB at 1,125 of 12,500 steps of 64x64 frames, 14 MB with this)."""
+        not as the buffer's capacity."""
         state = dict(self.__dict__)
         state["_valid_cache"] = None  # derived from the flags, rebuilt on the first sample
         if not self.full:
@@ -153,7 +151,7 @@ class SequenceReplayBuffer(ReplayBuffer):
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        """Restore a buffer pickled by :meth:`__getstate__` at its full capacity (or an older full-size pickle)."""
+        """Restore a buffer pickled by :meth:`__getstate__` at its full capacity (a full buffer is pickled whole)."""
         if state.pop("_filled_rows_only", False):
             rows = state["buffer_size"]
             for name in self._STEP_ARRAYS:

@@ -9,10 +9,11 @@ gradient update in :mod:`sb3_core.update`, its loss formulas in :mod:`sb3_core.l
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 from collections import defaultdict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -27,7 +28,7 @@ from stable_baselines3.sac import SAC
 from sb3_core import losses, update
 from sb3_core.allocator import keep_freed_memory
 from sb3_core.buffers import SequenceReplayBuffer
-from sb3_core.errors import TrainingDivergedError
+from sb3_core.errors import OptionError, TrainingDivergedError
 from sb3_core.model_file import CheckedLoad
 from sb3_core.policies import CoReActor, CoReCritic, CoReSACPolicy, RolloutState
 from sb3_core.precision import MIXED_PRECISION_CHOICES, resolve_mixed_precision
@@ -36,60 +37,95 @@ from sb3_core.rollouts import RecurrentRollouts
 
 SelfCoReSAC = TypeVar("SelfCoReSAC", bound="CoReSAC")
 
-_CHOICES = {
-    "representation_loss": ("contrastive", "reconstruction"),
-    "contrastive_from": ("prior", "posterior"),
-    "contrastive_negatives": ("all", "same_sequence"),
-    "reward_loss": losses.REWARD_LOSSES,
-    "inverse_dynamics_loss": losses.INVERSE_DYNAMICS_LOSSES,
-    "critic_model_update": ("sequential", "joint"),
-    "ent_coef_update": ("authors", "sb3"),
-    "mixed_precision": MIXED_PRECISION_CHOICES,
-}
 
-#: The options :meth:`CoReSAC.check_options` checks (the constructor and the CLI's early check both call it).
-_CHECKED_OPTIONS = (
-    *_CHOICES,
-    "sequence_length",
-    "update_ratio",
-    "batch_size",
-    "kl_balance",
-    "critic_model_learning_rate",
-    "critic_grads_into_model",
-    "ent_coef",
-    "ent_coef_learning_rate",
-    "initial_log_ent_coef",
-    "reward_coef",
-    "inverse_dynamics_coef",
-    "reconstruction_coef",
-    "contrastive_coef",
-    "inverse_temperature_learning_rate",
+#: Given every option, why one does nothing with them, or ``None`` where it acts.
+Idle = Callable[[Mapping[str, Any]], str | None]
+
+
+@dataclasses.dataclass(frozen=True)
+class OptionCheck:
+    """What :meth:`CoReSAC.check_options` refuses of one option; its default is the signature's, its meaning the
+    docstring's ``:param`` line.
+
+    :param accepted: a valid value, as the error says it (``"one of ('a', 'b')"``, ``"positive"``).
+    :param valid: whether a value is valid.
+    :param idle: given every option, why this one does nothing, or ``None`` where it acts. An option set away from
+        its default where it does nothing is refused, so that no setting is silently lost.
+    """
+
+    accepted: str = "any value"
+    valid: Callable[[Any], bool] = lambda value: True
+    idle: Idle = lambda given: None
+
+
+def _one_of(*values: Any, idle: Idle = lambda given: None) -> OptionCheck:
+    return OptionCheck(f"one of {values}", lambda value: value in values, idle)
+
+
+def _when(test: Callable[[Mapping[str, Any]], bool], why: str) -> Idle:
+    """Idle (for ``why``) where ``test`` holds of the options."""
+    return lambda given: why if test(given) else None
+
+
+_UNLESS_CONTRASTIVE = _when(
+    lambda given: given["representation_loss"] != "contrastive",
+    "representation_loss='reconstruction' has no contrastive term",
 )
 
 
-def _options_doing_nothing(given: Mapping[str, Any]) -> list[tuple[str, bool, str]]:
-    """``(option, whether it does nothing with these options, why)``: an option set away from its default where it
-    does nothing is refused, so that no setting is silently lost."""
-    contrastive = given["representation_loss"] == "contrastive"
-    learnt_alpha = isinstance(given["ent_coef"], str) and given["ent_coef"].startswith("auto")
-    not_contrastive = "representation_loss='reconstruction' has no contrastive term"
-    fixed_alpha = f"ent_coef={given['ent_coef']!r} is fixed, not learnt"
-    return [
-        ("reconstruction_coef", contrastive, "representation_loss='contrastive' has no reconstruction term"),
-        ("contrastive_coef", not contrastive, not_contrastive),
-        ("contrastive_from", not contrastive, not_contrastive),
-        ("contrastive_negatives", not contrastive, not_contrastive),
-        ("inverse_temperature_learning_rate", not contrastive, not_contrastive),
-        ("reward_loss", given["reward_coef"] == 0, "reward_coef=0 drops the reward term"),
-        ("inverse_dynamics_loss", given["inverse_dynamics_coef"] == 0, "inverse_dynamics_coef=0 drops the term"),
-        ("ent_coef_update", not learnt_alpha, fixed_alpha),
-        ("ent_coef_learning_rate", not learnt_alpha, fixed_alpha),
-        (
-            "initial_log_ent_coef",
-            given["ent_coef"] != "auto",
+def _unless_learnt_alpha(given: Mapping[str, Any]) -> str | None:
+    learnt = isinstance(given["ent_coef"], str) and given["ent_coef"].startswith("auto")
+    return None if learnt else f"ent_coef={given['ent_coef']!r} is fixed, not learnt"
+
+
+def _unless_sequential_critic_step(given: Mapping[str, Any]) -> str | None:
+    if given["critic_model_update"] == "joint":
+        return "the joint update steps Theta once, with the model optimizer"
+    if not given["critic_grads_into_model"]:
+        return "critic_grads_into_model=False gives the critic no step on Theta"
+    return None
+
+
+#: CoReSAC's checked options, one entry each: :meth:`CoReSAC.check_options` (the constructor's check and the CLI's
+#: early one) reads nothing else.
+OPTION_CHECKS: dict[str, OptionCheck] = {
+    "representation_loss": _one_of("contrastive", "reconstruction"),
+    "contrastive_from": _one_of("prior", "posterior", idle=_UNLESS_CONTRASTIVE),
+    "contrastive_negatives": _one_of("all", "same_sequence", idle=_UNLESS_CONTRASTIVE),
+    "reward_loss": _one_of(
+        *losses.REWARD_LOSSES,
+        idle=_when(lambda given: given["reward_coef"] == 0, "reward_coef=0 drops the reward term"),
+    ),
+    "inverse_dynamics_loss": _one_of(
+        *losses.INVERSE_DYNAMICS_LOSSES,
+        idle=_when(lambda given: given["inverse_dynamics_coef"] == 0, "inverse_dynamics_coef=0 drops the term"),
+    ),
+    "critic_model_update": _one_of("sequential", "joint"),
+    "ent_coef_update": _one_of("authors", "sb3", idle=_unless_learnt_alpha),
+    "mixed_precision": _one_of(*MIXED_PRECISION_CHOICES),
+    "sequence_length": OptionCheck("at least 2 (one transition)", lambda value: value >= 2),
+    "update_ratio": OptionCheck("positive", lambda value: value > 0),
+    "batch_size": OptionCheck("an integer >= 1 (the number of sequences)", lambda value: value >= 1),
+    "kl_balance": OptionCheck(
+        "in [0, 1], or None for the paper's plain KL", lambda value: value is None or 0.0 <= value <= 1.0
+    ),
+    "critic_model_learning_rate": OptionCheck(idle=_unless_sequential_critic_step),
+    "reconstruction_coef": OptionCheck(
+        idle=_when(
+            lambda given: given["representation_loss"] == "contrastive",
+            "representation_loss='contrastive' has no reconstruction term",
+        )
+    ),
+    "contrastive_coef": OptionCheck(idle=_UNLESS_CONTRASTIVE),
+    "inverse_temperature_learning_rate": OptionCheck(idle=_UNLESS_CONTRASTIVE),
+    "ent_coef_learning_rate": OptionCheck(idle=_unless_learnt_alpha),
+    "initial_log_ent_coef": OptionCheck(
+        idle=_when(
+            lambda given: given["ent_coef"] != "auto",
             "only ent_coef='auto' starts from it ('auto_<x>' starts at log x; a number is fixed)",
-        ),
-    ]
+        )
+    ),
+}
 
 
 #: The options that turn CoReSAC's world-model losses into the paper's literal equations (section 2.2): the plain
@@ -180,8 +216,7 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
     :param critic_learning_rate: lr of the Q heads (1e-3).
     :param critic_model_learning_rate: lr of Theta's critic step in the sequential update; ``None`` (default) is
         the model's ``learning_rate`` and follows its schedule, as the authors' critic Adam does (it holds Theta in
-        the model Adam's own group dicts, which torch had already filled with lr 3e-4). Before the correction this
-        was ``critic_learning_rate`` (1e-3): pass ``critic_model_learning_rate=1e-3`` to rerun that variant.
+        the model Adam's own group dicts, which torch had already filled with lr 3e-4).
     :param actor_learning_rate: lr of the actor (1e-3).
     :param ent_coef_learning_rate: lr of log alpha (1e-3, the authors').
     :param inverse_temperature_learning_rate: lr of the contrastive inverse temperature (2e-3, the authors').
@@ -233,6 +268,8 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
         "CnnPolicy": CoReSACPolicy,
         "MultiInputPolicy": CoReSACPolicy,
     }
+    #: The options :meth:`check_options` judges (a tool's own range checks leave them to it).
+    checked_options: ClassVar[frozenset[str]] = frozenset(OPTION_CHECKS)
     # SAC's training loop and bookkeeping, with a recurrent world-model policy that is not a SACPolicy: its networks
     # (SAC's _create_aliases copies them here) are CoRe's own.
     policy: CoReSACPolicy  # type: ignore[assignment]
@@ -375,48 +412,35 @@ class CoReSAC(CheckedLoad, RecurrentRollouts, SAC):
         return self.policy_aliases[policy_name]
 
     def _check_options(self) -> None:
-        self.check_options({name: getattr(self, name) for name in _CHECKED_OPTIONS})
+        names = inspect.signature(type(self).__init__).parameters
+        self.check_options({name: getattr(self, name) for name in names if hasattr(self, name)})
 
     @classmethod
     def check_options(cls, options: Mapping[str, Any]) -> None:
         """Check CoReSAC's options as its constructor does, before anything is built; options absent from
         ``options`` take their defaults. The constructor calls it, and so does the CLI's early check of a config.
+        Each option's check is its entry of :data:`OPTION_CHECKS`.
 
         :param options: keyword arguments of the constructor (others are ignored).
-        :raises ValueError: naming the first option whose value is not accepted, or that would do nothing.
+        :raises sb3_core.errors.OptionError: naming the first option whose value is not accepted, or that would do
+            nothing.
         """
-        signature = inspect.signature(cls.__init__).parameters
-        given = {**{name: signature[name].default for name in _CHECKED_OPTIONS}, **options}
-        for name, allowed in _CHOICES.items():
-            if given[name] not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {given[name]!r}")
-        if given["sequence_length"] < 2:
-            raise ValueError(f"sequence_length must be at least 2 (one transition), got {given['sequence_length']}")
-        if given["update_ratio"] <= 0:
-            raise ValueError(f"update_ratio must be positive, got {given['update_ratio']}")
-        if given["batch_size"] < 1:
-            raise ValueError(f"batch_size (number of sequences) must be positive, got {given['batch_size']}")
-        if given["kl_balance"] is not None and not 0.0 <= given["kl_balance"] <= 1.0:
-            raise ValueError(
-                f"kl_balance must be in [0, 1], or None for the paper's plain KL; got {given['kl_balance']}"
-            )
-        if given["critic_model_learning_rate"] is not None and (
-            given["critic_model_update"] != "sequential" or not given["critic_grads_into_model"]
-        ):
-            why = (
-                "the joint update steps Theta once, with the model optimizer"
-                if given["critic_model_update"] == "joint"
-                else "critic_grads_into_model=False gives the critic no step on Theta"
-            )
-            raise ValueError(
-                f"critic_model_learning_rate={given['critic_model_learning_rate']} would do nothing: "
-                f"{why}; it sets the lr of the critic's step on Theta in the sequential update only"
-            )
-        for name, ignored, why in _options_doing_nothing(given):
-            if ignored and given[name] != signature[name].default:
-                raise ValueError(
+        defaults = {
+            name: p.default
+            for name, p in inspect.signature(cls.__init__).parameters.items()
+            if p.default is not inspect.Parameter.empty
+        }
+        given = {**defaults, **options}
+        for name, check in OPTION_CHECKS.items():
+            if not check.valid(given[name]):
+                raise OptionError(name, f"{name} must be {check.accepted}, got {given[name]!r}")
+        for name, check in OPTION_CHECKS.items():
+            why = check.idle(given)
+            if why is not None and given[name] != defaults[name]:
+                raise OptionError(
+                    name,
                     f"{name}={given[name]!r} would do nothing: {why}; leave it at its default "
-                    f"({signature[name].default!r}) or change the option that turns it off"
+                    f"({defaults[name]!r}) or change the option that turns it off",
                 )
 
     # ------------------------------------------------------------------------------------------ setup

@@ -19,7 +19,7 @@ from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_core.augmentation import center_crop
+from sb3_core.augmentation import center_crop, check_crop_size
 from sb3_core.layers import mlp, orthogonal_init
 from sb3_core.rssm import RSSM, RSSMSequence
 
@@ -57,8 +57,9 @@ class GatingNetwork(nn.Module):
 class PixelEncoder(nn.Module):
     """CNN [32, 3x3, 2], [32, 3x3, 1] x 3, fully connected 50, LayerNorm (no affine), ReLU inside (paper table 4).
 
-    Runs channels-last (NHWC) by default: on the 2-core CPU the oneDNN 32-channel convolutions are 15-25 % faster
-    forward and backward than in NCHW, and flattening the NHWC activations for the linear layer is a view.
+    Runs channels-last (NHWC) by default: oneDNN's CPU kernels for these small convolutions are faster in NHWC
+    (``benchmarks/update_throughput.py --nchw`` measures both), and flattening the NHWC activations for the linear
+    layer is a view.
 
     :param in_channels: image channels.
     :param crop_size: side of the (square) input.
@@ -177,11 +178,7 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         self.image_key, image_space, vector_spaces = _split_observation_space(observation_space)
         self.vector_keys = list(vector_spaces)
         channels, height, width = image_space.shape
-        if min(height, width) < crop_size:
-            raise ValueError(
-                f"crop_size={crop_size} does not fit the {height}x{width} observations (channels-first "
-                f"{image_space.shape}). Render larger frames or pass features_extractor_kwargs=dict(crop_size=...)."
-            )
+        check_crop_size(crop_size, height, width)
         self.crop_size = crop_size
         vector_dim = sum(int(np.prod(space.shape)) for space in vector_spaces.values())
         self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating, channels_last)

@@ -93,13 +93,12 @@ def kl_loss(
     :param posterior: ``(mean, log_std)`` of q, each ``(..., Z)``.
     :param prior: ``(mean, log_std)`` of p.
     :param free_nats: lower bound of each per-step KL term.
-    :param balance: share of the gradient that moves the posterior, in [0, 1]; ``None`` for the plain KL.
+    :param balance: share of the gradient that moves the posterior, in [0, 1] (``CoReSAC`` checks its ``kl_balance``);
+        ``None`` for the plain KL.
     """
     (mean_q, log_std_q), (mean_p, log_std_p) = posterior, prior
     if balance is None:
         return th.clamp(gaussian_kl(mean_q, log_std_q, mean_p, log_std_p), min=free_nats).mean()
-    if not 0.0 <= balance <= 1.0:
-        raise ValueError(f"kl_balance must be in [0, 1] or None (plain KL), got {balance}")
     kl_prior_side = gaussian_kl(mean_q.detach(), log_std_q.detach(), mean_p, log_std_p)
     kl_post_side = gaussian_kl(mean_q, log_std_q, mean_p.detach(), log_std_p.detach())
     return (1.0 - balance) * th.clamp(kl_prior_side, min=free_nats).mean() + balance * th.clamp(

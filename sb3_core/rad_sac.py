@@ -34,7 +34,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_core.allocator import keep_freed_memory
-from sb3_core.augmentation import center_crop, random_sequence_crop
+from sb3_core.augmentation import center_crop, check_crop_size, random_sequence_crop
 from sb3_core.extractor import PixelEncoder
 from sb3_core.model_file import CheckedLoad
 
@@ -71,11 +71,7 @@ class RandomCropReplayBuffer(ReplayBuffer):
     ):
         if not (isinstance(observation_space, spaces.Box) and is_image_space(observation_space, check_channels=False)):
             raise ValueError(f"RandomCropReplayBuffer crops images; got observation space {observation_space}")
-        side = min(observation_space.shape[-2:])
-        if not 0 < crop_size <= side:
-            raise ValueError(
-                f"crop_size={crop_size} must be in [1, {side}] for observations of shape {observation_space.shape}"
-            )
+        check_crop_size(crop_size, *observation_space.shape[-2:])
         super().__init__(
             buffer_size,
             observation_space,
@@ -118,8 +114,7 @@ class RADEncoder(BaseFeaturesExtractor):
     ):
         super().__init__(observation_space, features_dim)
         in_channels, height, width = observation_space.shape
-        if not 0 < crop_size <= min(height, width):
-            raise ValueError(f"crop_size={crop_size} must be in [1, {min(height, width)}] for {height}x{width} frames")
+        check_crop_size(crop_size, height, width)
         self.crop_size = crop_size
         self.encoder = PixelEncoder(
             in_channels, crop_size, channels=channels, strides=strides, feature_dim=features_dim

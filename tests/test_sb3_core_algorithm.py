@@ -433,3 +433,18 @@ def test_options_that_are_used_pass_the_check() -> None:
     for options in [{}, dict(representation_loss="reconstruction", reconstruction_coef=2.0),
                     dict(ent_coef="auto_0.1", ent_coef_update="sb3"), dict(reward_coef=0.0), dict(ent_coef=0.05)]:
         CoReSAC.check_options(options)
+
+
+def test_every_checked_option_is_a_keyword_and_its_refusal_names_it() -> None:
+    import inspect
+
+    from sb3_core.core_sac import OPTION_CHECKS
+    from sb3_core.errors import OptionError
+
+    assert set(OPTION_CHECKS) <= set(inspect.signature(CoReSAC.__init__).parameters)
+    assert CoReSAC.checked_options == set(OPTION_CHECKS)
+    for options, name in [(dict(kl_balance=2.0), "kl_balance"), (dict(ent_coef=0.1, ent_coef_update="sb3"),
+                                                                  "ent_coef_update")]:
+        with pytest.raises(OptionError) as refused:
+            CoReSAC.check_options(options)
+        assert refused.value.option == name and str(refused.value).startswith(name)

@@ -76,8 +76,6 @@ def test_short_episodes_are_never_sampled_and_errors_are_clear() -> None:
     fill(buffer, [3, 4, 2])
     with pytest.raises(RuntimeError, match="No window of 5"):
         buffer.sample_sequences(2)
-    with pytest.raises(ValueError, match="at least 2"):
-        SequenceReplayBuffer(10, OBS, ACT, sequence_length=1)
 
 
 def test_truncation_and_termination_flags_and_transition_mask() -> None:

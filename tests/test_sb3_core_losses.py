@@ -90,8 +90,6 @@ def test_kl_loss_free_nats_and_balance() -> None:
     mq = q[0].clone().requires_grad_(True)
     losses.kl_loss((mq, q[1]), p, balance=0.0).backward()  # posterior gets no gradient at balance 0
     assert mq.grad is not None and mq.grad.abs().sum() == 0
-    with pytest.raises(ValueError, match="kl_balance"):
-        losses.kl_loss(q, p, balance=1.5)
 
 
 @pytest.mark.parametrize("balance", [0.0, 0.3, 0.5, 0.8, 1.0])

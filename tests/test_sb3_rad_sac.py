@@ -34,7 +34,7 @@ def test_random_batch_crop_takes_one_window_per_image() -> None:
     assert len(set(zip(tops.tolist(), lefts.tolist()))) > 10  # offsets differ across the batch
     for crop, top, left in zip(crops, tops, lefts):
         assert th.equal(crop, images[0, :, top : top + 6, left : left + 6])
-    with pytest.raises(ValueError, match="crop_size=11 is larger than the 10x10"):
+    with pytest.raises(ValueError, match=r"crop_size=11 must be in \[1, 10\] for 10x10 frames"):
         random_batch_crop(images, 11)
 
 

@@ -59,7 +59,7 @@ def test_wrong_type_in_the_yaml_still_names_the_file(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     ("item", "accepted"),
-    [("batch_size:-3", "an integer >= 1"), ("gamma:1.5", "a number in [0, 1]"), ("learning_rate:0", "> 0")],
+    [("gamma:1.5", "a number in [0, 1]"), ("learning_rate:0", "> 0")],
 )
 def test_out_of_range_params_value_fails_before_any_env_is_built(tmp_path, capsys, monkeypatch, item, accepted):
     import rl_zoo3.exp_manager
@@ -95,6 +95,8 @@ def test_a_crop_larger_than_the_frames_fails_before_any_env_is_built(tmp_path, c
         ("reconstruction_coef:2.0", "reconstruction_coef=2.0 would do nothing: representation_loss='contrastive' has "
                                     "no reconstruction term"),
         ("kl_balance:1.5", "kl_balance must be in [0, 1]"),
+        # CoReSAC's own check, not the tools' range of SB3's batch_size: the option is checked once, where defined.
+        ("batch_size:-3", "batch_size must be an integer >= 1 (the number of sequences), got -3 (from -params)"),
     ],
 )
 def test_the_algorithms_own_option_check_runs_before_any_env_is_built(tmp_path, capsys, monkeypatch, item, expected):

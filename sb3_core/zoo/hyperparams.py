@@ -399,6 +399,8 @@ def check_hyperparams(
         if key in hyperparams and not _is_int(hyperparams[key]):
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be an integer, got {hyperparams[key]!r}")
     for key, (lowest, highest, accepted) in VALUE_RANGES.items():
+        if key in getattr(algo_class, "checked_options", ()):
+            continue  # the algorithm's own check (_check_options) judges it
         value = hyperparams.get(key)
         if isinstance(value, (int, float)) and not isinstance(value, bool) and not lowest <= value <= highest:
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be {accepted}, got {value!r}")
@@ -426,8 +428,7 @@ def _check_options(hyperparams: dict[str, Any], algo_class: type, source: Any) -
     try:
         check(options)
     except ValueError as error:
-        key = str(error).split("=")[0].split(" ")[0]
-        raise ConfigError(f"{error} ({source(key)})") from None
+        raise ConfigError(f"{error} ({source(getattr(error, 'option', ''))})") from None
 
 
 def _check_crop(hyperparams: dict[str, Any], source: Any) -> None:
