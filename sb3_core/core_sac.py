@@ -51,15 +51,17 @@ class OptionCheck:
     :param valid: whether a value is valid.
     :param idle: given every option, why this one does nothing, or ``None`` where it acts. An option set away from
         its default where it does nothing is refused, so that no setting is silently lost.
+    :param choices: the values of an option that takes one of a few (the docs' options table lists them).
     """
 
     accepted: str = "any value"
     valid: Callable[[Any], bool] = lambda value: True
     idle: Idle = lambda given: None
+    choices: tuple[Any, ...] = ()
 
 
 def _one_of(*values: Any, idle: Idle = lambda given: None) -> OptionCheck:
-    return OptionCheck(f"one of {values}", lambda value: value in values, idle)
+    return OptionCheck(f"one of {values}", lambda value: value in values, idle, values)
 
 
 def _when(test: Callable[[Mapping[str, Any]], bool], why: str) -> Idle:

@@ -246,6 +246,36 @@ def test_the_other_options_table_lists_each_default_first() -> None:
             )
 
 
+def test_the_other_options_table_lists_the_choices_the_constructor_accepts() -> None:
+    """A row of an option that takes one of a few values lists exactly those (``OPTION_CHECKS``, which the
+    constructor's check reads), the default first."""
+    import ast
+
+    from sb3_core.core_sac import OPTION_CHECKS
+
+    listed = 0
+    for names, values in _default_rows("values (default first)"):
+        for span in _CODE_SPAN.findall(names):
+            check = OPTION_CHECKS.get(span)
+            if check is not None and check.choices:
+                documented = [ast.literal_eval(value) for value in _CODE_SPAN.findall(values)]
+                assert set(documented) == set(check.choices), f"coresac.md: {span} lists {documented}"
+                listed += 1
+    assert listed >= 4
+
+
+def test_every_keyword_has_its_docstring_line() -> None:
+    import inspect
+    import re
+
+    from sb3_core import CoReFeaturesExtractor, CoReSAC, CoReSACPolicy
+
+    for cls in (CoReSAC, CoReSACPolicy, CoReFeaturesExtractor):
+        documented = re.findall(r":param (\w+):", cls.__doc__ or "")
+        keywords = [name for name in inspect.signature(cls.__init__).parameters if name != "self"]
+        assert sorted(documented) == sorted(keywords), cls.__name__
+
+
 def test_the_table_parser_reads_cells_defaults_and_escaped_pipes() -> None:
     page = "text\n\n| a | b |\n|---|---|\n| `x` | `(1, \"e\")`, `2` |\n| y | −\\|A\\| |\n\nafter |\n"
     tables = markdown_tables(page)
