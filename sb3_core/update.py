@@ -1,10 +1,11 @@
 """One CoReSAC gradient update, in the authors' order: world model (with the critic's step on it), critic, actor,
 entropy coefficient and target critics.
 
-:meth:`sb3_core.CoReSAC.train` calls :func:`gradient_update` once per gradient step. This module decides what is
-computed, in which order, and which optimizer steps what; the formulas are in :mod:`sb3_core.losses`. The path of
-the batch: ``CoReSAC(batch_size=...)`` -> ``SAC.batch_size`` -> ``train(gradient_steps, batch_size)`` ->
-``gradient_update(..., n_sequences=batch_size)`` -> ``replay_buffer.sample_sequences(n_sequences, ...)``.
+:meth:`sb3_core.CoReSAC.train` calls :func:`gradient_update` once per gradient step (``CoReSAC._gradient_update``
+gathers its inputs). This module decides what is computed, in which order, and which optimizer steps what; the
+formulas are in :mod:`sb3_core.losses`. The path of the batch: ``CoReSAC(batch_size=...)`` -> ``SAC.batch_size``
+-> ``train(gradient_steps, batch_size)`` -> ``gradient_update(..., n_sequences=batch_size)`` ->
+``replay_buffer.sample_sequences(n_sequences, ...)``.
 
 An update is given what it uses (the policy, the buffer, :class:`UpdateSettings`, :class:`EntropyCoefficient`), not
 the algorithm: this module imports none of ``CoReSAC``.
@@ -16,7 +17,6 @@ import contextlib
 import dataclasses
 import time
 from collections.abc import Callable, Iterable, Iterator
-from typing import TYPE_CHECKING
 
 import torch as th
 from stable_baselines3.common.utils import polyak_update
@@ -25,10 +25,8 @@ from sb3_core import losses
 from sb3_core.augmentation import random_sequence_crop
 from sb3_core.buffers import SequenceReplayBuffer, SequenceSamples
 from sb3_core.extractor import CoReFeaturesExtractor
+from sb3_core.policies import CoReSACPolicy
 from sb3_core.rssm import RSSMSequence
-
-if TYPE_CHECKING:  # annotations only
-    from sb3_core.policies import CoReSACPolicy
 
 #: The authors' entropy-coefficient step (``train.py``, ``configs/dcs/core.yaml``): Adam betas, gradient clip, cap.
 AUTHORS_ENT_COEF_BETAS = (0.5, 0.999)
