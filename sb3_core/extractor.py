@@ -8,6 +8,7 @@ besides SB3's stateless ``forward`` (one filtering step from the zero state) it 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import gymnasium as gym
@@ -18,7 +19,7 @@ from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_core.augmentation import center_crop
+from sb3_core.augmentation import center_crop, check_crop_size
 from sb3_core.layers import mlp, orthogonal_init
 from sb3_core.rssm import RSSM, RSSMSequence
 
@@ -56,8 +57,9 @@ class GatingNetwork(nn.Module):
 class PixelEncoder(nn.Module):
     """CNN [32, 3x3, 2], [32, 3x3, 1] x 3, fully connected 50, LayerNorm (no affine), ReLU inside (paper table 4).
 
-    Runs channels-last (NHWC) by default: on the 2-core CPU the oneDNN 32-channel convolutions are 15-25 % faster
-    forward and backward than in NCHW, and flattening the NHWC activations for the linear layer is a view.
+    Runs channels-last (NHWC) by default: oneDNN's CPU kernels for these small convolutions are faster in NHWC
+    (``benchmarks/update_throughput.py --nchw`` measures both), and flattening the NHWC activations for the linear
+    layer is a view.
 
     :param in_channels: image channels.
     :param crop_size: side of the (square) input.
@@ -74,13 +76,13 @@ class PixelEncoder(nn.Module):
         in_channels: int,
         crop_size: int,
         channels: int = 32,
-        strides: list[int] | None = None,
+        strides: Sequence[int] = (2, 1, 1, 1),
         feature_dim: int = 50,
         gating: bool = False,
         channels_last: bool = True,
     ):
         super().__init__()
-        strides = [2, 1, 1, 1] if strides is None else list(strides)
+        strides = list(strides)
         self.in_channels = in_channels
         self.gate = GatingNetwork(in_channels) if gating else None
         layers: list[nn.Module] = []
@@ -143,8 +145,8 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
     :param min_std: minimum std of the softplus head.
     :param layer_norm_gru: LayerNorm GRU cell (authors' code, default) or ``torch.nn.GRUCell``.
     :param channels_last: NHWC convolutions (default; faster on CPU) or NCHW.
-    :param vector_encoder_sizes: widths of the vector MLP (``None``: the authors' [200, 200, 200]; ``[]``: no MLP,
-        raw vectors into ObsMLP only).
+    :param vector_encoder_sizes: widths of the vector MLP (the authors' [200, 200, 200]; ``[]``: no MLP, raw vectors
+        into ObsMLP only).
     :param propagate_mean_when_deterministic: with ``deterministic=True`` acting, feed the GRU the posterior mean
         instead of a sample. Off by default: the authors' evaluation (``propagate_deterministic: false``) only makes
         the action deterministic and keeps filtering with posterior samples, the inputs the GRU saw in training.
@@ -157,35 +159,31 @@ class CoReFeaturesExtractor(BaseFeaturesExtractor):
         crop_size: int = 84,
         feature_dim: int = 50,
         cnn_channels: int = 32,
-        cnn_strides: list[int] | None = None,
+        cnn_strides: Sequence[int] = (2, 1, 1, 1),
         gating: bool = False,
         deterministic_dim: int = 200,
         stochastic_dim: int = 64,
-        obs_mlp_sizes: list[int] | None = None,
-        gru_mlp_sizes: list[int] | None = None,
-        prior_sizes: list[int] | None = None,
-        posterior_sizes: list[int] | None = None,
+        obs_mlp_sizes: Sequence[int] = (256, 256),
+        gru_mlp_sizes: Sequence[int] = (400, 400),
+        prior_sizes: Sequence[int] = (400, 400, 400),
+        posterior_sizes: Sequence[int] = (400, 400),
         gaussian_head: str = "layernorm",
         min_std: float = 0.1,
         layer_norm_gru: bool = True,
         channels_last: bool = True,
-        vector_encoder_sizes: list[int] | None = None,
+        vector_encoder_sizes: Sequence[int] = (200, 200, 200),
         propagate_mean_when_deterministic: bool = False,
     ):
         super().__init__(observation_space, features_dim=stochastic_dim + deterministic_dim)
         self.image_key, image_space, vector_spaces = _split_observation_space(observation_space)
         self.vector_keys = list(vector_spaces)
         channels, height, width = image_space.shape
-        if min(height, width) < crop_size:
-            raise ValueError(
-                f"crop_size={crop_size} does not fit the {height}x{width} observations (channels-first "
-                f"{image_space.shape}). Render larger frames or pass features_extractor_kwargs=dict(crop_size=...)."
-            )
+        check_crop_size(crop_size, height, width)
         self.crop_size = crop_size
         vector_dim = sum(int(np.prod(space.shape)) for space in vector_spaces.values())
         self.encoder = PixelEncoder(channels, crop_size, cnn_channels, cnn_strides, feature_dim, gating, channels_last)
         self.propagate_mean_when_deterministic = propagate_mean_when_deterministic
-        sizes = [200, 200, 200] if vector_encoder_sizes is None else list(vector_encoder_sizes)
+        sizes = list(vector_encoder_sizes)
         # The authors' other_obs_model: ELU after every layer, the last included.
         self.vector_encoder = (
             mlp(vector_dim, sizes[:-1], sizes[-1], output_activation=nn.ELU) if sizes and vector_dim else None

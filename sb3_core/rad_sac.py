@@ -18,6 +18,7 @@ Frames are stacked outside, as for SB3's SAC (``frame_stack: 3`` in the zoo conf
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -33,9 +34,9 @@ from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_core.allocator import keep_freed_memory
-from sb3_core.augmentation import center_crop, random_sequence_crop
+from sb3_core.augmentation import center_crop, check_crop_size, random_sequence_crop
 from sb3_core.extractor import PixelEncoder
-from sb3_core.save_util import CheckedLoad
+from sb3_core.model_file import CheckedLoad
 
 #: RAD's crop for DMC (its ``scripts/run.sh``): 100x100 frames, 84x84 windows.
 RAD_CROP_SIZE = 84
@@ -70,11 +71,7 @@ class RandomCropReplayBuffer(ReplayBuffer):
     ):
         if not (isinstance(observation_space, spaces.Box) and is_image_space(observation_space, check_channels=False)):
             raise ValueError(f"RandomCropReplayBuffer crops images; got observation space {observation_space}")
-        side = min(observation_space.shape[-2:])
-        if not 0 < crop_size <= side:
-            raise ValueError(
-                f"crop_size={crop_size} must be in [1, {side}] for observations of shape {observation_space.shape}"
-            )
+        check_crop_size(crop_size, *observation_space.shape[-2:])
         super().__init__(
             buffer_size,
             observation_space,
@@ -113,12 +110,11 @@ class RADEncoder(BaseFeaturesExtractor):
         crop_size: int = RAD_CROP_SIZE,
         features_dim: int = 50,
         channels: int = 32,
-        strides: list[int] | None = None,
+        strides: Sequence[int] = (2, 1, 1, 1),
     ):
         super().__init__(observation_space, features_dim)
         in_channels, height, width = observation_space.shape
-        if not 0 < crop_size <= min(height, width):
-            raise ValueError(f"crop_size={crop_size} must be in [1, {min(height, width)}] for {height}x{width} frames")
+        check_crop_size(crop_size, height, width)
         self.crop_size = crop_size
         self.encoder = PixelEncoder(
             in_channels, crop_size, channels=channels, strides=strides, feature_dim=features_dim
@@ -146,12 +142,23 @@ class RADSACPolicy(SACPolicy):
     """SB3's ``SACPolicy`` with a :class:`RADEncoder` for actor and critic, the actor's convolutions the critic's.
 
     The critic's optimizer trains the convolutions; the actor's trains the actor's own layers only.
+
+    :param net_arch: actor and critic widths, a list for both or ``dict(pi=[...], qf=[...])`` (RAD's [1024, 1024]).
+    :param kwargs: any other ``SACPolicy`` argument (the features extractor is a :class:`RADEncoder` unless given).
     """
 
-    def __init__(self, *args: Any, **kwargs: Any):
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: Sequence[int] | dict[str, list[int]] = (1024, 1024),
+        **kwargs: Any,
+    ):
         kwargs.setdefault("features_extractor_class", RADEncoder)
         kwargs["share_features_extractor"] = False  # the conv sharing is done here, detached, not SB3's way
-        super().__init__(*args, **kwargs)
+        arch = net_arch if isinstance(net_arch, dict) else list(net_arch)
+        super().__init__(observation_space, action_space, lr_schedule, net_arch=arch, **kwargs)
 
     def _build(self, lr_schedule: Schedule) -> None:
         self.critic = self.make_critic(features_extractor=None)
@@ -200,7 +207,7 @@ class RADSAC(CheckedLoad, SAC):
     :param gradient_steps: updates per collection (RAD: 1).
     :param ent_coef: ``"auto_0.1"``: learned, from RAD's initial temperature 0.1.
     :param target_update_interval: Polyak update every this many updates (RAD: 2).
-    :param policy_kwargs: SAC policy kwargs; ``net_arch`` defaults to RAD's [1024, 1024].
+    :param policy_kwargs: :class:`RADSACPolicy` kwargs (``net_arch``: RAD's [1024, 1024]).
     :param replay_buffer_kwargs: extra :class:`RandomCropReplayBuffer` kwargs (``crop_size`` is filled in).
     :param kwargs: any other :class:`~stable_baselines3.SAC` argument.
     """
@@ -235,7 +242,6 @@ class RADSAC(CheckedLoad, SAC):
                 f"RADSAC has no policy {policy!r}: it learns from images, use 'CnnPolicy' (frames stacked outside)"
             )
         policy_kwargs = dict(policy_kwargs or {})
-        policy_kwargs.setdefault("net_arch", [1024, 1024])
         extractor_kwargs = dict(policy_kwargs.get("features_extractor_kwargs") or {})
         extractor_kwargs["crop_size"] = crop_size
         policy_kwargs["features_extractor_kwargs"] = extractor_kwargs

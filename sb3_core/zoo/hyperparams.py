@@ -259,13 +259,12 @@ def constructor_defaults(algo_class: type) -> dict[str, Any]:
 
 
 def _own_defaults(cls: Any) -> dict[str, Any] | None:
-    """The keyword defaults of a policy's or features extractor's own signature; ``None`` where they cannot be read:
-    not a class, or a ``**kwargs`` the class may fill in code (``RADSACPolicy`` sets its extractor so)."""
+    """The keyword defaults a policy's or features extractor's own signature states; ``None`` for what is not a
+    class. What a ``**kwargs`` passes on is not read: the class may fill it in code (``RADSACPolicy`` sets its
+    extractor so, whose ``crop_size`` ``RADSAC`` sets)."""
     if not isinstance(cls, type):
         return None
     params = init_signature(cls).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return None
     return {
         name: p.default
         for name, p in params.items()
@@ -400,6 +399,8 @@ def check_hyperparams(
         if key in hyperparams and not _is_int(hyperparams[key]):
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be an integer, got {hyperparams[key]!r}")
     for key, (lowest, highest, accepted) in VALUE_RANGES.items():
+        if key in getattr(algo_class, "checked_options", ()):
+            continue  # the algorithm's own check (_check_options) judges it
         value = hyperparams.get(key)
         if isinstance(value, (int, float)) and not isinstance(value, bool) and not lowest <= value <= highest:
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be {accepted}, got {value!r}")
@@ -427,8 +428,7 @@ def _check_options(hyperparams: dict[str, Any], algo_class: type, source: Any) -
     try:
         check(options)
     except ValueError as error:
-        key = str(error).split("=")[0].split(" ")[0]
-        raise ConfigError(f"{error} ({source(key)})") from None
+        raise ConfigError(f"{error} ({source(getattr(error, 'option', ''))})") from None
 
 
 def _check_crop(hyperparams: dict[str, Any], source: Any) -> None:
@@ -609,7 +609,7 @@ def _matches(value: Any, annotation: Any) -> bool | None:
             results = [_matches(v, a) for v, a in zip(value, args)]
             return False if any(r is False for r in results) else True
         return True
-    if origin is list or annotation is list:
+    if origin in (list, collections.abc.Sequence) or annotation is list:
         return isinstance(value, (list, tuple))
     if origin is dict or annotation is dict:
         return isinstance(value, dict)
