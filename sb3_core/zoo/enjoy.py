@@ -47,21 +47,27 @@ def _inference_class(cls: type) -> type:
     return type(cls.__name__, (cls,), {"load": classmethod(load), "__module__": cls.__module__})
 
 
-def check_run_files(folder: str, algo: str, env_id: str) -> None:
+def check_run_files(folder: str, algo: str, env_id: str, packages: list[str] | None = None) -> None:
     """One error line when a run's ``config.yml`` or ``args.yml`` holds more than data: rl_zoo3's ``enjoy`` reads
     them with yaml's full loader, which would run the code a tag names. Files that pass
     :func:`sb3_core.zoo.safe_files.load_yaml` hold only plain values and OrderedDicts, so that read is harmless.
+    The ``env_wrapper`` and ``vec_env_wrapper`` a ``config.yml`` names, which rl_zoo3 imports and calls, must be
+    wrapper classes of an allowed package (:mod:`sb3_core.zoo.named_classes`).
 
     :param folder: ``-f``, the log folder; ``algo``, ``env_id``: the run's, naming its folders.
+    :param packages: the ``--gym-packages`` given: a config may name their classes too.
     """
+    from sb3_core.zoo.named_classes import NamedClassError, check_named_classes
     from sb3_core.zoo.runs import env_name
     from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
 
     name = env_name(env_id)
     for path in sorted(Path(folder, algo).glob(f"{name}_*/{name}/*.yml")):
         try:
-            load_yaml(path)
-        except UnsafeFileError as e:
+            data = load_yaml(path)
+            if path.name == "config.yml" and isinstance(data, dict):
+                check_named_classes(data, str(path), packages or ())
+        except (UnsafeFileError, NamedClassError) as e:
             cli.fail(PROG, str(e))
         except Exception:  # unreadable or not YAML: rl_zoo3 says so itself
             continue
@@ -205,7 +211,7 @@ def main(argv: list[str] | None = None) -> None:
                 run.load_last_checkpoint,
             )
         if args.env is not None:
-            check_run_files(run.folder, args.algo, args.env)
+            check_run_files(run.folder, args.algo, args.env, args.gym_packages)
         if not args.no_render:
             check_can_render(args.env)
         if args.num_threads is None:

@@ -6,7 +6,9 @@ What it changes, and why:
   the image size). The evaluation env gets ``env_kwargs``, then the YAML ``eval_env_kwargs`` (the DCS validation
   split), then ``--eval-env-kwargs``. The merged mappings are what ``config.yml``/``args.yml`` record.
 * ``eval_freq``, ``n_eval_episodes``, ``save_freq`` in the YAML are defaults for the CLI flags.
-* Every key, value type and env kwarg is checked first; a mistake is one :class:`ConfigError` line.
+* Every key, value type and env kwarg is checked first; a mistake is one :class:`ConfigError` line. The classes
+  ``callback``, ``env_wrapper``, ``vec_env_wrapper`` and ``policy`` name are checked before rl_zoo3 imports and
+  calls them (:mod:`sb3_core.zoo.named_classes`).
 * Evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``; a resumed run's envs ``seed + step``, so neither replays
   a training episode.
 * ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo.checkpoint`) instead of model-only ones, and
@@ -89,6 +91,7 @@ from sb3_core.zoo.hyperparams import (
     check_hyperparams,
     read_config,
 )
+from sb3_core.zoo.named_classes import NamedClassError, check_named_classes
 from sb3_core.zoo.progress_display import TrainingProgressCallback
 from sb3_core.zoo.runs import final_model, model_step, read_settings
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
@@ -195,6 +198,12 @@ class CoreExperimentManager(ExperimentManager):
                     raise ConfigError(f"{key} ({where}): {e}") from None
         cli_keys = frozenset(self.custom_hyperparams or ())
         check_hyperparams(hyperparams, ALGOS[self.algo], where, cli_keys=cli_keys)
+        try:
+            # Before rl_zoo3's _preprocess_hyperparams imports and calls the callbacks and wrappers these name.
+            packages = getattr(self.args, "gym_packages", None) or ()
+            check_named_classes(hyperparams, where, packages, cli_keys=cli_keys)
+        except NamedClassError as e:
+            raise ConfigError(str(e)) from None
 
         # --env-kwargs updates the entry's env_kwargs key by key (rl_zoo3 would replace the mapping whole).
         cli_env_kwargs = self.env_kwargs

@@ -410,9 +410,11 @@ def make_cells(
     return cells
 
 
-def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
-    """Check every algorithm, env ID, config and ``-params`` value before any training starts.
+def check_cells(cells: Sequence[Cell], train_args: Sequence[str], grid_file: str | None = None) -> None:
+    """Check every algorithm, env ID, config and ``-params`` value before any training starts, and every class a
+    config or the params name (:mod:`sb3_core.zoo.named_classes`).
 
+    :param grid_file: the ``--grid`` file the variants were read from, named in a message about their params.
     :raises SweepError: the first mistake found, naming the variant.
     """
     import gymnasium as gym
@@ -433,9 +435,11 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
         read_config,
         resolve_conf_file,
     )
+    from sb3_core.zoo.named_classes import NamedClassError, check_named_classes
 
     cli.register_algorithms()
-    for module in cli.pre_parse(list(train_args)).gym_packages:
+    packages = cli.pre_parse(list(train_args)).gym_packages
+    for module in packages:
         try:
             __import__(module)
         except ImportError as e:
@@ -466,6 +470,18 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str]) -> None:
                 )
             if entries is not None and env_id not in entries and "default" not in entries:
                 raise SweepError(f"{where}: no entry for env ID {env_id!r} in {conf}")
+            entry = entries.get(env_id, entries.get("default")) if entries is not None else None
+            params_where = f"params of {where}" + (f" in {grid_file}" if grid_file else "") + " or -params"
+            try:
+                check_named_classes(
+                    {**(entry if isinstance(entry, dict) else {}), **dict(variant.params)},
+                    f"{env_id} in {conf}",
+                    packages,
+                    cli_keys=[key for key, _ in variant.params],
+                    cli_where=params_where,
+                )
+            except NamedClassError as e:
+                raise SweepError(f"{where}: {e}") from None
             if entries is not None and variant.algo in ALGORITHMS and isinstance(entries.get(env_id), dict):
                 # The check sb3_core.zoo.train makes, before any cluster starts: a typo fails here, not in every cell.
                 try:
@@ -738,7 +754,7 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
             seeds_chosen=args.seed is not None,
             order=str((grid or {}).get("order", "variants")),
         )
-        check_cells(cells, train_args)
+        check_cells(cells, train_args, args.grid)
     except SweepError as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
     if args.dry_run:

@@ -84,6 +84,11 @@ class Variant:
     envs: tuple[str, ...] | None = None
     seeds: tuple[int, ...] | None = None
 
+    def __hash__(self) -> int:
+        # A grid's params may hold lists and mappings (``train_freq: [4, step]``), which do not hash: their repr
+        # (what -params writes) does, and equal variants write the same.
+        return hash((self.name, self.algo, self.conf, repr(self.params), self.envs, self.seeds))
+
 
 @dataclasses.dataclass(frozen=True)
 class Cell:
