@@ -2,11 +2,13 @@
 
     python tests/kill_at.py replace:7 --algo coresac --env ... -f logs
 
-``NAME:K``: the K-th call of a Python function of that name (``evaluate_policy``: an evaluation; ``_update``: a
+``NAME:K``: the K-th call of a Python function of that name (``evaluate_policy``: an evaluation; ``gradient_update``: a
 CoReSAC update; ``save_trained_model``: rl_zoo3's final save) or of a builtin named ``module.name`` (``posix.replace``
 is ``os.replace``, the rename that ends every atomic write; ``posix.fsync`` the flush before it).
 ``NAME@CALLER:K`` counts only the calls made from the function ``CALLER`` (``posix.replace@_atomic_write``: the
 renames of checkpoint files; ``posix.replace@_move_evaluations``: those of ``evaluations.npz``). The process dies there as it would from ``kill -9``, with no handler run.
+``NAME:K/SIGTERM`` (or ``/SIGINT``, Ctrl-C) sends that signal there instead: the run's handlers run, as they do when
+a scheduler preempts it or a user presses Ctrl-C at that moment.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ import sys
 
 
 def main() -> None:
-    target, count = sys.argv[1].rsplit(":", 1)
+    moment, _, signame = sys.argv[1].partition("/")
+    signum = getattr(signal, signame) if signame else signal.SIGKILL
+    target, count = moment.rsplit(":", 1)
     target, _, caller = target.partition("@")
     seen = 0
 
@@ -33,7 +37,7 @@ def main() -> None:
                                                frame.f_back and frame.f_back.f_code.co_name) == caller):
             seen += 1
             if seen == int(count):
-                os.kill(os.getpid(), signal.SIGKILL)
+                os.kill(os.getpid(), signum)
 
     sys.setprofile(profile)
     from sb3_core.zoo import train

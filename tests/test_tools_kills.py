@@ -1,7 +1,9 @@
-"""A kill -9 at any of 20 moments of a run (inside every file write of a checkpoint, between a checkpoint and the
+"""A kill -9 at any of 25 moments of a run (inside every file write of a checkpoint, between a checkpoint and the
 evaluation at its step, during an evaluation, during the final save, between updates): ``-i`` resumes it, at most
 the steps since the newest complete checkpoint are lost, no evaluation is lost or repeated, and ``plot`` shows one
-seed and the whole curve.
+seed and the whole curve. SIGTERM and SIGINT (Ctrl-C) at the same moments, and in the middle of an evaluation, stop
+the run with a resumable state at the step reached (exit status 143, 130), and the resumed curve has every
+evaluation once: one cut short by the signal is redone.
 
 The run: tiny CoReSAC on the toy env, 240 agent steps, an evaluation and a checkpoint every 80 (at 80, 160 and
 240), then the final state. ``posix.replace@_atomic_write`` counts the renames that end each checkpoint file's
@@ -36,7 +38,7 @@ MOMENTS = [
     *[(f"posix.replace@_atomic_write:{k}", 80) for k in (5, 6, 7, 8)],
     ("evaluate_policy:2", 80),  # inside the evaluation at 160
     ("posix.replace@_move_evaluations:2", 80),  # writing that evaluation, before the checkpoint at the same step
-    ("_update:7", 160),  # between checkpoints, inside an update
+    ("gradient_update:7", 160),  # between checkpoints, inside an update (at step 180)
     ("evaluate_policy:3", 160),  # inside the last evaluation
     ("posix.replace@_move_evaluations:3", 160),  # writing it
     *[(f"posix.fsync:{k}", 160) for k in (9, 10, 11, 12)],  # inside each write of checkpoint 240
@@ -46,6 +48,15 @@ MOMENTS = [
 ]
 #: Run by default; the rest with -m slow.
 QUICK = {"posix.replace@_atomic_write:7", "posix.replace@_move_evaluations:2", "posix.fsync:14"}
+
+#: Inside an evaluation, mid-episode: the 5th of the 20 actions of the evaluation at 160 (the one at 80 takes 20).
+MID_EVALUATION = "predict@evaluate_policy:25"
+#: The signals a scheduler (SIGTERM) and a user (SIGINT, Ctrl-C) send, at every moment above and mid-evaluation.
+SIGNALS = [signal.SIGTERM, signal.SIGINT]
+#: Run by default: SIGTERM and Ctrl-C inside an evaluation, and SIGTERM in the last one (the resume then has no
+#: step left to train, only that evaluation and the final save).
+QUICK_SIGNALS = {(MID_EVALUATION, signal.SIGTERM), (MID_EVALUATION, signal.SIGINT),
+                 ("evaluate_policy:3", signal.SIGTERM)}
 
 
 def _conf(tmp_path: Path) -> Path:
@@ -88,3 +99,34 @@ def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_ch
     plot.run([str(run), str(second), "-o", str(tmp_path / "c.png"), "--csv", str(tmp_path / "c.csv")])
     rows = (tmp_path / "c.csv").read_text().splitlines()
     assert len(rows) == 1 + len(EVALUATIONS) and rows[-1].split(",")[1] == str(EVALUATIONS[-1])  # toy: repeat 1
+
+
+def _signal_moments() -> list:
+    moments = [m for m, _ in MOMENTS] + [MID_EVALUATION]
+    return [pytest.param(m, s, id=f"{m}/{s.name}", marks=() if (m, s) in QUICK_SIGNALS else pytest.mark.slow)
+            for m in moments for s in SIGNALS]
+
+
+@pytest.mark.parametrize("moment, signum", _signal_moments())
+def test_a_signal_at_any_moment_resumes_with_every_evaluation_once(moment, signum, tmp_path):
+    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
+    from sb3_core.zoo.safe_files import load_yaml
+
+    logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
+    command = [sys.executable, str(HERE / "kill_at.py"), f"{moment}/{signum.name}",
+               *_train(logs, "-conf", str(_conf(tmp_path)))]
+    # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
+    stopped = subprocess.run(command, env=_environ(), capture_output=True, text=True, timeout=300,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert stopped.returncode == 128 + signum, f"{moment}: exit {stopped.returncode}\n{stopped.stderr[-2000:]}"
+    assert "Traceback" not in stopped.stderr, stopped.stderr[-3000:]
+    state = checkpoint_step(latest_checkpoint(run))  # the state written on the way out, or the newest before
+    assert state is not None and state >= dict(MOMENTS).get(moment, 80)
+
+    resumed = subprocess.run([sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
+                             env=_environ(), capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    second = logs / "coresac" / f"{NAME}_2"
+    assert load_yaml(second / NAME / "args.yml")["resume_step"] == state
+    assert list(np.load(second / "evaluations.npz")["timesteps"]) == EVALUATIONS  # none lost, none twice
+    assert (second / f"{NAME}.complete").is_file()

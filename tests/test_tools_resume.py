@@ -68,7 +68,7 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     conf, logs = _conf(tmp_path), tmp_path / "logs"
     first = logs / "coresac" / f"{NAME}_1"
     stopped = _start_and_interrupt(_command("coresac", conf, logs), first / "0.monitor.csv", episodes=3)
-    assert stopped.returncode == 0, stopped.stderr[-3000:]
+    assert stopped.returncode == 128 + signal.SIGINT, stopped.stderr[-3000:]  # a stopped run is no finished one
     checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
     assert len(checkpoints) == 1, list(first.iterdir())
     steps = int(checkpoints[0].name.split("_")[2])
@@ -81,7 +81,7 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     # Stop the resumed run too, once it has collected a few episodes of its own.
     second = logs / "coresac" / f"{NAME}_2"
     resumed = _start_and_interrupt(command, second / "0.monitor.csv", episodes=2)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert resumed.returncode == 128 + signal.SIGINT, resumed.stderr[-3000:]
     assert f"Resuming at step {steps}: {2000 - steps} steps left to 2000" in resumed.stdout
     assert "Loading replay buffer" in resumed.stdout and "Restored RNG states" in resumed.stdout
     assert str(first / NAME / "config.yml") in resumed.stdout  # where the hyperparameters came from

@@ -59,10 +59,18 @@ def _conf(tmp_path: Path, env_id: str, **extra: object) -> Path:
     return conf
 
 
-def _train(capsys, argv: list[str]) -> str:
+def _train(capsys, argv: list[str], exit_code: int = 0) -> str:
+    """Run ``train`` in-process; its output. ``exit_code``: the status it must end with (130 after Ctrl-C)."""
+    import pytest
+
     from sb3_core.zoo import train
 
-    train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
+    if exit_code:
+        with pytest.raises(SystemExit) as exc:
+            train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
+        assert exc.value.code == exit_code
+    else:
+        train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
     return capsys.readouterr().out
 
 
@@ -75,7 +83,7 @@ def test_ctrl_c_then_the_printed_command_continues_the_same_run(tmp_path, capsys
     first, second = logs / "coresac" / f"{STOP_NAME}_1", logs / "coresac" / f"{STOP_NAME}_2"
     CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 50, 0
     argv = ["--algo", "coresac", "--env", STOP_ID, "-conf", str(conf), "-f", str(logs), "--seed", "7", "-P"]
-    out = _train(capsys, argv)
+    out = _train(capsys, argv, exit_code=130)  # a stopped run is no finished one
     stopped = 49  # the 50th step raised before it counted
     assert f"Interrupted at step {stopped}" in out
     # The printed command keeps the user's flags (-P, --seed, -conf), with -i naming the run.

@@ -247,14 +247,22 @@ class AtomicEvalCallback(EvalCallback):
     """SB3's ``EvalCallback`` whose ``evaluations.npz`` is written to a hidden temporary file and then renamed over
     the old one, so that a kill mid-write leaves the previous curve instead of a truncated zip. A continuation's
     callback, given the curve it continues (:func:`preload_evaluations`), writes it when training starts, so its
-    folder holds the whole curve even if it is stopped before its first evaluation."""
+    folder holds the whole curve even if it is stopped before its first evaluation; and when that curve lacks the
+    evaluation due at the step it resumes at (a signal stopped the run inside it, and the checkpoint of the
+    interrupted run was written at that step), it runs that evaluation first (:attr:`redo_at_start`)."""
 
     #: Set by :func:`preload_evaluations`: the evaluations to write at training start.
     preloaded = False
+    #: Set by :func:`preload_evaluations`: evaluate at training start, before the first step.
+    redo_at_start = False
 
     def _on_training_start(self) -> None:
         super()._on_training_start()
-        if self.preloaded:
+        if self.redo_at_start:
+            self.redo_at_start = False
+            print(f"Evaluating at step {self.num_timesteps}: the evaluation due there was cut short by a signal")
+            self._on_step()  # n_calls is the resumed step's: the evaluation is due
+        elif self.preloaded:
             write_evaluations(self)
 
     def _on_step(self) -> bool:
@@ -308,13 +316,23 @@ def write_evaluations(eval_callback: EvalCallback) -> None:
 
 
 def preload_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike, up_to_step: int) -> int:
-    """Continue a resumed run's ``evaluations.npz``: copy the earlier run's evaluations up to the checkpoint.
+    """Continue a resumed run's ``evaluations.npz``: copy the earlier run's evaluations up to the checkpoint, and
+    mark the evaluation due at the checkpoint's step for a redo when the curve lacks it (a signal stopped the run
+    inside that evaluation, and the checkpoint written on the way out is at that step).
 
-    :param eval_callback: the new run's callback (before training starts).
+    :param eval_callback: the new run's callback (before training starts, its ``n_calls`` at the checkpoint's).
     :param npz_path: the interrupted run's ``evaluations.npz``.
     :param up_to_step: the checkpoint's step count; later evaluations (after the checkpoint) are dropped.
     :return: the number of evaluations copied.
     """
+    copied = _copy_evaluations(eval_callback, npz_path, up_to_step)
+    due = eval_callback.eval_freq > 0 and eval_callback.n_calls % eval_callback.eval_freq == 0
+    if due and up_to_step > 0 and up_to_step not in eval_callback.evaluations_timesteps:
+        eval_callback.redo_at_start = True  # type: ignore[attr-defined]
+    return copied
+
+
+def _copy_evaluations(eval_callback: EvalCallback, npz_path: str | os.PathLike, up_to_step: int) -> int:
     if not os.path.isfile(npz_path):
         return 0
     from sb3_core.zoo.runs import read_evaluations

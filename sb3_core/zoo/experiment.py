@@ -45,7 +45,7 @@ import os
 import pprint
 import re
 import shlex
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -55,7 +55,6 @@ from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import (
     BaseCallback,
-    CallbackList,
     CheckpointCallback,
     EvalCallback,
     ProgressBarCallback,
@@ -72,7 +71,6 @@ from sb3_core.zoo.callbacks import (
     ResumableCheckpointCallback,
     UpdateThreadsCallback,
     preload_evaluations,
-    write_evaluations,
 )
 from sb3_core.zoo.checkpoint import (
     drop_resumable_state,
@@ -420,13 +418,11 @@ class CoreExperimentManager(ExperimentManager):
                 )
             print(f"Resuming at step {model.num_timesteps}: {max(steps, 0)} steps left to {self.n_timesteps}")
             if steps <= 0:
-                # A checkpoint at the last step whose final save was cut short: write the final state now, and
-                # the curve it continues (written at training start otherwise).
+                # A checkpoint at the last step whose final save was cut short: a learn() of no steps starts and
+                # ends the callbacks (the curve it continues is written, an evaluation cut short redone), then
+                # rl_zoo3 writes the final model and state.
                 print("The run's training is done; writing its final model and state")
-                for callback in _all_callbacks(self.callbacks):
-                    if isinstance(callback, EvalCallback) and getattr(callback, "preloaded", False):
-                        write_evaluations(callback)
-                return
+                steps = 0
             # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
             kwargs["reset_num_timesteps"] = False
         if self.log_interval > -1:
@@ -527,14 +523,6 @@ def _atomic_eval_callback(callback: EvalCallback) -> AtomicEvalCallback:
         verbose=callback.verbose,
         warn=callback.warn,
     )
-
-
-def _all_callbacks(callbacks: list[BaseCallback]) -> Iterator[BaseCallback]:
-    """``callbacks`` and, inside each ``CallbackList`` (the timing callback), its children."""
-    for callback in callbacks:
-        yield callback
-        if isinstance(callback, CallbackList):
-            yield from _all_callbacks(callback.callbacks)
 
 
 def _relative_to(path: str, start: str) -> str:

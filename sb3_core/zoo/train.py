@@ -20,7 +20,7 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 * ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
 * a start that fails or is interrupted before its first episode leaves no empty run folder behind;
 * SIGTERM (``timeout``, ``docker stop``, Slurm or Ray preemption) is handled as Ctrl-C: a resumable checkpoint and
-  the ``Resume with:`` line, then exit status 143;
+  the ``Resume with:`` line, then exit status 143 (Ctrl-C: 130);
 * the protocol of :mod:`sb3_core.zoo.experiment` (validation-split evaluation, CSV and timing logs, resumable
   checkpoints, also on Ctrl-C, checks that fail with one line).
 """
@@ -32,6 +32,7 @@ import errno
 import inspect
 import os
 import shutil
+import signal
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -273,9 +274,18 @@ def main(argv: list[str] | None = None) -> None:
         )
         raise SystemExit(1) from None
     except KeyboardInterrupt:
-        # Ctrl-C before training started (while envs or the model were built): nothing to resume.
         _remove_if_empty(managers.save_path)
-        print(f"{PROG}: interrupted before training started", file=sys.stderr)
+        checkpoint = latest_checkpoint(managers.save_path) if managers.save_path else None
+        if checkpoint is not None:
+            # Ctrl-C (or SIGTERM) while the final model and state were saved: the newest complete state resumes.
+            print(
+                f"{PROG}: interrupted while saving; the newest complete state is {checkpoint}. "
+                f"Resume with: {managers.manager.resume_command()}",
+                file=sys.stderr,
+            )
+        else:
+            # Ctrl-C before training started (while envs or the model were built): nothing to resume.
+            print(f"{PROG}: interrupted before training started", file=sys.stderr)
         raise SystemExit(128 + int(terminated.received) if terminated.received else 130) from None
     except BaseException:
         _remove_if_empty(managers.save_path)
@@ -288,6 +298,9 @@ def main(argv: list[str] | None = None) -> None:
         # Saved like Ctrl-C; the exit status still says the process was terminated (128 + SIGTERM), as a
         # scheduler expects.
         raise SystemExit(128 + int(terminated.received))
+    if managers.manager is not None and managers.manager.interrupted:
+        # Ctrl-C: 128 + SIGINT, as a shell reports it, so `train && evaluate` and seed loops stop on a stopped run.
+        raise SystemExit(128 + signal.SIGINT)
 
 
 class _ManagerFactory:
