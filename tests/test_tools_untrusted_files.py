@@ -115,6 +115,72 @@ def test_tools_reading_a_run_folder_refuse_a_yaml_payload_in_one_line(tool, core
     assert not marker.exists()
 
 
+# ------------------------------------------------------------------------------------------------ bounded YAML
+#: Nine levels of nine aliases each: 9**9 (387 million) strings once expanded, from a file of 400 bytes.
+ALIAS_BOMB = "\n".join(['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]'] + [
+    f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 9)]) + "\n"
+
+
+@pytest.mark.parametrize("text, refusal", [
+    (ALIAS_BOMB, "more than 100,000 values once its aliases are expanded"),
+    ("a: &a [1, *a]\n", "an alias refers to a value that holds it"),
+    ("[" * 200_000 + "]" * 200_000, "nested deeper than 100 levels"),  # yaml's scanner alone: quadratic
+    ("- " * 150 + "x\n", "nested deeper than 100 levels"),  # block nesting: yaml's composer recurses per level
+    # Within the bound as written, past it through aliases:
+    ("a: &a " + "[" * 60 + "1" + "]" * 60 + "\nb: &b " + "[" * 60 + "*a" + "]" * 60 + "\n", "nested deeper"),
+])
+def test_yaml_past_its_value_or_depth_bound_is_refused_before_it_is_built(text, refusal, tmp_path):
+    path = tmp_path / "config.yml"
+    path.write_text(text)
+    with pytest.raises(UnsafeFileError, match=refusal) as refused:
+        load_yaml(path)
+    assert str(refused.value).startswith(f"{path}: ") and "\n" not in str(refused.value)
+
+
+def test_yaml_within_its_bounds_reads_with_its_aliases(tmp_path):
+    path = tmp_path / "config.yml"
+    path.write_text("net: &net [64, 64]\nactor: *net\ncritic: *net\nsizes: [" + ", ".join(["1"] * 50_000) + "]\n")
+    data = load_yaml(path)
+    assert data["actor"] == data["critic"] == [64, 64] and len(data["sizes"]) == 50_000
+
+
+def test_a_yaml_file_past_the_size_bound_is_refused_unread(tmp_path, monkeypatch):
+    from sb3_core.zoo import safe_files
+
+    monkeypatch.setattr(safe_files, "MAX_YAML_BYTES", 1000)  # the real bound (4 MiB) takes a minute to parse
+    path = tmp_path / "grid.yml"
+    path.write_text("x: " + "y" * 1000 + "\n")
+    with pytest.raises(UnsafeFileError, match="larger than"):
+        load_yaml(path)
+    path.write_text("x: " + "y" * 900 + "\n")
+    assert load_yaml(path) == {"x": "y" * 900}
+
+
+@pytest.mark.parametrize("tool", ["plot", "evaluate", "video", "enjoy", "train -i", "train -conf", "sweep --grid"])
+def test_every_tool_refuses_an_alias_bomb_in_one_line(tool, coresac_run, tmp_path, capsys):
+    from sb3_core.zoo import enjoy
+
+    run = _copy(coresac_run, tmp_path)
+    (run / NAME / "config.yml").write_text(ALIAS_BOMB)
+    bomb = tmp_path / "bomb.yml"
+    bomb.write_text(ALIAS_BOMB)
+    folder = str(run.parent.parent)
+    calls = {
+        "plot": lambda: plot.main([str(run), "-o", str(tmp_path / "curve.png")]),
+        "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", folder, "-n", "1", "--no-progress"]),
+        "video": lambda: video.main(["--env", TOY_ID, "-f", folder, "-o", str(tmp_path / "v.mp4"), "--no-progress"]),
+        "enjoy": lambda: enjoy.main(["--algo", "coresac", "--env", TOY_ID, "-f", folder, "--exp-id", "1", "-n", "3",
+                                     "--no-render", "--gym-packages", "test_zoo_toy_env"]),
+        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                        "-i", str(run)]),
+        "train -conf": lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(bomb),
+                                           "-f", str(tmp_path / "more")]),
+        "sweep --grid": lambda: sweep.run(["-f", str(tmp_path / "s"), "--grid", str(bomb), "--dry-run"]),
+    }
+    line = _exit_line(capsys, calls[tool])
+    assert "alias bomb" in line and str(bomb if tool in ("train -conf", "sweep --grid") else run) in line, line
+
+
 # ------------------------------------------------------------------------------------------------ values
 def test_literals_are_read_and_code_is_refused(marker):
     import torch.nn as nn

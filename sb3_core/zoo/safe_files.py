@@ -3,10 +3,11 @@
 Run folders travel: a colleague's results, a downloaded model, a grid on shared storage. Everything the tools read
 from them is parsed as data:
 
-* **YAML** (``config.yml``, ``args.yml``, grid files): :func:`load_yaml` builds plain YAML types, plus the two
-  Python tags rl_zoo3 writes (``!!python/object/apply:collections.OrderedDict`` and ``!!python/tuple``) and
-  ``!!python/name:`` for the classes of :data:`SAFE_NAMES`. Any other tag is an error naming it (yaml's full
-  loader would import and call whatever the tag names).
+* **YAML** (``config.yml``, ``args.yml``, ``-conf`` and grid files): :func:`load_yaml` builds plain YAML types,
+  plus the two Python tags rl_zoo3 writes (``!!python/object/apply:collections.OrderedDict`` and
+  ``!!python/tuple``) and ``!!python/name:`` for the classes of :data:`SAFE_NAMES`. Any other tag is an error
+  naming it (yaml's full loader would import and call whatever the tag names); so is a file past the bounds
+  :data:`MAX_YAML_BYTES`, :data:`MAX_YAML_VALUES` (aliases expanded) and :data:`MAX_YAML_DEPTH`.
 * **Values** (``-params``, ``--env-kwargs``, a ``policy_kwargs`` string in a config): :func:`parse_literal` reads
   numbers, strings, ``True``/``False``/``None``, lists, tuples, sets, dicts, ``dict(key=value)``,
   ``float('inf')`` and the names of :data:`SAFE_NAMES` (``nn.ReLU``, ``th.optim.AdamW``, ...). rl_zoo3 would
@@ -27,7 +28,6 @@ import collections
 import io
 import os
 import pickle
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -133,8 +133,42 @@ def parse_key_values(items: list[str], option: str = "-params") -> dict[str, Any
 
 
 # ---------------------------------------------------------------------------------------------------- YAML
+#: The largest YAML file the tools read: a config, ``args.yml`` or grid is a few KiB.
+MAX_YAML_BYTES = 4 * 2**20
+#: The most values (scalars, lists, mappings) a YAML document may hold with its aliases expanded: an alias of an
+#: alias of ... (a "billion laughs" file of a few lines) would otherwise expand to billions of values in whatever
+#: walks the data (copying, printing, writing ``config.yml``).
+MAX_YAML_VALUES = 100_000
+#: The deepest nesting a YAML document may have (the readers walk it recursively).
+MAX_YAML_DEPTH = 100
+
+
 class RunFileLoader(yaml.SafeLoader):
-    """yaml's safe loader plus the tags rl_zoo3 writes into ``config.yml``/``args.yml`` (see the module)."""
+    """yaml's safe loader plus the tags rl_zoo3 writes into ``config.yml``/``args.yml`` (see the module), and no
+    collection nested deeper than :data:`MAX_YAML_DEPTH` as written (its aliases: :func:`load_yaml`)."""
+
+    _depth = 0
+
+    def increase_flow_level(self) -> None:
+        # yaml's scanner looks ahead to the end of a flow collection at each level: on `[[[[...` of a few MB that
+        # is hours, before the composer sees the first level.
+        if self.flow_level >= MAX_YAML_DEPTH:
+            raise _NestedTooDeep
+        super().increase_flow_level()
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        # The composer recurses per level (block collections: `- - - - ...`): stop before Python's stack does.
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _NestedTooDeep
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+class _NestedTooDeep(Exception):
+    """Raised by :class:`RunFileLoader`'s scanner past :data:`MAX_YAML_DEPTH` levels."""
 
 
 def _ordered_dict(loader: RunFileLoader, node: yaml.Node) -> collections.OrderedDict:
@@ -175,23 +209,84 @@ RunFileLoader.add_multi_constructor("tag:yaml.org,2002:python/name:", _python_na
 
 
 def load_yaml(source: str | os.PathLike | io.TextIOBase) -> Any:
-    """Read a YAML file (a path or an open file) as data, see the module docstring.
+    """Read a YAML file (a path or an open file) as data, see the module docstring; bounded: at most
+    :data:`MAX_YAML_BYTES`, :data:`MAX_YAML_VALUES` values with aliases expanded, :data:`MAX_YAML_DEPTH` levels.
 
-    :raises UnsafeFileError: it holds a tag that would build anything else (one line naming the file and tag).
+    :raises UnsafeFileError: it holds a tag that would build anything else, or is past a bound (one line naming the
+        file and what was refused).
     :raises OSError: it cannot be read; ``yaml.YAMLError``: it is not YAML.
     """
     if isinstance(source, (str, os.PathLike)):
-        name, text = str(source), Path(source).read_text()
+        name = str(source)
+        with open(source, "rb") as f:  # read to the bound only: a FIFO or /dev/zero never ends
+            text: str | bytes = f.read(MAX_YAML_BYTES + 1)
     else:
-        name, text = getattr(source, "name", "<stream>"), source.read()
+        name, text = getattr(source, "name", "<stream>"), source.read(MAX_YAML_BYTES + 1)
+    if len(text) > MAX_YAML_BYTES:
+        raise UnsafeFileError(
+            f"{name}: larger than {MAX_YAML_BYTES // 2**20} MiB; a config or run file is a few KiB, refusing to read it"
+        )
+    loader = RunFileLoader(text)
     try:
-        return yaml.load(text, Loader=RunFileLoader)  # noqa: S506 (RunFileLoader is SafeLoader plus data tags)
+        node = loader.get_single_node()
+        if node is None:  # an empty file
+            return None
+        _check_expansion(node, name)
+        return loader.construct_document(node)
+    except _NestedTooDeep:
+        raise _too_deep(name) from None
     except yaml.constructor.ConstructorError as e:
         mark = e.problem_mark or e.context_mark
         at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
         raise UnsafeFileError(
             f"{name}{at}: {e.problem}; run files are read as data only: plain YAML, rl_zoo3's OrderedDict and tuples"
         ) from None
+    finally:
+        loader.dispose()
+
+
+def _too_deep(name: str) -> UnsafeFileError:
+    return UnsafeFileError(f"{name}: nested deeper than {MAX_YAML_DEPTH} levels; refusing to read it")
+
+
+def _check_expansion(root: yaml.Node, name: str) -> None:
+    """Refuse a document that, with its aliases expanded, holds more than :data:`MAX_YAML_VALUES` values or nests
+    deeper than :data:`MAX_YAML_DEPTH` levels, or that holds itself. Each node is walked once, the expansion
+    counted (``size`` and ``height`` of a node shared by aliases are computed once and added where it is used)."""
+    size: dict[int, int] = {}  # node id -> values in it, aliases expanded
+    height: dict[int, int] = {}  # node id -> levels in it, aliases expanded
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]  # depth-first, without recursion: (node, children done)
+    while stack:
+        node, children_done = stack.pop()
+        children = _children(node)
+        if children_done:
+            on_path.discard(id(node))
+            size[id(node)] = 1 + sum(size[id(child)] for child in children)
+            height[id(node)] = 1 + max((height[id(child)] for child in children), default=0)
+            if size[id(node)] > MAX_YAML_VALUES:
+                raise UnsafeFileError(
+                    f"{name}: more than {MAX_YAML_VALUES:,} values once its aliases are expanded (an alias bomb?); "
+                    "refusing to read it"
+                )
+            if height[id(node)] > MAX_YAML_DEPTH:
+                raise _too_deep(name)
+        elif id(node) not in size:
+            on_path.add(id(node))
+            stack.append((node, True))
+            for child in children:
+                if id(child) in on_path:
+                    raise UnsafeFileError(f"{name}: an alias refers to a value that holds it; refusing to read it")
+                if id(child) not in size:
+                    stack.append((child, False))
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [item for pair in node.value for item in pair]
+    return []
 
 
 # ---------------------------------------------------------------------------------------------------- pickles
