@@ -115,6 +115,23 @@ def test_tools_reading_a_run_folder_refuse_a_yaml_payload_in_one_line(tool, core
     assert not marker.exists()
 
 
+def test_train_i_refuses_an_unsafe_args_yml_rather_than_draw_a_new_seed(coresac_run, tmp_path, marker, capsys):
+    run = _copy(coresac_run, tmp_path)
+    args = run / NAME / "args.yml"
+    _yaml_payload(args, marker)
+    more = tmp_path / "more"
+    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(more),
+                                                  "-i", str(run)]))
+    assert str(args) in line and "os.system" in line and "read as data" in line
+    assert not marker.exists() and not more.exists()  # refused before anything was started
+    # A folder without args.yml: the new seed is said, not drawn in silence.
+    args.unlink()
+    from sb3_core.zoo.train import keep_run_seed
+
+    assert keep_run_seed(["-i", str(run)], None, args) == ["-i", str(run)]
+    assert f"no {args}: the run's seed is unknown, so a new one is drawn" in capsys.readouterr().out
+
+
 # ------------------------------------------------------------------------------------------------ bounded YAML
 #: Nine levels of nine aliases each: 9**9 (387 million) strings once expanded, from a file of 400 bytes.
 ALIAS_BOMB = "\n".join(['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]'] + [

@@ -173,17 +173,30 @@ def newest_resumable(run: Path, env_id: str | None) -> Path:
 
 def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[str]:
     """``argv`` with the resumed run's seed (from its ``args.yml``) when ``--seed`` was not given: a continuation is
-    the same seed (rl_zoo3 would draw a new one), so its ``args.yml`` and ``plot`` see one run, not two seeds.
+    the same seed (rl_zoo3 would draw a new one), so its ``args.yml`` and ``plot`` see one run, not two seeds. An
+    ``args.yml`` that cannot be read as data is one error line (as under ``plot`` and ``evaluate``); a folder without
+    one, or with no seed in it, gets a new seed with a warning that says so.
 
     :param argv: the command line.
     :param seed: the ``--seed`` value given, or ``None``.
     :param args_file: the resumed run's ``{ID}/args.yml``.
     """
+    if not args_file.is_file():
+        if seed is None:  # a folder rl_zoo3 did not write (or a damaged one): say that the seed is a new one
+            print(f"{PROG}: WARNING: no {args_file}: the run's seed is unknown, so a new one is drawn (pass --seed)")
+        return argv
     try:
-        recorded = read_settings(args_file).get("seed")  # rl_zoo3's OrderedDict, read as data
-    except (OSError, yaml.YAMLError, UnsafeFileError, AttributeError):
-        return argv  # an older or foreign run folder: rl_zoo3's default
+        settings = read_settings(args_file)  # rl_zoo3's OrderedDict, read as data
+    except UnsafeFileError as e:
+        cli.fail(PROG, f"-i: {e}")
+    except (OSError, yaml.YAMLError) as e:
+        cli.fail(PROG, f"-i: cannot read the run's seed from {args_file}: {' '.join(str(e).split())}")
+    if not isinstance(settings, dict):
+        cli.fail(PROG, f"-i: {args_file} is not a mapping of rl_zoo3's arguments; cannot read the run's seed")
+    recorded = settings.get("seed")
     if recorded is None:
+        if seed is None:
+            print(f"{PROG}: WARNING: {args_file} records no seed, so a new one is drawn (pass --seed)")
         return argv
     if seed is None:
         print(f"{PROG}: continuing with the run's seed {recorded} (from {args_file})")
