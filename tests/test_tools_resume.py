@@ -197,3 +197,23 @@ def test_a_write_that_fails_is_one_line_naming_the_file_and_what_was_kept(tmp_pa
     assert "cannot write" in line and "File too large" in line and "replay_buffer" in line, line
     assert f"kept the last complete checkpoint {run / 'rl_model_300_steps.zip'}" in line and f"-i {run}" in line
     assert not list(run.glob(".*.tmp")) and not (run / f"{NAME}.zip").exists()
+
+
+def test_a_best_model_write_that_fails_names_it_and_leaves_no_partial_file(tmp_path):
+    """The first evaluation's best_model.zip (some 78 KB) passes a 50 KB file size limit (a full disk): the line
+    names it (the failed write() names no file), and neither its staged part nor the temporary curve stays."""
+    import resource
+
+    conf, logs = _conf(tmp_path, eval_freq=100, n_timesteps=200), tmp_path / "logs"
+
+    def limit_file_size() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (50_000, resource.RLIM_INFINITY))
+
+    result = subprocess.run(_command("coresac", conf, logs), env=_environ(), capture_output=True, text=True,
+                            timeout=240, preexec_fn=limit_file_size)
+    assert result.returncode == 1, result.stderr[-3000:]
+    line = result.stderr.strip().splitlines()[-1]
+    run = logs / "coresac" / f"{NAME}_1"
+    assert f"cannot write {run / 'best_model.zip'}: File too large; kept nothing resumable yet" in line, line
+    assert not (run / ".best_model_staging").exists() and not list(run.glob(".evaluations.tmp*"))

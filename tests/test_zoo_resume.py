@@ -210,3 +210,41 @@ def test_an_exception_mid_write_keeps_the_checkpoint_it_would_replace(tmp_path):
         save_checkpoint(model, tmp_path)
     assert {key: path.read_bytes() for key, path in checkpoint_files(tmp_path, 20).items()} == before
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("state", ["checkpoint", "final state"])
+def test_a_state_whose_write_fails_on_a_full_disk_leaves_none_of_its_files(state, tmp_path):
+    import errno
+
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    from sb3_core.zoo.checkpoint import latest_checkpoint, save_checkpoint, save_final_state
+
+    env = gym.make(TOY_ID, height=8, width=8, episode_length=10)
+    kwargs = {"buffer_size": 500, "learning_starts": 10, "batch_size": 8, "policy_kwargs": {"net_arch": [16]}}
+    model = SAC("MlpPolicy", env, **kwargs)
+    model.learn(20)
+    save_checkpoint(model, tmp_path)
+    model.learn(10, reset_num_timesteps=False)
+    before = sorted(p.name for p in tmp_path.iterdir())
+
+    def disk_fills(file, *args, **kwargs):
+        file.write(b"partial")
+        raise OSError(errno.ENOSPC, "No space left on device")  # what write() raises: no file name
+
+    if state == "checkpoint":  # the buffer and RNG state are written, then the zip fills the disk
+        model.save = disk_fills
+        with pytest.raises(OSError, match="No space left") as failed:
+            save_checkpoint(model, tmp_path)
+        assert failed.value.filename == str(tmp_path / "rl_model_30_steps.zip")
+    else:  # rl_zoo3 wrote the final model; the RNG state is written, then the buffer fills the disk
+        model.save(tmp_path / "final.zip")
+        before.append("final.zip")
+        model.save_replay_buffer = disk_fills
+        with pytest.raises(OSError, match="No space left") as failed:
+            save_final_state(model, tmp_path, tmp_path / "final.zip")
+        assert failed.value.filename == str(tmp_path / "replay_buffer.pkl")
+    # Nothing of the state that did not complete takes space; the complete checkpoint before it is intact.
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(before)
+    assert latest_checkpoint(tmp_path) == tmp_path / "rl_model_20_steps.zip"

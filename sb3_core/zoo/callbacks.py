@@ -277,6 +277,13 @@ class AtomicEvalCallback(EvalCallback):
         self.log_path, self.best_model_save_path = temporary, staging  # np.savez appends .npz to both paths
         try:
             continue_training = super()._on_step()
+        except BaseException as e:
+            # A write that failed (a full disk) or was interrupted: no partial file stays, and the error names the
+            # file (a failed write() names none).
+            failed = _discard_partial_writes(staging, best_folder, temporary + ".npz", final + ".npz")
+            if isinstance(e, OSError) and e.filename is None and failed is not None:
+                raise OSError(e.errno, e.strerror, failed) from None
+            raise
         finally:
             self.log_path, self.best_model_save_path = final, best_folder
         if staging is not None:
@@ -284,6 +291,27 @@ class AtomicEvalCallback(EvalCallback):
         if os.path.exists(temporary + ".npz"):
             _move_evaluations(temporary + ".npz", final + ".npz")
         return continue_training
+
+
+def _discard_partial_writes(staging: str | None, folder: str | None, temporary: str, final: str) -> str | None:
+    """Remove what an evaluation's failed or interrupted writes left: the staged best model, the temporary curve.
+
+    :return: the file being written then, by its final name (the best model is saved after the curve, so a staged
+        one is it), or ``None`` when neither was.
+    """
+    staged = None if staging is None else os.path.join(staging, "best_model.zip")
+    if staged is not None and os.path.exists(staged):
+        failed: str | None = os.path.join(folder or "", "best_model.zip")
+    else:
+        failed = final if os.path.exists(temporary) else None
+    for path in (staged, temporary):
+        if path is not None:
+            with contextlib.suppress(OSError):
+                os.remove(path)
+    if staging is not None:
+        with contextlib.suppress(OSError):
+            os.rmdir(staging)
+    return failed
 
 
 def _move_best_model(staging: str, folder: str) -> None:
@@ -305,13 +333,20 @@ def write_evaluations(eval_callback: EvalCallback) -> None:
     extra = {"successes": eval_callback.evaluations_successes} if eval_callback.evaluations_successes else {}
     temporary = os.path.join(os.path.dirname(eval_callback.log_path), ".evaluations.tmp")
     os.makedirs(os.path.dirname(temporary), exist_ok=True)
-    np.savez(
-        temporary,
-        timesteps=eval_callback.evaluations_timesteps,
-        results=eval_callback.evaluations_results,
-        ep_lengths=eval_callback.evaluations_length,
-        **extra,
-    )
+    try:
+        np.savez(
+            temporary,
+            timesteps=eval_callback.evaluations_timesteps,
+            results=eval_callback.evaluations_results,
+            ep_lengths=eval_callback.evaluations_length,
+            **extra,
+        )
+    except BaseException as e:
+        with contextlib.suppress(OSError):  # a full disk mid-write: leave no partial file
+            os.remove(temporary + ".npz")
+        if isinstance(e, OSError) and e.filename is None:  # a failed write() names no file
+            raise OSError(e.errno, e.strerror, eval_callback.log_path + ".npz") from None
+        raise
     _move_evaluations(temporary + ".npz", eval_callback.log_path + ".npz")
 
 

@@ -12,8 +12,9 @@ Each file is written to a temporary name, flushed to disk and renamed, then a ma
 ``rl_model_{N}_steps.complete`` (JSON: the step and the three file names) is written the same way, last: a process
 killed at any moment (SIGKILL) leaves either a complete checkpoint or none, and only a state whose manifest names
 files that all exist counts (:func:`is_complete`; in a folder of an older version, without manifests, the zip's
-presence marked a complete one). No complete state is deleted before a newer one is complete. What a killed save
-leaves (``.*.tmp`` files, a buffer without its manifest) is deleted by the next :func:`prune_checkpoints`.
+presence marked a complete one). No complete state is deleted before a newer one is complete. A save that fails
+(a full disk) or is interrupted removes the files it had written; what a killed save leaves (``.*.tmp`` files, a
+buffer without its manifest) is deleted by the next :func:`prune_checkpoints`.
 
 A finished run's resumable state sits next to its final model, under rl_zoo3's ``--save-replay-buffer`` name:
 ``replay_buffer.pkl`` and ``rng_state.pkl`` (:func:`save_final_state`), with its manifest ``{ID}.complete``, so
@@ -24,12 +25,14 @@ bit-identical to an uninterrupted one (``learn(..., reset_num_timesteps=False)``
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import json
 import os
 import pickle
 import random
 import re
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -182,13 +185,30 @@ def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, prefix: str
     """
     paths = checkpoint_files(folder, model.num_timesteps, prefix)
     Path(folder).mkdir(parents=True, exist_ok=True)
-    if getattr(model, "replay_buffer", None) is not None:
-        _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
-    _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
-    _atomic_write(paths["model"], model.save)
-    # Last: the manifest marks the checkpoint complete (a folder of an older version: the zip did).
-    _write_manifest(paths["model"], {key: path for key, path in paths.items() if path.is_file()}, model.num_timesteps)
+    with _removed_unless_complete(paths["model"], paths.values()):
+        if getattr(model, "replay_buffer", None) is not None:
+            _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
+        _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
+        _atomic_write(paths["model"], model.save)
+        # Last: the manifest marks the checkpoint complete (a folder of an older version: the zip did).
+        listed = {key: path for key, path in paths.items() if path.is_file()}
+        _write_manifest(paths["model"], listed, model.num_timesteps)
     return paths
+
+
+@contextlib.contextmanager
+def _removed_unless_complete(model_path: Path, files: Iterable[Path]) -> Iterator[None]:
+    """A state's writes: when one fails (a full disk) or is interrupted, the files already written are removed, so
+    that a state that did not complete leaves nothing behind (on a full disk, the space they took). A state that was
+    complete before (written again at the same step, as on Ctrl-C right after a checkpoint) is left as it is."""
+    complete_before = is_complete(model_path)
+    try:
+        yield
+    except BaseException:
+        if not complete_before:
+            for path in (*files, manifest_path(model_path)):
+                path.unlink(missing_ok=True)
+        raise
 
 
 def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike, model_path: str | os.PathLike) -> dict[str, Path]:
@@ -203,12 +223,14 @@ def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike, model_path
     from sb3_core.save_util import check_model_file
 
     paths = {"replay_buffer": Path(folder) / "replay_buffer.pkl", "rng_state": Path(folder) / "rng_state.pkl"}
-    _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
-    if getattr(model, "replay_buffer", None) is not None:
-        _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
-    check_model_file(model_path)  # rl_zoo3 wrote it in place: it must be whole before the manifest says so
-    listed = {"model": Path(model_path), **{key: path for key, path in paths.items() if path.is_file()}}
-    _write_manifest(Path(model_path), listed, model.num_timesteps)
+    # The model stays if the rest fails: rl_zoo3's final model, for enjoy and evaluate.
+    with _removed_unless_complete(Path(model_path), paths.values()):
+        _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
+        if getattr(model, "replay_buffer", None) is not None:
+            _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
+        check_model_file(model_path)  # rl_zoo3 wrote it in place: it must be whole before the manifest says so
+        listed = {"model": Path(model_path), **{key: path for key, path in paths.items() if path.is_file()}}
+        _write_manifest(Path(model_path), listed, model.num_timesteps)
     return paths
 
 

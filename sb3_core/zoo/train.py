@@ -382,6 +382,7 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
 
     save_path = Path(manager.save_path) if manager is not None else None
     kept = "nothing resumable yet"
+    where = error.filename or "a file"
     if save_path is not None:
         final = final_model(save_path, manager.env_name.gym_id)
         if final.exists():
@@ -389,11 +390,12 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
                 check_model_file(final)
             except ModelFileError:
                 final.unlink(missing_ok=True)
+                if error.filename is None:  # rl_zoo3's save of it: its failed write() named no file
+                    where = str(final)
         checkpoint = latest_checkpoint(save_path)
         if checkpoint is not None:
             kept = f"the last complete checkpoint {checkpoint}"
         _remove_if_empty(str(save_path))
-    where = error.filename or "a file"
     resume = ""
     if manager is not None and "checkpoint" in kept:
         resume = f"; free space (or fix the permissions), then resume with: {manager.resume_command()}"
