@@ -212,6 +212,34 @@ def test_an_exception_mid_write_keeps_the_checkpoint_it_would_replace(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+@pytest.mark.parametrize("foreign", ["/etc/passwd", "../../outside.pkl", "rl_model_replay_buffer_20_steps.pkl"])
+def test_a_manifest_naming_a_file_outside_its_state_makes_the_state_incomplete(foreign, tmp_path, capsys):
+    import json
+
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    from sb3_core.zoo.checkpoint import is_complete, latest_checkpoint, manifest_path, save_checkpoint
+
+    (tmp_path / "outside.pkl").write_bytes(b"")  # each name exists, seen from the run folder
+    run = tmp_path / "a" / "run"
+    env = gym.make(TOY_ID, height=8, width=8, episode_length=10)
+    model = SAC("MlpPolicy", env, buffer_size=500, learning_starts=10, batch_size=8, policy_kwargs={"net_arch": [16]})
+    model.learn(20)
+    save_checkpoint(model, run)
+    model.learn(10, reset_num_timesteps=False)
+    newest = save_checkpoint(model, run)["model"]
+    assert is_complete(newest)
+    manifest = manifest_path(newest)
+    record = json.loads(manifest.read_text())
+    record["files"]["replay_buffer"] = foreign
+    manifest.write_text(json.dumps(record))
+    # -i falls back to the complete state before it, rather than resuming with an empty buffer and no RNG state.
+    assert not is_complete(newest) and latest_checkpoint(run) == run / "rl_model_20_steps.zip"
+    warnings = [line for line in capsys.readouterr().out.splitlines() if "WARNING" in line]
+    assert len(warnings) == 1 and str(manifest) in warnings[0] and foreign in warnings[0], warnings
+
+
 @pytest.mark.parametrize("state", ["checkpoint", "final state"])
 def test_a_state_whose_write_fails_on_a_full_disk_leaves_none_of_its_files(state, tmp_path):
     import errno

@@ -108,13 +108,35 @@ def uses_manifests(folder: str | os.PathLike) -> bool:
 
 
 def is_complete(model_path: str | os.PathLike) -> bool:
-    """Whether the state of ``model_path`` is complete: its manifest exists and every file it names is there."""
+    """Whether the state of ``model_path`` is complete: its manifest exists, lists the state's own files (those of
+    :func:`files_of_model`, beside it, the model among them) and every one of them is there. A manifest that names
+    any other file (``/etc/passwd``, ``../other/...``) makes the state incomplete, with one warning line."""
     path = manifest_path(model_path)
     try:
         files = json.loads(path.read_text())["files"]
+        listed = dict(files)
     except (OSError, ValueError, KeyError, TypeError):
         return False
-    return all((path.parent / name).is_file() for name in files.values())
+    own = {key: own_path.name for key, own_path in files_of_model(model_path).items()}
+    foreign = {key: name for key, name in listed.items() if own.get(key) != name}
+    if foreign or "model" not in listed:
+        _warn_once(
+            path,
+            f"WARNING: {path} lists {foreign or listed} where the state's own files are {own}: the state is "
+            "taken as incomplete (a manifest names only the files beside it)",
+        )
+        return False
+    return all((path.parent / name).is_file() for name in listed.values())
+
+
+_warned: set[Path] = set()
+
+
+def _warn_once(manifest: Path, line: str) -> None:
+    """Print ``line`` once per manifest and process: the states of a folder are checked many times."""
+    if manifest not in _warned:
+        _warned.add(manifest)
+        print(line)
 
 
 def _write_manifest(model_path: Path, files: dict[str, Path], steps: int) -> None:
