@@ -70,11 +70,54 @@ def load_checked(load: Callable[..., T], path: str | os.PathLike | io.BufferedIO
     :param path: the model file.
     :param kwargs: passed to ``load``.
     """
+    import pickle
+
     checked = check_model_file(path)
     try:
         return load(checked, **kwargs)
     except (zipfile.BadZipFile, zlib.error, EOFError) as e:
         raise ModelFileError(f"{checked} is damaged ({type(e).__name__}: {e}); {ACCEPTED}") from e
+    except pickle.UnpicklingError as e:
+        # torch's weights-only load refused a state dict entry: its message is some 15 lines of advice.
+        raise ModelFileError(
+            f"{checked}: {_refused_entry(checked)} {_refusal(e)}; torch's weights-only load refused it and nothing "
+            "of it ran (a state dict holds tensors and numbers only)"
+        ) from None
+
+
+def _refused_entry(path: Any) -> str:
+    """The first ``.pth`` member of a model zip that torch's weights-only load refuses (``"a .pth member"`` when
+    none does on a second look, or the file cannot be read again)."""
+    import pickle
+
+    import torch as th
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for name in archive.namelist():
+                if name.endswith(".pth"):
+                    try:
+                        th.load(io.BytesIO(archive.read(name)), map_location="cpu", weights_only=True)
+                    except pickle.UnpicklingError:
+                        return name
+    except (OSError, zipfile.BadZipFile, ValueError):
+        pass
+    return "a .pth member"
+
+
+def _refusal(error: Exception) -> str:
+    """What torch's weights-only unpickler refused, from its message (``... GLOBAL posix.system ...`` -> ``names
+    posix.system``), else the line that says why."""
+    text = str(error)
+    # torch 2.x words it "Unsupported global: GLOBAL posix.system ..." or "unsupported GLOBAL posix.system whose module
+    # posix is blocked".
+    match = re.search(r"GLOBAL ([\w.]+)", text)
+    if match:
+        return f"names {match[1]}"
+    found = re.search(r"WeightsUnpickler error: ([^\n]+)", text)
+    lines = [line for line in text.splitlines() if line.strip()]
+    why = found[1] if found else (lines[1] if len(lines) > 1 else text.strip())
+    return f"holds what a state dict never does ({why.rstrip('.')})"
 
 
 SelfLoaded = TypeVar("SelfLoaded", bound="CheckedLoad")

@@ -8,6 +8,7 @@ tools used before runs it), then that the tool refuses it, or reads around it, a
 from __future__ import annotations
 
 import base64
+import io
 import json
 import os
 import pickle
@@ -329,6 +330,32 @@ def test_a_zip_naming_a_class_the_algorithm_does_not_have_is_refused(coresac_run
         safe_custom_objects(data_path, CoReSAC)
 
 
+@pytest.mark.parametrize("entry", ["policy.pth", "pytorch_variables.pth"])
+@pytest.mark.parametrize("tool", ["evaluate", "train -i"])
+def test_a_state_dict_payload_is_refused_in_one_line_naming_the_entry(entry, tool, coresac_run, tmp_path, marker,
+                                                                     capsys):
+    import torch as th
+
+    run = _copy(coresac_run, tmp_path)
+    model = run / f"{NAME}.zip"
+    with zipfile.ZipFile(coresac_run / f"{NAME}.zip") as source, zipfile.ZipFile(model, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == entry:
+                buffer = io.BytesIO()
+                th.save({"weights": Payload(marker)}, buffer)  # torch.load(weights_only=False) would run it
+                content = buffer.getvalue()
+            target.writestr(item, content)
+    calls = {
+        "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", str(run.parent.parent), "-n", "1", "--no-progress"]),
+        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                        "-i", str(model), "-n", "200"]),
+    }
+    line = _exit_line(capsys, calls[tool])
+    assert f"{model}: {entry} names posix.system" in line and "weights-only load refused it" in line, line
+    assert not marker.exists()
+
+
 # ------------------------------------------------------------------------------------------------ resume pickles
 @pytest.mark.parametrize("which", ["rng_state", "replay_buffer"])
 def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run, tmp_path, marker, capsys):
@@ -347,6 +374,24 @@ def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run,
     assert "posix.system" in line or "os.system" in line
     assert "refusing to unpickle" in line
     assert not marker.exists()
+
+
+@pytest.mark.parametrize("which", ["rng_state", "replay_buffer"])
+def test_resume_refuses_a_file_that_is_no_pickle_in_one_line(which, coresac_run, tmp_path, capsys):
+    run = _copy(coresac_run, tmp_path)
+    target = run / f"{which}.pkl"
+    target.unlink()
+    target.symlink_to("/etc/passwd")  # text: pickle stops at a stack underflow
+    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                                  "-i", str(run), "-n", "200"]))
+    assert f"{target}: not a" in line and "pickle (UnpicklingError" in line and "cannot resume from it" in line, line
+
+
+def test_a_python_config_without_hyperparams_is_one_line(tmp_path, capsys):
+    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", "this",
+                                                  "-f", str(tmp_path / "logs")]))
+    assert line.startswith("sb3_core.zoo.train: error: -conf this: cannot read its hyperparams"), line
+    assert "has no attribute 'hyperparams'" in line
 
 
 def test_enjoy_loads_a_model_zip_without_unpickling_and_refuses_a_yaml_payload(coresac_run, tmp_path, marker, capsys):

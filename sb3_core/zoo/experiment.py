@@ -140,6 +140,8 @@ class CoreExperimentManager(ExperimentManager):
                     self._resume_state = load_pickle(rng_path, "RNG state")
                 except UnsafeFileError as e:
                     raise ConfigError(str(e)) from None
+                if not isinstance(self._resume_state, dict) or "num_timesteps" not in self._resume_state:
+                    raise ConfigError(f"{rng_path}: not an RNG state (no num_timesteps in it); cannot resume from it")
         # Last, when nothing else can fail: a manager that was not made leaves no folder behind.
         self._claim_run_folder()
         if self.continue_training:
@@ -279,6 +281,12 @@ class CoreExperimentManager(ExperimentManager):
         try:
             with contextlib.redirect_stdout(listing):
                 hyperparams, saved = super().read_hyperparameters()
+        except (AttributeError, KeyError, TypeError) as e:
+            # rl_zoo3 reads `module.hyperparams` (`-conf this`: AttributeError) and indexes it by env ID.
+            raise ConfigError(
+                f"-conf {self.config}: cannot read its hyperparams ({type(e).__name__}: {e}); a Python config "
+                "defines hyperparams = {env_id: {key: value, ...}}"
+            ) from None
         finally:
             self.env_kwargs = cli_env_kwargs
         return hyperparams, saved, listing.getvalue()
@@ -367,7 +375,7 @@ class CoreExperimentManager(ExperimentManager):
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
         # rl_zoo3's, without unpickling anything of the zip or of replay_buffer.pkl: the run's hyperparameters
         # (passed to load) stand in for the zip's pickled entries (schedules, train_freq), the env for its spaces.
-        from sb3_core.save_util import ModelFileError, safe_custom_objects
+        from sb3_core.save_util import ModelFileError, load_checked, safe_custom_objects
 
         print("Loading pretrained agent")
         del hyperparams["policy"]
@@ -379,16 +387,22 @@ class CoreExperimentManager(ExperimentManager):
             )
         except ModelFileError as e:
             raise ConfigError(str(e)) from None
-        model = cls.load(
-            self.trained_agent,
-            env=env,
-            seed=self.seed,
-            tensorboard_log=self.tensorboard_log,
-            verbose=self.verbose,
-            device=self.device,
-            custom_objects=custom_objects,
-            **hyperparams,
-        )
+        try:
+            # Checked for SB3's own classes (sac, ...) as CoReSAC.load checks: a damaged file or a state dict that
+            # torch's weights-only load refuses is one line.
+            model = load_checked(
+                cls.load,
+                self.trained_agent,
+                env=env,
+                seed=self.seed,
+                tensorboard_log=self.tensorboard_log,
+                verbose=self.verbose,
+                device=self.device,
+                custom_objects=custom_objects,
+                **hyperparams,
+            )
+        except ModelFileError as e:
+            raise ConfigError(str(e)) from None
         try:  # the replay buffer (a final model's replay_buffer.pkl too) and RNG states, unpickled safely
             load_training_state(model, self.trained_agent, verbose=self.verbose)
         except UnsafeFileError as e:

@@ -362,3 +362,8 @@ def load_pickle(path: str | os.PathLike, what: str = "file") -> Any:
                 f"{path}: this {what} names {e}, which a replay buffer or RNG state never holds; "
                 "refusing to unpickle it (resume only from runs you made)"
             ) from None
+        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, IndexError, KeyError, AttributeError) as e:
+            # Not a pickle at all (another file put in its place, a truncated one): what the unpickler stumbled on.
+            raise UnsafeFileError(
+                f"{path}: not a {what} pickle ({type(e).__name__}: {e}); cannot resume from it"
+            ) from None
