@@ -30,9 +30,11 @@ def check_action(action: Any, space: spaces.Box) -> np.ndarray:
     :param action: the action passed to ``step``.
     :param space: the environment's ``action_space``.
     :return: the action as a new float64 array, within ``[space.low, space.high]``.
-    :raises ValueError: naming the action, what was wrong with it and the accepted actions.
+    :raises ValueError: naming the action (or that none was given), what was wrong with it and the accepted actions.
     """
     accepted = accepted_actions(space)
+    if action is None:  # np.array(None, dtype=float) is nan of shape (): say what is missing instead
+        raise ValueError(f"step() needs an action; got None; {accepted}.")
     try:
         array = np.array(action, dtype=np.float64)
     except (TypeError, ValueError):

@@ -29,6 +29,8 @@ def _refused_and_untouched(env, physics_time, good_action):
         env.step(np.zeros(3, np.float32))
     with pytest.raises(ValueError, match="not an array of numbers"):
         env.step("left")
+    with pytest.raises(ValueError, match=r"step\(\) needs an action; got None; accepted: finite values of shape"):
+        env.step(None)  # numpy reads None as a NaN of shape ()
     obs, reward, terminated, truncated, _ = env.step(good_action)
     assert obs in env.observation_space and np.isfinite(reward) and physics_time() > before
 

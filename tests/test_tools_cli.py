@@ -256,8 +256,21 @@ def test_plot_says_when_a_run_not_yet_evaluated_will_be(tmp_path, capsys):
     first, second = capsys.readouterr().err.strip().splitlines()
     assert str(started) in first and "--eval-freq" not in first
     assert "no evaluation has happened yet" in first and "agent step 600" in first
-    assert "evaluates every 1250 agent steps" in first and "first evaluation is due at agent step 1250" in first
+    assert "evaluates every 1250 agent steps" in first and "its first evaluation is due at agent step 1250" in first
     assert str(never) in second and "does not evaluate (train with --eval-freq > 0)" in second
+
+
+def test_plot_says_when_a_continuation_not_yet_evaluated_will_be(tmp_path, capsys):
+    # Resumed at 1500 and stopped before it logged a step: its next evaluation is at 1650, not the first at 150.
+    run = _fake_run(tmp_path, 1, 1, [150, 300])
+    resumed = tmp_path / "coresac" / "DCS-cartpole-swingup-clean-v0_2"
+    (resumed / "DCS-cartpole-swingup-clean-v0").mkdir(parents=True)
+    (resumed / "DCS-cartpole-swingup-clean-v0" / "args.yml").write_text(yaml.safe_dump(
+        {"eval_freq": 150, "resume_step": 1500, "continues_run": "../DCS-cartpole-swingup-clean-v0_1"}))
+    plot.run([str(run), str(resumed), "-o", str(tmp_path / "c.png")])
+    line = capsys.readouterr().err.strip().splitlines()[0]
+    assert str(resumed) in line and "the run is at agent step 1500" in line, line
+    assert "its next evaluation is due at agent step 1650" in line, line
 
 
 def test_plot_joins_parts_by_the_continuation_record_train_writes(tmp_path, capsys):

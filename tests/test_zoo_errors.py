@@ -34,6 +34,14 @@ def _error_line(tmp_path, capsys, entry: dict | None = None, extra: list | None 
     return lines[0]
 
 
+@pytest.mark.parametrize("steps", ["0", "-5", "-1", "1e5", "ten"])
+def test_n_timesteps_must_be_a_positive_whole_number(steps, tmp_path, capsys):
+    # rl_zoo3 takes any -n below 1 as "not given" and trains the config's n_timesteps.
+    line = _error_line(tmp_path, capsys, extra=["-n", steps])
+    assert f"-n {steps}: expected a positive whole number of agent steps" in line
+    assert not (tmp_path / "logs").exists()  # refused before anything started
+
+
 def test_unknown_hyperparameter_key(tmp_path, capsys):
     line = _error_line(tmp_path, capsys, {**GOOD, "batch_sizee": 8})
     assert "unknown hyperparameter 'batch_sizee'" in line and "did you mean 'batch_size'" in line

@@ -179,7 +179,9 @@ def test_a_save_killed_mid_write_leaves_the_previous_checkpoint_loadable(tmp_pat
     model = SAC.load(folder / "rl_model_30_steps.zip", device="cpu")
     state = load_training_state(model, folder / "rl_model_30_steps.zip", verbose=0)
     assert model.num_timesteps == state["num_timesteps"] == 30 and model.replay_buffer.size() == 30
-    # The next save's pruning removes what the killed one left: the partial zip, and its buffer and RNG state.
+    # The next save's pruning removes what the killed one left: the partial zip, and its buffer and RNG state; and
+    # the temporary curve of an evaluation killed mid-write.
+    (folder / ".evaluations.tmp.npz").write_bytes(b"PK\x03\x04 cut off")
     prune_checkpoints(folder, keep=1)
     assert sorted(p.name for p in folder.iterdir()) == [
         "rl_model_30_steps.complete", "rl_model_30_steps.zip", "rl_model_replay_buffer_30_steps.pkl",

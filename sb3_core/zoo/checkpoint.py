@@ -278,8 +278,11 @@ def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_mo
             step = re.fullmatch(rf"{re.escape(prefix)}_{key}_(\d+)_steps\.pkl", os.path.basename(name))
             if step and int(step[1]) not in kept:
                 Path(name).unlink(missing_ok=True)
-    for tmp in glob.glob(os.path.join(glob.escape(str(folder)), ".*.tmp")):
-        Path(tmp).unlink(missing_ok=True)
+    # The temporaries of every atomic write: checkpoint files (.NAME.tmp) and evaluations.npz (.evaluations.tmp.npz,
+    # np.savez appends .npz), left by a kill mid-write.
+    for pattern in (".*.tmp", ".evaluations.tmp.npz"):
+        for tmp in glob.glob(os.path.join(glob.escape(str(folder)), pattern)):
+            Path(tmp).unlink(missing_ok=True)
 
 
 def drop_resumable_state(folder: str | os.PathLike, prefix: str = "rl_model") -> None:

@@ -105,6 +105,7 @@ def pre_parse(argv: list[str], defaults: dict[str, Any] | None = None) -> argpar
     parser.add_argument("--eval-freq", default=None)
     parser.add_argument("--eval-episodes", default=None)
     parser.add_argument("--save-freq", default=None)
+    parser.add_argument("-n", "--n-timesteps", default=None)
     parser.add_argument("--num-threads", default=None)
     parser.add_argument("--no-render", action="store_true")
     parser.add_argument("-h", "--help", action="store_true")

@@ -83,7 +83,7 @@ class Curve:
 def load_run(path: str | Path) -> Run:
     """Read a run folder (or its ``evaluations.npz``), its env ID and action repeat.
 
-    :raises FileNotFoundError: no ``evaluations.npz`` (the message says when the first evaluation is due).
+    :raises FileNotFoundError: no ``evaluations.npz`` (the message says when the next evaluation is due).
     """
     path = Path(path)
     folder = path.parent if path.suffix == ".npz" else path
@@ -126,12 +126,15 @@ def _no_evaluation(folder: Path, settings: dict) -> str:
     eval_freq = settings.get("eval_freq")
     if eval_freq is None or int(eval_freq) <= 0:
         return f"{folder / 'evaluations.npz'} not found: the run does not evaluate (train with --eval-freq > 0)"
-    step, every = latest_step(folder), int(eval_freq)
+    every = int(eval_freq)
+    # A continuation starts at the step it resumed at, though its own logs may record none yet.
+    resumed = int(settings.get("resume_step") or 0)
+    step = max(latest_step(folder), resumed)
     at = f"at agent step {step}" if step else "before its first logged step"
     due = (step // every + 1) * every if step >= every else every
     return (
         f"no evaluation has happened yet: the run is {at} and evaluates every {every} agent steps "
-        f"(eval_freq), so the first evaluation is due at agent step {due}"
+        f"(eval_freq), so its {'next' if resumed else 'first'} evaluation is due at agent step {due}"
     )
 
 

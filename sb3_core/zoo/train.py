@@ -71,6 +71,8 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
         return argv, frozenset(), None
     cli.check_algo(PROG, args.algo)
     cli.check_env_id(PROG, args.env, args.gym_packages)
+    if args.n_timesteps is not None:
+        check_n_timesteps(args.n_timesteps)
     for names in DICT_OPTIONS.values():
         check_params(cli.option_values(argv, names), names[0])
     run_config = None
@@ -95,6 +97,24 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
         argv = [*argv, "--num-threads", str(cli.ACTING_THREADS)]
     explicit = frozenset(k for k in ("eval_freq", "eval_episodes", "save_freq") if getattr(args, k) is not None)
     return argv, explicit, run_config
+
+
+def check_n_timesteps(value: str) -> int:
+    """One error line unless ``-n`` is a positive whole number of agent steps (rl_zoo3 trained on with ``-n 0`` or
+    ``-n -5``: ``-1``, its "not given", and any other number below 1 fell back to the config's ``n_timesteps``).
+
+    :param value: the ``-n``/``--n-timesteps`` word.
+    :return: the step count.
+    """
+    try:
+        steps = int(value)
+    except ValueError:
+        steps = 0
+    if steps < 1:
+        cli.fail(
+            PROG, f"-n {value}: expected a positive whole number of agent steps to train (a total, e.g. -n 100000)"
+        )
+    return steps
 
 
 def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config: bool) -> tuple[str, str | None]:
