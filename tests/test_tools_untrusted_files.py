@@ -387,6 +387,15 @@ def test_resume_refuses_a_file_that_is_no_pickle_in_one_line(which, coresac_run,
     assert f"{target}: not a" in line and "pickle (UnpicklingError" in line and "cannot resume from it" in line, line
 
 
+def test_resume_refuses_an_rng_state_without_its_step_in_one_line(coresac_run, tmp_path, capsys):
+    run = _copy(coresac_run, tmp_path)
+    with open(run / "rng_state.pkl", "wb") as f:
+        pickle.dump([1, 2, 3], f)  # data the allow-list passes, but no RNG state
+    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                                  "-i", str(run), "-n", "200"]))
+    assert f"{run / 'rng_state.pkl'}: not an RNG state (no num_timesteps in it)" in line, line
+
+
 def test_a_python_config_without_hyperparams_is_one_line(tmp_path, capsys):
     line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", "this",
                                                   "-f", str(tmp_path / "logs")]))
