@@ -68,7 +68,7 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     conf, logs = _conf(tmp_path), tmp_path / "logs"
     first = logs / "coresac" / f"{NAME}_1"
     stopped = _start_and_interrupt(_command("coresac", conf, logs), first / "0.monitor.csv", episodes=3)
-    assert stopped.returncode == 0, stopped.stderr[-3000:]
+    assert stopped.returncode == 128 + signal.SIGINT, stopped.stderr[-3000:]  # a stopped run is no finished one
     checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
     assert len(checkpoints) == 1, list(first.iterdir())
     steps = int(checkpoints[0].name.split("_")[2])
@@ -81,7 +81,7 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     # Stop the resumed run too, once it has collected a few episodes of its own.
     second = logs / "coresac" / f"{NAME}_2"
     resumed = _start_and_interrupt(command, second / "0.monitor.csv", episodes=2)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert resumed.returncode == 128 + signal.SIGINT, resumed.stderr[-3000:]
     assert f"Resuming at step {steps}: {2000 - steps} steps left to 2000" in resumed.stdout
     assert "Loading replay buffer" in resumed.stdout and "Restored RNG states" in resumed.stdout
     assert str(first / NAME / "config.yml") in resumed.stdout  # where the hyperparameters came from
@@ -215,3 +215,23 @@ def test_a_write_that_fails_is_one_line_naming_the_file_and_what_was_kept(tmp_pa
     assert "cannot write" in line and "File too large" in line and "replay_buffer" in line, line
     assert f"kept the last complete checkpoint {run / 'rl_model_300_steps.zip'}" in line and f"-i {run}" in line
     assert not list(run.glob(".*.tmp")) and not (run / f"{NAME}.zip").exists()
+
+
+def test_a_best_model_write_that_fails_names_it_and_leaves_no_partial_file(tmp_path):
+    """The first evaluation's best_model.zip (some 78 KB) passes a 50 KB file size limit (a full disk): the line
+    names it (the failed write() names no file), and neither its staged part nor the temporary curve stays."""
+    import resource
+
+    conf, logs = _conf(tmp_path, eval_freq=100, n_timesteps=200), tmp_path / "logs"
+
+    def limit_file_size() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (50_000, resource.RLIM_INFINITY))
+
+    result = subprocess.run(_command("coresac", conf, logs), env=_environ(), capture_output=True, text=True,
+                            timeout=240, preexec_fn=limit_file_size)
+    assert result.returncode == 1, result.stderr[-3000:]
+    line = result.stderr.strip().splitlines()[-1]
+    run = logs / "coresac" / f"{NAME}_1"
+    assert f"cannot write {run / 'best_model.zip'}: File too large; kept nothing resumable yet" in line, line
+    assert not (run / ".best_model_staging").exists() and not list(run.glob(".evaluations.tmp*"))

@@ -8,6 +8,7 @@ tools used before runs it), then that the tool refuses it, or reads around it, a
 from __future__ import annotations
 
 import base64
+import io
 import json
 import os
 import pickle
@@ -113,6 +114,89 @@ def test_tools_reading_a_run_folder_refuse_a_yaml_payload_in_one_line(tool, core
     line = _exit_line(capsys, calls[tool])
     assert "os.system" in line and "read as data" in line
     assert not marker.exists()
+
+
+def test_train_i_refuses_an_unsafe_args_yml_rather_than_draw_a_new_seed(coresac_run, tmp_path, marker, capsys):
+    run = _copy(coresac_run, tmp_path)
+    args = run / NAME / "args.yml"
+    _yaml_payload(args, marker)
+    more = tmp_path / "more"
+    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(more),
+                                                  "-i", str(run)]))
+    assert str(args) in line and "os.system" in line and "read as data" in line
+    assert not marker.exists() and not more.exists()  # refused before anything was started
+    # A folder without args.yml: the new seed is said, not drawn in silence.
+    args.unlink()
+    from sb3_core.zoo.train import keep_run_seed
+
+    assert keep_run_seed(["-i", str(run)], None, args) == ["-i", str(run)]
+    assert f"no {args}: the run's seed is unknown, so a new one is drawn" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------------------------------ bounded YAML
+#: Nine levels of nine aliases each: 9**9 (387 million) strings once expanded, from a file of 400 bytes.
+ALIAS_BOMB = "\n".join(['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]'] + [
+    f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 9)]) + "\n"
+
+
+@pytest.mark.parametrize("text, refusal", [
+    (ALIAS_BOMB, "more than 100,000 values once its aliases are expanded"),
+    ("a: &a [1, *a]\n", "an alias refers to a value that holds it"),
+    ("[" * 200_000 + "]" * 200_000, "nested deeper than 100 levels"),  # yaml's scanner alone: quadratic
+    ("- " * 150 + "x\n", "nested deeper than 100 levels"),  # block nesting: yaml's composer recurses per level
+    # Within the bound as written, past it through aliases:
+    ("a: &a " + "[" * 60 + "1" + "]" * 60 + "\nb: &b " + "[" * 60 + "*a" + "]" * 60 + "\n", "nested deeper"),
+])
+def test_yaml_past_its_value_or_depth_bound_is_refused_before_it_is_built(text, refusal, tmp_path):
+    path = tmp_path / "config.yml"
+    path.write_text(text)
+    with pytest.raises(UnsafeFileError, match=refusal) as refused:
+        load_yaml(path)
+    assert str(refused.value).startswith(f"{path}: ") and "\n" not in str(refused.value)
+
+
+def test_yaml_within_its_bounds_reads_with_its_aliases(tmp_path):
+    path = tmp_path / "config.yml"
+    path.write_text("net: &net [64, 64]\nactor: *net\ncritic: *net\nsizes: [" + ", ".join(["1"] * 50_000) + "]\n")
+    data = load_yaml(path)
+    assert data["actor"] == data["critic"] == [64, 64] and len(data["sizes"]) == 50_000
+
+
+def test_a_yaml_file_past_the_size_bound_is_refused_unread(tmp_path, monkeypatch):
+    from sb3_core.zoo import safe_files
+
+    monkeypatch.setattr(safe_files, "MAX_YAML_BYTES", 1000)  # the real bound (4 MiB) takes a minute to parse
+    path = tmp_path / "grid.yml"
+    path.write_text("x: " + "y" * 1000 + "\n")
+    with pytest.raises(UnsafeFileError, match="larger than"):
+        load_yaml(path)
+    path.write_text("x: " + "y" * 900 + "\n")
+    assert load_yaml(path) == {"x": "y" * 900}
+
+
+@pytest.mark.parametrize("tool", ["plot", "evaluate", "video", "enjoy", "train -i", "train -conf", "sweep --grid"])
+def test_every_tool_refuses_an_alias_bomb_in_one_line(tool, coresac_run, tmp_path, capsys):
+    from sb3_core.zoo import enjoy
+
+    run = _copy(coresac_run, tmp_path)
+    (run / NAME / "config.yml").write_text(ALIAS_BOMB)
+    bomb = tmp_path / "bomb.yml"
+    bomb.write_text(ALIAS_BOMB)
+    folder = str(run.parent.parent)
+    calls = {
+        "plot": lambda: plot.main([str(run), "-o", str(tmp_path / "curve.png")]),
+        "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", folder, "-n", "1", "--no-progress"]),
+        "video": lambda: video.main(["--env", TOY_ID, "-f", folder, "-o", str(tmp_path / "v.mp4"), "--no-progress"]),
+        "enjoy": lambda: enjoy.main(["--algo", "coresac", "--env", TOY_ID, "-f", folder, "--exp-id", "1", "-n", "3",
+                                     "--no-render", "--gym-packages", "test_zoo_toy_env"]),
+        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                        "-i", str(run)]),
+        "train -conf": lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(bomb),
+                                           "-f", str(tmp_path / "more")]),
+        "sweep --grid": lambda: sweep.run(["-f", str(tmp_path / "s"), "--grid", str(bomb), "--dry-run"]),
+    }
+    line = _exit_line(capsys, calls[tool])
+    assert "alias bomb" in line and str(bomb if tool in ("train -conf", "sweep --grid") else run) in line, line
 
 
 # ------------------------------------------------------------------------------------------------ values
@@ -240,10 +324,36 @@ def test_a_zip_naming_a_class_the_algorithm_does_not_have_is_refused(coresac_run
                 data["policy_class"]["__module__"] = "os"
                 content = json.dumps(data).encode()
             target.writestr(item, content)
-    from sb3_core.save_util import ModelFileError
+    from sb3_core.model_file import ModelFileError
 
     with pytest.raises(ModelFileError, match="policy_class is os"):
         safe_custom_objects(data_path, CoReSAC)
+
+
+@pytest.mark.parametrize("entry", ["policy.pth", "pytorch_variables.pth"])
+@pytest.mark.parametrize("tool", ["evaluate", "train -i"])
+def test_a_state_dict_payload_is_refused_in_one_line_naming_the_entry(entry, tool, coresac_run, tmp_path, marker,
+                                                                     capsys):
+    import torch as th
+
+    run = _copy(coresac_run, tmp_path)
+    model = run / f"{NAME}.zip"
+    with zipfile.ZipFile(coresac_run / f"{NAME}.zip") as source, zipfile.ZipFile(model, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == entry:
+                buffer = io.BytesIO()
+                th.save({"weights": Payload(marker)}, buffer)  # torch.load(weights_only=False) would run it
+                content = buffer.getvalue()
+            target.writestr(item, content)
+    calls = {
+        "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", str(run.parent.parent), "-n", "1", "--no-progress"]),
+        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                        "-i", str(model), "-n", "200"]),
+    }
+    line = _exit_line(capsys, calls[tool])
+    assert f"{model}: {entry} names posix.system" in line and "weights-only load refused it" in line, line
+    assert not marker.exists()
 
 
 # ------------------------------------------------------------------------------------------------ resume pickles
@@ -264,6 +374,33 @@ def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run,
     assert "posix.system" in line or "os.system" in line
     assert "refusing to unpickle" in line
     assert not marker.exists()
+
+
+@pytest.mark.parametrize("which", ["rng_state", "replay_buffer"])
+def test_resume_refuses_a_file_that_is_no_pickle_in_one_line(which, coresac_run, tmp_path, capsys):
+    run = _copy(coresac_run, tmp_path)
+    target = run / f"{which}.pkl"
+    target.unlink()
+    target.symlink_to("/etc/passwd")  # text: pickle stops at a stack underflow
+    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                                  "-i", str(run), "-n", "200"]))
+    assert f"{target}: not a" in line and "pickle (UnpicklingError" in line and "cannot resume from it" in line, line
+
+
+def test_resume_refuses_an_rng_state_without_its_step_in_one_line(coresac_run, tmp_path, capsys):
+    run = _copy(coresac_run, tmp_path)
+    with open(run / "rng_state.pkl", "wb") as f:
+        pickle.dump([1, 2, 3], f)  # data the allow-list passes, but no RNG state
+    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
+                                                  "-i", str(run), "-n", "200"]))
+    assert f"{run / 'rng_state.pkl'}: not an RNG state (no num_timesteps in it)" in line, line
+
+
+def test_a_python_config_without_hyperparams_is_one_line(tmp_path, capsys):
+    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", "this",
+                                                  "-f", str(tmp_path / "logs")]))
+    assert line.startswith("sb3_core.zoo.train: error: -conf this: cannot read its hyperparams"), line
+    assert "has no attribute 'hyperparams'" in line
 
 
 def test_enjoy_loads_a_model_zip_without_unpickling_and_refuses_a_yaml_payload(coresac_run, tmp_path, marker, capsys):

@@ -6,7 +6,9 @@ What it changes, and why:
   the image size). The evaluation env gets ``env_kwargs``, then the YAML ``eval_env_kwargs`` (the DCS validation
   split), then ``--eval-env-kwargs``. The merged mappings are what ``config.yml``/``args.yml`` record.
 * ``eval_freq``, ``n_eval_episodes``, ``save_freq`` in the YAML are defaults for the CLI flags.
-* Every key, value type and env kwarg is checked first; a mistake is one :class:`ConfigError` line.
+* Every key, value type and env kwarg is checked first; a mistake is one :class:`ConfigError` line. The classes
+  ``callback``, ``env_wrapper``, ``vec_env_wrapper`` and ``policy`` name are checked before rl_zoo3 imports and
+  calls them (:mod:`sb3_core.zoo.named_classes`).
 * Evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``; a resumed run's envs ``seed + step``, so neither replays
   a training episode.
 * ``--save-freq`` writes resumable checkpoints (:mod:`sb3_core.zoo.checkpoint`) instead of model-only ones, and
@@ -43,7 +45,7 @@ import os
 import pprint
 import re
 import shlex
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +55,6 @@ from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import (
     BaseCallback,
-    CallbackList,
     CheckpointCallback,
     EvalCallback,
     ProgressBarCallback,
@@ -70,7 +71,6 @@ from sb3_core.zoo.callbacks import (
     ResumableCheckpointCallback,
     UpdateThreadsCallback,
     preload_evaluations,
-    write_evaluations,
 )
 from sb3_core.zoo.checkpoint import (
     drop_resumable_state,
@@ -90,6 +90,7 @@ from sb3_core.zoo.hyperparams import (
     no_entry_message,
     read_config,
 )
+from sb3_core.zoo.named_classes import NamedClassError, check_named_classes
 from sb3_core.zoo.progress_display import TrainingProgressCallback
 from sb3_core.zoo.runs import final_model, model_step, read_settings
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
@@ -140,6 +141,8 @@ class CoreExperimentManager(ExperimentManager):
                     self._resume_state = load_pickle(rng_path, "RNG state")
                 except UnsafeFileError as e:
                     raise ConfigError(str(e)) from None
+                if not isinstance(self._resume_state, dict) or "num_timesteps" not in self._resume_state:
+                    raise ConfigError(f"{rng_path}: not an RNG state (no num_timesteps in it); cannot resume from it")
         #: The folders above the run folder that making it created, deepest first (see :meth:`_claim_run_folder`).
         self.created_folders: list[str] = []
         # Last, when nothing else can fail: a manager that was not made leaves no folder behind.
@@ -206,6 +209,12 @@ class CoreExperimentManager(ExperimentManager):
                     raise ConfigError(f"{key} ({where}): {e}") from None
         cli_keys = frozenset(self.custom_hyperparams or ())
         check_hyperparams(hyperparams, ALGOS[self.algo], where, cli_keys=cli_keys)
+        try:
+            # Before rl_zoo3's _preprocess_hyperparams imports and calls the callbacks and wrappers these name.
+            packages = getattr(self.args, "gym_packages", None) or ()
+            check_named_classes(hyperparams, where, packages, cli_keys=cli_keys)
+        except NamedClassError as e:
+            raise ConfigError(str(e)) from None
 
         # --env-kwargs updates the entry's env_kwargs key by key (rl_zoo3 would replace the mapping whole).
         cli_env_kwargs = self.env_kwargs
@@ -285,6 +294,12 @@ class CoreExperimentManager(ExperimentManager):
         try:
             with contextlib.redirect_stdout(listing):
                 hyperparams, saved = super().read_hyperparameters()
+        except (AttributeError, KeyError, TypeError) as e:
+            # rl_zoo3 reads `module.hyperparams` (`-conf this`: AttributeError) and indexes it by env ID.
+            raise ConfigError(
+                f"-conf {self.config}: cannot read its hyperparams ({type(e).__name__}: {e}); a Python config "
+                "defines hyperparams = {env_id: {key: value, ...}}"
+            ) from None
         finally:
             self.env_kwargs = cli_env_kwargs
         return hyperparams, saved, listing.getvalue()
@@ -373,7 +388,8 @@ class CoreExperimentManager(ExperimentManager):
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
         # rl_zoo3's, without unpickling anything of the zip or of replay_buffer.pkl: the run's hyperparameters
         # (passed to load) stand in for the zip's pickled entries (schedules, train_freq), the env for its spaces.
-        from sb3_core.save_util import ModelFileError, safe_custom_objects
+        from sb3_core.model_file import ModelFileError, load_checked
+        from sb3_core.save_util import safe_custom_objects
 
         print("Loading pretrained agent")
         del hyperparams["policy"]
@@ -385,16 +401,22 @@ class CoreExperimentManager(ExperimentManager):
             )
         except ModelFileError as e:
             raise ConfigError(str(e)) from None
-        model = cls.load(
-            self.trained_agent,
-            env=env,
-            seed=self.seed,
-            tensorboard_log=self.tensorboard_log,
-            verbose=self.verbose,
-            device=self.device,
-            custom_objects=custom_objects,
-            **hyperparams,
-        )
+        try:
+            # Checked for SB3's own classes (sac, ...) as CoReSAC.load checks: a damaged file or a state dict that
+            # torch's weights-only load refuses is one line.
+            model = load_checked(
+                cls.load,
+                self.trained_agent,
+                env=env,
+                seed=self.seed,
+                tensorboard_log=self.tensorboard_log,
+                verbose=self.verbose,
+                device=self.device,
+                custom_objects=custom_objects,
+                **hyperparams,
+            )
+        except ModelFileError as e:
+            raise ConfigError(str(e)) from None
         try:  # the replay buffer (a final model's replay_buffer.pkl too) and RNG states, unpickled safely
             load_training_state(model, self.trained_agent, verbose=self.verbose)
         except UnsafeFileError as e:
@@ -424,13 +446,11 @@ class CoreExperimentManager(ExperimentManager):
                 )
             print(f"Resuming at step {model.num_timesteps}: {max(steps, 0)} steps left to {self.n_timesteps}")
             if steps <= 0:
-                # A checkpoint at the last step whose final save was cut short: write the final state now, and
-                # the curve it continues (written at training start otherwise).
+                # A checkpoint at the last step whose final save was cut short: a learn() of no steps starts and
+                # ends the callbacks (the curve it continues is written, an evaluation cut short redone), then
+                # rl_zoo3 writes the final model and state.
                 print("The run's training is done; writing its final model and state")
-                for callback in _all_callbacks(self.callbacks):
-                    if isinstance(callback, EvalCallback) and getattr(callback, "preloaded", False):
-                        write_evaluations(callback)
-                return
+                steps = 0
             # rl_zoo3 restarts the step counter on -i; keep it, so the run ends at the same total step count.
             kwargs["reset_num_timesteps"] = False
         if self.log_interval > -1:
@@ -531,14 +551,6 @@ def _atomic_eval_callback(callback: EvalCallback) -> AtomicEvalCallback:
         verbose=callback.verbose,
         warn=callback.warn,
     )
-
-
-def _all_callbacks(callbacks: list[BaseCallback]) -> Iterator[BaseCallback]:
-    """``callbacks`` and, inside each ``CallbackList`` (the timing callback), its children."""
-    for callback in callbacks:
-        yield callback
-        if isinstance(callback, CallbackList):
-            yield from _all_callbacks(callback.callbacks)
 
 
 def _relative_to(path: str, start: str) -> str:

@@ -20,7 +20,7 @@ Every rl_zoo3 option works (``-n``, ``--eval-freq``, ``--eval-episodes``, ``--sa
 * ``-params`` values are checked like the YAML ones, and a value Python cannot read is one error line;
 * a start that fails or is interrupted before its first episode leaves no empty run folder behind;
 * SIGTERM (``timeout``, ``docker stop``, Slurm or Ray preemption) is handled as Ctrl-C: a resumable checkpoint and
-  the ``Resume with:`` line, then exit status 143;
+  the ``Resume with:`` line, then exit status 143 (Ctrl-C: 130);
 * the protocol of :mod:`sb3_core.zoo.experiment` (validation-split evaluation, CSV and timing logs, resumable
   checkpoints, also on Ctrl-C, checks that fail with one line).
 """
@@ -32,6 +32,7 @@ import errno
 import inspect
 import os
 import shutil
+import signal
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -70,6 +71,8 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
         return argv, frozenset(), None
     cli.check_algo(PROG, args.algo)
     cli.check_env_id(PROG, args.env, args.gym_packages)
+    if args.n_timesteps is not None:
+        check_n_timesteps(args.n_timesteps)
     for names in DICT_OPTIONS.values():
         check_params(cli.option_values(argv, names), names[0])
     run_config = None
@@ -94,6 +97,24 @@ def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None
         argv = [*argv, "--num-threads", str(cli.ACTING_THREADS)]
     explicit = frozenset(k for k in ("eval_freq", "eval_episodes", "save_freq") if getattr(args, k) is not None)
     return argv, explicit, run_config
+
+
+def check_n_timesteps(value: str) -> int:
+    """One error line unless ``-n`` is a positive whole number of agent steps (rl_zoo3 trained on with ``-n 0`` or
+    ``-n -5``: ``-1``, its "not given", and any other number below 1 fell back to the config's ``n_timesteps``).
+
+    :param value: the ``-n``/``--n-timesteps`` word.
+    :return: the step count.
+    """
+    try:
+        steps = int(value)
+    except ValueError:
+        steps = 0
+    if steps < 1:
+        cli.fail(
+            PROG, f"-n {value}: expected a positive whole number of agent steps to train (a total, e.g. -n 100000)"
+        )
+    return steps
 
 
 def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config: bool) -> tuple[str, str | None]:
@@ -177,17 +198,30 @@ def newest_resumable(run: Path, env_id: str | None) -> Path:
 
 def keep_run_seed(argv: list[str], seed: str | None, args_file: Path) -> list[str]:
     """``argv`` with the resumed run's seed (from its ``args.yml``) when ``--seed`` was not given: a continuation is
-    the same seed (rl_zoo3 would draw a new one), so its ``args.yml`` and ``plot`` see one run, not two seeds.
+    the same seed (rl_zoo3 would draw a new one), so its ``args.yml`` and ``plot`` see one run, not two seeds. An
+    ``args.yml`` that cannot be read as data is one error line (as under ``plot`` and ``evaluate``); a folder without
+    one, or with no seed in it, gets a new seed with a warning that says so.
 
     :param argv: the command line.
     :param seed: the ``--seed`` value given, or ``None``.
     :param args_file: the resumed run's ``{ID}/args.yml``.
     """
+    if not args_file.is_file():
+        if seed is None:  # a folder rl_zoo3 did not write (or a damaged one): say that the seed is a new one
+            print(f"{PROG}: WARNING: no {args_file}: the run's seed is unknown, so a new one is drawn (pass --seed)")
+        return argv
     try:
-        recorded = read_settings(args_file).get("seed")  # rl_zoo3's OrderedDict, read as data
-    except (OSError, yaml.YAMLError, UnsafeFileError, AttributeError):
-        return argv  # an older or foreign run folder: rl_zoo3's default
+        settings = read_settings(args_file)  # rl_zoo3's OrderedDict, read as data
+    except UnsafeFileError as e:
+        cli.fail(PROG, f"-i: {e}")
+    except (OSError, yaml.YAMLError) as e:
+        cli.fail(PROG, f"-i: cannot read the run's seed from {args_file}: {' '.join(str(e).split())}")
+    if not isinstance(settings, dict):
+        cli.fail(PROG, f"-i: {args_file} is not a mapping of rl_zoo3's arguments; cannot read the run's seed")
+    recorded = settings.get("seed")
     if recorded is None:
+        if seed is None:
+            print(f"{PROG}: WARNING: {args_file} records no seed, so a new one is drawn (pass --seed)")
         return argv
     if seed is None:
         print(f"{PROG}: continuing with the run's seed {recorded} (from {args_file})")
@@ -278,9 +312,18 @@ def main(argv: list[str] | None = None) -> None:
         )
         raise SystemExit(1) from None
     except KeyboardInterrupt:
-        # Ctrl-C before training started (while envs or the model were built): nothing to resume.
         managers.remove_if_empty()
-        print(f"{PROG}: interrupted before training started", file=sys.stderr)
+        checkpoint = latest_checkpoint(managers.save_path) if managers.save_path else None
+        if checkpoint is not None:
+            # Ctrl-C (or SIGTERM) while the final model and state were saved: the newest complete state resumes.
+            print(
+                f"{PROG}: interrupted while saving; the newest complete state is {checkpoint}. "
+                f"Resume with: {managers.manager.resume_command()}",
+                file=sys.stderr,
+            )
+        else:
+            # Ctrl-C before training started (while envs or the model were built): nothing to resume.
+            print(f"{PROG}: interrupted before training started", file=sys.stderr)
         raise SystemExit(128 + int(terminated.received) if terminated.received else 130) from None
     except BaseException:
         managers.remove_if_empty()
@@ -293,6 +336,9 @@ def main(argv: list[str] | None = None) -> None:
         # Saved like Ctrl-C; the exit status still says the process was terminated (128 + SIGTERM), as a
         # scheduler expects.
         raise SystemExit(128 + int(terminated.received))
+    if managers.manager is not None and managers.manager.interrupted:
+        # Ctrl-C: 128 + SIGINT, as a shell reports it, so `train && evaluate` and seed loops stop on a stopped run.
+        raise SystemExit(128 + signal.SIGINT)
 
 
 class _ManagerFactory:
@@ -369,10 +415,11 @@ _WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EACCES
 def _report_write_failure(error: OSError, manager: Any) -> None:
     """One line for a write that failed (full disk, quota, no permission): the path, what was kept, how to resume.
     A final model cut off mid-write is deleted, so that ``-i`` falls back to the last complete checkpoint."""
-    from sb3_core.save_util import ModelFileError, check_model_file
+    from sb3_core.model_file import ModelFileError, check_model_file
 
     save_path = Path(manager.save_path) if manager is not None else None
     kept = "nothing resumable yet"
+    where = error.filename or "a file"
     if save_path is not None:
         final = final_model(save_path, manager.env_name.gym_id)
         if final.exists():
@@ -380,11 +427,12 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
                 check_model_file(final)
             except ModelFileError:
                 final.unlink(missing_ok=True)
+                if error.filename is None:  # rl_zoo3's save of it: its failed write() named no file
+                    where = str(final)
         checkpoint = latest_checkpoint(save_path)
         if checkpoint is not None:
             kept = f"the last complete checkpoint {checkpoint}"
         _remove_if_empty(str(save_path))
-    where = error.filename or "a file"
     resume = ""
     if manager is not None and "checkpoint" in kept:
         resume = f"; free space (or fix the permissions), then resume with: {manager.resume_command()}"
