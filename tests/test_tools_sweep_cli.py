@@ -195,7 +195,7 @@ def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
     [
         (["--algo", "sacc", "--env", CLEAN], "unknown algo 'sacc'"),
         (["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v9"], "unknown env ID"),
-        (["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"], "-conf coresac-cpux: no such file, packaged config or Python module"),
+        (["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"], "conf 'coresac-cpux' is neither a packaged config"),
         (["--algo", "coresac", "--env", "DCS/cheetah-run-dynamic-easy-v0", "-conf", "coresac-cpu"], "no entry for env ID"),
         (["--algo", "coresac", "sac", "--env", CLEAN, "-conf", "coresac-cpu"], "give -conf ALGO=CONF"),
         (["--algo", "coresac", "--env", CLEAN, "-params", "tau:0.0.1"], "-params tau:0.0.1"),
@@ -220,6 +220,29 @@ def test_bad_grid_file_is_one_error_line(tmp_path, capsys):
     grid.write_text(yaml.safe_dump({"envs": [CLEAN], "variants": {"a b": {"algo": "sac"}}}))
     assert "variant name 'a b'" in _error(capsys, ["-f", str(tmp_path), "--grid", str(grid)])
     assert "No such file" in _error(capsys, ["-f", str(tmp_path), "--grid", str(tmp_path / "none.yml")])
+
+
+def test_a_grid_conf_that_is_not_yaml_is_refused_before_any_of_it_is_imported(tmp_path, capsys):
+    """rl_zoo3 runs a Python config (a .py file, or a module it imports); a grid may come from anyone, so its conf is
+    read as YAML only, and the refusal comes before any name is looked up (looking up ``this.x`` imports ``this``)."""
+    import sys
+
+    marker = tmp_path / "ran"
+    script = tmp_path / "evil.py"
+    script.write_text(f"open({str(marker)!r}, 'w').close()\nhyperparams = {{}}\n")
+    grid = tmp_path / "grid.yml"
+    for conf in ("this", "this.zen", str(script)):
+        sys.modules.pop("this", None)
+        grid.write_text(yaml.safe_dump({"envs": [CLEAN], "variants": {"a": {"algo": "coresac", "conf": conf}}}))
+        err = _error(capsys, ["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
+        assert f"conf {conf!r} is neither a packaged config" in err and "YAML only" in err, err
+        assert "this" not in sys.modules and not marker.exists()
+    # A YAML path and a packaged name still pass.
+    (tmp_path / "mine.yml").write_text(yaml.safe_dump({CLEAN: {"n_timesteps": 100}}))
+    for conf in (str(tmp_path / "mine.yml"), "coresac-cpu"):
+        grid.write_text(yaml.safe_dump({"envs": [CLEAN], "variants": {"a": {"algo": "coresac", "conf": conf}}}))
+        sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
+        assert "coresac" in capsys.readouterr().out
 
 
 def _fake_run(folder: Path, variant: str, algo: str, env_id: str, seed: int, k: int, steps: list[int],
