@@ -19,7 +19,10 @@ import subprocess
 import sys
 import time
 
-CONFIGS = {"cpu": ("coresac-cpu", "DCS/cartpole-swingup-clean-v0"), "paper": ("coresac", "DCS/cheetah-run-dynamic-medium-v0")}
+CONFIGS = {
+    "cpu": ("coresac-cpu", "DCS/cartpole-swingup-clean-v0"),
+    "paper": ("coresac", "DCS/cheetah-run-dynamic-medium-v0"),
+}
 
 
 def measure(config: str, threads: int, actions: int, updates: int) -> dict:
@@ -29,8 +32,7 @@ def measure(config: str, threads: int, actions: int, updates: int) -> dict:
 
     torch.set_num_threads(threads)
     from sb3_core import CoReSAC
-    from sb3_core.zoo.hyperparams import load_hyperparams
-    from sb3_core.zoo.hyperparams import split_hyperparams
+    from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 
     conf, env_id = CONFIGS[config]
     model_kwargs, run = split_hyperparams(load_hyperparams(env_id, conf_file=conf, check=False))
@@ -92,17 +94,29 @@ def main() -> None:
         return
     import torch
 
-    print(f"torch {torch.__version__}, CPU capability {torch.backends.cpu.get_cpu_capability()}, "
-          f"{os.cpu_count()} cores, load average before {os.getloadavg()[0]:.2f}, {args.load} busy process(es)")
+    print(
+        f"torch {torch.__version__}, CPU capability {torch.backends.cpu.get_cpu_capability()}, "
+        f"{os.cpu_count()} cores, load average before {os.getloadavg()[0]:.2f}, {args.load} busy process(es)"
+    )
     busy = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(args.load)]
     for process in busy:
         process.start()
     try:
         for config in args.configs:
             for threads in args.threads:
-                command = [sys.executable, __file__, "--row", f"{config}:{threads}", "--actions", str(args.actions),
-                           "--updates", str(args.updates)]
-                row = json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout.splitlines()[-1])
+                command = [
+                    sys.executable,
+                    __file__,
+                    "--row",
+                    f"{config}:{threads}",
+                    "--actions",
+                    str(args.actions),
+                    "--updates",
+                    str(args.updates),
+                ]
+                row = json.loads(
+                    subprocess.run(command, capture_output=True, text=True, check=True).stdout.splitlines()[-1]
+                )
                 update = "-" if row["update_s"] is None else f"{row['update_s']:.3f} s"
                 print(f"{config:>6} config, {threads} thread(s): {row['act_ms']:7.2f} ms/action, {update}/update")
     finally:

@@ -59,8 +59,9 @@ def parse_args() -> Args:
     parser.add_argument("--tint-textures", dest="recolor_textures", action="store_false")
     parser.add_argument("--sizes", type=int, nargs="+", default=list(Args.sizes), help="render sizes (default 256)")
     ns = parser.parse_args()
-    return Args(**{**vars(ns), "settings": tuple(ns.settings), "qualities": tuple(ns.qualities),
-                   "sizes": tuple(ns.sizes)})
+    return Args(
+        **{**vars(ns), "settings": tuple(ns.settings), "qualities": tuple(ns.qualities), "sizes": tuple(ns.sizes)}
+    )
 
 
 def time_row(args: Args, setting_name: str, quality: str, size: int = 256) -> dict[str, float | np.ndarray]:
@@ -109,8 +110,10 @@ def time_row(args: Args, setting_name: str, quality: str, size: int = 256) -> di
 
 def main() -> None:
     args = parse_args()
-    print(f"robot={args.robot} steps={args.steps} resets={args.resets} recolor_textures={args.recolor_textures} "
-          f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} cpus={os.cpu_count()}")
+    print(
+        f"robot={args.robot} steps={args.steps} resets={args.resets} recolor_textures={args.recolor_textures} "
+        f"MUJOCO_GL={os.environ.get('MUJOCO_GL')} cpus={os.cpu_count()}"
+    )
     header = (
         f"{'setting':<24}{'size':>5} {'quality':<9}{'steps/s':>9}{'cpu ms/step':>13}{'reset mean':>12}"
         f"{'reset median':>14}{'build':>8}{'load (1 min)':>14}{'vs default /255':>17}{'> 8':>7}"

@@ -65,8 +65,18 @@ def _ours(env_id: str, steps: int, warmup: int, env_kwargs: dict) -> dict:
     }
 
 
-def _reference(domain: str, task: str, difficulty: str, dynamic: bool, action_repeat: int, steps: int, warmup: int,
-               davis: str, height: int, width: int) -> dict:
+def _reference(
+    domain: str,
+    task: str,
+    difficulty: str,
+    dynamic: bool,
+    action_repeat: int,
+    steps: int,
+    warmup: int,
+    davis: str,
+    height: int,
+    width: int,
+) -> dict:
     import cv2
     import mujoco
 
@@ -74,9 +84,16 @@ def _reference(domain: str, task: str, difficulty: str, dynamic: bool, action_re
     mujoco.MjModel.tex_rgb = property(lambda self: self.tex_data)
     from distracting_control import suite as dcs_suite
 
-    env = dcs_suite.load(domain, task, difficulty=difficulty, dynamic=dynamic,
-                         distraction_types=("background", "camera", "color"), background_dataset_path=davis,
-                         background_dataset_videos="train", distraction_seed=0)
+    env = dcs_suite.load(
+        domain,
+        task,
+        difficulty=difficulty,
+        dynamic=dynamic,
+        distraction_types=("background", "camera", "color"),
+        background_dataset_path=davis,
+        background_dataset_videos="train",
+        distraction_seed=0,
+    )
 
     def agent_step(action):
         reward = 0.0
@@ -100,8 +117,13 @@ def _reference(domain: str, task: str, difficulty: str, dynamic: bool, action_re
     elapsed = time.perf_counter() - start
     start = time.perf_counter()
     env.reset()
-    return {"agent_steps_per_s": steps / elapsed, "ms_per_agent_step": 1000 * elapsed / steps,
-            "first_reset_s": reset_s, "reset_s": time.perf_counter() - start, "action_repeat": action_repeat}
+    return {
+        "agent_steps_per_s": steps / elapsed,
+        "ms_per_agent_step": 1000 * elapsed / steps,
+        "first_reset_s": reset_s,
+        "reset_s": time.perf_counter() - start,
+        "action_repeat": action_repeat,
+    }
 
 
 def _fidelity(env_id: str, davis: str, steps: int) -> dict:
@@ -122,8 +144,11 @@ def _fidelity(env_id: str, davis: str, steps: int) -> dict:
 
     obs_800, render_800, _ = rollout(background_texture_size=800)
     obs_auto, render_auto, size = rollout()
-    return {"texture": size, "obs_mean_abs_diff": float(np.abs(obs_auto - obs_800).mean()),
-            "render_mean_abs_diff": float(np.abs(render_auto - render_800).mean())}
+    return {
+        "texture": size,
+        "obs_mean_abs_diff": float(np.abs(obs_auto - obs_800).mean()),
+        "render_mean_abs_diff": float(np.abs(render_auto - render_800).mean()),
+    }
 
 
 def _run_worker(kind: str, payload: dict, python: str = sys.executable) -> dict:
@@ -164,8 +189,10 @@ def main() -> None:
             print(f"writing a synthetic DAVIS-layout folder (8 train videos x 60 frames, 854x480) to {davis}")
             write_synthetic_davis(davis, TRAIN_VIDEOS[:8], num_frames=60)
     kwargs_by_id = {e.id: e.kwargs for e in dcs_envs()}
-    print(f"machine: {os.cpu_count()} CPUs, MUJOCO_GL={os.environ.get('MUJOCO_GL', 'egl (default)')}, "
-          f"load average before: {os.getloadavg()[0]:.2f}")
+    print(
+        f"machine: {os.cpu_count()} CPUs, MUJOCO_GL={os.environ.get('MUJOCO_GL', 'egl (default)')}, "
+        f"load average before: {os.getloadavg()[0]:.2f}"
+    )
     print(f"{args.steps} timed agent steps after {args.warmup} warm-up steps, random actions, fresh process each")
     print(f"{'config':58s} {'agent steps/s':>13s} {'ms/step':>8s} {'reset s':>8s}")
     for env_id in args.ids:
@@ -176,11 +203,22 @@ def main() -> None:
             kw = kwargs_by_id[env_id]
             from distracting_envs.dcs.tasks import default_action_repeat
 
-            results["reference"] = _run_worker("reference", {
-                "domain": kw["domain"], "task": kw["task"], "difficulty": kw.get("difficulty"),
-                "dynamic": kw.get("dynamic", False), "action_repeat": default_action_repeat(kw["domain"], kw["task"]),
-                "steps": max(20, args.steps // 4), "warmup": 2, "davis": davis, "height": 100, "width": 100,
-            }, python=args.reference_python)
+            results["reference"] = _run_worker(
+                "reference",
+                {
+                    "domain": kw["domain"],
+                    "task": kw["task"],
+                    "difficulty": kw.get("difficulty"),
+                    "dynamic": kw.get("dynamic", False),
+                    "action_repeat": default_action_repeat(kw["domain"], kw["task"]),
+                    "steps": max(20, args.steps // 4),
+                    "warmup": 2,
+                    "davis": davis,
+                    "height": 100,
+                    "width": 100,
+                },
+                python=args.reference_python,
+            )
             label = f"{env_id} reference (PyPI DCS, render every physics step)"
             r = results["reference"]
             print(f"{label:58s} {r['agent_steps_per_s']:13.2f} {r['ms_per_agent_step']:8.1f} {r['reset_s']:8.3f}")
@@ -188,17 +226,22 @@ def main() -> None:
             env_kwargs = {"render_quality": mode}
             if "background" in kwargs_by_id[env_id].get("distractions", ()):
                 env_kwargs["background_dataset_path"] = davis
-            r = results[mode] = _run_worker("ours", {"env_id": env_id, "steps": args.steps, "warmup": args.warmup,
-                                                      "env_kwargs": env_kwargs})
+            r = results[mode] = _run_worker(
+                "ours", {"env_id": env_id, "steps": args.steps, "warmup": args.warmup, "env_kwargs": env_kwargs}
+            )
             label = f"{env_id} {mode} (texture {r['texture']})"
             ratio = ""
             if "reference" in results:
                 ratio = f"  {r['agent_steps_per_s'] / results['reference']['agent_steps_per_s']:.1f}x reference"
-            print(f"{label:58s} {r['agent_steps_per_s']:13.2f} {r['ms_per_agent_step']:8.1f} {r['reset_s']:8.3f}{ratio}")
+            print(
+                f"{label:58s} {r['agent_steps_per_s']:13.2f} {r['ms_per_agent_step']:8.1f} {r['reset_s']:8.3f}{ratio}"
+            )
         if args.fidelity and "background" in kwargs_by_id[env_id].get("distractions", ()):
             f = _run_worker("fidelity", {"env_id": env_id, "davis": davis, "steps": 20})
-            print(f"{env_id}: texture {f['texture']} vs 800x800 upload, mean |diff| "
-                  f"observation {f['obs_mean_abs_diff']:.3f}, render {f['render_mean_abs_diff']:.3f} (of 255)")
+            print(
+                f"{env_id}: texture {f['texture']} vs 800x800 upload, mean |diff| "
+                f"observation {f['obs_mean_abs_diff']:.3f}, render {f['render_mean_abs_diff']:.3f} (of 255)"
+            )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

@@ -43,11 +43,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--updates-per-phase", type=int, default=16, help="updates per phase (sets update_ratio)")
     parser.add_argument("--progress-bar", action="store_true", help="learn with SB3's progress bar")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--mixed-precision", choices=MIXED_PRECISION_CHOICES, default="auto",
-                        help="the encoder's precision (default: auto, as coresac-cpu trains)")
-    parser.add_argument("--checkpoint", type=Path, default=None,
-                        help="a coresac-cpu checkpoint zip (rl_model_N_steps.zip) to continue, with the replay buffer "
-                        "saved beside it (rl_model_replay_buffer_N_steps.pkl); default: a new model")
+    parser.add_argument(
+        "--mixed-precision",
+        choices=MIXED_PRECISION_CHOICES,
+        default="auto",
+        help="the encoder's precision (default: auto, as coresac-cpu trains)",
+    )
+    parser.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        help="a coresac-cpu checkpoint zip (rl_model_N_steps.zip) to continue, with the replay buffer "
+        "saved beside it (rl_model_replay_buffer_N_steps.pkl); default: a new model",
+    )
     args = parser.parse_args(argv)
 
     th.set_num_threads(args.threads)
@@ -59,8 +67,13 @@ def main(argv: list[str] | None = None) -> None:
     if args.checkpoint is None:
         model = CoReSAC(env=env, seed=args.seed, device="cpu", **model_kwargs)
     else:
-        model = CoReSAC.load(args.checkpoint, env=env, device="cpu", update_ratio=model_kwargs["update_ratio"],
-                             mixed_precision=args.mixed_precision)
+        model = CoReSAC.load(
+            args.checkpoint,
+            env=env,
+            device="cpu",
+            update_ratio=model_kwargs["update_ratio"],
+            mixed_precision=args.mixed_precision,
+        )
         model.load_replay_buffer(replay_buffer_beside(args.checkpoint))
 
     in_loop: list[float] = []
@@ -90,7 +103,9 @@ def main(argv: list[str] | None = None) -> None:
     env.close()
 
     loop_s, bare_s = statistics.median(in_loop), statistics.median(bare)
-    print(f"learn: {learn_s:.1f} s for {model.num_timesteps} steps; updates timed in the loop {len(in_loop)}, bare {len(bare)}")
+    print(
+        f"learn: {learn_s:.1f} s for {model.num_timesteps} steps; updates timed in the loop {len(in_loop)}, bare {len(bare)}"
+    )
     print(
         f"s/update: in learn {loop_s:.3f} (median), bare train() {bare_s:.3f}, ratio {loop_s / bare_s:.2f}; "
         f"threads {args.threads}, progress bar {args.progress_bar}; CPU {th.backends.cpu.get_cpu_capability()}, "

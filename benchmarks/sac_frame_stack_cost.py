@@ -39,8 +39,10 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
-    print(f"torch {th.__version__}, CPU capability {th.backends.cpu.get_cpu_capability()}, "
-          f"{args.threads} thread(s), load average {os.getloadavg()[0]:.1f}")
+    print(
+        f"torch {th.__version__}, CPU capability {th.backends.cpu.get_cpu_capability()}, "
+        f"{args.threads} thread(s), load average {os.getloadavg()[0]:.1f}"
+    )
     baseline = None
     for frames in (1, 3):
         model = SAC("CnnPolicy", RandomPixels(3 * frames), buffer_size=2000, batch_size=256, learning_starts=0)
@@ -54,8 +56,10 @@ def main() -> None:
             model.replay_buffer.sample(256)
         sample_ms = (time.perf_counter() - start) / args.steps * 1000
         baseline = baseline or step_ms
-        print(f"{frames} frame(s): {step_ms:.0f} ms per gradient step ({step_ms / baseline:.2f}x one frame), "
-              f"of which replay sampling {sample_ms:.0f} ms")
+        print(
+            f"{frames} frame(s): {step_ms:.0f} ms per gradient step ({step_ms / baseline:.2f}x one frame), "
+            f"of which replay sampling {sample_ms:.0f} ms"
+        )
 
 
 if __name__ == "__main__":

@@ -50,7 +50,6 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
-
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.utils import get_device
 
@@ -58,7 +57,6 @@ from sb3_core import CoReSAC
 from sb3_core.allocator import MALLOC_ENV
 from sb3_core.precision import cpu_bf16_features, has_native_bf16
 from sb3_core.update import UpdateReport
-
 
 
 @dataclass
@@ -97,8 +95,11 @@ class FrameSpecEnv(gym.Env):
 
     def __init__(self, size: int, action_dim: int = 6, proprio_dim: int = 0):
         image = spaces.Box(0, 255, (size, size, 3), dtype=np.uint8)
-        self.observation_space = image if not proprio_dim else spaces.Dict(
-            {"image": image, "proprio": spaces.Box(-np.inf, np.inf, (proprio_dim,), dtype=np.float32)})
+        self.observation_space = (
+            image
+            if not proprio_dim
+            else spaces.Dict({"image": image, "proprio": spaces.Box(-np.inf, np.inf, (proprio_dim,), dtype=np.float32)})
+        )
         self.action_space = spaces.Box(-1.0, 1.0, (action_dim,), dtype=np.float32)
 
     def reset(self, *, seed=None, options=None):
@@ -116,8 +117,10 @@ def fill_buffer(model: CoReSAC, episodes: int, episode_length: int = 250) -> Non
 
     def random_obs() -> np.ndarray | dict[str, np.ndarray]:
         if isinstance(buffer.observations, dict):
-            return {"image": rng.integers(0, 256, (1, *buffer.observations["image"].shape[2:]), dtype=np.uint8),
-                    "proprio": rng.normal(size=(1, *buffer.observations["proprio"].shape[2:])).astype(np.float32)}
+            return {
+                "image": rng.integers(0, 256, (1, *buffer.observations["image"].shape[2:]), dtype=np.uint8),
+                "proprio": rng.normal(size=(1, *buffer.observations["proprio"].shape[2:])).astype(np.float32),
+            }
         return rng.integers(0, 256, (1, *buffer.observations.shape[2:]), dtype=np.uint8)
 
     for _ in range(episodes):
@@ -162,8 +165,14 @@ def build_model(row: Row, args: Args) -> CoReSAC:
         policy_kwargs["optimizer_kwargs"] = dict(foreach=False)
     common = dict(critic_model_update=row.mode, mixed_precision=row.mixed_precision, device=args.device, seed=0)
     if args.config == "paper":
-        return CoReSAC("CnnPolicy", FrameSpecEnv(args.frame_size or 100), policy_kwargs=policy_kwargs,
-                       buffer_size=args.episodes * 250, gradient_steps=1, **common)
+        return CoReSAC(
+            "CnnPolicy",
+            FrameSpecEnv(args.frame_size or 100),
+            policy_kwargs=policy_kwargs,
+            buffer_size=args.episodes * 250,
+            gradient_steps=1,
+            **common,
+        )
     from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
 
     env_id, episode_steps, action_dim, proprio_dim = CPU_CONFIGS[args.config]
@@ -234,8 +243,11 @@ def conv_layer_profile(model: CoReSAC, repeats: int = 3) -> list[dict[str, float
     convs = [m for m in encoder.convs if isinstance(m, th.nn.Conv2d)]
     images = model.batch_size * model.sequence_length
     side, channels = extractor.crop_size, convs[0].in_channels
-    autocast = (th.autocast(device_type=model.device.type, dtype=th.bfloat16) if model.encoder_precision == "bf16"
-                else contextlib.nullcontext())
+    autocast = (
+        th.autocast(device_type=model.device.type, dtype=th.bfloat16)
+        if model.encoder_precision == "bf16"
+        else contextlib.nullcontext()
+    )
     profile: list[dict[str, float | str]] = []
     for index, conv in enumerate(convs):
         x = th.rand(images, channels, side, side, device=model.device).contiguous(memory_format=encoder.memory_format)
@@ -253,9 +265,15 @@ def conv_layer_profile(model: CoReSAC, repeats: int = 3) -> list[dict[str, float
         forward_s = min(_timed(forward) for _ in range(repeats))
         backward_s = min(_timed_backward(forward, grad) for _ in range(repeats))
         backward_flops = forward_flops * (2.0 if index > 0 else 1.0)
-        profile.append({"layer": f"conv{index} {channels}->{conv.out_channels} s{conv.stride[0]} {side}->{out.shape[-1]}",
-                        "forward_flops": forward_flops, "forward_s": forward_s,
-                        "backward_flops": backward_flops, "backward_s": backward_s})
+        profile.append(
+            {
+                "layer": f"conv{index} {channels}->{conv.out_channels} s{conv.stride[0]} {side}->{out.shape[-1]}",
+                "forward_flops": forward_flops,
+                "forward_s": forward_s,
+                "backward_flops": backward_flops,
+                "backward_s": backward_s,
+            }
+        )
         conv.zero_grad(set_to_none=True)
         side, channels = out.shape[-1], conv.out_channels
     return profile
@@ -275,7 +293,9 @@ def rows(args: Args, device: th.device) -> list[Row]:
         return [Row(f"{args.mode}, {args.mixed_precision}, {layout}", args.mode, args.mixed_precision, not args.nchw)]
     table = [Row("default", "sequential", "auto")]
     precisions = ["no", "bf16"] if has_native_bf16(device) else ["no"]
-    table += [Row(f"{mode} {precision}", mode, precision) for mode in ("sequential", "joint") for precision in precisions]
+    table += [
+        Row(f"{mode} {precision}", mode, precision) for mode in ("sequential", "joint") for precision in precisions
+    ]
     table.append(Row("default, system malloc", "sequential", "auto", system_malloc=True))
     table.append(Row(AUTHORS_SCHEME, "sequential", "no", channels_last=False, authors_adam=True, system_malloc=True))
     return table
@@ -300,8 +320,10 @@ def conv_flops_per_update(model: CoReSAC) -> float:
         encoder(th.zeros(1, convs[0].in_channels, crop, crop, device=model.device))
     for hook in hooks:
         hook.remove()
-    forward = [2.0 * out[2] * out[3] * c.out_channels * c.in_channels * c.kernel_size[0] * c.kernel_size[1]
-               for c, out in zip(convs, shapes)]
+    forward = [
+        2.0 * out[2] * out[3] * c.out_channels * c.in_channels * c.kernel_size[0] * c.kernel_size[1]
+        for c, out in zip(convs, shapes)
+    ]
     per_image = 3.0 * sum(forward) - forward[0]
     passes = 2 if model.critic_model_update == "sequential" else 1
     return passes * model.batch_size * model.sequence_length * per_image
@@ -333,16 +355,22 @@ def main() -> None:
         th.set_num_threads(args.threads)
     device = get_device(args.device)
     features = ", ".join(name for name, present in cpu_bf16_features().items() if present) or "no native bf16"
-    print(f"torch {th.__version__}, {th.get_num_threads()} threads, CPU capability {th.backends.cpu.get_cpu_capability()} "
-          f"({features}), {os.cpu_count()} CPUs, device {device}, load average before: {os.getloadavg()[0]:.2f}")
+    print(
+        f"torch {th.__version__}, {th.get_num_threads()} threads, CPU capability {th.backends.cpu.get_cpu_capability()} "
+        f"({features}), {os.cpu_count()} CPUs, device {device}, load average before: {os.getloadavg()[0]:.2f}"
+    )
     if device.type == "cuda":
         print(f"GPU: {th.cuda.get_device_name(device)}")
     if args.config == "paper":
-        print("32 sequences x 32 steps, 84x84 crops of", f"{args.frame_size or 100}x{args.frame_size or 100} frames, "
-              "paper model sizes\n")
+        print(
+            "32 sequences x 32 steps, 84x84 crops of",
+            f"{args.frame_size or 100}x{args.frame_size or 100} frames, paper model sizes\n",
+        )
     else:
-        print(f"coresac-cpu ({CPU_CONFIGS[args.config][0]}): its batch, sequence length, crops and model sizes; s/update and CPU-s "
-              f"from the fastest of {args.blocks} blocks of {args.updates} updates, counted by _n_updates\n")
+        print(
+            f"coresac-cpu ({CPU_CONFIGS[args.config][0]}): its batch, sequence length, crops and model sizes; s/update and CPU-s "
+            f"from the fastest of {args.blocks} blocks of {args.updates} updates, counted by _n_updates\n"
+        )
     table = rows(args, device)
     results = [(row, run_in_fresh_process(row, args)) for row in table]
     if args.config == "cpu-door":  # the DCS CPU config's first row, in this script, as the ratio's baseline
@@ -350,8 +378,10 @@ def main() -> None:
         dcs_row = Row(f"{table[0].label} (cartpole)", table[0].mode, table[0].mixed_precision, table[0].channels_last)
         dcs_result = run_in_fresh_process(dcs_row, dcs)
     baseline = next((r["total"] for row, r in results if row.label == AUTHORS_SCHEME), None)
-    header = (f"{'configuration':>22} {'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | "
-              f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'RSS GiB':>7} | {'vs authors':>10}")
+    header = (
+        f"{'configuration':>22} {'mode':>10} {'layout':>6} {'precision':>9} | {'s/update':>8} {'min':>6} {'CPU-s':>6} | "
+        f"{'sample':>6} {'world_model':>11} {'critic':>6} {'actor':>6} | {'RSS GiB':>7} | {'vs authors':>10}"
+    )
     print(header)
     print("-" * len(header))
     for row, r in results:
@@ -361,32 +391,42 @@ def main() -> None:
             f"{row.label:>22} {row.mode:>10} {layout:>6} {r['precision']:>9} | {r['total']:8.2f} {r['total_min']:6.2f} "
             f"{r['cpu_s']:6.2f} | {r['sample']:6.3f} {r['world_model']:11.2f} {r['critic']:6.2f} {r['actor']:6.2f} | {r['peak_rss_gib']:7.2f} | {ratio}"
         )
-    print("\nCPU-s: this process's CPU seconds per update; unlike wall time it barely changes when other processes "
-          "share the cores, at least with --threads 1.")
-    print(f"median of {args.updates} updates after {args.warmup} warm-up; RSS: each row's peak resident memory; load average after: "
-          f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)")
+    print(
+        "\nCPU-s: this process's CPU seconds per update; unlike wall time it barely changes when other processes "
+        "share the cores, at least with --threads 1."
+    )
+    print(
+        f"median of {args.updates} updates after {args.warmup} warm-up; RSS: each row's peak resident memory; load average after: "
+        f"{os.getloadavg()[0]:.2f} (other processes share the CPU when it exceeds the threads)"
+    )
     row, first = results[0]
     print_layers(first)
     layout = "NHWC" if row.channels_last else "NCHW"
-    summary = (f"{row.label}: {first['total']:.2f} s/update ({first['cpu_s']:.2f} CPU-s; {row.mode}, {first['precision']}, "
-               f"{layout}, --config {args.config}) on {device} with CPU capability "
-               f"{th.backends.cpu.get_cpu_capability()} ({features}), load average {os.getloadavg()[0]:.2f}")
+    summary = (
+        f"{row.label}: {first['total']:.2f} s/update ({first['cpu_s']:.2f} CPU-s; {row.mode}, {first['precision']}, "
+        f"{layout}, --config {args.config}) on {device} with CPU capability "
+        f"{th.backends.cpu.get_cpu_capability()} ({features}), load average {os.getloadavg()[0]:.2f}"
+    )
     if baseline:
         summary += f"; {baseline / first['total']:.2f}x the in-run authors' scheme ({baseline:.2f} s/update)"
     if args.config == "cpu-door":
-        summary += (f"; {dcs_result['cpu_s'] / first['cpu_s']:.2f}x fewer CPU-s than coresac-cpu's cartpole update "
-                    f"in the same script ({dcs_result['total']:.2f} s/update, {dcs_result['cpu_s']:.2f} CPU-s, "
-                    f"{dcs_result['precision']})")
+        summary += (
+            f"; {dcs_result['cpu_s'] / first['cpu_s']:.2f}x fewer CPU-s than coresac-cpu's cartpole update "
+            f"in the same script ({dcs_result['total']:.2f} s/update, {dcs_result['cpu_s']:.2f} CPU-s, "
+            f"{dcs_result['precision']})"
+        )
     if device.type == "cpu":
         # The distance to the limit: the convolutions' FLOPs per second against a large matmul in the same threads
         # and precision (the convolutions are most of an update's arithmetic).
         dtype = th.bfloat16 if first["precision"] == "bf16" else th.float32
         matmul = matmul_flops_per_second(dtype)
         conv_s, conv_flops = conv_seconds(first)
-        summary += (f"; convolutions {conv_flops / 1e9:.1f} GFLOP in {conv_s:.3f} s = {conv_flops / conv_s / 1e9:.1f} "
-                    f"GFLOP/s = {100 * conv_flops / conv_s / matmul:.0f} % of a 2048^2 "
-                    f"{str(dtype).removeprefix('torch.')} matmul ({matmul / 1e9:.1f} GFLOP/s, same threads); "
-                    f"{100 * conv_s / float(first['total']):.0f} % of the update's time")
+        summary += (
+            f"; convolutions {conv_flops / 1e9:.1f} GFLOP in {conv_s:.3f} s = {conv_flops / conv_s / 1e9:.1f} "
+            f"GFLOP/s = {100 * conv_flops / conv_s / matmul:.0f} % of a 2048^2 "
+            f"{str(dtype).removeprefix('torch.')} matmul ({matmul / 1e9:.1f} GFLOP/s, same threads); "
+            f"{100 * conv_s / float(first['total']):.0f} % of the update's time"
+        )
     print(summary)
 
 
@@ -403,22 +443,29 @@ def print_layers(result: dict) -> None:  # type: ignore[type-arg]
     print(f"\nconvolutions of the first row, alone on one update's crops ({result['precision']}):")
     print(f"{'layer':>26} | {'fwd GFLOP':>9} {'ms':>7} {'GFLOP/s':>7} | {'bwd GFLOP':>9} {'ms':>7} {'GFLOP/s':>7}")
     for layer in result["layers"]:
-        print(f"{layer['layer']:>26} | {layer['forward_flops'] / 1e9:9.2f} {1e3 * layer['forward_s']:7.1f} "
-              f"{layer['forward_flops'] / layer['forward_s'] / 1e9:7.1f} | {layer['backward_flops'] / 1e9:9.2f} "
-              f"{1e3 * layer['backward_s']:7.1f} {layer['backward_flops'] / layer['backward_s'] / 1e9:7.1f}")
+        print(
+            f"{layer['layer']:>26} | {layer['forward_flops'] / 1e9:9.2f} {1e3 * layer['forward_s']:7.1f} "
+            f"{layer['forward_flops'] / layer['forward_s'] / 1e9:7.1f} | {layer['backward_flops'] / 1e9:9.2f} "
+            f"{1e3 * layer['backward_s']:7.1f} {layer['backward_flops'] / layer['backward_s'] / 1e9:7.1f}"
+        )
     forward = sum(layer["forward_s"] for layer in result["layers"])
     backward = sum(layer["backward_s"] for layer in result["layers"])
     # Where the conv passes fall: both forwards and the model loss's backward in world_model (sequential), the
     # critic loss's backward through Theta in critic; the joint update's one backward is in critic.
-    conv_in = ({"world_model": 2 * forward + backward, "critic": backward} if result["passes"] == 2
-               else {"world_model": forward, "critic": backward})
+    conv_in = (
+        {"world_model": 2 * forward + backward, "critic": backward}
+        if result["passes"] == 2
+        else {"world_model": forward, "critic": backward}
+    )
     parts = []
     for phase in ("sample", "world_model", "critic", "actor"):
         rest = float(result[phase]) - conv_in.get(phase, 0.0)
         parts.append(f"{phase} {rest:.3f}")
     total = sum(float(result[phase]) for phase in ("sample", "world_model", "critic", "actor"))
-    print(f"non-conv remainder by phase (phase time less its convolutions), s: {', '.join(parts)}; "
-          f"sum {total - conv_seconds(result)[0]:.3f} of {total:.3f}\n")
+    print(
+        f"non-conv remainder by phase (phase time less its convolutions), s: {', '.join(parts)}; "
+        f"sum {total - conv_seconds(result)[0]:.3f} of {total:.3f}\n"
+    )
 
 
 if __name__ == "__main__":

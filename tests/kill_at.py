@@ -33,8 +33,10 @@ def main() -> None:
             name = f"{getattr(arg, '__module__', None)}.{getattr(arg, '__name__', '')}"
         else:
             return
-        if name == target and (not caller or (frame.f_code.co_name if event == "c_call" else
-                                               frame.f_back and frame.f_back.f_code.co_name) == caller):
+        if name == target and (
+            not caller
+            or (frame.f_code.co_name if event == "c_call" else frame.f_back and frame.f_back.f_code.co_name) == caller
+        ):
             seen += 1
             if seen == int(count):
                 os.kill(os.getpid(), signum)

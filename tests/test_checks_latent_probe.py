@@ -5,9 +5,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from pixel_toy_envs import TINY_DCS_KWARGS, tiny_dcs_policy_kwargs
 
 import distracting_envs  # noqa: F401  (registers DCS/*)
+from pixel_toy_envs import TINY_DCS_KWARGS, tiny_dcs_policy_kwargs
 from sb3_core import CoReSAC
 from sb3_core.zoo.checks import latent_probe
 

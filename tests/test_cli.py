@@ -19,20 +19,41 @@ def test_list_prints_every_id(capsys):
 def test_preview_writes_png_strip_and_gif(tmp_path):
     png = tmp_path / "strip.png"
     kwargs = ["height=40", "width=40", 'render_quality="fast"']
-    assert main(["preview", "DCS/walker-walk-dynamic-medium-v0", "--out", str(png), "--steps", "6",
-                 "--env-kwargs", *kwargs]) == 0
+    assert (
+        main(
+            ["preview", "DCS/walker-walk-dynamic-medium-v0", "--out", str(png), "--steps", "6", "--env-kwargs", *kwargs]
+        )
+        == 0
+    )
     image = cv2.imread(str(png))
     assert image.shape == (40, 6 * 40, 3)
     gif = tmp_path / "roll.gif"
-    assert main(["preview", "DCS/cartpole-swingup-clean-v0", "--out", str(gif), "--steps", "4",
-                 "--env-kwargs", *kwargs]) == 0
+    assert (
+        main(["preview", "DCS/cartpole-swingup-clean-v0", "--out", str(gif), "--steps", "4", "--env-kwargs", *kwargs])
+        == 0
+    )
     assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
 
 
 def test_preview_gif_plays_at_the_env_frame_rate(tmp_path):
     gif = tmp_path / "roll.gif"
-    assert main(["preview", "DCS/cheetah-run-clean-v0", "--out", str(gif), "--steps", "5",
-                 "--env-kwargs", "height=40", "width=40", 'render_quality="fast"']) == 0
+    assert (
+        main(
+            [
+                "preview",
+                "DCS/cheetah-run-clean-v0",
+                "--out",
+                str(gif),
+                "--steps",
+                "5",
+                "--env-kwargs",
+                "height=40",
+                "width=40",
+                'render_quality="fast"',
+            ]
+        )
+        == 0
+    )
     with Image.open(gif) as image:
         durations = [frame.info.get("duration") for frame in ImageSequence.Iterator(image)]
     # cheetah: 0.01 s control step x action repeat 4 = 25 frames/s, i.e. 40 ms per frame (GIF delays are in 1/100 s).
@@ -47,11 +68,15 @@ def test_preview_rejects_bad_input(tmp_path, capsys):
 
 
 def test_check_davis_exit_codes(davis_folder, tmp_path):
-    out = subprocess.run([sys.executable, "-m", "distracting_envs", "check-davis", davis_folder],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "distracting_envs", "check-davis", davis_folder], capture_output=True, text=True
+    )
     assert out.returncode == 1 and "INCOMPLETE" in out.stdout and "missing: classic-car" in out.stdout
-    out = subprocess.run([sys.executable, "-m", "distracting_envs", "check-davis", str(tmp_path / "none")],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "distracting_envs", "check-davis", str(tmp_path / "none")],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 2 and "does not exist" in out.stderr
 
 
@@ -120,7 +145,9 @@ def test_preview_of_a_door_id_says_its_first_step_compiles(tmp_path, capsys, mon
     import gymnasium as gym
 
     monkeypatch.setattr(gym, "make", lambda *args, **kwargs: _FakeEnv())
-    assert main(["preview", "Robosuite/door-panda-clean-pixels-v0", "--out", str(tmp_path / "d.png"), "--steps", "3"]) == 0
+    assert (
+        main(["preview", "Robosuite/door-panda-clean-pixels-v0", "--out", str(tmp_path / "d.png"), "--steps", "3"]) == 0
+    )
     err = capsys.readouterr().err
     assert "preview: the first step compiles robosuite's controllers (numba; up to about 30 s on a 2-core CPU" in err
     assert main(["preview", "DCS/cheetah-run-clean-v0", "--out", str(tmp_path / "c.png"), "--steps", "3"]) == 0

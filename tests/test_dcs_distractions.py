@@ -20,8 +20,14 @@ from distracting_envs.dcs.camera import (
 from distracting_envs.dcs.color import ColorDistraction
 from distracting_envs.dcs.difficulty import CameraSettings
 
-SIX = [("cheetah", "run"), ("walker", "walk"), ("cartpole", "swingup"), ("reacher", "easy"), ("finger", "spin"),
-       ("ball_in_cup", "catch")]
+SIX = [
+    ("cheetah", "run"),
+    ("walker", "walk"),
+    ("cartpole", "swingup"),
+    ("reacher", "easy"),
+    ("finger", "spin"),
+    ("ball_in_cup", "catch"),
+]
 
 
 def test_difficulty_table_matches_the_suite_formulas():
@@ -40,14 +46,24 @@ def test_difficulty_table_matches_the_suite_formulas():
     assert [table.num_videos(d) for d in table.DIFFICULTIES] == [4, 8, None]
 
 
-@pytest.mark.parametrize("difficulty, split, expected", [
-    ("easy", "train", ["bear", "bmx-bumps", "boat", "boxing-fisheye"]),
-    ("medium", "validation", ["bike-packing", "blackswan", "bmx-trees", "breakdance", "camel", "car-roundabout",
-                              "car-shadow", "cows"]),
-])
+@pytest.mark.parametrize(
+    "difficulty, split, expected",
+    [
+        ("easy", "train", ["bear", "bmx-bumps", "boat", "boxing-fisheye"]),
+        (
+            "medium",
+            "validation",
+            ["bike-packing", "blackswan", "bmx-trees", "breakdance", "camel", "car-roundabout", "car-shadow", "cows"],
+        ),
+    ],
+)
 def test_video_counts_are_the_first_n_of_the_split(difficulty, split, expected, davis_folder):
-    env = gym.make(f"DCS/cheetah-run-static-background-{difficulty}-v0", **SMALL_RENDER, split=split,
-                   background_dataset_path=davis_folder)
+    env = gym.make(
+        f"DCS/cheetah-run-static-background-{difficulty}-v0",
+        **SMALL_RENDER,
+        split=split,
+        background_dataset_path=davis_folder,
+    )
     assert env.unwrapped._distractions["background"].video_names == expected
     env.close()
 
@@ -145,8 +161,9 @@ def test_background_ping_pong_and_texture_layout():
     env = suite.load("cartpole", "swingup")
     env.reset()
     source = ProceduralVideoSource(base_size=32)
-    background = BackgroundDistraction(source, ["procedural-train-00"], dynamic=True, ground_plane_alpha=0.3,
-                                       texture_size=32)
+    background = BackgroundDistraction(
+        source, ["procedural-train-00"], dynamic=True, ground_plane_alpha=0.3, texture_size=32
+    )
     background.defer_upload = True  # no GL needed for the indexing
     background.random = np.random.RandomState(0)
     background.reset(env.physics)
@@ -166,7 +183,7 @@ def test_background_ping_pong_and_texture_layout():
     background.sync(env.physics)
     assert (model.tex_width[0], model.tex_height[0]) == (32, 32)
     frame = source.load("procedural-train-00", 32)[background.frame_index]
-    np.testing.assert_array_equal(model.tex_data[model.tex_adr[0]: model.tex_adr[0] + 32 * 32 * 3], frame.ravel())
+    np.testing.assert_array_equal(model.tex_data[model.tex_adr[0] : model.tex_adr[0] + 32 * 32 * 3], frame.ravel())
 
 
 def test_ground_plane_alpha_per_domain():

@@ -91,7 +91,9 @@ def test_static_distractions_are_constant_within_an_episode_and_change_across_ep
         np.testing.assert_allclose(info["camera_pose"], infos[0]["camera_pose"], atol=1e-5)
         np.testing.assert_array_equal(info["color_offset"], infos[0]["color_offset"])
         assert (info["background_video"], info["background_frame"]) == (
-            infos[0]["background_video"], infos[0]["background_frame"])
+            infos[0]["background_video"],
+            infos[0]["background_frame"],
+        )
     _, next_info = env.reset()
     assert not np.allclose(next_info["camera_pose"], infos[0]["camera_pose"])
     assert not np.allclose(next_info["color_offset"], infos[0]["color_offset"])
@@ -110,8 +112,12 @@ def test_dynamic_distractions_change_every_step():
 
 
 def test_background_moves_one_video_frame_per_physics_step(davis_folder):
-    env = gym.make("DCS/cartpole-swingup-dynamic-background-easy-v0", **SMALL_RENDER,
-                   background_dataset_path=davis_folder, action_repeat=1)
+    env = gym.make(
+        "DCS/cartpole-swingup-dynamic-background-easy-v0",
+        **SMALL_RENDER,
+        background_dataset_path=davis_folder,
+        action_repeat=1,
+    )
     _, info = env.reset(seed=0)
     frames = [info["background_frame"]]
     for _ in range(12):
@@ -120,7 +126,7 @@ def test_background_moves_one_video_frame_per_physics_step(davis_folder):
     steps = np.diff(frames)
     assert set(np.abs(steps)) <= {0, 1}
     # Ping-pong over 6 frames: the upper end (5) is shown twice in a row, frame 0 once.
-    for i, (a, b) in enumerate(zip(frames, frames[1:])):
+    for a, b in zip(frames, frames[1:]):
         if a == b:
             assert a == 5
     assert 5 in frames and 0 in frames
@@ -203,8 +209,14 @@ def test_task_state_is_the_suites_state_observation_of_the_current_step():
         ({"render_quality": "ultra"}, "render_quality"),
         ({"action_repeat": 0}, "action_repeat"),
         ({"distractions": ("background",), "difficulty": "easy", "background_videos": 99}, "background_videos"),
-        ({"distractions": ("background",), "difficulty": "easy", "background_videos": ["bear", "boat", "bus", "drone"]},
-         "procedural"),
+        (
+            {
+                "distractions": ("background",),
+                "difficulty": "easy",
+                "background_videos": ["bear", "boat", "bus", "drone"],
+            },
+            "procedural",
+        ),
     ],
 )
 def test_bad_constructor_input_gives_a_clear_error(kwargs, message):

@@ -60,8 +60,12 @@ def code_blocks(text: str) -> list[dict]:
             raise ValueError(f"unclosed code fence at line {i + 1}")
         body = [line[len(indent) :] if line.startswith(indent) else line for line in lines[start:j]]
         blocks.append(
-            dict(language=language, line=start + 1, code=textwrap.dedent("\n".join(body)) + "\n",
-                 norun=previous in NORUN_MARKERS)
+            dict(
+                language=language,
+                line=start + 1,
+                code=textwrap.dedent("\n".join(body)) + "\n",
+                norun=previous in NORUN_MARKERS,
+            )
         )
         i = j + 1
     return blocks
@@ -89,8 +93,27 @@ for block in blocks:
 
 def test_the_marker_parser_sees_norun_and_languages() -> None:
     text = "\n".join(
-        ["```python", "a = 1", "```", "", NORUN, "", "```python", "b = 2", "```", "```bash", "ls", "```",
-         "    ```python", "    c = 3", "    ```", "<!-- snippet: no-run -->", "```python", "d = 4", "```"]
+        [
+            "```python",
+            "a = 1",
+            "```",
+            "",
+            NORUN,
+            "",
+            "```python",
+            "b = 2",
+            "```",
+            "```bash",
+            "ls",
+            "```",
+            "    ```python",
+            "    c = 3",
+            "    ```",
+            "<!-- snippet: no-run -->",
+            "```python",
+            "d = 4",
+            "```",
+        ]
     )
     blocks = code_blocks(text)
     assert [(b["language"], b["norun"], b["code"]) for b in blocks] == [
@@ -125,16 +148,24 @@ def test_page_examples_run(page: Path, tmp_path: Path) -> None:
     # One torch thread, as the tests' one_torch_thread fixture: tiny networks on a shared 2-core machine.
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     result = subprocess.run(
-        [sys.executable, "-c", _RUNNER], input=json.dumps(blocks), cwd=tmp_path, env=env, capture_output=True,
-        text=True, timeout=600,
+        [sys.executable, "-c", _RUNNER],
+        input=json.dumps(blocks),
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert result.returncode == 0, f"an example in {relative} failed:\n{result.stdout}\n{result.stderr}"
 
 
 def test_site_builds_strictly(tmp_path: Path) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
-        capture_output=True, text=True, timeout=600,
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert result.returncode == 0, f"mkdocs build --strict failed:\n{result.stdout}\n{result.stderr}"
     api = (tmp_path / "site" / "api" / "sb3_core" / "index.html").read_text(encoding="utf-8")
@@ -187,8 +218,11 @@ def markdown_tables(text: str) -> list[tuple[list[str], list[list[str]]]]:
 
 def _default_rows(header: str) -> list[tuple[str, str]]:
     """(first cell, default cell) of each row of the coresac.md table whose second column is ``header``."""
-    tables = [rows for head, rows in markdown_tables((DOCS / "coresac.md").read_text(encoding="utf-8"))
-              if len(head) > 1 and head[1] == header]
+    tables = [
+        rows
+        for head, rows in markdown_tables((DOCS / "coresac.md").read_text(encoding="utf-8"))
+        if len(head) > 1 and head[1] == header
+    ]
     assert len(tables) == 1, f"coresac.md has {len(tables)} tables with a {header!r} column"
     return [(row[0], row[1]) for row in tables[0]]
 
@@ -205,8 +239,11 @@ def _documented_default(cell: str):
 def _signature_defaults(cls: type) -> dict:
     import inspect
 
-    return {name: p.default for name, p in inspect.signature(cls.__init__).parameters.items()
-            if p.default is not inspect.Parameter.empty}
+    return {
+        name: p.default
+        for name, p in inspect.signature(cls.__init__).parameters.items()
+        if p.default is not inspect.Parameter.empty
+    }
 
 
 def test_the_defaults_table_is_coresacs_signature() -> None:
@@ -277,7 +314,7 @@ def test_every_keyword_has_its_docstring_line() -> None:
 
 
 def test_the_table_parser_reads_cells_defaults_and_escaped_pipes() -> None:
-    page = "text\n\n| a | b |\n|---|---|\n| `x` | `(1, \"e\")`, `2` |\n| y | −\\|A\\| |\n\nafter |\n"
+    page = 'text\n\n| a | b |\n|---|---|\n| `x` | `(1, "e")`, `2` |\n| y | −\\|A\\| |\n\nafter |\n'
     tables = markdown_tables(page)
     assert tables == [(["a", "b"], [["`x`", '`(1, "e")`, `2`'], ["y", "−|A|"]])]
     assert _documented_default(tables[0][1][0][1]) == (1, "e")

@@ -58,7 +58,9 @@ def xvfb(screen: str = "640x480x24", *options: str) -> Iterator[str]:
     read_end, write_end = os.pipe()
     server = subprocess.Popen(
         [binary, "-displayfd", str(write_end), "-screen", "0", screen, "-nolisten", "tcp", *options],
-        pass_fds=(write_end,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        pass_fds=(write_end,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     os.close(write_end)
     # Xvfb writes the number and the newline separately, and dies (EPIPE) if the pipe closes in between: read both.
@@ -92,7 +94,10 @@ def _run_human(env_id: str, kwargs: dict, display: str) -> subprocess.CompletedP
     environ = {**os.environ, "DISPLAY": display}
     return subprocess.run(
         [sys.executable, "-c", CHILD, env_id, json.dumps(kwargs)],
-        env=environ, capture_output=True, text=True, timeout=300,
+        env=environ,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
 
 
@@ -101,8 +106,11 @@ def _run_human(env_id: str, kwargs: dict, display: str) -> subprocess.CompletedP
     [
         # A 40x53 render shown 12x, a 64x64 one 8x: the shorter side reaches 480 px.
         ("DCS/cartpole-swingup-dynamic-medium-v0", SMALL_RENDER, "(480, 636, 3) scale 12"),
-        ("Robosuite/door-panda-clean-pixels-v0", {"render_size": 64, "render_quality": "fast"},
-         "(512, 512, 3) scale 8"),
+        (
+            "Robosuite/door-panda-clean-pixels-v0",
+            {"render_size": 64, "render_quality": "fast"},
+            "(512, 512, 3) scale 8",
+        ),
     ],
 )
 def test_human_window_shows_the_frames_and_closes_cleanly(xvfb_display, env_id, kwargs, shape):

@@ -46,14 +46,16 @@ def test_task_kwargs_reach_the_task_and_bad_ones_are_named():
         make_dcs_env("cartpole", "swingup", task_kwargs={"random": 1})
     with pytest.raises(ValueError, match="either seed= or task_kwargs"):
         make_dm_env("cartpole", "swingup", (), None, seed=0, task_kwargs={"random": 1})
-    first = [make_dm_env("cartpole", "swingup", (), None, pixels=False, task_kwargs={"random": 5}).reset()
-             for _ in range(2)]
+    first = [
+        make_dm_env("cartpole", "swingup", (), None, pixels=False, task_kwargs={"random": 5}).reset() for _ in range(2)
+    ]
     np.testing.assert_array_equal(first[0].observation["position"], first[1].observation["position"])
 
 
 def test_environment_kwargs_reach_the_environment_and_bad_ones_are_named():
-    env = make_dcs_env("cartpole", "swingup", pixels_only=False, environment_kwargs={"flat_observation": True},
-                       **SMALL_RENDER)
+    env = make_dcs_env(
+        "cartpole", "swingup", pixels_only=False, environment_kwargs={"flat_observation": True}, **SMALL_RENDER
+    )
     obs, _ = env.reset(seed=0)
     assert set(obs) == {"observations", "pixels"} and obs["observations"].shape == (5,)
     env.close()
@@ -90,8 +92,15 @@ def _sky(env) -> np.ndarray:
 def test_video_alpha_blends_the_video_with_the_task_sky(davis_folder):
     skies = {}
     for alpha in (0.0, 0.5, 1.0):
-        env = make_dcs_env("cartpole", "swingup", ("background",), "easy", background_dataset_path=davis_folder,
-                           video_alpha=alpha, **SMALL_RENDER)
+        env = make_dcs_env(
+            "cartpole",
+            "swingup",
+            ("background",),
+            "easy",
+            background_dataset_path=davis_folder,
+            video_alpha=alpha,
+            **SMALL_RENDER,
+        )
         env.reset(seed=0)
         skies[alpha] = _sky(env)
         env.reset(seed=1)  # another video: the blend is with the task's sky, not with the previous frame
@@ -106,8 +115,16 @@ def test_video_alpha_blends_the_video_with_the_task_sky(davis_folder):
 
 def test_explicit_video_list_keeps_the_difficulty_first_n(davis_folder):
     def videos(difficulty, names, **kwargs):
-        env = make_dcs_env("cartpole", "swingup", ("background",), difficulty, background_dataset_path=davis_folder,
-                           background_videos=names, **SMALL_RENDER, **kwargs)
+        env = make_dcs_env(
+            "cartpole",
+            "swingup",
+            ("background",),
+            difficulty,
+            background_dataset_path=davis_folder,
+            background_videos=names,
+            **SMALL_RENDER,
+            **kwargs,
+        )
         names = env.unwrapped._distractions["background"].video_names
         env.close()
         return names
@@ -121,9 +138,12 @@ def test_explicit_video_list_keeps_the_difficulty_first_n(davis_folder):
 
 
 def test_background_kwargs_override_the_difficulty(davis_folder):
-    env = gym.make("DCS/cartpole-swingup-dynamic-medium-v0", background_dataset_path=davis_folder, **SMALL_RENDER,
-                   background_kwargs={"dataset_videos": "val", "num_videos": 2, "ground_plane_alpha": 0.7,
-                                      "dynamic": False})
+    env = gym.make(
+        "DCS/cartpole-swingup-dynamic-medium-v0",
+        background_dataset_path=davis_folder,
+        **SMALL_RENDER,
+        background_kwargs={"dataset_videos": "val", "num_videos": 2, "ground_plane_alpha": 0.7, "dynamic": False},
+    )
     background = env.unwrapped._distractions["background"]
     assert background.video_names == list(VALIDATION_VIDEOS[:2])
     _, info = env.reset(seed=0)
@@ -139,9 +159,12 @@ def test_background_kwargs_override_the_difficulty(davis_folder):
 
 
 def test_camera_and_color_kwargs_override_the_difficulty():
-    env = gym.make("DCS/cheetah-run-dynamic-medium-v0", **SMALL_RENDER,
-                   camera_kwargs={"max_vel": 0.0, "vel_std": 0.0, "max_roll_vel": 0.0, "roll_std": 0.0},
-                   color_kwargs={"max_delta": 0.0})
+    env = gym.make(
+        "DCS/cheetah-run-dynamic-medium-v0",
+        **SMALL_RENDER,
+        camera_kwargs={"max_vel": 0.0, "vel_std": 0.0, "max_roll_vel": 0.0, "roll_std": 0.0},
+        color_kwargs={"max_delta": 0.0},
+    )
     _, info = env.reset(seed=0)
     _, _, _, _, later = env.step(env.action_space.sample())
     np.testing.assert_array_equal(later["camera_pose"], info["camera_pose"])  # no camera velocity: static
@@ -150,13 +173,25 @@ def test_camera_and_color_kwargs_override_the_difficulty():
     env.close()
 
 
-CAMERA = {"horizontal_delta": 0.1, "vertical_delta": 0.1, "max_zoom_in_percent": 0.0, "max_zoom_out_percent": 0.0,
-          "roll_delta": 0.0}
+CAMERA = {
+    "horizontal_delta": 0.1,
+    "vertical_delta": 0.1,
+    "max_zoom_in_percent": 0.0,
+    "max_zoom_out_percent": 0.0,
+    "roll_delta": 0.0,
+}
 
 
 def test_settings_given_in_full_need_no_difficulty():
-    env = make_dcs_env("cartpole", "swingup", ("camera", "color"), None, camera_kwargs=CAMERA,
-                       color_kwargs={"max_delta": 0.05}, **SMALL_RENDER)
+    env = make_dcs_env(
+        "cartpole",
+        "swingup",
+        ("camera", "color"),
+        None,
+        camera_kwargs=CAMERA,
+        color_kwargs={"max_delta": 0.05},
+        **SMALL_RENDER,
+    )
     _, info = env.reset(seed=0)
     assert 0 < np.abs(info["color_offset"]).max() <= 0.05 and info["camera_pose"][3] == 0.0
     env.close()
@@ -175,8 +210,13 @@ def test_settings_given_in_full_need_no_difficulty():
 )
 def test_bad_distraction_settings_are_named(difficulty, kwargs, message):
     with pytest.raises(ValueError, match=message):
-        make_dcs_env("cartpole", "swingup", ("camera", "color"), difficulty,
-                     **{"camera_kwargs": CAMERA, "color_kwargs": {"max_delta": 0.1}, **kwargs})
+        make_dcs_env(
+            "cartpole",
+            "swingup",
+            ("camera", "color"),
+            difficulty,
+            **{"camera_kwargs": CAMERA, "color_kwargs": {"max_delta": 0.1}, **kwargs},
+        )
 
 
 # ---------------------------------------------------------------------------------------------- quadruped

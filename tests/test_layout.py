@@ -190,4 +190,7 @@ def test_license_and_citation_files_match_the_package_metadata():
     citation = yaml.safe_load((root / "CITATION.cff").read_text())
     assert citation["version"] == metadata["metadata"]["version"] and citation["license"] == "MIT"
     paper = citation["preferred-citation"]
-    assert paper["title"].startswith("Robust Robotic Control from Pixels") and paper["authors"][0]["family-names"] == "Srivastava"
+    assert (
+        paper["title"].startswith("Robust Robotic Control from Pixels")
+        and paper["authors"][0]["family-names"] == "Srivastava"
+    )

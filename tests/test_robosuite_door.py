@@ -13,18 +13,18 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from robosuite.utils.mjcf_utils import IMAGE_CONVENTION_MAPPING  # noqa: E402
 
 import distracting_envs
 from distracting_envs.registry import door_envs
 from distracting_envs.robosuite.camera import CameraDistraction
 from distracting_envs.robosuite.color import ColorDistraction
 from distracting_envs.robosuite.distractions import StaticDistractions
-from distracting_envs.robosuite.lighting import LightingDistraction
-from distracting_envs.robosuite.settings import DOOR_CROP_BOX, DOOR_HORIZON, IMAGE_KEY, PROPRIO_KEY
 
 # The door module first: it quiets robosuite's import-time log before robosuite is imported.
 from distracting_envs.robosuite.door import RobosuiteDoorEnv, resolve_crop_box, resolve_robot  # noqa: E402, I001
-from robosuite.utils.mjcf_utils import IMAGE_CONVENTION_MAPPING  # noqa: E402
+from distracting_envs.robosuite.lighting import LightingDistraction
+from distracting_envs.robosuite.settings import DOOR_CROP_BOX, DOOR_HORIZON, IMAGE_KEY, PROPRIO_KEY
 
 # ---------------------------------------------------------------------------------------------- the ID table
 
@@ -34,10 +34,16 @@ def test_twelve_door_ids_with_their_settings():
     assert len(entries) == 12
     assert set(distracting_envs.list_ids()) >= set(entries)
     assert entries["Robosuite/door-jaco-color-lighting-camera-pixels-v0"] == {
-        "robot": "Jaco", "randomize_color_lighting": True, "randomize_camera": True, "pixels_only": True,
+        "robot": "Jaco",
+        "randomize_color_lighting": True,
+        "randomize_camera": True,
+        "pixels_only": True,
     }
     assert entries["Robosuite/door-panda-clean-v0"] == {
-        "robot": "Panda", "randomize_color_lighting": False, "randomize_camera": False, "pixels_only": False,
+        "robot": "Panda",
+        "randomize_color_lighting": False,
+        "randomize_camera": False,
+        "pixels_only": False,
     }
     for env_id in entries:
         assert gym.spec(env_id).entry_point == "distracting_envs.robosuite.door:make_door_env"
@@ -100,8 +106,20 @@ def tiny_model() -> mujoco.MjModel:
 
 
 def _fields(model: mujoco.MjModel) -> dict[str, np.ndarray]:
-    names = ("geom_rgba", "mat_rgba", "mat_specular", "mat_reflectance", "tex_data", "light_pos", "light_dir",
-             "light_diffuse", "light_active", "cam_pos", "cam_quat", "cam_fovy")
+    names = (
+        "geom_rgba",
+        "mat_rgba",
+        "mat_specular",
+        "mat_reflectance",
+        "tex_data",
+        "light_pos",
+        "light_dir",
+        "light_diffuse",
+        "light_active",
+        "cam_pos",
+        "cam_quat",
+        "cam_fovy",
+    )
     return {name: getattr(model, name).copy() for name in names}
 
 
@@ -203,9 +221,19 @@ def test_each_distraction_reports_its_current_values(tiny_model):
     distractions.sample()
     state = distractions.state()
     assert set(state) == {
-        "color_geom_rgb", "color_material_rgb", "color_material_reflectance", "color_texture_patterns",
-        "light_pos", "light_dir", "light_diffuse", "light_specular", "light_ambient", "light_active", "camera_pos",
-        "camera_quat", "camera_fovy",
+        "color_geom_rgb",
+        "color_material_rgb",
+        "color_material_reflectance",
+        "color_texture_patterns",
+        "light_pos",
+        "light_dir",
+        "light_diffuse",
+        "light_specular",
+        "light_ambient",
+        "light_active",
+        "camera_pos",
+        "camera_quat",
+        "camera_fovy",
     }
     ball = mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_GEOM, "red_ball")
     front = mujoco.mj_name2id(tiny_model, mujoco.mjtObj.mjOBJ_CAMERA, "front")
@@ -228,12 +256,26 @@ def test_each_distraction_reports_its_current_values(tiny_model):
 
 
 def test_info_holds_the_episodes_distraction_values():
-    env = gym.make("Robosuite/door-panda-color-lighting-camera-pixels-v0", render_size=32, render_quality="fast",
-                   horizon=3, recolor_textures=False)
+    env = gym.make(
+        "Robosuite/door-panda-color-lighting-camera-pixels-v0",
+        render_size=32,
+        render_quality="fast",
+        horizon=3,
+        recolor_textures=False,
+    )
     try:
         _, info = env.reset(seed=0)
-        for key in ("color_geom_rgb", "color_material_rgb", "light_pos", "light_dir", "light_diffuse",
-                    "light_active", "camera_pos", "camera_quat", "camera_fovy"):
+        for key in (
+            "color_geom_rgb",
+            "color_material_rgb",
+            "light_pos",
+            "light_dir",
+            "light_diffuse",
+            "light_active",
+            "camera_pos",
+            "camera_quat",
+            "camera_fovy",
+        ):
             assert key in info, sorted(info)
         model = env.unwrapped.task.sim.model._model
         camera = env.unwrapped._camera_id
@@ -248,7 +290,6 @@ def test_info_holds_the_episodes_distraction_values():
         assert not np.allclose(other["color_geom_rgb"], info["color_geom_rgb"])
     finally:
         env.close()
-
 
 
 def test_short_panda_episode_truncates_and_never_terminates():
@@ -353,7 +394,6 @@ def test_distractions_are_static_and_already_in_the_first_frame(distracted_env):
 )
 def test_gymnasium_check_env(env_id):
     from gymnasium.utils.env_checker import check_env
-
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     env = gym.make(env_id, render_mode="rgb_array", render_quality="fast")

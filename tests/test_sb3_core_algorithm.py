@@ -2,21 +2,19 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 import torch as th
-from pixel_toy_envs import CueDictEnv, CuePixelEnv, tiny_kwargs
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecTransposeImage
 
+from pixel_toy_envs import CueDictEnv, CuePixelEnv, tiny_kwargs
 from sb3_core import CoReSAC, CoReSACPolicy, SequenceReplayBuffer
 from sb3_core.augmentation import center_crop
 from sb3_core.extractor import CoReFeaturesExtractor
-
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -55,22 +53,36 @@ def test_defaults_are_the_authors_configuration() -> None:
     policy = model.policy
     extractor = policy.features_extractor
     assert isinstance(extractor, CoReFeaturesExtractor) and extractor.features_dim == 64 + 200
-    assert (model.buffer_size, model.learning_starts, model.batch_size, model.sequence_length) == (100_000, 1000, 32, 32)
+    assert (model.buffer_size, model.learning_starts, model.batch_size, model.sequence_length) == (
+        100_000,
+        1000,
+        32,
+        32,
+    )
     assert (model.kl_coef, model.reward_coef, model.inverse_dynamics_coef, model.tau) == (0.01, 1.0, 1.0, 0.005)
     assert model.update_ratio == 0.5 and model.train_freq.frequency == 1 and model.train_freq.unit.value == "episode"
     lrs = [group["lr"] for opt in policy.optimizers() for group in opt.param_groups]
     # Theta, inverse temperature | Q heads, Theta's critic step (the authors' critic Adam, at the model lr) | actor.
     assert lrs == [3e-4, 2e-3, 1e-3, 3e-4, 1e-3]
     assert (model.free_nats, model.kl_balance, model.reward_loss, model.inverse_dynamics_loss) == (
-        1.0, 0.5, "huber", "half_squared"
+        1.0,
+        0.5,
+        "huber",
+        "half_squared",
     )
-    assert (model.critic_model_update, model.ent_coef_update, model.mixed_precision) == ("sequential", "authors", "auto")
+    assert (model.critic_model_update, model.ent_coef_update, model.mixed_precision) == (
+        "sequential",
+        "authors",
+        "auto",
+    )
     assert model.log_ent_coef.item() == np.float32(-2.3) and model.ent_coef_optimizer.defaults["betas"] == (0.5, 0.999)
     assert policy.actor.distribution_kind == "authors" and model.replay_buffer.distinct_episodes
     assert not extractor.propagate_mean_when_deterministic
     assert model.target_entropy == -1.0
     convs = [m for m in extractor.encoder.convs if isinstance(m, th.nn.Conv2d)]
-    assert [(c.out_channels, c.kernel_size, c.stride) for c in convs] == [(32, (3, 3), (2, 2))] + [(32, (3, 3), (1, 1))] * 3
+    assert [(c.out_channels, c.kernel_size, c.stride) for c in convs] == [(32, (3, 3), (2, 2))] + [
+        (32, (3, 3), (1, 1))
+    ] * 3
     assert extractor.encoder.head[0].out_features == 50
     widths = [m.out_features for m in policy.actor.net if isinstance(m, th.nn.Linear)]
     assert widths == [1024, 1024, 1024, 2]
@@ -85,9 +97,19 @@ def test_learn_logs_every_loss_and_keeps_the_update_ratio() -> None:
     model.set_logger(Logger(None, [output]))
     model.learn(96, log_interval=1)
     expected = {
-        "train/contrastive_loss", "train/kl_loss", "train/reward_loss", "train/inverse_dynamics_loss",
-        "train/critic_loss", "train/actor_loss", "train/ent_coef", "train/ent_coef_loss", "train/inverse_temperature",
-        "train/model_loss", "train/n_updates", "train/learning_rate", "rollout/ep_rew_mean",
+        "train/contrastive_loss",
+        "train/kl_loss",
+        "train/reward_loss",
+        "train/inverse_dynamics_loss",
+        "train/critic_loss",
+        "train/actor_loss",
+        "train/ent_coef",
+        "train/ent_coef_loss",
+        "train/inverse_temperature",
+        "train/model_loss",
+        "train/n_updates",
+        "train/learning_rate",
+        "rollout/ep_rew_mean",
     }
     assert expected <= output.keys
     # Training starts after the episode that crosses learning_starts; 0.5 updates per step collected since.
@@ -210,7 +232,10 @@ def test_save_load_restores_actions_and_every_optimizer(tmp_path) -> None:
         for key, value in saved["state"].items():
             assert th.equal(value["exp_avg"], restored["state"][key]["exp_avg"]), name
     assert th.equal(model.log_ent_coef, loaded.log_ent_coef)
-    assert loaded.ent_coef_optimizer.state_dict()["state"][0]["step"] == model.ent_coef_optimizer.state_dict()["state"][0]["step"]
+    assert (
+        loaded.ent_coef_optimizer.state_dict()["state"][0]["step"]
+        == model.ent_coef_optimizer.state_dict()["state"][0]["step"]
+    )
     # Resuming after load continues the step and update counts, with the replay buffer reloaded.
     loaded.load_replay_buffer(tmp_path / "buffer")
     assert loaded.replay_buffer.size() == model.replay_buffer.size()
@@ -266,7 +291,9 @@ def test_cpu_training_is_deterministic_for_a_seed() -> None:
 def test_callbacks_progress_bar_and_evaluate_policy(tmp_path) -> None:
     model = make_model()
     eval_env = VecTransposeImage(DummyVecEnv([lambda: Monitor(CuePixelEnv(episode_length=16))]))
-    eval_callback = EvalCallback(eval_env, eval_freq=32, n_eval_episodes=2, log_path=str(tmp_path), best_model_save_path=str(tmp_path), verbose=0)
+    eval_callback = EvalCallback(
+        eval_env, eval_freq=32, n_eval_episodes=2, log_path=str(tmp_path), best_model_save_path=str(tmp_path), verbose=0
+    )
     checkpoint = CheckpointCallback(save_freq=48, save_path=str(tmp_path), save_replay_buffer=True)
     model.learn(64, callback=[eval_callback, checkpoint], progress_bar=True)
     assert len(eval_callback.evaluations_results) == 2
@@ -326,7 +353,14 @@ def test_ablation_options_train(options) -> None:
 
 def test_critic_gradients_reach_the_encoder_only_when_enabled() -> None:
     for into_model in (True, False):
-        model = make_model(learning_starts=16, critic_grads_into_model=into_model, contrastive_coef=0.0, kl_coef=0.0, reward_coef=0.0, inverse_dynamics_coef=0.0)
+        model = make_model(
+            learning_starts=16,
+            critic_grads_into_model=into_model,
+            contrastive_coef=0.0,
+            kl_coef=0.0,
+            reward_coef=0.0,
+            inverse_dynamics_coef=0.0,
+        )
         model.learn(16)
         before = model.policy.features_extractor.encoder.convs[0].weight.clone()
         model.gradient_steps = 1
@@ -411,8 +445,10 @@ def test_critic_model_learning_rate_that_would_do_nothing_is_refused(option) -> 
     [
         (dict(reconstruction_coef=2.0), "reconstruction_coef"),
         (dict(representation_loss="reconstruction", contrastive_from="posterior"), "contrastive_from"),
-        (dict(representation_loss="reconstruction", inverse_temperature_learning_rate=1e-3),
-         "inverse_temperature_learning_rate"),
+        (
+            dict(representation_loss="reconstruction", inverse_temperature_learning_rate=1e-3),
+            "inverse_temperature_learning_rate",
+        ),
         (dict(reward_coef=0.0, reward_loss="mse"), "reward_loss"),
         (dict(inverse_dynamics_coef=0.0, inverse_dynamics_loss="squared"), "inverse_dynamics_loss"),
         (dict(ent_coef=0.05, ent_coef_update="sb3"), "ent_coef_update"),
@@ -430,8 +466,13 @@ def test_an_option_that_would_do_nothing_is_refused_by_name(options, refused) ->
 
 
 def test_options_that_are_used_pass_the_check() -> None:
-    for options in [{}, dict(representation_loss="reconstruction", reconstruction_coef=2.0),
-                    dict(ent_coef="auto_0.1", ent_coef_update="sb3"), dict(reward_coef=0.0), dict(ent_coef=0.05)]:
+    for options in [
+        {},
+        dict(representation_loss="reconstruction", reconstruction_coef=2.0),
+        dict(ent_coef="auto_0.1", ent_coef_update="sb3"),
+        dict(reward_coef=0.0),
+        dict(ent_coef=0.05),
+    ]:
         CoReSAC.check_options(options)
 
 
@@ -443,8 +484,10 @@ def test_every_checked_option_is_a_keyword_and_its_refusal_names_it() -> None:
 
     assert set(OPTION_CHECKS) <= set(inspect.signature(CoReSAC.__init__).parameters)
     assert CoReSAC.checked_options == set(OPTION_CHECKS)
-    for options, name in [(dict(kl_balance=2.0), "kl_balance"), (dict(ent_coef=0.1, ent_coef_update="sb3"),
-                                                                  "ent_coef_update")]:
+    for options, name in [
+        (dict(kl_balance=2.0), "kl_balance"),
+        (dict(ent_coef=0.1, ent_coef_update="sb3"), "ent_coef_update"),
+    ]:
         with pytest.raises(OptionError) as refused:
             CoReSAC.check_options(options)
         assert refused.value.option == name and str(refused.value).startswith(name)

@@ -58,8 +58,9 @@ def run_child(malloc: str | None) -> dict:
     environ.pop(MALLOC_ENV, None)
     if malloc is not None:
         environ[MALLOC_ENV] = malloc
-    out = subprocess.run([sys.executable, "-c", CHILD, str(TESTS), str(ROUNDS)], env=environ, capture_output=True, text=True,
-                         timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, str(TESTS), str(ROUNDS)], env=environ, capture_output=True, text=True, timeout=300
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 

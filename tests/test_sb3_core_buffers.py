@@ -27,8 +27,12 @@ def fill(buffer: SequenceReplayBuffer, lengths: list[int], end: str = "truncated
             last = step == length - 1
             truncated = last and (end == "truncated" or (end == "mixed" and episode % 2 == 0))
             buffer.add(
-                frame(episode, step), None, np.full((1, 2), step / 100, np.float32), np.array([float(step)]),
-                np.array([last]), [{"TimeLimit.truncated": truncated}],
+                frame(episode, step),
+                None,
+                np.full((1, 2), step / 100, np.float32),
+                np.array([float(step)]),
+                np.array([last]),
+                [{"TimeLimit.truncated": truncated}],
             )
 
 
@@ -120,13 +124,28 @@ def test_single_transition_sampling_reads_the_next_frame_and_skips_truncated_end
     assert (nxt[~terminal, 0, 0, 0] == episode[~terminal]).all()  # the next frame is of the same episode ...
     assert (nxt[~terminal, 1, 0, 0].astype(int) == step[~terminal] + 1).all()  # ... and the next step
     # Truncated ends (episode 0 step 3, episode 2 step 2) have no next frame and are never drawn; all 9 others are.
-    assert set(zip(episode.tolist(), step.tolist())) == {(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2), (1, 3),
-                                                          (2, 0), (2, 1)}
+    assert set(zip(episode.tolist(), step.tolist())) == {
+        (0, 0),
+        (0, 1),
+        (0, 2),
+        (1, 0),
+        (1, 1),
+        (1, 2),
+        (1, 3),
+        (2, 0),
+        (2, 1),
+    }
 
     two = SequenceReplayBuffer(40, OBS, ACT, device="cpu", n_envs=2, sequence_length=2)
     for step in range(6):
-        two.add(np.concatenate([frame(0, step), frame(1, step)]), None, np.zeros((2, 2)), np.zeros(2),
-                np.array([False, False]), [{}, {}])
+        two.add(
+            np.concatenate([frame(0, step), frame(1, step)]),
+            None,
+            np.zeros((2, 2)),
+            np.zeros(2),
+            np.array([False, False]),
+            [{}, {}],
+        )
     np.random.seed(1)
     pair = two.sample(200)
     assert (pair.next_observations.numpy()[:, 0] == pair.observations.numpy()[:, 0]).all()  # same env column

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
-from pixel_toy_envs import TINY_DCS_KWARGS, tiny_dcs_policy_kwargs
 from stable_baselines3.common.logger import KVWriter, Logger
 
 import distracting_envs  # noqa: F401  (registers DCS/*)
+from pixel_toy_envs import TINY_DCS_KWARGS, tiny_dcs_policy_kwargs
 from sb3_core import CoReSAC
 
 ENV_ID = "DCS/cartpole-swingup-clean-v0"
@@ -32,8 +31,15 @@ class Keys(KVWriter):
 def test_short_learn_on_dcs_logs_every_loss(tmp_path) -> None:
     env = gym.make(ENV_ID, **TINY_DCS_KWARGS)
     model = CoReSAC(
-        "CnnPolicy", env, policy_kwargs=tiny_dcs_policy_kwargs(), buffer_size=1_000, learning_starts=25, batch_size=4,
-        sequence_length=8, seed=0, device="cpu",
+        "CnnPolicy",
+        env,
+        policy_kwargs=tiny_dcs_policy_kwargs(),
+        buffer_size=1_000,
+        learning_starts=25,
+        batch_size=4,
+        sequence_length=8,
+        seed=0,
+        device="cpu",
     )
     keys = Keys()
     model.set_logger(Logger(None, [keys]))

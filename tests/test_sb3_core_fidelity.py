@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 import torch as th
-from pixel_toy_envs import CueDictEnv, CuePixelEnv, tiny_kwargs
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import Logger
 from torch.distributions import Normal, TransformedDistribution
 from torch.distributions.transforms import TanhTransform
 
+from pixel_toy_envs import CueDictEnv, CuePixelEnv, tiny_kwargs
 from sb3_core import PAPER_EQUATIONS, CoReSAC, SequenceReplayBuffer, update
 from sb3_core.policies import CoReActor
 from sb3_core.rssm import RSSM
@@ -32,8 +32,16 @@ def make_model(env=None, **overrides) -> CoReSAC:
 # ---------------------------------------------------------------------------------------------- 2: first step
 def test_first_step_takes_no_gru_step_and_sends_no_gradient_into_the_gru() -> None:
     th.manual_seed(0)
-    rssm = RSSM(obs_feature_dim=6, action_dim=2, deterministic_dim=8, stochastic_dim=4,
-                obs_mlp_sizes=[16, 16], gru_mlp_sizes=[16, 16], prior_sizes=[16], posterior_sizes=[16])
+    rssm = RSSM(
+        obs_feature_dim=6,
+        action_dim=2,
+        deterministic_dim=8,
+        stochastic_dim=4,
+        obs_mlp_sizes=[16, 16],
+        gru_mlp_sizes=[16, 16],
+        prior_sizes=[16],
+        posterior_sizes=[16],
+    )
     embeds, actions = th.randn(3, 5, 16), th.randn(3, 5, 2)
     seq = rssm.observe(embeds, actions)
     assert th.equal(seq.deter[0], th.zeros(5, 8))
@@ -164,8 +172,11 @@ def test_the_authors_optimizer_construction_steps_theta_at_the_model_lr_in_the_c
     Adam inherits lr 3e-4 for Theta and 2e-3 for the inverse temperature instead of its own 1e-3."""
     encoder, rssm, q_heads = th.nn.Linear(4, 4), th.nn.GRUCell(4, 4), th.nn.Linear(4, 1)
     inverse_temperature = th.nn.Parameter(th.ones(()))
-    model_groups = [{"params": encoder.parameters()}, {"params": rssm.parameters()},
-                    {"params": [inverse_temperature], "lr": 2e-3}]
+    model_groups = [
+        {"params": encoder.parameters()},
+        {"params": rssm.parameters()},
+        {"params": [inverse_temperature], "lr": 2e-3},
+    ]
     model_adam = th.optim.Adam(model_groups, lr=3e-4)
     critic_groups = [{"params": q_heads.parameters()}]
     critic_groups.extend(model_groups)
@@ -228,12 +239,21 @@ def test_proprioception_is_encoded_into_the_contrastive_target() -> None:
     autocast = update.encoder_autocast(model.encoder_precision, model.device)
     features, actions, seq = update.encode_sequences(extractor, batch, update.pixels(crops), autocast)
     assert features.shape[-1] == 16 + 200
-    terms = model._world_model_objective().terms(model.policy, features, actions, batch.rewards.transpose(0, 1), crops, seq)
+    terms = model._world_model_objective().terms(
+        model.policy, features, actions, batch.rewards.transpose(0, 1), crops, seq
+    )
     extractor.zero_grad(set_to_none=True)
     terms["contrastive_loss"].backward()
     assert all(p.grad is not None and p.grad.any() for p in extractor.vector_encoder.parameters() if p.dim() > 1)
-    raw = CoReSAC("MultiInputPolicy", CueDictEnv(), **tiny_kwargs(policy_kwargs=dict(
-        net_arch=[32], features_extractor_kwargs=dict(crop_size=20, feature_dim=16, vector_encoder_sizes=[]))))
+    raw = CoReSAC(
+        "MultiInputPolicy",
+        CueDictEnv(),
+        **tiny_kwargs(
+            policy_kwargs=dict(
+                net_arch=[32], features_extractor_kwargs=dict(crop_size=20, feature_dim=16, vector_encoder_sizes=[])
+            )
+        ),
+    )
     assert raw.policy.features_extractor.vector_encoder is None
     assert raw.policy.features_extractor.feature_dim == 16  # raw vectors feed ObsMLP only, as before
 
@@ -241,8 +261,14 @@ def test_proprioception_is_encoded_into_the_contrastive_target() -> None:
 # ---------------------------------------------------------------------------------------------- 10: sampling
 def _buffer_of_episodes(n_episodes: int, length: int, distinct: bool) -> SequenceReplayBuffer:
     env = CuePixelEnv(episode_length=length)
-    buffer = SequenceReplayBuffer(n_episodes * length, env.observation_space, env.action_space, "cpu",
-                                  sequence_length=8, distinct_episodes=distinct)
+    buffer = SequenceReplayBuffer(
+        n_episodes * length,
+        env.observation_space,
+        env.action_space,
+        "cpu",
+        sequence_length=8,
+        distinct_episodes=distinct,
+    )
     obs = np.zeros((1, *env.observation_space.shape), dtype=np.uint8)
     for episode in range(n_episodes):
         for t in range(length):
@@ -275,8 +301,11 @@ def test_vectorised_envs_train_with_the_default_episodic_train_freq(monkeypatch:
     assert model.train_freq.unit.value == "episode"
     phases: list[int] = []
     original = model.train
-    monkeypatch.setattr(model, "train", lambda gradient_steps, batch_size: (phases.append(gradient_steps),
-                                                                            original(gradient_steps, batch_size)))
+    monkeypatch.setattr(
+        model,
+        "train",
+        lambda gradient_steps, batch_size: (phases.append(gradient_steps), original(gradient_steps, batch_size)),
+    )
     model.learn(96)
     # One episode per env per phase: 2 x 16 steps collected, then 0.5 updates per step.
     assert phases == [32, 32] and model.num_timesteps == 96 and model._n_updates == 32

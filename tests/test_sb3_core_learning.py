@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
-from pixel_toy_envs import CuePixelEnv, tiny_kwargs
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
+from pixel_toy_envs import CuePixelEnv, tiny_kwargs
 from sb3_core import CoReSAC
 
 EPISODE_LENGTH = 32

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
-from pixel_toy_envs import CuePixelEnv, tiny_kwargs
 
-from sb3_core import CoReSAC
-from sb3_core import precision
+from pixel_toy_envs import CuePixelEnv, tiny_kwargs
+from sb3_core import CoReSAC, precision
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -19,7 +18,8 @@ def _fake_cpu(monkeypatch: pytest.MonkeyPatch, amx: bool, avx512_bf16: bool) -> 
 
 
 @pytest.mark.parametrize(
-    "amx,avx512_bf16,expected", [(True, True, "bf16"), (False, True, "bf16"), (True, False, "bf16"), (False, False, "no")]
+    "amx,avx512_bf16,expected",
+    [(True, True, "bf16"), (False, True, "bf16"), (True, False, "bf16"), (False, False, "no")],
 )
 def test_auto_picks_bf16_only_where_the_cpu_has_it_natively(monkeypatch, amx, avx512_bf16, expected) -> None:
     _fake_cpu(monkeypatch, amx, avx512_bf16)
@@ -42,8 +42,9 @@ def test_auto_is_the_default_and_is_logged_once(monkeypatch, capsys) -> None:
 
 
 def _train(mixed_precision: str, updates: int = 6) -> dict[str, th.Tensor]:
-    model = CoReSAC("CnnPolicy", CuePixelEnv(episode_length=16), **tiny_kwargs(learning_starts=32,
-                                                                               mixed_precision=mixed_precision))
+    model = CoReSAC(
+        "CnnPolicy", CuePixelEnv(episode_length=16), **tiny_kwargs(learning_starts=32, mixed_precision=mixed_precision)
+    )
     model.learn(32 + 2 * updates)
     return {name: value.detach().clone() for name, value in model.policy.state_dict().items()}
 
@@ -58,22 +59,28 @@ def test_auto_trains_bit_identically_to_the_explicit_choice(monkeypatch, native:
 def test_fp32_never_enters_autocast(monkeypatch) -> None:
     _fake_cpu(monkeypatch, amx=True, avx512_bf16=True)
     seen: list[bool] = []
-    model = CoReSAC("CnnPolicy", CuePixelEnv(episode_length=16), **tiny_kwargs(learning_starts=16, mixed_precision="no"))
+    model = CoReSAC(
+        "CnnPolicy", CuePixelEnv(episode_length=16), **tiny_kwargs(learning_starts=16, mixed_precision="no")
+    )
     encoder = model.policy.features_extractor.encoder
     original = encoder.forward
-    monkeypatch.setattr(encoder, "forward", lambda images: (seen.append(th.is_autocast_enabled("cpu")), original(images))[1])
+    monkeypatch.setattr(
+        encoder, "forward", lambda images: (seen.append(th.is_autocast_enabled("cpu")), original(images))[1]
+    )
     model.learn(24)
     assert seen and not any(seen)
 
 
-def _loss_curves(mixed_precision: str, frames: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
-                 updates: int, seed: int = 0) -> dict[str, np.ndarray]:
+def _loss_curves(
+    mixed_precision: str, frames: np.ndarray, actions: np.ndarray, rewards: np.ndarray, updates: int, seed: int = 0
+) -> dict[str, np.ndarray]:
     """Per-update losses of a small CoReSAC trained on a fixed buffer of DCS frames."""
     from gymnasium import spaces
     from stable_baselines3.common.logger import configure
 
-    kwargs = tiny_kwargs(mixed_precision=mixed_precision, batch_size=8, sequence_length=16, buffer_size=len(frames),
-                         seed=seed)
+    kwargs = tiny_kwargs(
+        mixed_precision=mixed_precision, batch_size=8, sequence_length=16, buffer_size=len(frames), seed=seed
+    )
     kwargs["policy_kwargs"]["features_extractor_kwargs"].update(crop_size=56, feature_dim=50, cnn_channels=16)
     env = CuePixelEnv(size=64)
     env.observation_space = spaces.Box(0, 255, frames.shape[1:], np.uint8)
@@ -81,8 +88,14 @@ def _loss_curves(mixed_precision: str, frames: np.ndarray, actions: np.ndarray, 
     model.set_logger(configure(None, []))
     for t, frame in enumerate(frames):
         last = (t + 1) % 125 == 0
-        model.replay_buffer.add(frame.transpose(2, 0, 1)[None], None, actions[t][None], rewards[t][None],
-                                np.array([last]), [{"TimeLimit.truncated": last}])
+        model.replay_buffer.add(
+            frame.transpose(2, 0, 1)[None],
+            None,
+            actions[t][None],
+            rewards[t][None],
+            np.array([last]),
+            [{"TimeLimit.truncated": last}],
+        )
     model.gradient_steps = 1
     curves: dict[str, list[float]] = {}
     for _ in range(updates):
@@ -122,6 +135,8 @@ def test_bf16_losses_follow_fp32_on_dcs_frames() -> None:
     for key in ("contrastive_loss", "kl_loss", "reward_loss", "inverse_dynamics_loss", "critic_loss"):
         fp32, other_seed, bf16 = (curves[name][key] for name in ("fp32", "fp32 seed 1", "bf16"))
         tolerance = max(0.1 * abs(fp32), 2 * abs(other_seed - fp32))
-        print(f"{key}: fp32 {fp32:.4f}, fp32 other seed {other_seed:.4f}, bf16 {bf16:.4f} "
-              f"({100 * (bf16 - fp32) / abs(fp32):+.1f} %, tolerance {tolerance:.4f})")
+        print(
+            f"{key}: fp32 {fp32:.4f}, fp32 other seed {other_seed:.4f}, bf16 {bf16:.4f} "
+            f"({100 * (bf16 - fp32) / abs(fp32):+.1f} %, tolerance {tolerance:.4f})"
+        )
         assert abs(bf16 - fp32) <= tolerance, key

@@ -16,7 +16,8 @@ def _step_by_step(rssm: RSSM, embeds: th.Tensor, actions: th.Tensor) -> list[tup
     steps = []
     for t in range(embeds.shape[0]):
         if t > 0:
-            deter, prior = rssm.transition(deter, posterior.sample, actions[t - 1])
+            previous_posterior = steps[-1][2]
+            deter, prior = rssm.transition(deter, previous_posterior.sample, actions[t - 1])
         posterior = rssm.correct(deter, embeds[t])
         steps.append((deter, prior, posterior))
     return steps

@@ -39,9 +39,14 @@ class TwoHeadCritic(nn.Module):
 def _batch(rewards: list[list[float]], terminated: list[list[float]], mask: list[list[float]]) -> SequenceSamples:
     """A batch of N sequences of T steps (batch-major), only the fields the SAC half reads."""
     rewards_t = th.tensor(rewards)
-    return SequenceSamples(observations=th.zeros(0), actions=th.zeros(*rewards_t.shape, 1), rewards=rewards_t,
-                           terminated=th.tensor(terminated), truncated=th.zeros_like(rewards_t),
-                           transition_mask=th.tensor(mask))
+    return SequenceSamples(
+        observations=th.zeros(0),
+        actions=th.zeros(*rewards_t.shape, 1),
+        rewards=rewards_t,
+        terminated=th.tensor(terminated),
+        truncated=th.zeros_like(rewards_t),
+        transition_mask=th.tensor(mask),
+    )
 
 
 # One sequence of T = 3 steps, a 2-d latent (time-major (T, N, S)).

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from pixel_toy_envs import CuePixelEnv
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
+from pixel_toy_envs import CuePixelEnv
 from sb3_core.rad_sac import RADSAC, RADEncoder, RandomCropReplayBuffer, random_batch_crop
 
 

@@ -81,8 +81,20 @@ def test_a_crop_larger_than_the_frames_fails_before_any_env_is_built(tmp_path, c
         ("coresac", "coresac-cpu", "policy_kwargs:dict(features_extractor_kwargs=dict(crop_size=70))"),
     ):
         with pytest.raises(SystemExit):
-            train.main(["--algo", algo, "-conf", conf, "--env", "DCS/cartpole-swingup-clean-v0",
-                        "-f", str(tmp_path / "logs"), "-params", item])
+            train.main(
+                [
+                    "--algo",
+                    algo,
+                    "-conf",
+                    conf,
+                    "--env",
+                    "DCS/cartpole-swingup-clean-v0",
+                    "-f",
+                    str(tmp_path / "logs"),
+                    "-params",
+                    item,
+                ]
+            )
         line = capsys.readouterr().err.strip()
         assert "crop_size (from -params) must be in [1, 64] for the 64x64 frames" in line, line
         assert not (tmp_path / "logs").exists() or not any((tmp_path / "logs").rglob("*.zip"))
@@ -92,8 +104,10 @@ def test_a_crop_larger_than_the_frames_fails_before_any_env_is_built(tmp_path, c
     ("item", "expected"),
     [
         ("sequence_length:1", "sequence_length must be at least 2 (one transition), got 1 (from -params)"),
-        ("reconstruction_coef:2.0", "reconstruction_coef=2.0 would do nothing: representation_loss='contrastive' has "
-                                    "no reconstruction term"),
+        (
+            "reconstruction_coef:2.0",
+            "reconstruction_coef=2.0 would do nothing: representation_loss='contrastive' has no reconstruction term",
+        ),
         ("kl_balance:1.5", "kl_balance must be in [0, 1]"),
         # CoReSAC's own check, not the tools' range of SB3's batch_size: the option is checked once, where defined.
         ("batch_size:-3", "batch_size must be an integer >= 1 (the number of sequences), got -3 (from -params)"),

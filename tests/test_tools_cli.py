@@ -39,7 +39,9 @@ def test_evaluate_and_video_act_with_one_thread_unless_told(sac_logs, tmp_path, 
     evaluate.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-n", "1", "--no-progress", *threads])
     assert torch.get_num_threads() == expected
     torch.set_num_threads(2 if expected == 1 else 1)
-    video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "v.gif"), "-n", "2", *threads])
+    video.run(
+        ["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "v.gif"), "-n", "2", *threads]
+    )
     assert torch.get_num_threads() == expected
 
 
@@ -62,8 +64,22 @@ def test_evaluate_shows_progress_with_the_running_mean(sac_logs, capsys):
 # ------------------------------------------------------------------------------------------------ enjoy
 def _enjoy_command(logs: Path, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "sb3_core.zoo.enjoy", "--algo", "sac", "--env", TOY_ID, "-f", str(logs), "--exp-id", "1",
-        "-n", str(2 * EPISODE), "--gym-packages", "test_zoo_toy_env", *extra,
+        sys.executable,
+        "-m",
+        "sb3_core.zoo.enjoy",
+        "--algo",
+        "sac",
+        "--env",
+        TOY_ID,
+        "-f",
+        str(logs),
+        "--exp-id",
+        "1",
+        "-n",
+        str(2 * EPISODE),
+        "--gym-packages",
+        "test_zoo_toy_env",
+        *extra,
     ]
 
 
@@ -210,15 +226,24 @@ def test_plot_joins_a_stopped_run_and_its_continuation_into_one_curve(tmp_path, 
     # Stopped at its checkpoint at 1250 agent steps after evaluating at 1875; resumed from 1250 with a fresh seed
     # (as train did then), its evaluations.npz continuing the first one's up to 1250.
     first = _part(tmp_path, 1, 7, [625, 1250, 1875], [10.0, 20.0, 99.0], "")
-    second = _part(tmp_path, 2, 860102570, [625, 1250, 1875, 2500], [10.0, 20.0, 30.0, 40.0],
-                   str(first / "rl_model_1250_steps.zip"))
+    second = _part(
+        tmp_path,
+        2,
+        860102570,
+        [625, 1250, 1875, 2500],
+        [10.0, 20.0, 30.0, 40.0],
+        str(first / "rl_model_1250_steps.zip"),
+    )
     legend, lines = _plotted(tmp_path, [first, second], capsys)
     # One seed, the whole curve (cartpole: 8 environment steps per agent step), the first part's 99 after its
     # checkpoint replaced by the continuation's 30.
     assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 20000 env steps: 40.0")
     # One run: the band is the standard error over each evaluation's two episodes (m - 1, m + 1): sqrt(2)/sqrt(2).
     assert [line.split(",")[1:4] for line in lines[1:-1]] == [
-        ["5000", "10.00", "1.00"], ["10000", "20.00", "1.00"], ["15000", "30.00", "1.00"], ["20000", "40.00", "1.00"]
+        ["5000", "10.00", "1.00"],
+        ["10000", "20.00", "1.00"],
+        ["15000", "30.00", "1.00"],
+        ["20000", "40.00", "1.00"],
     ]
     assert lines[-1] == "" and not any(line.endswith("\r") for line in lines)  # LF, not the csv module's CRLF
 
@@ -227,8 +252,14 @@ def test_plot_joins_parts_named_by_a_relative_path_and_keeps_other_seeds_apart(t
     logs = tmp_path / "logs"
     first = _part(logs, 1, 7, [625, 1250], [10.0, 20.0], "")
     # -i as the user typed it, relative to the directory train ran in (not this one).
-    second = _part(logs, 2, 7, [625, 1250, 1875], [10.0, 20.0, 30.0],
-                   "logs/coresac/DCS-cartpole-swingup-clean-v0_1/rl_model_1250_steps.zip")
+    second = _part(
+        logs,
+        2,
+        7,
+        [625, 1250, 1875],
+        [10.0, 20.0, 30.0],
+        "logs/coresac/DCS-cartpole-swingup-clean-v0_1/rl_model_1250_steps.zip",
+    )
     other = _part(logs, 3, 8, [625, 1250, 1875], [0.0, 2.0, 4.0], "")
     legend, lines = _plotted(tmp_path, [first, second, other], capsys)
     assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (2 seeds): last at 15000 env steps: 17.0")
@@ -268,7 +299,10 @@ def test_plot_on_a_folder_that_does_not_exist_is_one_line_saying_so(tmp_path, ca
         plot.run([pattern, "-o", str(tmp_path / "x.png")])
     assert exc.value.code == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert line == f"sb3_core.zoo.plot: error: {pattern}: no such run folder or evaluations.npz (no folder matches this pattern)"
+    assert (
+        line
+        == f"sb3_core.zoo.plot: error: {pattern}: no such run folder or evaluations.npz (no folder matches this pattern)"
+    )
     # Beside a real run, a missing one is skipped with the same reason.
     run = _fake_run(tmp_path, 1, 1, [100, 200])
     plot.run([str(run), str(tmp_path / "typo_1"), "-o", str(tmp_path / "c.png")])
@@ -280,8 +314,9 @@ def test_plot_says_when_a_continuation_not_yet_evaluated_will_be(tmp_path, capsy
     run = _fake_run(tmp_path, 1, 1, [150, 300])
     resumed = tmp_path / "coresac" / "DCS-cartpole-swingup-clean-v0_2"
     (resumed / "DCS-cartpole-swingup-clean-v0").mkdir(parents=True)
-    (resumed / "DCS-cartpole-swingup-clean-v0" / "args.yml").write_text(yaml.safe_dump(
-        {"eval_freq": 150, "resume_step": 1500, "continues_run": "../DCS-cartpole-swingup-clean-v0_1"}))
+    (resumed / "DCS-cartpole-swingup-clean-v0" / "args.yml").write_text(
+        yaml.safe_dump({"eval_freq": 150, "resume_step": 1500, "continues_run": "../DCS-cartpole-swingup-clean-v0_1"})
+    )
     plot.run([str(run), str(resumed), "-o", str(tmp_path / "c.png")])
     line = capsys.readouterr().err.strip().splitlines()[0]
     assert str(resumed) in line and "the run is at agent step 1500" in line, line
@@ -294,8 +329,16 @@ def test_plot_joins_parts_by_the_continuation_record_train_writes(tmp_path, caps
     second = _part(tmp_path, 2, 7, [625, 1250, 1875], [10.0, 20.0, 30.0], "")
     args = second / "DCS-cartpole-swingup-clean-v0" / "args.yml"
     record = yaml.safe_load(args.read_text())
-    args.write_text(yaml.safe_dump({**record, "continues_run": f"../{first.name}", "resume_step": 1250,
-                                    "trained_agent": "/elsewhere/rl_model_1250_steps.zip"}))
+    args.write_text(
+        yaml.safe_dump(
+            {
+                **record,
+                "continues_run": f"../{first.name}",
+                "resume_step": 1250,
+                "trained_agent": "/elsewhere/rl_model_1250_steps.zip",
+            }
+        )
+    )
     legend, lines = _plotted(tmp_path, [first, second], capsys)
     assert legend.startswith("coresac DCS/cartpole-swingup-clean-v0 (1 seed): last at 15000 env steps: 30.0")
 
@@ -304,8 +347,21 @@ def test_video_shows_progress_with_the_return_so_far(sac_logs, tmp_path, capsys)
     video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "v.gif"), "-n", "4"])
     err = capsys.readouterr().err
     assert "video" in err and "4/4" in err and "step" in err and "return" in err
-    video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(sac_logs), "-o", str(tmp_path / "w.gif"), "-n", "4",
-               "--no-progress"])
+    video.run(
+        [
+            "--algo",
+            "sac",
+            "--env",
+            TOY_ID,
+            "-f",
+            str(sac_logs),
+            "-o",
+            str(tmp_path / "w.gif"),
+            "-n",
+            "4",
+            "--no-progress",
+        ]
+    )
     assert "4/4" not in capsys.readouterr().err
 
 
@@ -371,25 +427,55 @@ def _results_file(tmp_path, rows):
         writer = csv_module.DictWriter(f, fieldnames=RESULT_COLUMNS + OPTIONAL_RESULT_COLUMNS)
         writer.writeheader()
         for variant, env, seed, step, mean, success in rows:
-            writer.writerow({"algo": variant, "variant": variant, "env": env, "seed": seed, "env_steps": step,
-                             "agent_steps": step, "mean_return": mean, "std_return": 1.0, "n_episodes": 10,
-                             "finished": "True", "run_dir": "x", "success_rate": success})
+            writer.writerow(
+                {
+                    "algo": variant,
+                    "variant": variant,
+                    "env": env,
+                    "seed": seed,
+                    "env_steps": step,
+                    "agent_steps": step,
+                    "mean_return": mean,
+                    "std_return": 1.0,
+                    "n_episodes": 10,
+                    "finished": "True",
+                    "run_dir": "x",
+                    "success_rate": success,
+                }
+            )
     return path
 
 
 def test_plot_by_env_draws_a_panel_per_env_with_its_own_floors_and_the_anchor_in_each(tmp_path, saved_figures):
     cheetah, walker = "DCS/cheetah-run-dynamic-medium-v0", "DCS/walker-walk-dynamic-medium-v0"
-    results = _results_file(tmp_path, [
-        ("coresac", cheetah, 0, 10_000, 5.0, ""), ("coresac", cheetah, 1, 10_000, 7.0, ""),
-        ("radsac", cheetah, 0, 10_000, 1.0, ""), ("coresac", walker, 0, 10_000, 30.0, ""),
-    ])
+    results = _results_file(
+        tmp_path,
+        [
+            ("coresac", cheetah, 0, 10_000, 5.0, ""),
+            ("coresac", cheetah, 1, 10_000, 7.0, ""),
+            ("radsac", cheetah, 0, 10_000, 1.0, ""),
+            ("coresac", walker, 0, 10_000, 30.0, ""),
+        ],
+    )
     floors = tmp_path / "floors.csv"
-    floors.write_text(f"env,floor,policy,n_episodes,mean,stderr\n{cheetah},uniform random,random,20,13.4,1.1\n"
-                      f"{walker},uniform random,random,20,41.4,1.9\n{walker},best constant,constant +1.00,20,32.3,3.9\n")
+    floors.write_text(
+        f"env,floor,policy,n_episodes,mean,stderr\n{cheetah},uniform random,random,20,13.4,1.1\n"
+        f"{walker},uniform random,random,20,41.4,1.9\n{walker},best constant,constant +1.00,20,32.3,3.9\n"
+    )
     anchor = tmp_path / "anchor.csv"
     anchor.write_text("env_steps,mean\n0,0\n10000,20\n")
-    plot.run([str(results), "--by-env", "--floors", str(floors), "--anchor", f"published={anchor}",
-              "-o", str(tmp_path / "p.png")])
+    plot.run(
+        [
+            str(results),
+            "--by-env",
+            "--floors",
+            str(floors),
+            "--anchor",
+            f"published={anchor}",
+            "-o",
+            str(tmp_path / "p.png"),
+        ]
+    )
     axes = [ax for ax in saved_figures[0].axes if ax.get_visible()]
     assert [ax.get_title() for ax in axes] == [cheetah, walker]
     labels = [{line.get_label() for line in ax.get_lines()} for ax in axes]
@@ -401,8 +487,14 @@ def test_plot_by_env_draws_a_panel_per_env_with_its_own_floors_and_the_anchor_in
 
 def test_plot_by_env_success_rate_and_its_errors(tmp_path, saved_figures, capsys):
     door = "Robosuite/door-panda-color-lighting-v0"
-    results = _results_file(tmp_path, [("coresac", door, 0, 20_000, 3.0, "0.0"), ("coresac", door, 0, 40_000, 90.0, "0.3"),
-                                       ("coresac", "DCS/cheetah-run-dynamic-medium-v0", 0, 10_000, 5.0, "")])
+    results = _results_file(
+        tmp_path,
+        [
+            ("coresac", door, 0, 20_000, 3.0, "0.0"),
+            ("coresac", door, 0, 40_000, 90.0, "0.3"),
+            ("coresac", "DCS/cheetah-run-dynamic-medium-v0", 0, 10_000, 5.0, ""),
+        ],
+    )
     plot.run([str(results), "--metric", "success_rate", "-o", str(tmp_path / "s.png")])
     (ax,) = [ax for ax in saved_figures[0].axes if ax.get_visible()]  # cheetah reports no success: no panel
     (line,) = ax.get_lines()
@@ -412,8 +504,10 @@ def test_plot_by_env_success_rate_and_its_errors(tmp_path, saved_figures, capsys
     assert max(band) == pytest.approx(0.3 + math.sqrt(0.3 * 0.7 / 9), rel=1e-6)
     # The floors drawn on a success panel are the floors' success rates, not their returns; DCS rows have none.
     floors = tmp_path / "floors.csv"
-    floors.write_text("env,floor,policy,n_episodes,mean,stderr,success_rate\n"
-                      f"{door},uniform random,random,10,12.5,1.0,0.100\n{door},best constant,constant +0.25,10,30.0,2.0,\n")
+    floors.write_text(
+        "env,floor,policy,n_episodes,mean,stderr,success_rate\n"
+        f"{door},uniform random,random,10,12.5,1.0,0.100\n{door},best constant,constant +0.25,10,30.0,2.0,\n"
+    )
     plot.run([str(results), "--metric", "success_rate", "--floors", str(floors), "-o", str(tmp_path / "f.png")])
     (ax,) = [ax for ax in saved_figures[1].axes if ax.get_visible()]
     floor_lines = [line for line in ax.get_lines() if "random" in str(line.get_label())]
@@ -423,9 +517,11 @@ def test_plot_by_env_success_rate_and_its_errors(tmp_path, saved_figures, capsys
     with pytest.raises(SystemExit):
         plot.run([str(results), "--metric", "success_rate", "--floors", str(floors), "-o", str(tmp_path / "g.png")])
     assert "missing columns: success_rate" in capsys.readouterr().err
-    for argv, message in ((["--by-env", str(tmp_path / "run_folder")], "give that one file"),
-                          ([str(results), "--by-env", "--reference", "r=1"], "--floors CSV"),
-                          ([str(results), "--anchor", "nolabel"], "expected LABEL=CSV")):
+    for argv, message in (
+        (["--by-env", str(tmp_path / "run_folder")], "give that one file"),
+        ([str(results), "--by-env", "--reference", "r=1"], "--floors CSV"),
+        ([str(results), "--anchor", "nolabel"], "expected LABEL=CSV"),
+    ):
         with pytest.raises(SystemExit):
             plot.run(argv)
         assert message in capsys.readouterr().err

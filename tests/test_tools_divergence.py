@@ -15,16 +15,37 @@ from test_zoo_toy_env import TOY_ID
 NAME = "ZooToy-pixel-target-v0"
 
 
-@pytest.mark.parametrize("algo, params", [
-    ("sac", ["learning_rate:1.0e8"]),
-    ("coresac", ["learning_rate:1.0e6", "critic_learning_rate:1.0e6", "actor_learning_rate:1.0e6"]),
-])
+@pytest.mark.parametrize(
+    "algo, params",
+    [
+        ("sac", ["learning_rate:1.0e8"]),
+        ("coresac", ["learning_rate:1.0e6", "critic_learning_rate:1.0e6", "actor_learning_rate:1.0e6"]),
+    ],
+)
 def test_a_diverging_run_stops_with_one_line_and_keeps_its_checkpoints(algo, params, tmp_path, capsys):
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: {**TINY[algo], "n_timesteps": 2000}}))
     with pytest.raises(SystemExit) as exc:
-        train.main(["--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs"), "--seed", "0",
-                    "--save-freq", "100", "--eval-freq", "-1", "-params", *params])
+        train.main(
+            [
+                "--algo",
+                algo,
+                "--env",
+                TOY_ID,
+                "-conf",
+                str(conf),
+                "-f",
+                str(tmp_path / "logs"),
+                "--seed",
+                "0",
+                "--save-freq",
+                "100",
+                "--eval-freq",
+                "-1",
+                "-params",
+                *params,
+            ]
+        )
     assert exc.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "training diverged" in err[0] and "agent step" in err[0], err

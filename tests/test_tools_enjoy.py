@@ -20,7 +20,11 @@ from test_envs_human import xvfb
 #: Each ID with the small render it is shown at: a 64x64 frame, as the CPU configs render, is shown 8x.
 REAL_IDS = {
     "DCS/cartpole-swingup-dynamic-medium-v0": {
-        "height": 64, "width": 64, "render_height": 64, "render_width": 64, "render_quality": "fast",
+        "height": 64,
+        "width": 64,
+        "render_height": 64,
+        "render_width": 64,
+        "render_quality": "fast",
     },
     "Robosuite/door-panda-clean-pixels-v0": {"render_size": 64, "render_quality": "fast", "horizon": 5},
 }
@@ -84,7 +88,10 @@ def enjoy_screenshots(tmp_path_factory) -> tuple[Path, subprocess.CompletedProce
     with xvfb("800x600x24", "-br") as display:  # -br: a black root, so only the window has pixels
         result = subprocess.run(
             [sys.executable, "-c", CHILD, str(out), json.dumps(REAL_IDS)],
-            env={**environ, "DISPLAY": display}, capture_output=True, text=True, timeout=300,
+            env={**environ, "DISPLAY": display},
+            capture_output=True,
+            text=True,
+            timeout=300,
         )
     return out, result
 

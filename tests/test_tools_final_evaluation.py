@@ -9,11 +9,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
-import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 import yaml
-from test_zoo_toy_env import TOY_ID
-from test_zoo_train import TINY_SAC
 
+import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import sweep_results, train
 from sb3_core.zoo.final_evaluation import (
     FINAL_FILE,
@@ -22,6 +20,8 @@ from sb3_core.zoo.final_evaluation import (
     needs_final_evaluation,
 )
 from sb3_core.zoo.sweep_folder import Cell, Variant
+from test_zoo_toy_env import TOY_ID
+from test_zoo_train import TINY_SAC
 
 
 def test_a_finished_cell_is_evaluated_once_on_its_final_model(tmp_path):
@@ -60,8 +60,10 @@ def test_a_finished_cell_is_evaluated_once_on_its_final_model(tmp_path):
 
 
 def test_the_multi_env_mean_is_taken_per_seed_then_across_seeds():
-    rows = [{"variant": "coresac", "env": env, "seed": seed, "mean": value}
-            for env, seed, value in [("a", 0, 10.0), ("b", 0, 30.0), ("a", 1, 20.0), ("b", 1, 60.0), ("a", 2, 5.0)]]
+    rows = [
+        {"variant": "coresac", "env": env, "seed": seed, "mean": value}
+        for env, seed, value in [("a", 0, 10.0), ("b", 0, 30.0), ("a", 1, 20.0), ("b", 1, 60.0), ("a", 2, 5.0)]
+    ]
     table = {(t["variant"], t["env"]): t for t in final_table(rows)}
     assert table[("coresac", "a")]["mean"] == pytest.approx(35.0 / 3) and table[("coresac", "a")]["n_seeds"] == 3
     overall = table[("coresac", "mean over 2 envs")]

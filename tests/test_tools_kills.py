@@ -55,39 +55,71 @@ MID_EVALUATION = "predict@evaluate_policy:25"
 SIGNALS = [signal.SIGTERM, signal.SIGINT]
 #: Run by default: SIGTERM and Ctrl-C inside an evaluation, and SIGTERM in the last one (the resume then has no
 #: step left to train, only that evaluation and the final save).
-QUICK_SIGNALS = {(MID_EVALUATION, signal.SIGTERM), (MID_EVALUATION, signal.SIGINT),
-                 ("evaluate_policy:3", signal.SIGTERM)}
+QUICK_SIGNALS = {
+    (MID_EVALUATION, signal.SIGTERM),
+    (MID_EVALUATION, signal.SIGINT),
+    ("evaluate_policy:3", signal.SIGTERM),
+}
 
 
 def _conf(tmp_path: Path) -> Path:
     conf = tmp_path / "conf.yml"
-    entry = {**TINY["coresac"], "n_timesteps": 240, "eval_freq": 80, "save_freq": 80, "n_eval_episodes": 1,
-             "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": 20}}
+    entry = {
+        **TINY["coresac"],
+        "n_timesteps": 240,
+        "eval_freq": 80,
+        "save_freq": 80,
+        "n_eval_episodes": 1,
+        "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": 20},
+    }
     conf.write_text(yaml.safe_dump({TOY_ID: entry}))
     return conf
 
 
 def _train(logs: Path, *extra: str) -> list[str]:
-    return ["--algo", "coresac", "--env", TOY_ID, "-f", str(logs), "--gym-packages", "test_zoo_toy_env",
-            "--seed", "3", "--num-threads", "1", *extra]
+    return [
+        "--algo",
+        "coresac",
+        "--env",
+        TOY_ID,
+        "-f",
+        str(logs),
+        "--gym-packages",
+        "test_zoo_toy_env",
+        "--seed",
+        "3",
+        "--num-threads",
+        "1",
+        *extra,
+    ]
 
 
-@pytest.mark.parametrize("moment, complete", [
-    pytest.param(m, c, marks=() if m in QUICK else pytest.mark.slow) for m, c in MOMENTS
-])
+@pytest.mark.parametrize(
+    "moment, complete", [pytest.param(m, c, marks=() if m in QUICK else pytest.mark.slow) for m, c in MOMENTS]
+)
 def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_checkpoint(moment, complete, tmp_path):
     from sb3_core.zoo import plot
     from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
     from sb3_core.zoo.safe_files import load_yaml
 
     logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
-    killed = subprocess.run([sys.executable, str(HERE / "kill_at.py"), moment, *_train(logs, "-conf", str(_conf(tmp_path)))],
-                            env=_environ(), capture_output=True, text=True, timeout=300)
+    killed = subprocess.run(
+        [sys.executable, str(HERE / "kill_at.py"), moment, *_train(logs, "-conf", str(_conf(tmp_path)))],
+        env=_environ(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert killed.returncode == -signal.SIGKILL, f"{moment} never struck:\n{killed.stderr[-2000:]}"
     assert checkpoint_step(latest_checkpoint(run)) == complete  # the newest complete state is intact
 
-    resumed = subprocess.run([sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
-                             env=_environ(), capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run(
+        [sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
+        env=_environ(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     second = logs / "coresac" / f"{NAME}_2"
     args = load_yaml(second / NAME / "args.yml")
@@ -103,8 +135,11 @@ def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_ch
 
 def _signal_moments() -> list:
     moments = [m for m, _ in MOMENTS] + [MID_EVALUATION]
-    return [pytest.param(m, s, id=f"{m}/{s.name}", marks=() if (m, s) in QUICK_SIGNALS else pytest.mark.slow)
-            for m in moments for s in SIGNALS]
+    return [
+        pytest.param(m, s, id=f"{m}/{s.name}", marks=() if (m, s) in QUICK_SIGNALS else pytest.mark.slow)
+        for m in moments
+        for s in SIGNALS
+    ]
 
 
 @pytest.mark.parametrize("moment, signum", _signal_moments())
@@ -113,18 +148,33 @@ def test_a_signal_at_any_moment_resumes_with_every_evaluation_once(moment, signu
     from sb3_core.zoo.safe_files import load_yaml
 
     logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
-    command = [sys.executable, str(HERE / "kill_at.py"), f"{moment}/{signum.name}",
-               *_train(logs, "-conf", str(_conf(tmp_path)))]
+    command = [
+        sys.executable,
+        str(HERE / "kill_at.py"),
+        f"{moment}/{signum.name}",
+        *_train(logs, "-conf", str(_conf(tmp_path))),
+    ]
     # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
-    stopped = subprocess.run(command, env=_environ(), capture_output=True, text=True, timeout=300,
-                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    stopped = subprocess.run(
+        command,
+        env=_environ(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     assert stopped.returncode == 128 + signum, f"{moment}: exit {stopped.returncode}\n{stopped.stderr[-2000:]}"
     assert "Traceback" not in stopped.stderr, stopped.stderr[-3000:]
     state = checkpoint_step(latest_checkpoint(run))  # the state written on the way out, or the newest before
     assert state is not None and state >= dict(MOMENTS).get(moment, 80)
 
-    resumed = subprocess.run([sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
-                             env=_environ(), capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run(
+        [sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
+        env=_environ(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     second = logs / "coresac" / f"{NAME}_2"
     assert load_yaml(second / NAME / "args.yml")["resume_step"] == state

@@ -11,8 +11,8 @@ import pytest
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from pixel_toy_envs import CuePixelEnv, tiny_kwargs
 from sb3_core import CoReSAC
-from sb3_core.rad_sac import RADSAC
 from sb3_core.model_file import ModelFileError
+from sb3_core.rad_sac import RADSAC
 from sb3_core.zoo import evaluate, video
 from test_zoo_toy_env import TOY_ID
 

@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import pytest
 import yaml
 
@@ -52,8 +51,24 @@ def sac_run(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("named")
     conf = root / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, "n_timesteps": 20}}))
-    train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(root / "logs"), "--seed", "1",
-                "--save-freq", "20", "--eval-freq", "-1"])
+    train.main(
+        [
+            "--algo",
+            "sac",
+            "--env",
+            TOY_ID,
+            "-conf",
+            str(conf),
+            "-f",
+            str(root / "logs"),
+            "--seed",
+            "1",
+            "--save-freq",
+            "20",
+            "--eval-freq",
+            "-1",
+        ]
+    )
     return root / "logs" / "sac" / f"{NAME}_1"
 
 
@@ -95,16 +110,25 @@ def test_the_name_payloads_are_live_under_rl_zoo3(tmp_path, marker):
     assert marker.exists()
 
 
-@pytest.mark.parametrize("tool, key", [("train -i", "callback"), ("train -i", "env_wrapper"),
-                                       ("train -i", "vec_env_wrapper"), ("enjoy", "env_wrapper"),
-                                       ("enjoy", "vec_env_wrapper")])
+@pytest.mark.parametrize(
+    "tool, key",
+    [
+        ("train -i", "callback"),
+        ("train -i", "env_wrapper"),
+        ("train -i", "vec_env_wrapper"),
+        ("enjoy", "env_wrapper"),
+        ("enjoy", "vec_env_wrapper"),
+    ],
+)
 def test_a_run_folder_naming_a_function_is_refused_in_one_line(tool, key, sac_run, tmp_path, marker, capsys):
     run, config = _with_key(sac_run, tmp_path, key, _payloads(marker)[key])
     calls = {
-        "train -i": lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                        "-i", str(run), "-n", "40"]),
-        "enjoy": lambda: enjoy.main(["--algo", "sac", "--env", TOY_ID, "-f", str(run.parent.parent), "--exp-id", "1",
-                                     "-n", "3", "--no-render"]),
+        "train -i": lambda: train.main(
+            ["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "40"]
+        ),
+        "enjoy": lambda: enjoy.main(
+            ["--algo", "sac", "--env", TOY_ID, "-f", str(run.parent.parent), "--exp-id", "1", "-n", "3", "--no-render"]
+        ),
     }
     line = _exit_line(capsys, calls[tool])
     assert key in line and str(config) in line and "subprocess.call" in line or "pydoc.pipepager" in line, line
@@ -115,10 +139,15 @@ def test_a_run_folder_naming_a_function_is_refused_in_one_line(tool, key, sac_ru
 def test_a_conf_file_naming_a_function_is_refused_in_one_line(tmp_path, marker, capsys):
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, "n_timesteps": 20, **_payloads(marker)}}))
-    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
-                                                  "-f", str(tmp_path / "logs")]))
+    line = _exit_line(
+        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")])
+    )
     assert "callback" in line and str(conf) in line and "subprocess.call" in line, line
-    assert not marker.exists() and not (tmp_path / "logs" / "sac").exists() or not any((tmp_path / "logs" / "sac").iterdir())
+    assert (
+        not marker.exists()
+        and not (tmp_path / "logs" / "sac").exists()
+        or not any((tmp_path / "logs" / "sac").iterdir())
+    )
 
 
 def test_params_naming_a_function_or_a_module_import_nothing(tmp_path, marker, capsys):
@@ -137,12 +166,16 @@ def test_params_naming_a_function_or_a_module_import_nothing(tmp_path, marker, c
 
 def test_a_class_of_another_kind_is_not_called(tmp_path, capsys):
     conf = tmp_path / "conf.yml"
-    for key, name in (("callback", "stable_baselines3.common.utils.get_device"),
-                      ("callback", "gymnasium.wrappers.TimeLimit"),
-                      ("env_wrapper", "stable_baselines3.common.callbacks.CheckpointCallback")):
+    for key, name in (
+        ("callback", "stable_baselines3.common.utils.get_device"),
+        ("callback", "gymnasium.wrappers.TimeLimit"),
+        ("env_wrapper", "stable_baselines3.common.callbacks.CheckpointCallback"),
+    ):
         conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, key: name}}))
-        line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
-                                                      "-f", str(tmp_path / "logs")]))
+        line = _exit_line(
+            capsys,
+            lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")]),
+        )
         assert f"{key} ({TOY_ID} in {conf})" in line and "is not a subclass of" in line, line
 
 
@@ -152,8 +185,9 @@ def test_a_sweep_refuses_a_function_in_its_grid_or_conf_before_any_cell_runs(whe
     payload = _payloads(marker)["callback"]
     conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, **({"callback": payload} if where == "conf" else {})}}))
     params = {"callback": payload} if where == "grid" else {}
-    grid.write_text(yaml.safe_dump({"envs": [TOY_ID], "variants": {"sac": {"algo": "sac", "conf": str(conf),
-                                                                           "params": params}}}))
+    grid.write_text(
+        yaml.safe_dump({"envs": [TOY_ID], "variants": {"sac": {"algo": "sac", "conf": str(conf), "params": params}}})
+    )
     with pytest.raises(SystemExit):
         sweep.run(["-f", str(tmp_path / "s"), "--grid", str(grid), "--dry-run"])
     line = capsys.readouterr().err.strip().splitlines()[-1]
@@ -171,8 +205,21 @@ def test_classes_of_allowed_packages_and_of_ones_own_still_work(tmp_path, capsys
         "vec_env_wrapper": "stable_baselines3.common.vec_env.VecFrameStack",
     }
     conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    argv = ["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(logs), "--seed", "0", "--eval-freq", "-1",
-            "--save-replay-buffer"]
+    argv = [
+        "--algo",
+        "sac",
+        "--env",
+        TOY_ID,
+        "-conf",
+        str(conf),
+        "-f",
+        str(logs),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "--save-replay-buffer",
+    ]
     # Without --gym-packages, the own wrapper is refused, with the flag that allows it.
     line = _exit_line(capsys, lambda: train.main(argv))
     assert f"pass --gym-packages {__name__}" in line, line

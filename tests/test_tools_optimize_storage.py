@@ -20,16 +20,51 @@ TRIALS_PER_WORKER = 1
 
 def test_two_workers_share_one_study_through_a_journal_file(tmp_path):
     conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {
-        "policy": "MlpPolicy", "n_timesteps": 100, "buffer_size": 2000, "learning_starts": 50,
-        "policy_kwargs": "dict(net_arch=[16])", "env_kwargs": {"height": 8, "width": 8},
-    }}))
+    conf.write_text(
+        yaml.safe_dump(
+            {
+                TOY_ID: {
+                    "policy": "MlpPolicy",
+                    "n_timesteps": 100,
+                    "buffer_size": 2000,
+                    "learning_starts": 50,
+                    "policy_kwargs": "dict(net_arch=[16])",
+                    "env_kwargs": {"height": 8, "width": 8},
+                }
+            }
+        )
+    )
     storage = tmp_path / "study.log"  # rl_zoo3 opens a path ending in .log as an Optuna JournalStorage
     command = [
-        sys.executable, "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", TOY_ID, "--gym-packages", "test_zoo_toy_env",
-        "-conf", str(conf), "-f", str(tmp_path / "logs"), "--num-threads", "1", "--eval-episodes", "1",
-        "-optimize", "--storage", str(storage), "--study-name", "toy", "--n-trials", str(TRIALS_PER_WORKER),
-        "--n-evaluations", "1", "--n-startup-trials", "1", "--no-optim-plots",
+        sys.executable,
+        "-m",
+        "sb3_core.zoo.train",
+        "--algo",
+        "sac",
+        "--env",
+        TOY_ID,
+        "--gym-packages",
+        "test_zoo_toy_env",
+        "-conf",
+        str(conf),
+        "-f",
+        str(tmp_path / "logs"),
+        "--num-threads",
+        "1",
+        "--eval-episodes",
+        "1",
+        "-optimize",
+        "--storage",
+        str(storage),
+        "--study-name",
+        "toy",
+        "--n-trials",
+        str(TRIALS_PER_WORKER),
+        "--n-evaluations",
+        "1",
+        "--n-startup-trials",
+        "1",
+        "--no-optim-plots",
     ]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
     workers = [

@@ -125,5 +125,6 @@ def test_progress_writes_plain_lines_when_the_output_is_not_a_terminal(capsys):
     model.learn(100, callback=TrainingProgressCallback(console=log, line_interval=0.0))
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("progress: ")]
     steps, updates = model.num_timesteps, model._n_updates
-    assert len(lines) >= 3 and lines[-1].startswith(f"progress: agent steps {steps}/{steps} (100.0%), updates "
-                                                    f"{updates}/{updates} (")
+    assert len(lines) >= 3 and lines[-1].startswith(
+        f"progress: agent steps {steps}/{steps} (100.0%), updates {updates}/{updates} ("
+    )

@@ -40,8 +40,9 @@ def _conf(tmp_path: Path, **extra: object) -> Path:
 FIRST_STEP_AFTER_3_EPISODES = 3 * EPISODE - 1
 
 
-def _start_and_interrupt(command: list[str], monitor: Path, episodes: int,
-                         signum: int = signal.SIGINT) -> subprocess.CompletedProcess:
+def _start_and_interrupt(
+    command: list[str], monitor: Path, episodes: int, signum: int = signal.SIGINT
+) -> subprocess.CompletedProcess:
     """Start a run, press Ctrl-C (SIGINT; or send ``signum``) after ``episodes`` episodes, wait for it to exit."""
     # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
     process = subprocess.Popen(
@@ -104,8 +105,13 @@ def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
     assert FIRST_STEP_AFTER_3_EPISODES <= steps < 1000
     assert (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
     assert f"Interrupted at step {steps}" in stopped.stdout and "Resume with: " in stopped.stdout
-    resumed = subprocess.run(_resume_command(logs, first, "-n", str(steps + 2 * EPISODE)), env=_environ(),
-                             capture_output=True, text=True, timeout=240)
+    resumed = subprocess.run(
+        _resume_command(logs, first, "-n", str(steps + 2 * EPISODE)),
+        env=_environ(),
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert f"Resuming at step {steps}" in resumed.stdout and "Restored RNG states" in resumed.stdout
 
@@ -113,8 +119,22 @@ def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
 def _resume_command(logs: Path, trained_agent: Path, *extra: str) -> list[str]:
     """The README's resume command: the run's folder or model, no -conf."""
     return [
-        sys.executable, "-m", "sb3_core.zoo.train", "--algo", "coresac", "--env", TOY_ID, "-f", str(logs),
-        "-i", str(trained_agent), "--gym-packages", "test_zoo_toy_env", "--num-threads", "1", *extra,
+        sys.executable,
+        "-m",
+        "sb3_core.zoo.train",
+        "--algo",
+        "coresac",
+        "--env",
+        TOY_ID,
+        "-f",
+        str(logs),
+        "-i",
+        str(trained_agent),
+        "--gym-packages",
+        "test_zoo_toy_env",
+        "--num-threads",
+        "1",
+        *extra,
     ]
 
 
@@ -129,14 +149,30 @@ def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):
     args = yaml.load((params / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
     assert (args["eval_freq"], args["save_freq"], args["eval_episodes"], args["n_timesteps"]) == (40, 50, 1, 60)
     config = dict(yaml.load((params / "config.yml").read_text(), Loader=yaml.UnsafeLoader))
-    assert (config["eval_freq"], config["save_freq"], config["n_eval_episodes"], config["n_timesteps"]) == (40, 50, 1, 60)
+    assert (config["eval_freq"], config["save_freq"], config["n_eval_episodes"], config["n_timesteps"]) == (
+        40,
+        50,
+        1,
+        60,
+    )
 
 
 def test_a_failed_start_leaves_no_empty_run_folder(tmp_path):
     from sb3_core.zoo import train
 
     conf, logs = _conf(tmp_path), tmp_path / "logs"
-    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(logs), "--gym-packages", "test_zoo_toy_env"]
+    argv = [
+        "--algo",
+        "coresac",
+        "--env",
+        TOY_ID,
+        "-conf",
+        str(conf),
+        "-f",
+        str(logs),
+        "--gym-packages",
+        "test_zoo_toy_env",
+    ]
     # Fails after rl_zoo3 created the run folder: the policy cannot be built for this observation.
     with pytest.raises(ValueError, match="NoSuchPolicy"):
         train.main([*argv, "-params", "policy:'NoSuchPolicy'"])
@@ -172,17 +208,36 @@ def test_resuming_a_folder_without_any_model_says_so(tmp_path, capsys):
     assert "no checkpoint (rl_model_*_steps.zip) or final model" in capsys.readouterr().err
 
 
-
 def test_seeds_launched_together_into_one_folder_each_get_their_own_run(tmp_path):
     """`for s in 0 1 2; do train --seed $s -f logs & done`: three folders, one seed each, no mixed monitor file."""
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["sac"], "n_timesteps": 60}}))
     logs = tmp_path / "logs"
-    commands = [[sys.executable, "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
-                 "-f", str(logs), "--gym-packages", "test_zoo_toy_env", "--seed", str(seed), "--eval-freq", "-1"]
-                for seed in range(3)]
-    processes = [subprocess.Popen(c, env=_environ(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                 for c in commands]
+    commands = [
+        [
+            sys.executable,
+            "-m",
+            "sb3_core.zoo.train",
+            "--algo",
+            "sac",
+            "--env",
+            TOY_ID,
+            "-conf",
+            str(conf),
+            "-f",
+            str(logs),
+            "--gym-packages",
+            "test_zoo_toy_env",
+            "--seed",
+            str(seed),
+            "--eval-freq",
+            "-1",
+        ]
+        for seed in range(3)
+    ]
+    processes = [
+        subprocess.Popen(c, env=_environ(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in commands
+    ]
     results = [p.communicate(timeout=240) for p in processes]
     assert all(p.returncode == 0 for p in processes), [err[-2000:] for _, err in results]
     runs = sorted((logs / "sac").glob(f"{NAME}_*"))
@@ -207,8 +262,14 @@ def test_a_write_that_fails_is_one_line_naming_the_file_and_what_was_kept(tmp_pa
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
         resource.setrlimit(resource.RLIMIT_FSIZE, (700_000, resource.RLIM_INFINITY))
 
-    result = subprocess.run(_command("coresac", conf, logs), env=_environ(), capture_output=True, text=True,
-                            timeout=240, preexec_fn=limit_file_size)
+    result = subprocess.run(
+        _command("coresac", conf, logs),
+        env=_environ(),
+        capture_output=True,
+        text=True,
+        timeout=240,
+        preexec_fn=limit_file_size,
+    )
     assert result.returncode == 1, result.stderr[-3000:]
     line = result.stderr.strip().splitlines()[-1]
     run = logs / "coresac" / f"{NAME}_1"
@@ -228,8 +289,14 @@ def test_a_best_model_write_that_fails_names_it_and_leaves_no_partial_file(tmp_p
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
         resource.setrlimit(resource.RLIMIT_FSIZE, (50_000, resource.RLIM_INFINITY))
 
-    result = subprocess.run(_command("coresac", conf, logs), env=_environ(), capture_output=True, text=True,
-                            timeout=240, preexec_fn=limit_file_size)
+    result = subprocess.run(
+        _command("coresac", conf, logs),
+        env=_environ(),
+        capture_output=True,
+        text=True,
+        timeout=240,
+        preexec_fn=limit_file_size,
+    )
     assert result.returncode == 1, result.stderr[-3000:]
     line = result.stderr.strip().splitlines()[-1]
     run = logs / "coresac" / f"{NAME}_1"

@@ -56,7 +56,18 @@ def _write_conf(folder: Path) -> Path:
 
 
 def _sweep_command(folder: Path, *options: str) -> list[str]:
-    return [sys.executable, "-m", "sb3_core.zoo.sweep", "-f", str(folder), "--num-cpus", "2", *options, "--", *TRAIN_ARGS]
+    return [
+        sys.executable,
+        "-m",
+        "sb3_core.zoo.sweep",
+        "-f",
+        str(folder),
+        "--num-cpus",
+        "2",
+        *options,
+        "--",
+        *TRAIN_ARGS,
+    ]
 
 
 def _episodes_logged(monitor: Path) -> int:
@@ -88,12 +99,18 @@ def killed_sweep(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sweep")
     conf = _write_conf(tmp)
     grid = tmp / "grid.yml"
-    grid.write_text(yaml.safe_dump({
-        "envs": [TOY_ID],
-        "seeds": [0],
-        "variants": {"sac": {"algo": "sac", "conf": str(conf)},
-                     "sac-tau": {"algo": "sac", "conf": str(conf), "params": {"tau": 0.01}}},
-    }))
+    grid.write_text(
+        yaml.safe_dump(
+            {
+                "envs": [TOY_ID],
+                "seeds": [0],
+                "variants": {
+                    "sac": {"algo": "sac", "conf": str(conf)},
+                    "sac-tau": {"algo": "sac", "conf": str(conf), "params": {"tau": 0.01}},
+                },
+            }
+        )
+    )
     folder = tmp / "out"
     command = _sweep_command(folder, "--grid", str(grid))
     killed_cell = folder / "sac-tau" / TOY_NAME / "seed0"
@@ -114,9 +131,17 @@ def killed_sweep(tmp_path_factory):
     finally:
         if process.poll() is None:
             process.kill()
-    return {"folder": folder, "command": command, "output": output, "returncode": process.returncode,
-            "killed_cell": killed_cell, "worker": worker, "killed_at": killed_at, "grid": grid,
-            "interrupted_cell": tmp / "interrupted_cell"}
+    return {
+        "folder": folder,
+        "command": command,
+        "output": output,
+        "returncode": process.returncode,
+        "killed_cell": killed_cell,
+        "worker": worker,
+        "killed_at": killed_at,
+        "grid": grid,
+        "interrupted_cell": tmp / "interrupted_cell",
+    }
 
 
 def test_killed_worker_is_retried_by_ray_and_resumes_from_its_checkpoint(killed_sweep):
@@ -220,12 +245,18 @@ def test_interrupted_cell_resumes_from_its_newest_checkpoint_and_new_cells_start
 def test_ctrl_c_stops_the_sweep_with_one_line_saying_how_to_finish_the_grid(tmp_path):
     conf = _write_conf(tmp_path)
     grid = tmp_path / "grid.yml"
-    grid.write_text(yaml.safe_dump({"envs": [TOY_ID], "seeds": [0], "variants": {"sac": {"algo": "sac",
-                                                                                         "conf": str(conf)}}}))
+    grid.write_text(
+        yaml.safe_dump({"envs": [TOY_ID], "seeds": [0], "variants": {"sac": {"algo": "sac", "conf": str(conf)}}})
+    )
     folder = tmp_path / "out"
-    process = subprocess.Popen(_sweep_command(folder, "--grid", str(grid)), env=_environ(), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True,
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    process = subprocess.Popen(
+        _sweep_command(folder, "--grid", str(grid)),
+        env=_environ(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     monitor = folder / "sac" / TOY_NAME / "seed0" / "sac" / f"{TOY_NAME}_1" / "0.monitor.csv"
     deadline = time.monotonic() + 240
     while _episodes_logged(monitor) < 2:
@@ -234,6 +265,9 @@ def test_ctrl_c_stops_the_sweep_with_one_line_saying_how_to_finish_the_grid(tmp_
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130, err[-3000:]
-    assert err.strip().splitlines()[-1].startswith("sb3_core.zoo.sweep: interrupted: the running cells stopped; the "
-                                                   "same command finishes the grid")
+    assert (
+        err.strip()
+        .splitlines()[-1]
+        .startswith("sb3_core.zoo.sweep: interrupted: the running cells stopped; the same command finishes the grid")
+    )
     assert "Traceback" not in err

@@ -29,16 +29,24 @@ def _error(capsys, argv: list[str]) -> str:
 
 def test_grid_file_makes_distinct_folders_and_passes_variant_params(tmp_path, capsys):
     grid = tmp_path / "grid.yml"
-    grid.write_text(yaml.safe_dump({
-        "envs": [CLEAN, DYNAMIC],
-        "seeds": [0, 1],
-        "train_args": ["--eval-episodes", "10"],
-        "variants": {
-            "coresac": {"algo": "coresac", "conf": "coresac-cpu"},
-            "coresac-joint": {"algo": "coresac", "conf": "coresac-cpu", "envs": [DYNAMIC],
-                              "params": {"critic_model_update": "joint"}},
-        },
-    }))
+    grid.write_text(
+        yaml.safe_dump(
+            {
+                "envs": [CLEAN, DYNAMIC],
+                "seeds": [0, 1],
+                "train_args": ["--eval-episodes", "10"],
+                "variants": {
+                    "coresac": {"algo": "coresac", "conf": "coresac-cpu"},
+                    "coresac-joint": {
+                        "algo": "coresac",
+                        "conf": "coresac-cpu",
+                        "envs": [DYNAMIC],
+                        "params": {"critic_model_update": "joint"},
+                    },
+                },
+            }
+        )
+    )
     sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
     *lines, summary = capsys.readouterr().out.splitlines()
     assert len(lines) == 2 * (2 * 2 + 1 * 2), lines  # state, then command; the joint variant only on dynamic-medium
@@ -56,37 +64,60 @@ def test_grid_file_makes_distinct_folders_and_passes_variant_params(tmp_path, ca
 
 def test_command_line_params_reach_every_grid_cell_over_the_variants_own(tmp_path, capsys):
     grid = tmp_path / "grid.yml"
-    grid.write_text(yaml.safe_dump({
-        "envs": [DYNAMIC],
-        "variants": {"coresac": {"algo": "coresac", "conf": "coresac-cpu"},
-                     "coresac-joint": {"algo": "coresac", "conf": "coresac-cpu",
-                                       "params": {"critic_model_update": "joint", "tau": 0.01}}},
-    }))
+    grid.write_text(
+        yaml.safe_dump(
+            {
+                "envs": [DYNAMIC],
+                "variants": {
+                    "coresac": {"algo": "coresac", "conf": "coresac-cpu"},
+                    "coresac-joint": {
+                        "algo": "coresac",
+                        "conf": "coresac-cpu",
+                        "params": {"critic_model_update": "joint", "tau": 0.01},
+                    },
+                },
+            }
+        )
+    )
     argv = ["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"]
     sweep.run([*argv, "-params", "mixed_precision:'no'", "tau:0.02"])
     commands = capsys.readouterr().out.splitlines()[1::2]
     words = [shlex.split(command) for command in commands]
     params = [cell[cell.index("-params") + 1 : cell.index("--num-threads")] for cell in words]
-    assert params == [["mixed_precision:'no'", "tau:0.02"],
-                      ["critic_model_update:'joint'", "tau:0.02", "mixed_precision:'no'"]]
+    assert params == [
+        ["mixed_precision:'no'", "tau:0.02"],
+        ["critic_model_update:'joint'", "tau:0.02", "mixed_precision:'no'"],
+    ]
     assert "give either -conf or --grid" in _error(capsys, [*argv, "-conf", "coresac-cpu"])
 
 
 def test_a_variant_with_its_own_seeds_runs_those_and_seed_picks_among_them(tmp_path, capsys):
     grid = tmp_path / "grid.yml"
-    grid.write_text(yaml.safe_dump({
-        "envs": [DYNAMIC], "seeds": [0, 1, 2],
-        "variants": {"coresac": {"algo": "coresac", "conf": "coresac-cpu"},
-                     "coresac-clean": {"algo": "coresac", "conf": "coresac-cpu", "envs": [CLEAN], "seeds": [0, 1]}},
-    }))
+    grid.write_text(
+        yaml.safe_dump(
+            {
+                "envs": [DYNAMIC],
+                "seeds": [0, 1, 2],
+                "variants": {
+                    "coresac": {"algo": "coresac", "conf": "coresac-cpu"},
+                    "coresac-clean": {"algo": "coresac", "conf": "coresac-cpu", "envs": [CLEAN], "seeds": [0, 1]},
+                },
+            }
+        )
+    )
 
     def cells(*extra: str) -> list[tuple[str, str]]:
         sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run", *extra])
         states = capsys.readouterr().out.splitlines()[:-1:2]  # the last line sums the grid up
         return [(state.split()[0], state.split(" seed ")[1].split(":")[0]) for state in states]
 
-    assert cells() == [("coresac", "0"), ("coresac", "1"), ("coresac", "2"), ("coresac-clean", "0"),
-                       ("coresac-clean", "1")]
+    assert cells() == [
+        ("coresac", "0"),
+        ("coresac", "1"),
+        ("coresac", "2"),
+        ("coresac-clean", "0"),
+        ("coresac-clean", "1"),
+    ]
     assert cells("--seed", "1", "2") == [("coresac", "1"), ("coresac", "2"), ("coresac-clean", "1")]
 
 
@@ -171,8 +202,14 @@ def test_dry_run_rate_leaves_out_warm_up_rows_logged_before_the_first_update(tmp
     # Three warm-up rows (no train/ value) 500 steps apart at 100 steps/s, then two rows with updates at 2 steps/s:
     # the median of all four intervals would be 100 steps/s; of those after the first update, 2. 8000 steps are
     # left.
-    lines = ["time/fps,time/time_elapsed,time/total_timesteps,train/actor_loss",
-             "100,5,500,", "100,10,1000,", "100,15,1500,", "50,20,1600,0.1", "10,220,2000,0.2"]
+    lines = [
+        "time/fps,time/time_elapsed,time/total_timesteps,train/actor_loss",
+        "100,5,500,",
+        "100,10,1000,",
+        "100,15,1500,",
+        "50,20,1600,0.1",
+        "10,220,2000,0.2",
+    ]
     (run / "progress.csv").write_text("\n".join(lines) + "\n")
     sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "0", "--dry-run"])
     state = capsys.readouterr().out.splitlines()[0]
@@ -180,13 +217,19 @@ def test_dry_run_rate_leaves_out_warm_up_rows_logged_before_the_first_update(tmp
 
 
 def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
-    cell = sweep.Cell(sweep.Variant("v", "coresac", params=(("policy_kwargs", {"net_arch": [16]}), ("tau", 0.01))),
-                      CLEAN, 3, Path("/s"))
+    cell = sweep.Cell(
+        sweep.Variant("v", "coresac", params=(("policy_kwargs", {"net_arch": [16]}), ("tau", 0.01))),
+        CLEAN,
+        3,
+        Path("/s"),
+    )
     argv = sweep.train_argv(cell, ["-P"], resume_from=Path("/s/run_1"))
     words = argv[argv.index("-params") + 1 : argv.index("-P")]
     # rl_zoo3's StoreDict: key before the first ":", eval() of the rest.
-    assert {w.split(":", 1)[0]: eval(w.split(":", 1)[1]) for w in words} == {"policy_kwargs": {"net_arch": [16]},
-                                                                            "tau": 0.01}
+    assert {w.split(":", 1)[0]: eval(w.split(":", 1)[1]) for w in words} == {
+        "policy_kwargs": {"net_arch": [16]},
+        "tau": 0.01,
+    }
     assert argv[-2:] == ["-i", "/s/run_1"] and argv[argv.index("--seed") + 1] == "3"
 
 
@@ -195,8 +238,14 @@ def test_params_values_reach_rl_zoo3_as_the_python_objects_they_were():
     [
         (["--algo", "sacc", "--env", CLEAN], "unknown algo 'sacc'"),
         (["--algo", "coresac", "--env", "DCS/cartpole-swingup-clean-v9"], "unknown env ID"),
-        (["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"], "conf 'coresac-cpux' is neither a packaged config"),
-        (["--algo", "coresac", "--env", "DCS/cheetah-run-dynamic-easy-v0", "-conf", "coresac-cpu"], "no entry for env ID"),
+        (
+            ["--algo", "coresac", "--env", CLEAN, "-conf", "coresac-cpux"],
+            "conf 'coresac-cpux' is neither a packaged config",
+        ),
+        (
+            ["--algo", "coresac", "--env", "DCS/cheetah-run-dynamic-easy-v0", "-conf", "coresac-cpu"],
+            "no entry for env ID",
+        ),
         (["--algo", "coresac", "sac", "--env", CLEAN, "-conf", "coresac-cpu"], "give -conf ALGO=CONF"),
         (["--algo", "coresac", "--env", CLEAN, "-params", "tau:0.0.1"], "-params tau:0.0.1"),
         (["--algo", "coresac", "--env", CLEAN, "-params", "taux:0.1"], "unknown hyperparameter 'taux'"),
@@ -245,8 +294,9 @@ def test_a_grid_conf_that_is_not_yaml_is_refused_before_any_of_it_is_imported(tm
         assert "coresac" in capsys.readouterr().out
 
 
-def _fake_run(folder: Path, variant: str, algo: str, env_id: str, seed: int, k: int, steps: list[int],
-              returns: np.ndarray) -> Path:
+def _fake_run(
+    folder: Path, variant: str, algo: str, env_id: str, seed: int, k: int, steps: list[int], returns: np.ndarray
+) -> Path:
     """A run folder as the training entry point lays it out, with only what the results read."""
     name = env_id.replace("/", "-")
     run = folder / variant / name / f"seed{seed}" / algo / f"{name}_{k}"
@@ -287,9 +337,12 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     with open(folder / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["variant"], r["seed"], r["env_steps"], r["agent_steps"]) for r in rows] == [
-        ("coresac", "0", "10000", "1250"), ("coresac", "0", "20000", "2500"),
-        ("coresac", "1", "10000", "1250"), ("coresac", "1", "20000", "2500"),
-        ("sac", "0", "10000", "1250"), ("sac", "0", "20000", "2500"),
+        ("coresac", "0", "10000", "1250"),
+        ("coresac", "0", "20000", "2500"),
+        ("coresac", "1", "10000", "1250"),
+        ("coresac", "1", "20000", "2500"),
+        ("sac", "0", "10000", "1250"),
+        ("sac", "0", "20000", "2500"),
     ]
     assert rows[1]["mean_return"] == "22.000" and rows[1]["std_return"] == f"{np.std([20, 24], ddof=1):.3f}"
     # Stored relative to the sweep folder (no machine's absolute path), read back as the absolute folder.
@@ -297,8 +350,9 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     assert {r["run_dir"] for r in sweep_results.read_results(paths[0]) if r["variant"] == "sac"} == {str(b0.resolve())}
     assert rows[1]["finished"] == "False"  # no final model in these folders
 
-    summary = {(s.variant, s.env_steps): s for s in sweep_results.summarize(sweep_results.read_results(paths[0]),
-                                                                            [20_000])}
+    summary = {
+        (s.variant, s.env_steps): s for s in sweep_results.summarize(sweep_results.read_results(paths[0]), [20_000])
+    }
     coresac = summary[("coresac", 20_000)]
     assert coresac.n_seeds == 2 and coresac.mean == pytest.approx(32.0)
     assert coresac.stderr == pytest.approx(np.std([22.0, 42.0], ddof=1) / math.sqrt(2))
@@ -350,11 +404,24 @@ def test_run_dirs_are_stored_relative_to_the_sweep_folder_and_old_absolute_rows_
 
 def test_a_running_seed_is_drawn_apart_from_the_finished_seeds_of_its_cell():
     def row(seed: int, steps: int, mean: float, finished: bool) -> dict[str, object]:
-        return {"variant": "sac", "env": CLEAN, "seed": seed, "env_steps": steps, "mean_return": mean,
-                "std_return": 1.0, "n_episodes": 5, "finished": finished}
+        return {
+            "variant": "sac",
+            "env": CLEAN,
+            "seed": seed,
+            "env_steps": steps,
+            "mean_return": mean,
+            "std_return": 1.0,
+            "n_episodes": 5,
+            "finished": finished,
+        }
 
-    rows = [row(0, 10_000, 1.0, True), row(0, 20_000, 3.0, True), row(1, 10_000, 5.0, True),
-            row(1, 20_000, 7.0, True), row(2, 10_000, 9.0, False)]
+    rows = [
+        row(0, 10_000, 1.0, True),
+        row(0, 20_000, 3.0, True),
+        row(1, 10_000, 5.0, True),
+        row(1, 20_000, 7.0, True),
+        row(2, 10_000, 9.0, False),
+    ]
     drawn = {c.label: c for c in sweep_results.curves(rows)}
     assert set(drawn) == {f"sac {CLEAN}", f"sac {CLEAN} (in progress)"}
     assert list(drawn[f"sac {CLEAN}"].env_steps) == [10_000, 20_000] and drawn[f"sac {CLEAN}"].n_runs == 2
@@ -389,8 +456,19 @@ def test_finished_cells_recorded_elsewhere_are_skipped_and_kept(tmp_path, capsys
     with open(folder / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     elsewhere = "/other/machine/sac/DCS-cartpole-swingup-clean-v0/seed3/sac/DCS-cartpole-swingup-clean-v0_1"
-    recorded = [{**rows[0], "algo": "sac", "variant": "sac", "seed": "3", "agent_steps": str(n),
-                 "env_steps": str(8 * n), "finished": "True", "run_dir": elsewhere} for n in (1250, 2500)]
+    recorded = [
+        {
+            **rows[0],
+            "algo": "sac",
+            "variant": "sac",
+            "seed": "3",
+            "agent_steps": str(n),
+            "env_steps": str(8 * n),
+            "finished": "True",
+            "run_dir": elsewhere,
+        }
+        for n in (1250, 2500)
+    ]
     unfinished = {**rows[0], "variant": "sac", "algo": "sac", "seed": "4", "finished": "False"}
     own = {**rows[0], "variant": "sac", "algo": "sac", "seed": "5", "finished": "True"}
     with open(folder / "results.csv", "a", newline="") as f:
@@ -433,16 +511,39 @@ def test_cells_csv_sums_each_cells_attempts_counts_unended_ones_and_keeps_record
     run = _fake_run(folder, "sac", "sac", CLEAN, 2, 2, [1250], np.array([[1.0, 1.0]]))
     argv = ["python", "-m", "sb3_core.zoo.train", "--algo", "sac", "--env", CLEAN, "--seed", "2"]
     # The first attempt was recorded before the sweep wrote the machine fields.
-    records = [{"start": "t0", "host": "a", "argv": argv},  # killed: no end record, Ray ran it again
-               {"start": "t1", "host": "b", "argv": argv, "commit": "abc123", "precision": "fp32",
-                "cpu_capability": "AVX512", "machine": "b:2ef55406"},
-               {"status": "finished", "exit_code": 0, "steps": 2500, "wall_s": 10.5}]
+    records = [
+        {"start": "t0", "host": "a", "argv": argv},  # killed: no end record, Ray ran it again
+        {
+            "start": "t1",
+            "host": "b",
+            "argv": argv,
+            "commit": "abc123",
+            "precision": "fp32",
+            "cpu_capability": "AVX512",
+            "machine": "b:2ef55406",
+        },
+        {"status": "finished", "exit_code": 0, "steps": 2500, "wall_s": 10.5},
+    ]
     (run.parent.parent / "sweep_attempts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     sweep_results.write_results(folder)
-    expected = {"variant": "sac", "algo": "sac", "env": CLEAN, "seed": "2", "status": "finished",
-                "agent_steps": "2500", "attempts": "2", "wall_s": "10.5", "unended": "1", "trained_s": "", "hosts": "a b",
-                "commits": "? abc123", "precisions": "? fp32", "cpu_capabilities": "? AVX512", "machines": "? b:2ef55406",
-                **dict.fromkeys(HEALTH_COLUMNS, "")}  # SAC has no contrastive loss
+    expected = {
+        "variant": "sac",
+        "algo": "sac",
+        "env": CLEAN,
+        "seed": "2",
+        "status": "finished",
+        "agent_steps": "2500",
+        "attempts": "2",
+        "wall_s": "10.5",
+        "unended": "1",
+        "trained_s": "",
+        "hosts": "a b",
+        "commits": "? abc123",
+        "precisions": "? fp32",
+        "cpu_capabilities": "? AVX512",
+        "machines": "? b:2ef55406",
+        **dict.fromkeys(HEALTH_COLUMNS, ""),
+    }  # SAC has no contrastive loss
     with open(folder / "cells.csv", newline="") as f:
         assert list(csv.DictReader(f)) == [expected]
     shutil.rmtree(folder / "sac")
@@ -505,8 +606,16 @@ def test_cells_csv_counts_the_training_time_behind_a_resumed_cells_model_without
     (parts[2] / "progress.csv").write_text(f"{header}\n2125,10\n3000,250\n")
     for part, previous, step in ((parts[1], parts[0], 1000), (parts[2], parts[1], 2000)):
         with open(part / name / "args.yml", "w") as f:
-            yaml.safe_dump({"env": CLEAN, "algo": "coresac", "env_kwargs": {},
-                            "continues_run": f"../{previous.name}", "resume_step": step}, f)
+            yaml.safe_dump(
+                {
+                    "env": CLEAN,
+                    "algo": "coresac",
+                    "env_kwargs": {},
+                    "continues_run": f"../{previous.name}",
+                    "resume_step": step,
+                },
+                f,
+            )
     argv = ["python", "-m", "sb3_core.zoo.train", "--algo", "coresac", "--env", CLEAN, "--seed", "0"]
     (parts[0].parent.parent / "sweep_attempts.jsonl").write_text(json.dumps({"start": "t0", "argv": argv}) + "\n")
     sweep_results.write_results(folder)
@@ -545,12 +654,15 @@ def test_sweep_modules_import_each_other_one_way():
         assert imported(module) <= set(order[i + 1 :]), (module, imported(module))
 
 
-@pytest.mark.parametrize("grid", sorted((Path(__file__).parents[1] / "benchmarks" / "grids").glob("*.yml")),
-                         ids=lambda path: path.name)
+@pytest.mark.parametrize(
+    "grid", sorted((Path(__file__).parents[1] / "benchmarks" / "grids").glob("*.yml")), ids=lambda path: path.name
+)
 def test_shipped_grid_files_check_and_list_every_cell(tmp_path, capsys, grid):
     spec = yaml.safe_load(grid.read_text())
-    expected = sum(len(variant.get("envs", spec["envs"])) * len(variant.get("seeds", spec["seeds"]))
-                   for variant in spec["variants"].values())
+    expected = sum(
+        len(variant.get("envs", spec["envs"])) * len(variant.get("seeds", spec["seeds"]))
+        for variant in spec["variants"].values()
+    )
     sweep.run(["-f", str(tmp_path / "out"), "--grid", str(grid), "--dry-run"])
     *lines, summary = capsys.readouterr().out.splitlines()
     states, commands = lines[::2], lines[1::2]
@@ -587,17 +699,29 @@ def test_window_means_average_each_cells_evaluations_per_window_and_mark_partial
     from sb3_core.zoo import window_means
 
     def row(variant: str, seed: int, step: int, value: float, finished: object) -> dict[str, object]:
-        return {"algo": variant, "variant": variant, "env": DYNAMIC, "seed": seed, "env_steps": step,
-                "mean_return": value, "finished": finished}
+        return {
+            "algo": variant,
+            "variant": variant,
+            "env": DYNAMIC,
+            "seed": seed,
+            "env_steps": step,
+            "mean_return": value,
+            "finished": finished,
+        }
 
     rows = [row("coresac", 0, 0, 1000.0, True)]  # before training: in no window
     rows += [row("coresac", 0, step, step / 1000, True) for step in range(50_000, 200_001, 50_000)]
-    rows += [row("coresac", 1, 50_000, 7.0, "False"), row("coresac", 1, 100_000, 9.0, "False"),
-             row("coresac", 1, 150_000, 11.0, "False")]
+    rows += [
+        row("coresac", 1, 50_000, 7.0, "False"),
+        row("coresac", 1, 100_000, 9.0, "False"),
+        row("coresac", 1, 150_000, 11.0, "False"),
+    ]
     means = window_means.window_means(rows, 100_000)
     assert [(m.seed, m.window_start, m.window_end, m.n_evals, m.mean, m.finished) for m in means] == [
-        (0, 0, 100_000, 2, 75.0, True), (0, 100_000, 200_000, 2, 175.0, True),
-        (1, 0, 100_000, 2, 8.0, False), (1, 100_000, 200_000, 1, 11.0, False),
+        (0, 0, 100_000, 2, 75.0, True),
+        (0, 100_000, 200_000, 2, 175.0, True),
+        (1, 0, 100_000, 2, 8.0, False),
+        (1, 100_000, 200_000, 1, 11.0, False),
     ]
     table = window_means.windows_markdown(means).splitlines()
     assert table[0] == "| variant | algo | env | seed | 0–100K | 100K–200K |"
@@ -608,8 +732,9 @@ def test_window_means_average_each_cells_evaluations_per_window_and_mark_partial
 
     # From a sweep folder, by write_results and the command line; a bad width is one error line, no files.
     folder = tmp_path / "sweep"
-    _fake_run(folder, "coresac", "coresac", DYNAMIC, 0, 1, [1250, 2500, 3750], np.array([[1.0, 3.0], [4.0, 6.0],
-                                                                                           [8.0, 8.0]]))
+    _fake_run(
+        folder, "coresac", "coresac", DYNAMIC, 0, 1, [1250, 2500, 3750], np.array([[1.0, 3.0], [4.0, 6.0], [8.0, 8.0]])
+    )
     with pytest.raises(SystemExit) as exit_info:
         sweep_results.main([str(folder), "--window-steps", "-5"])
     assert exit_info.value.code == 2 and "--window-steps must be a positive" in capsys.readouterr().err
@@ -689,8 +814,15 @@ def _threads_run(tmp_path, seconds_per_update: dict[int, float], file_text: str,
     callback = UpdateThreadsCallback(threads_file)
     callback._clock = lambda: clock[0]
     env = gym.make("Pendulum-v1", max_episode_steps=20)
-    model = SAC("MlpPolicy", env, learning_starts=10, train_freq=(1, "episode"), gradient_steps=-1,
-                policy_kwargs={"net_arch": [8]}, seed=0)
+    model = SAC(
+        "MlpPolicy",
+        env,
+        learning_starts=10,
+        train_freq=(1, "episode"),
+        gradient_steps=-1,
+        policy_kwargs={"net_arch": [8]},
+        seed=0,
+    )
     model.__class__ = ThreadsSeenSAC
     model.learn(steps, callback=[callback, ActingThreads()])
     return seen
@@ -720,8 +852,14 @@ def test_grid_order_envs_runs_every_variant_of_an_env_before_the_next_env(tmp_pa
     variants = [sweep.Variant("coresac", "coresac"), sweep.Variant("radsac", "radsac")]
     cells = sweep.make_cells(tmp_path, variants, [DYNAMIC, CLEAN], [0, 1], order="envs")
     assert [(c.env_id, c.variant.name, c.seed) for c in cells] == [
-        (DYNAMIC, "coresac", 0), (DYNAMIC, "coresac", 1), (DYNAMIC, "radsac", 0), (DYNAMIC, "radsac", 1),
-        (CLEAN, "coresac", 0), (CLEAN, "coresac", 1), (CLEAN, "radsac", 0), (CLEAN, "radsac", 1),
+        (DYNAMIC, "coresac", 0),
+        (DYNAMIC, "coresac", 1),
+        (DYNAMIC, "radsac", 0),
+        (DYNAMIC, "radsac", 1),
+        (CLEAN, "coresac", 0),
+        (CLEAN, "coresac", 1),
+        (CLEAN, "radsac", 0),
+        (CLEAN, "radsac", 1),
     ]
     assert [c.variant.name for c in sweep.make_cells(tmp_path, variants, [DYNAMIC], [0])] == ["coresac", "radsac"]
     with pytest.raises(sweep.SweepError, match="order: 'tasks'"):

@@ -60,8 +60,16 @@ def test_timing_splits_env_callbacks_and_acting_and_times_its_children_without_r
     from stable_baselines3.common.logger import configure
 
     env = _env()
-    model = SAC("MlpPolicy", env, buffer_size=200, learning_starts=20, batch_size=8, train_freq=10,
-                policy_kwargs={"net_arch": [8]}, seed=0)
+    model = SAC(
+        "MlpPolicy",
+        env,
+        buffer_size=200,
+        learning_starts=20,
+        batch_size=8,
+        train_freq=10,
+        policy_kwargs={"net_arch": [8]},
+        seed=0,
+    )
     model.set_logger(configure(str(tmp_path), ["csv"]))
     child = _Slow(0.02)
     timing = TimingCallback([child])
@@ -71,8 +79,14 @@ def test_timing_splits_env_callbacks_and_acting_and_times_its_children_without_r
     assert timing.totals["env"] == pytest.approx(env.seconds)  # the one training env, timed from the start
     assert timing.totals["update"] > 0
     columns = set((tmp_path / "progress.csv").read_text().splitlines()[0].split(","))
-    assert {"time/env_s", "time/act_s", "time/callbacks_s", "time/update_s", "time/env_ms_per_step",
-            "time/update_ms_per_grad_step"} <= columns
+    assert {
+        "time/env_s",
+        "time/act_s",
+        "time/callbacks_s",
+        "time/update_s",
+        "time/env_ms_per_step",
+        "time/update_ms_per_grad_step",
+    } <= columns
     # SAC reports no update phases: its train() is timed whole, and no sampling time is made up.
     assert "sample" not in timing.totals and "time/sample_s" not in columns
 
@@ -104,5 +118,6 @@ def test_coresac_reports_its_sampling_and_phases_and_lets_go_of_the_model():
     phases = {"sample", "world_model", "critic", "actor"}
     assert phases <= set(timing.totals) and all(timing.totals[name] > 0 for name in phases)
     # The phases lie inside train(): update is what the sampling left of it, so it holds the other three phases.
-    assert timing.totals["update"] >= 0.9 * (timing.totals["world_model"] + timing.totals["critic"]
-                                             + timing.totals["actor"])
+    assert timing.totals["update"] >= 0.9 * (
+        timing.totals["world_model"] + timing.totals["critic"] + timing.totals["actor"]
+    )

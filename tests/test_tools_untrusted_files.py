@@ -47,8 +47,26 @@ def coresac_run(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("untrusted")
     conf = root / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["coresac"], "n_timesteps": 160}}))
-    train.main(["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(root / "logs"), "--seed", "1",
-                "--save-freq", "120", "--eval-freq", "80", "--eval-episodes", "1"])
+    train.main(
+        [
+            "--algo",
+            "coresac",
+            "--env",
+            TOY_ID,
+            "-conf",
+            str(conf),
+            "-f",
+            str(root / "logs"),
+            "--seed",
+            "1",
+            "--save-freq",
+            "120",
+            "--eval-freq",
+            "80",
+            "--eval-episodes",
+            "1",
+        ]
+    )
     return root / "logs" / "coresac" / f"{NAME}_1"
 
 
@@ -108,8 +126,9 @@ def test_tools_reading_a_run_folder_refuse_a_yaml_payload_in_one_line(tool, core
         "plot": lambda: plot.main([str(run), "-o", str(tmp_path / "curve.png")]),
         "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", folder, "-n", "1", "--no-progress"]),
         "video": lambda: video.main(["--env", TOY_ID, "-f", folder, "-o", str(tmp_path / "v.mp4"), "--no-progress"]),
-        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                        "-i", str(run)]),
+        "train -i": lambda: train.main(
+            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run)]
+        ),
     }
     line = _exit_line(capsys, calls[tool])
     assert "os.system" in line and "read as data" in line
@@ -121,8 +140,9 @@ def test_train_i_refuses_an_unsafe_args_yml_rather_than_draw_a_new_seed(coresac_
     args = run / NAME / "args.yml"
     _yaml_payload(args, marker)
     more = tmp_path / "more"
-    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(more),
-                                                  "-i", str(run)]))
+    line = _exit_line(
+        capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(more), "-i", str(run)])
+    )
     assert str(args) in line and "os.system" in line and "read as data" in line
     assert not marker.exists() and not more.exists()  # refused before anything was started
     # A folder without args.yml: the new seed is said, not drawn in silence.
@@ -135,18 +155,26 @@ def test_train_i_refuses_an_unsafe_args_yml_rather_than_draw_a_new_seed(coresac_
 
 # ------------------------------------------------------------------------------------------------ bounded YAML
 #: Nine levels of nine aliases each: 9**9 (387 million) strings once expanded, from a file of 400 bytes.
-ALIAS_BOMB = "\n".join(['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]'] + [
-    f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 9)]) + "\n"
+ALIAS_BOMB = (
+    "\n".join(
+        ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
+        + [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 9)]
+    )
+    + "\n"
+)
 
 
-@pytest.mark.parametrize("text, refusal", [
-    (ALIAS_BOMB, "more than 100,000 values once its aliases are expanded"),
-    ("a: &a [1, *a]\n", "an alias refers to a value that holds it"),
-    ("[" * 200_000 + "]" * 200_000, "nested deeper than 100 levels"),  # yaml's scanner alone: quadratic
-    ("- " * 150 + "x\n", "nested deeper than 100 levels"),  # block nesting: yaml's composer recurses per level
-    # Within the bound as written, past it through aliases:
-    ("a: &a " + "[" * 60 + "1" + "]" * 60 + "\nb: &b " + "[" * 60 + "*a" + "]" * 60 + "\n", "nested deeper"),
-])
+@pytest.mark.parametrize(
+    "text, refusal",
+    [
+        (ALIAS_BOMB, "more than 100,000 values once its aliases are expanded"),
+        ("a: &a [1, *a]\n", "an alias refers to a value that holds it"),
+        ("[" * 200_000 + "]" * 200_000, "nested deeper than 100 levels"),  # yaml's scanner alone: quadratic
+        ("- " * 150 + "x\n", "nested deeper than 100 levels"),  # block nesting: yaml's composer recurses per level
+        # Within the bound as written, past it through aliases:
+        ("a: &a " + "[" * 60 + "1" + "]" * 60 + "\nb: &b " + "[" * 60 + "*a" + "]" * 60 + "\n", "nested deeper"),
+    ],
+)
 def test_yaml_past_its_value_or_depth_bound_is_refused_before_it_is_built(text, refusal, tmp_path):
     path = tmp_path / "config.yml"
     path.write_text(text)
@@ -187,12 +215,29 @@ def test_every_tool_refuses_an_alias_bomb_in_one_line(tool, coresac_run, tmp_pat
         "plot": lambda: plot.main([str(run), "-o", str(tmp_path / "curve.png")]),
         "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", folder, "-n", "1", "--no-progress"]),
         "video": lambda: video.main(["--env", TOY_ID, "-f", folder, "-o", str(tmp_path / "v.mp4"), "--no-progress"]),
-        "enjoy": lambda: enjoy.main(["--algo", "coresac", "--env", TOY_ID, "-f", folder, "--exp-id", "1", "-n", "3",
-                                     "--no-render", "--gym-packages", "test_zoo_toy_env"]),
-        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                        "-i", str(run)]),
-        "train -conf": lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(bomb),
-                                           "-f", str(tmp_path / "more")]),
+        "enjoy": lambda: enjoy.main(
+            [
+                "--algo",
+                "coresac",
+                "--env",
+                TOY_ID,
+                "-f",
+                folder,
+                "--exp-id",
+                "1",
+                "-n",
+                "3",
+                "--no-render",
+                "--gym-packages",
+                "test_zoo_toy_env",
+            ]
+        ),
+        "train -i": lambda: train.main(
+            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run)]
+        ),
+        "train -conf": lambda: train.main(
+            ["--algo", "sac", "--env", TOY_ID, "-conf", str(bomb), "-f", str(tmp_path / "more")]
+        ),
         "sweep --grid": lambda: sweep.run(["-f", str(tmp_path / "s"), "--grid", str(bomb), "--dry-run"]),
     }
     line = _exit_line(capsys, calls[tool])
@@ -203,11 +248,18 @@ def test_every_tool_refuses_an_alias_bomb_in_one_line(tool, coresac_run, tmp_pat
 def test_literals_are_read_and_code_is_refused(marker):
     import torch.nn as nn
 
-    assert parse_literal("dict(net_arch=[64, 64], activation_fn=nn.ReLU)") == {"net_arch": [64, 64],
-                                                                                "activation_fn": nn.ReLU}
+    assert parse_literal("dict(net_arch=[64, 64], activation_fn=nn.ReLU)") == {
+        "net_arch": [64, 64],
+        "activation_fn": nn.ReLU,
+    }
     assert parse_literal("-3e-4") == -3e-4 and parse_literal("'joint'") == "joint" and parse_literal("(1, 'episode')")
-    for text in (f"__import__('os').system('touch {marker}') or 0.99", "open('x')", "nn.Module.__subclasses__()",
-                 "[x for x in ()]", "gamma"):
+    for text in (
+        f"__import__('os').system('touch {marker}') or 0.99",
+        "open('x')",
+        "nn.Module.__subclasses__()",
+        "[x for x in ()]",
+        "gamma",
+    ):
         with pytest.raises(UnsafeFileError, match="is not a literal value"):
             parse_literal(text)
     assert not marker.exists()
@@ -216,8 +268,9 @@ def test_literals_are_read_and_code_is_refused(marker):
 @pytest.mark.parametrize("option", ["-params", "--env-kwargs", "--eval-env-kwargs"])
 def test_train_reads_key_value_options_as_data(option, tmp_path, marker, capsys):
     payload = f"gamma:__import__('os').system('touch {marker}') or 0.99"
-    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path),
-                                                  option, payload]))
+    line = _exit_line(
+        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path), option, payload])
+    )
     assert option in line and "is not a literal value" in line
     assert not marker.exists()
 
@@ -225,9 +278,27 @@ def test_train_reads_key_value_options_as_data(option, tmp_path, marker, capsys)
 def test_train_passes_parsed_params_to_the_run(tmp_path):
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["sac"], "n_timesteps": 40}}))
-    train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs"), "--seed", "0",
-                "-params", "gamma:0.9", "policy_kwargs:dict(net_arch=[8], activation_fn=nn.Tanh)",
-                "--env-kwargs", "height:8", "--eval-freq", "-1"])
+    train.main(
+        [
+            "--algo",
+            "sac",
+            "--env",
+            TOY_ID,
+            "-conf",
+            str(conf),
+            "-f",
+            str(tmp_path / "logs"),
+            "--seed",
+            "0",
+            "-params",
+            "gamma:0.9",
+            "policy_kwargs:dict(net_arch=[8], activation_fn=nn.Tanh)",
+            "--env-kwargs",
+            "height:8",
+            "--eval-freq",
+            "-1",
+        ]
+    )
     run = tmp_path / "logs" / "sac" / f"{NAME}_1"
     config, args = load_yaml(run / NAME / "config.yml"), load_yaml(run / NAME / "args.yml")
     assert config["gamma"] == 0.9 and args["hyperparams"]["gamma"] == 0.9 and args["env_kwargs"]["height"] == 8
@@ -241,8 +312,9 @@ def test_a_policy_kwargs_string_in_a_config_is_read_as_data(tmp_path, marker, ca
     conf = tmp_path / "conf.yml"
     entry = {**TINY["sac"], "policy_kwargs": f"__import__('os').system('touch {marker}')"}
     conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf),
-                                                  "-f", str(tmp_path / "logs")]))
+    line = _exit_line(
+        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")])
+    )
     assert "policy_kwargs" in line and "is not a literal value" in line
     assert not marker.exists()
 
@@ -250,14 +322,21 @@ def test_a_policy_kwargs_string_in_a_config_is_read_as_data(tmp_path, marker, ca
 def test_sweep_reads_params_and_grid_policy_kwargs_as_data(tmp_path, marker, capsys):
     payload = f"__import__('os').system('touch {marker}')"
     with pytest.raises(SystemExit):
-        sweep.run(["-f", str(tmp_path / "s"), "--algo", "sac", "--env", TOY_ID,
-                   "-params", f"gamma:{payload}", "--dry-run"])
+        sweep.run(
+            ["-f", str(tmp_path / "s"), "--algo", "sac", "--env", TOY_ID, "-params", f"gamma:{payload}", "--dry-run"]
+        )
     assert "is not a literal value" in capsys.readouterr().err
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: TINY["sac"]}))
     grid = tmp_path / "grid.yml"
-    grid.write_text(yaml.safe_dump({"envs": [TOY_ID], "variants": {
-        "sac": {"algo": "sac", "conf": str(conf), "params": {"policy_kwargs": payload}}}}))
+    grid.write_text(
+        yaml.safe_dump(
+            {
+                "envs": [TOY_ID],
+                "variants": {"sac": {"algo": "sac", "conf": str(conf), "params": {"policy_kwargs": payload}}},
+            }
+        )
+    )
     with pytest.raises(SystemExit):
         sweep.run(["-f", str(tmp_path / "s"), "--grid", str(grid), "--dry-run"])
     assert "policy_kwargs" in capsys.readouterr().err
@@ -295,8 +374,10 @@ def test_a_model_zip_loads_and_acts_without_unpickling_any_entry(coresac_run, tm
     reference = CoReSAC.load(coresac_run / f"{NAME}.zip", buffer_size=10)
     obs = np.random.default_rng(0).integers(0, 256, (1, *reference.observation_space.shape), dtype=np.uint8)
     start = np.ones(1, dtype=bool)
-    assert np.array_equal(model.predict(obs, episode_start=start, deterministic=True)[0],
-                          reference.predict(obs, episode_start=start, deterministic=True)[0])
+    assert np.array_equal(
+        model.predict(obs, episode_start=start, deterministic=True)[0],
+        reference.predict(obs, episode_start=start, deterministic=True)[0],
+    )
     assert model.observation_space == reference.observation_space
     assert not marker.exists()
 
@@ -332,8 +413,9 @@ def test_a_zip_naming_a_class_the_algorithm_does_not_have_is_refused(coresac_run
 
 @pytest.mark.parametrize("entry", ["policy.pth", "pytorch_variables.pth"])
 @pytest.mark.parametrize("tool", ["evaluate", "train -i"])
-def test_a_state_dict_payload_is_refused_in_one_line_naming_the_entry(entry, tool, coresac_run, tmp_path, marker,
-                                                                     capsys):
+def test_a_state_dict_payload_is_refused_in_one_line_naming_the_entry(
+    entry, tool, coresac_run, tmp_path, marker, capsys
+):
     import torch as th
 
     run = _copy(coresac_run, tmp_path)
@@ -348,8 +430,9 @@ def test_a_state_dict_payload_is_refused_in_one_line_naming_the_entry(entry, too
             target.writestr(item, content)
     calls = {
         "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", str(run.parent.parent), "-n", "1", "--no-progress"]),
-        "train -i": lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                        "-i", str(model), "-n", "200"]),
+        "train -i": lambda: train.main(
+            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(model), "-n", "200"]
+        ),
     }
     line = _exit_line(capsys, calls[tool])
     assert f"{model}: {entry} names posix.system" in line and "weights-only load refused it" in line, line
@@ -369,8 +452,12 @@ def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run,
         pickle.load(f)
     assert marker.exists()
     marker.unlink()
-    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                                  "-i", str(run), "-n", "200"]))
+    line = _exit_line(
+        capsys,
+        lambda: train.main(
+            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "200"]
+        ),
+    )
     assert "posix.system" in line or "os.system" in line
     assert "refusing to unpickle" in line
     assert not marker.exists()
@@ -382,8 +469,12 @@ def test_resume_refuses_a_file_that_is_no_pickle_in_one_line(which, coresac_run,
     target = run / f"{which}.pkl"
     target.unlink()
     target.symlink_to("/etc/passwd")  # text: pickle stops at a stack underflow
-    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                                  "-i", str(run), "-n", "200"]))
+    line = _exit_line(
+        capsys,
+        lambda: train.main(
+            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "200"]
+        ),
+    )
     assert f"{target}: not a" in line and "pickle (UnpicklingError" in line and "cannot resume from it" in line, line
 
 
@@ -391,14 +482,19 @@ def test_resume_refuses_an_rng_state_without_its_step_in_one_line(coresac_run, t
     run = _copy(coresac_run, tmp_path)
     with open(run / "rng_state.pkl", "wb") as f:
         pickle.dump([1, 2, 3], f)  # data the allow-list passes, but no RNG state
-    line = _exit_line(capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"),
-                                                  "-i", str(run), "-n", "200"]))
+    line = _exit_line(
+        capsys,
+        lambda: train.main(
+            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "200"]
+        ),
+    )
     assert f"{run / 'rng_state.pkl'}: not an RNG state (no num_timesteps in it)" in line, line
 
 
 def test_a_python_config_without_hyperparams_is_one_line(tmp_path, capsys):
-    line = _exit_line(capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", "this",
-                                                  "-f", str(tmp_path / "logs")]))
+    line = _exit_line(
+        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", "this", "-f", str(tmp_path / "logs")])
+    )
     assert line.startswith("sb3_core.zoo.train: error: -conf this: cannot read its hyperparams"), line
     assert "has no attribute 'hyperparams'" in line
 
@@ -408,8 +504,21 @@ def test_enjoy_loads_a_model_zip_without_unpickling_and_refuses_a_yaml_payload(c
 
     run = _copy(coresac_run, tmp_path)
     _zip_with_payload(coresac_run / f"{NAME}.zip", run / f"{NAME}.zip", marker, ("policy_class", "lr_schedule"))
-    argv = ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "logs"), "--exp-id", "1", "-n", "3",
-            "--no-render", "--gym-packages", "test_zoo_toy_env"]
+    argv = [
+        "--algo",
+        "coresac",
+        "--env",
+        TOY_ID,
+        "-f",
+        str(tmp_path / "logs"),
+        "--exp-id",
+        "1",
+        "-n",
+        "3",
+        "--no-render",
+        "--gym-packages",
+        "test_zoo_toy_env",
+    ]
     enjoy.main(argv)
     assert not marker.exists()
     _yaml_payload(run / NAME / "config.yml", marker)

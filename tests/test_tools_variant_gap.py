@@ -44,7 +44,9 @@ def test_gap_and_its_standard_error_at_each_summary_step(tmp_path):
     with open(folder / "comparison.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["env"], r["env_steps"], r["n_seeds_a"], r["n_seeds_b"]) for r in rows] == [
-        (DYNAMIC, "10000", "3", "2"), (DYNAMIC, "20000", "3", "2")]
+        (DYNAMIC, "10000", "3", "2"),
+        (DYNAMIC, "20000", "3", "2"),
+    ]
     gap = np.mean([300.0, 420.0, 330.0]) - np.mean([150.0, 170.0])
     gap_stderr = math.sqrt(_stderr([300.0, 420.0, 330.0]) ** 2 + _stderr([150.0, 170.0]) ** 2)
     assert float(rows[1]["gap"]) == pytest.approx(gap, abs=1e-3)  # the CSV keeps 3 decimals
@@ -52,8 +54,10 @@ def test_gap_and_its_standard_error_at_each_summary_step(tmp_path):
     assert float(rows[1]["gap_in_stderrs"]) == pytest.approx(gap / gap_stderr, abs=1e-3)
     lines = (folder / "comparison.md").read_text().splitlines()
     assert lines[0] == "| env | env steps | coresac | radsac | gap coresac − radsac | s.e. of the gap | gap / s.e. |"
-    assert lines[3] == (f"| `{DYNAMIC}` | 20K | 350.0 ± 36.1 (3 seeds) | 160.0 ± 10.0 (2 seeds) | 190.0 | "
-                        f"{gap_stderr:.1f} | {gap / gap_stderr:.1f} |")
+    assert lines[3] == (
+        f"| `{DYNAMIC}` | 20K | 350.0 ± 36.1 (3 seeds) | 160.0 ± 10.0 (2 seeds) | 190.0 | "
+        f"{gap_stderr:.1f} | {gap / gap_stderr:.1f} |"
+    )
 
 
 def test_a_variant_with_one_seed_has_a_gap_but_no_standard_error(tmp_path):
@@ -65,16 +69,25 @@ def test_a_variant_with_one_seed_has_a_gap_but_no_standard_error(tmp_path):
     with open(folder / "comparison.csv", newline="") as f:
         (row,) = list(csv.DictReader(f))
     assert (row["gap"], row["stderr_a"], row["gap_stderr"], row["gap_in_stderrs"]) == ("140.000", "", "", "")
-    assert (folder / "comparison.md").read_text().splitlines()[2].endswith("| 300.0 (1 seed) | 160.0 ± 10.0 (2 seeds) "
-                                                                           "| 140.0 | – | – |")
+    assert (
+        (folder / "comparison.md")
+        .read_text()
+        .splitlines()[2]
+        .endswith("| 300.0 (1 seed) | 160.0 ± 10.0 (2 seeds) | 140.0 | – | – |")
+    )
 
 
-@pytest.mark.parametrize("compare, message", [
-    (("coresac", "sac"), "no variant 'sac' has evaluations at the summary steps; those that do: coresac, "
-                         "coresac-clean, radsac"),
-    (("radsac", "radsac"), "two different variants, got 'radsac' twice"),
-    (("coresac", "coresac-clean"), f"coresac ({DYNAMIC}) and coresac-clean ({CLEAN}) share no environment"),
-])
+@pytest.mark.parametrize(
+    "compare, message",
+    [
+        (
+            ("coresac", "sac"),
+            "no variant 'sac' has evaluations at the summary steps; those that do: coresac, coresac-clean, radsac",
+        ),
+        (("radsac", "radsac"), "two different variants, got 'radsac' twice"),
+        (("coresac", "coresac-clean"), f"coresac ({DYNAMIC}) and coresac-clean ({CLEAN}) share no environment"),
+    ],
+)
 def test_a_bad_pair_is_one_error_line_and_writes_no_file(tmp_path, capsys, compare, message):
     folder = tmp_path / "sweep"
     _run(folder, "coresac", DYNAMIC, 0, [300.0])

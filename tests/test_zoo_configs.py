@@ -27,7 +27,6 @@ from test_zoo_toy_env import one_torch_thread  # noqa: F401  (fixture)
 from zoo_configs.generate import CPU_DOOR_IDS, CPU_IDS, SPECS, group_name
 
 
-
 def _entries(name: str) -> dict:
     config = yaml.safe_load((config_dir() / f"{name}.yml").read_text())
     return {key: value for key, value in config.items() if not key.startswith("x-")}
@@ -55,12 +54,18 @@ def _repeated_defaults(entry: dict, algo_class: type) -> list[str]:
     import inspect
 
     def same(mapping: dict, defaults: dict, prefix: str, keep=frozenset()) -> list[str]:
-        return [f"{prefix}{key}: {value!r}" for key, value in mapping.items()
-                if key not in keep and key in defaults and same_value(value, defaults[key])]
+        return [
+            f"{prefix}{key}: {value!r}"
+            for key, value in mapping.items()
+            if key not in keep and key in defaults and same_value(value, defaults[key])
+        ]
 
     def own(cls: type) -> dict:
-        return {name: p.default for name, p in inspect.signature(cls.__init__).parameters.items()
-                if p.default is not inspect.Parameter.empty}
+        return {
+            name: p.default
+            for name, p in inspect.signature(cls.__init__).parameters.items()
+            if p.default is not inspect.Parameter.empty
+        }
 
     found = same(entry, constructor_defaults(algo_class), "", REQUIRED_KEYS)
     policy_class = algo_class.policy_aliases[entry.get("policy", "CnnPolicy")]
@@ -85,11 +90,21 @@ def test_no_entry_repeats_a_constructor_default(name):
 def test_the_default_check_sees_a_repeated_default():
     from sb3_core import CoReSAC
 
-    entry = {"policy": "CnnPolicy", "batch_size": 32, "sequence_length": 16,
-             "policy_kwargs": {"log_std_max": 2.0, "net_arch": [256],
-                               "features_extractor_kwargs": {"crop_size": 84, "stochastic_dim": 32}}}
-    assert _repeated_defaults(entry, CoReSAC) == ["batch_size: 32", "policy_kwargs.log_std_max: 2.0",
-                                                   "policy_kwargs.features_extractor_kwargs.crop_size: 84"]
+    entry = {
+        "policy": "CnnPolicy",
+        "batch_size": 32,
+        "sequence_length": 16,
+        "policy_kwargs": {
+            "log_std_max": 2.0,
+            "net_arch": [256],
+            "features_extractor_kwargs": {"crop_size": 84, "stochastic_dim": 32},
+        },
+    }
+    assert _repeated_defaults(entry, CoReSAC) == [
+        "batch_size: 32",
+        "policy_kwargs.log_std_max: 2.0",
+        "policy_kwargs.features_extractor_kwargs.crop_size: 84",
+    ]
     # A value of another type is another value: 1 is not reward_coef's 1.0, 0 is not optimize_memory_usage's False.
     assert _repeated_defaults({"policy": "CnnPolicy", "reward_coef": 1, "optimize_memory_usage": 0}, CoReSAC) == []
 
@@ -139,7 +154,8 @@ def test_coresac_entries_carry_the_paper_hyperparameters():
     paper = with_defaults(load_hyperparams("DCS/cheetah-run-dynamic-medium-v0", conf_file="coresac-paper"), CoReSAC)
     assert {key: paper[key] for key in PAPER_EQUATIONS} == PAPER_EQUATIONS
     assert {key: value for key, value in paper.items() if key not in PAPER_EQUATIONS} == {
-        key: value for key, value in entry.items() if key not in PAPER_EQUATIONS}
+        key: value for key, value in entry.items() if key not in PAPER_EQUATIONS
+    }
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))
@@ -226,18 +242,33 @@ def test_cpu_sac_baseline_shares_the_cpu_protocol_of_coresac():
     coresac, sac = _effective("coresac-cpu"), _effective("sac-cpu")
     assert set(coresac) - set(CPU_DOOR_IDS) == set(sac) == set(CPU_IDS)
     for env_id in CPU_IDS:
-        shared = ("env_kwargs", "eval_env_kwargs", "n_timesteps", "eval_freq", "n_eval_episodes", "buffer_size",
-                  "learning_starts", "save_freq")
+        shared = (
+            "env_kwargs",
+            "eval_env_kwargs",
+            "n_timesteps",
+            "eval_freq",
+            "n_eval_episodes",
+            "buffer_size",
+            "learning_starts",
+            "save_freq",
+        )
         assert {key: sac[env_id][key] for key in shared} == {key: coresac[env_id][key] for key in shared}
 
 
 @pytest.mark.parametrize("name", ["coresac-cpu", "radsac-cpu", "sac-cpu"])
 def test_cpu_configs_cover_the_six_tasks_at_100k_environment_steps_with_the_whole_run_in_the_buffer(name):
     entries = {env_id: entry for env_id, entry in _entries(name).items() if env_id.startswith("DCS/")}
-    tasks = {env_id.removeprefix("DCS/").removesuffix("-clean-v0").removesuffix("-dynamic-medium-v0")
-             for env_id in entries}
-    assert tasks == {"ball_in_cup-catch", "cartpole-swingup", "cheetah-run", "finger-spin", "reacher-easy",
-                     "walker-walk"}
+    tasks = {
+        env_id.removeprefix("DCS/").removesuffix("-clean-v0").removesuffix("-dynamic-medium-v0") for env_id in entries
+    }
+    assert tasks == {
+        "ball_in_cup-catch",
+        "cartpole-swingup",
+        "cheetah-run",
+        "finger-spin",
+        "reacher-easy",
+        "walker-walk",
+    }
     assert {env_id.split("-", 2)[-1] for env_id in entries} == {"clean-v0", "dynamic-medium-v0"}
     repeats = {"cartpole": 8, "ball_in_cup": 4, "cheetah": 4, "reacher": 4, "finger": 2, "walker": 2}
     for env_id, entry in entries.items():
@@ -266,8 +297,11 @@ def test_the_cpu_door_config_halves_the_papers_image_sides_and_holds_the_whole_2
         assert [2 * v for v in entry["env_kwargs"]["crop_box"]] == reference["env_kwargs"]["crop_box"]
         assert extractor["crop_size"] * 2 == reference_extractor["crop_size"] == 128
         assert extractor["cnn_strides"] == reference_extractor["cnn_strides"] == [2, 2, 1, 1, 1]
-        assert entry["policy"] == reference["policy"] == ("CnnPolicy" if env_id.endswith("-pixels-v0") else
-                                                          "MultiInputPolicy")
+        assert (
+            entry["policy"]
+            == reference["policy"]
+            == ("CnnPolicy" if env_id.endswith("-pixels-v0") else "MultiInputPolicy")
+        )
         assert entry["n_timesteps"] == entry["buffer_size"] == 200_000
         assert entry["eval_freq"] == entry["save_freq"] == 20_000 and entry["n_eval_episodes"] == 10
         assert "eval_env_kwargs" not in entry  # the door has no video split

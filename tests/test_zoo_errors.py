@@ -21,7 +21,6 @@ GOOD = {
 }
 
 
-
 def _error_line(tmp_path, capsys, entry: dict | None = None, extra: list | None = None, env_id: str = TOY_ID) -> str:
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: entry if entry is not None else GOOD}))
@@ -102,7 +101,9 @@ def test_an_id_missing_from_a_cpu_config_lists_its_ids_and_the_full_config(tmp_p
     assert len(ids) == 24 and all("/" in key for key in ids)
     assert "did you mean DCS/cheetah-run-dynamic-medium-v0?" in line
     assert f" It has 24: {', '.join(ids)}." in line
-    assert line.endswith(f" Dropping -conf uses the full config {config_dir() / 'coresac.yml'}, which has an entry for it.")
+    assert line.endswith(
+        f" Dropping -conf uses the full config {config_dir() / 'coresac.yml'}, which has an entry for it."
+    )
     assert not logs.exists()
     # The Python API says how to ask for the full config there.
     with pytest.raises(ConfigError, match=r"It has 24: .*\. conf_file=None uses the full config"):
@@ -127,8 +128,18 @@ def test_a_bad_params_value_is_the_one_line_printed_not_under_the_hyperparameter
     from sb3_core.zoo import train
 
     with pytest.raises(SystemExit):
-        train.main(["--algo", "coresac", "-conf", "coresac-cpu", "--env", "DCS/cartpole-swingup-clean-v0",
-                    "-params", "batch_size:-3"])
+        train.main(
+            [
+                "--algo",
+                "coresac",
+                "-conf",
+                "coresac-cpu",
+                "--env",
+                "DCS/cartpole-swingup-clean-v0",
+                "-params",
+                "batch_size:-3",
+            ]
+        )
     captured = capsys.readouterr()
     assert "batch_size" in captured.err and "must be an integer >= 1" in captured.err
     assert "Default hyperparameters" not in captured.out
@@ -138,7 +149,7 @@ def test_an_unresolvable_annotation_leaves_the_others_resolved():
     """One name only a type checker imports must not leave every annotation a string (and every check skipped)."""
     from sb3_core.zoo.hyperparams import _annotations_one_by_one
 
-    def init(a: "int", b: "NotImportedHere", c: "list[int] | None" = None):  # noqa: F821
+    def init(a: int, b: NotImportedHere, c: list[int] | None = None):  # noqa: F821
         pass
 
     assert _annotations_one_by_one(init) == {"a": int, "c": list[int] | None}

@@ -28,15 +28,26 @@ def _manager(tmp_path, **options):
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: ENTRY}))
     args = argparse.Namespace(algo="sac", env=TOY_ID, seed=1)
-    return CoreExperimentManager(args, "sac", TOY_ID, str(tmp_path / "logs"), eval_freq=100, n_eval_episodes=5,
-                                 save_freq=100, config=str(conf), seed=1, log_interval=-1, verbose=0,
-                                 **options)
+    return CoreExperimentManager(
+        args,
+        "sac",
+        TOY_ID,
+        str(tmp_path / "logs"),
+        eval_freq=100,
+        n_eval_episodes=5,
+        save_freq=100,
+        config=str(conf),
+        seed=1,
+        log_interval=-1,
+        verbose=0,
+        **options,
+    )
 
 
 def test_a_manager_built_with_explicit_arguments_trains_a_tiny_run(tmp_path, capsys):
     from sb3_core.zoo.callbacks import AtomicEvalCallback
-    from sb3_core.zoo.timing import StepTimingVecEnv, TimingCallback
     from sb3_core.zoo.experiment import CoreExperimentManager
+    from sb3_core.zoo.timing import StepTimingVecEnv, TimingCallback
 
     user_argv = ("--algo", "sac", "--env", TOY_ID, "--eval-freq", "100")
     manager = _manager(tmp_path, explicit_cli=frozenset({"eval_freq"}), user_argv=user_argv)
@@ -56,8 +67,10 @@ def test_a_manager_built_with_explicit_arguments_trains_a_tiny_run(tmp_path, cap
     run = tmp_path / "logs" / "sac" / "ZooToy-pixel-target-v0_1"
     assert manager.save_path == str(run) and (run / "ZooToy-pixel-target-v0.zip").is_file()
     assert list(np.load(run / "evaluations.npz")["timesteps"]) == [100, 200, 300]  # the explicit --eval-freq
-    assert sorted(p.name for p in run.glob("rl_model_*_steps.zip")) == ["rl_model_150_steps.zip",
-                                                                     "rl_model_300_steps.zip"]  # the YAML save_freq
+    assert sorted(p.name for p in run.glob("rl_model_*_steps.zip")) == [
+        "rl_model_150_steps.zip",
+        "rl_model_300_steps.zip",
+    ]  # the YAML save_freq
     header = (run / "progress.csv").read_text().splitlines()[0].split(",")
     assert {"time/env_s", "time/callbacks_s", "time/act_s", "time/update_s"} <= set(header)
     recorded = yaml.load((run / "ZooToy-pixel-target-v0" / "args.yml").read_text(), Loader=yaml.UnsafeLoader)

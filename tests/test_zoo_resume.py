@@ -65,8 +65,26 @@ TINY = {
 
 def _command(algo: str, conf: Path, logs: Path, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "sb3_core.zoo.train", "--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(logs),
-        "--gym-packages", "test_zoo_toy_env", "--seed", "3", "--num-threads", "1", "--eval-episodes", "1", *extra,
+        sys.executable,
+        "-m",
+        "sb3_core.zoo.train",
+        "--algo",
+        algo,
+        "--env",
+        TOY_ID,
+        "-conf",
+        str(conf),
+        "-f",
+        str(logs),
+        "--gym-packages",
+        "test_zoo_toy_env",
+        "--seed",
+        "3",
+        "--num-threads",
+        "1",
+        "--eval-episodes",
+        "1",
+        *extra,
     ]
 
 
@@ -184,7 +202,9 @@ def test_a_save_killed_mid_write_leaves_the_previous_checkpoint_loadable(tmp_pat
     (folder / ".evaluations.tmp.npz").write_bytes(b"PK\x03\x04 cut off")
     prune_checkpoints(folder, keep=1)
     assert sorted(p.name for p in folder.iterdir()) == [
-        "rl_model_30_steps.complete", "rl_model_30_steps.zip", "rl_model_replay_buffer_30_steps.pkl",
+        "rl_model_30_steps.complete",
+        "rl_model_30_steps.zip",
+        "rl_model_replay_buffer_30_steps.pkl",
         "rl_model_rng_state_30_steps.pkl",
     ]
 

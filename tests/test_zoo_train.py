@@ -57,7 +57,6 @@ TINY_CORESAC = {
 }
 
 
-
 def _train(tmp_path_factory, algo: str, entry: dict, extra: list[str] = ()) -> Path:
     root = tmp_path_factory.mktemp(algo)
     conf = root / "conf.yml"
@@ -104,8 +103,16 @@ def test_train_writes_model_evaluations_and_csv_logs(algo, request):
     monitor = (run / "0.monitor.csv").read_text().splitlines()[2:]
     assert monitor and all(int(row.split(",")[1]) == EPISODE for row in monitor)
     columns = _csv_columns(run / "progress.csv")
-    expected = {"train/critic_loss", "train/actor_loss", "time/fps", "time/env_s", "time/act_s", "time/callbacks_s",
-                "time/update_s", "time/env_ms_per_step"}
+    expected = {
+        "train/critic_loss",
+        "train/actor_loss",
+        "time/fps",
+        "time/env_s",
+        "time/act_s",
+        "time/callbacks_s",
+        "time/update_s",
+        "time/env_ms_per_step",
+    }
     assert expected <= columns
     # SAC's train() is timed whole (it reports no phases); CoReSAC's sampling comes from its update observers.
     assert ("time/sample_s" in columns) == (algo == "coresac")
@@ -210,8 +217,9 @@ def test_evaluate_and_video_stack_frames_as_the_run_was_trained(stacked_sac_logs
     assert run_settings(run)["frame_stack"] == 2
     record = evaluate.run(["--algo", "sac", "--env", TOY_ID, "-f", str(stacked_sac_logs), "-n", "2", "--no-progress"])
     assert record["lengths"] == [EPISODE + VALIDATION_EXTRA_STEPS] * 2
-    out = video.run(["--algo", "sac", "--env", TOY_ID, "-f", str(stacked_sac_logs), "-o", str(tmp_path / "s.gif"),
-                     "-n", "3"])
+    out = video.run(
+        ["--algo", "sac", "--env", TOY_ID, "-f", str(stacked_sac_logs), "-o", str(tmp_path / "s.gif"), "-n", "3"]
+    )
     frames = imageio.mimread(out)
     assert len(frames) == 3 and frames[0].shape[-1] == 3  # the newest of the stacked frames, as RGB
 
@@ -222,12 +230,33 @@ def test_train_coresac_on_a_dcs_id(tmp_path):
     logs = tmp_path / "logs"
     overrides = ["learning_starts:150", "batch_size:2", "sequence_length:4", "update_ratio:0.05"]
     env_kwargs = ["height:40", "width:40", "render_height:40", "render_width:40"]
-    train.main([
-        "--algo", "coresac", "-conf", "coresac-cpu", "--env", "DCS/cartpole-swingup-dynamic-medium-v0", "-f", str(logs),
-        "-n", "250", "--eval-freq", "250", "--eval-episodes", "1", "--save-freq", "250", "--seed", "0",
-        "-params", *overrides, "policy_kwargs:dict(net_arch=[16],features_extractor_kwargs=dict(crop_size=32))",
-        "--env-kwargs", *env_kwargs,
-    ])
+    train.main(
+        [
+            "--algo",
+            "coresac",
+            "-conf",
+            "coresac-cpu",
+            "--env",
+            "DCS/cartpole-swingup-dynamic-medium-v0",
+            "-f",
+            str(logs),
+            "-n",
+            "250",
+            "--eval-freq",
+            "250",
+            "--eval-episodes",
+            "1",
+            "--save-freq",
+            "250",
+            "--seed",
+            "0",
+            "-params",
+            *overrides,
+            "policy_kwargs:dict(net_arch=[16],features_extractor_kwargs=dict(crop_size=32))",
+            "--env-kwargs",
+            *env_kwargs,
+        ]
+    )
     run = logs / "coresac" / "DCS-cartpole-swingup-dynamic-medium-v0_1"
     assert list(np.load(run / "evaluations.npz")["timesteps"]) == [250]
     # The checkpoint's model stays; the finished run's resumable state is its final model's.
@@ -244,8 +273,11 @@ def test_progress_csv_has_a_row_with_the_timing_breakdown_after_the_first_episod
     """SB3 writes its first row after 4 episodes; a slow task (the door's 500-step episodes) must not wait for it."""
     import csv
 
-    logs = _train(tmp_path_factory, "coresac", {**TINY_CORESAC, "n_timesteps": 3 * EPISODE, "learning_starts": 10,
-                                                "eval_freq": -1})
+    logs = _train(
+        tmp_path_factory,
+        "coresac",
+        {**TINY_CORESAC, "n_timesteps": 3 * EPISODE, "learning_starts": 10, "eval_freq": -1},
+    )
     with open(_run(logs, "coresac") / "progress.csv", newline="") as f:
         rows = [row for row in csv.DictReader(f) if row.get("time/total_timesteps")]
     steps = [int(row["time/total_timesteps"]) for row in rows]

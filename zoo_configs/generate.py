@@ -161,8 +161,13 @@ class ConfigSpec:
                 # The group's keys as the whole entry keeps them (a key at its default is left out of both).
                 kept = without_defaults(self._meant(entry), cls)
                 keys = {key: kept[key] for key in self.per_group(entry) if key in kept}
-                lines += _block(f"x-{self.name}-{group}", f"{self.name}-{group}", keys, family_anchor,
-                                comment=_comment_schedule(entry))
+                lines += _block(
+                    f"x-{self.name}-{group}",
+                    f"{self.name}-{group}",
+                    keys,
+                    family_anchor,
+                    comment=_comment_schedule(entry),
+                )
             lines.append(f"{entry.id}: *{self.name}-{group}")
         return "\n".join(lines) + "\n"
 
@@ -268,9 +273,16 @@ SAC = ConfigSpec(
 #: Settings of the CPU-sized configuration: each of the six DCS tasks clean and under dynamic-medium distractions.
 CPU_SETTINGS = ("clean", "dynamic-medium")
 #: IDs of the CPU-sized configuration, in the registry's order (cartpole first: the cheapest task).
-CPU_IDS = tuple(sorted((e.id for e in all_envs() if e.family == "dcs" and
-                        any(e.id.endswith(f"-{setting}-v0") for setting in CPU_SETTINGS)),
-                       key=lambda env_id: (not env_id.startswith("DCS/cartpole"), env_id)))
+CPU_IDS = tuple(
+    sorted(
+        (
+            e.id
+            for e in all_envs()
+            if e.family == "dcs" and any(e.id.endswith(f"-{setting}-v0") for setting in CPU_SETTINGS)
+        ),
+        key=lambda env_id: (not env_id.startswith("DCS/cartpole"), env_id),
+    )
+)
 #: Training budget of the CPU configuration, in environment steps (a fifth of the paper's, the field's "100K").
 CPU_ENV_STEPS = 100_000
 

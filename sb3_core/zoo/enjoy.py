@@ -17,8 +17,12 @@ import os
 import re
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sb3_core.zoo import cli
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
 PROG = "sb3_core.zoo.enjoy"
 
@@ -28,7 +32,7 @@ INFERENCE_BUFFER_SIZE = 64
 HUB_FOLDER = "rl-trained-agents"
 
 
-def _inference_class(cls: type) -> type:
+def _inference_class(cls: type[BaseAlgorithm]) -> type[BaseAlgorithm]:
     """``cls`` whose ``load`` defaults to a tiny replay buffer (enjoy never trains, so do not allocate GBs) and
     unpickles nothing of the zip (:func:`sb3_core.save_util.safe_custom_objects`: it may be someone else's)."""
 
@@ -43,7 +47,9 @@ def _inference_class(cls: type) -> type:
             cli.fail(PROG, str(e))
         # rl_zoo3's own stand-ins (learning rate 0 and so on) win: enjoy does not train.
         kwargs["custom_objects"] = {**safe, **(kwargs.get("custom_objects") or {})}
-        return cls.load.__func__(klass, path, *args, **kwargs)
+        # The classmethod's function, called with the subclass, so that SB3 builds the subclass (mypy types a
+        # classmethod bound to its class as a plain callable).
+        return cls.load.__func__(klass, path, *args, **kwargs)  # type: ignore[attr-defined]
 
     return type(cls.__name__, (cls,), {"load": classmethod(load), "__module__": cls.__module__})
 
