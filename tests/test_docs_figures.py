@@ -79,9 +79,10 @@ def test_the_six_tasks_floors_table_is_floors_csv() -> None:
 
 def test_the_final_models_return_is_final_csv() -> None:
     """The 20-episode figure the README and the six tasks' page compare with the constant floor: mean ± standard error
-    over seeds of ``final.csv``'s CoReSAC cartpole rows."""
+    over seeds of ``final.csv``'s rows of the table's CoReSAC variant on cartpole (the authors' two-pass update; the
+    one-pass ``coresac-joint`` cells are rows of their own)."""
     final = [
-        row for row in rows(SIX_TASKS_RESULTS / "final.csv") if row["algo"] == "coresac" and row["env"] == CARTPOLE
+        row for row in rows(SIX_TASKS_RESULTS / "final.csv") if row["variant"] == "coresac" and row["env"] == CARTPOLE
     ]
     means = [float(row["mean"]) for row in final]
     assert {row["n_episodes"] for row in final} == {"20"} and len(means) == 3

@@ -183,9 +183,9 @@ def test_resuming_a_superseded_folder_says_only_that(tmp_path, capsys):
     first, second = logs / "coresac" / f"{STOP_NAME}_1", logs / "coresac" / f"{STOP_NAME}_2"
     argv = ["--algo", "coresac", "--env", STOP_ID, "-f", str(logs)]
     CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 50, 0
-    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])  # stopped at 49, after the 40-step checkpoint
+    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"], 130)  # stopped at 49, after the 40-step checkpoint
     CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 30, 0
-    _train(capsys, [*argv, "-i", str(first)])  # the continuation, stopped too: it holds the run's state
+    _train(capsys, [*argv, "-i", str(first)], 130)  # the continuation, stopped too: it holds the run's state
     assert (first / "rl_model_40_steps.zip").is_file() and (first / f"{STOP_NAME}.zip").is_file()
     with pytest.raises(SystemExit):
         train.main([*argv, "-i", str(first), "--gym-packages", "test_zoo_toy_env"])
