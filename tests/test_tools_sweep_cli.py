@@ -761,6 +761,18 @@ def test_each_attempt_records_the_commit_the_precision_and_torchs_cpu_capability
     bf16 = record(Variant("coresac-bf16", "coresac", params=(("mixed_precision", "bf16"),)))
     radsac = record(Variant("radsac", "radsac", params=(("mixed_precision", "bf16"),)))
     assert (fp32["precision"], bf16["precision"], radsac["precision"]) == ("fp32", "bf16", "fp32")
+    # A config's entry counts too: coresac-cpu's door entries train in fp32 whatever the CPU has; -params wins over it.
+    door = "Robosuite/door-panda-color-lighting-v0"
+    in_config = sweep.machine_record(Cell(Variant("door", "coresac", conf="coresac-cpu"), door, 0, tmp_path))
+    given = sweep.machine_record(
+        Cell(
+            Variant("door-bf16", "coresac", conf="coresac-cpu", params=(("mixed_precision", "bf16"),)),
+            door,
+            0,
+            tmp_path,
+        )
+    )
+    assert (in_config["precision"], given["precision"]) == ("fp32", "bf16")
     assert fp32["cpu_capability"] == th.backends.cpu.get_cpu_capability()
     root = Path(sweep.__file__).resolve().parents[2]
     head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True)

@@ -237,8 +237,10 @@ def machine_record(cell: Cell) -> dict[str, str]:
     from sb3_core.precision import resolve_mixed_precision
 
     if cell.variant.algo == "coresac":
-        # The class default is "auto"; the packaged configs leave it unset, so -params is the only way to change it.
-        choice = str(dict(cell.variant.params).get("mixed_precision", "auto"))
+        # -params over the config's entry (coresac-cpu's door entries set "no") over the class default, "auto".
+        choice = str(
+            dict(cell.variant.params).get("mixed_precision", _config_entry(cell).get("mixed_precision", "auto"))
+        )
         precision = {"no": "fp32", "bf16": "bf16"}[resolve_mixed_precision(choice, th.device("cpu"))[0]]
     else:
         precision = "fp32"  # the SAC baselines have no mixed-precision option
@@ -248,6 +250,16 @@ def machine_record(cell: Cell) -> dict[str, str]:
         "precision": precision,
         "machine": machine_identity(),
     }
+
+
+def _config_entry(cell: Cell) -> dict[str, Any]:
+    """The cell's hyperparameter entry in its config (empty when the config has none for its env ID)."""
+    from sb3_core.zoo.hyperparams import ConfigError, load_hyperparams
+
+    try:
+        return load_hyperparams(cell.env_id, cell.variant.algo, cell.variant.conf, check=False)
+    except ConfigError:
+        return {}
 
 
 def machine_identity() -> str:
