@@ -28,6 +28,7 @@ nav:
       - The paper's budget: results-paper-budget.md
       - bf16 against fp32: results-bf16.md
       - Six DCS tasks: results-six-tasks.md
+      - The door: results-door.md
   - Troubleshooting: troubleshooting.md
   - API reference:
       - sb3_core: api/sb3_core.md
