@@ -378,6 +378,23 @@ def test_results_summary_and_plot_from_a_sweep_folder(tmp_path):
     assert plot.run([str(paths[0]), "-o", str(tmp_path / "plot.png")]).stat().st_size > 1000
 
 
+def test_a_damaged_evaluations_file_is_skipped_with_a_note_by_the_results_and_the_dry_run(tmp_path, capsys):
+    """An evaluations.npz cut short by a kill while it was written: results.csv leaves that run out, naming the file,
+    and the dry run shows the cell without an evaluation, instead of either ending in a traceback."""
+    folder = tmp_path / "sweep"
+    _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1250], np.array([[4.0, 6.0]]))
+    damaged = _fake_run(folder, "sac", "sac", CLEAN, 1, 1, [1250], np.array([[1.0, 1.0]]))
+    whole = (damaged / "evaluations.npz").read_bytes()
+    (damaged / "evaluations.npz").write_bytes(whole[: len(whole) // 2])
+    sweep_results.write_results(folder, steps=[10_000])
+    with open(folder / "results.csv", newline="") as f:
+        assert [(r["seed"], r["mean_return"]) for r in csv.DictReader(f)] == [("0", "5.000")]
+    assert f"skipping {damaged / 'evaluations.npz'}: damaged" in capsys.readouterr().err
+    sweep.run(["-f", str(folder), "--algo", "sac", "--env", CLEAN, "--seed", "0", "1", "--dry-run"])
+    states = capsys.readouterr().out.splitlines()[:-1:2]
+    assert "last evaluation at step 1250: 5.0" in states[0] and "no evaluation yet" in states[1], states
+
+
 def test_run_dirs_are_stored_relative_to_the_sweep_folder_and_old_absolute_rows_still_read(tmp_path):
     import shutil
 

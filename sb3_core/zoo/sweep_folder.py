@@ -20,7 +20,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from sb3_core.zoo.runs import checkpoint_step, env_name, final_model, run_folders, saved_step, target_timesteps
+from sb3_core.zoo.runs import (
+    checkpoint_step,
+    env_name,
+    final_model,
+    read_evaluations,
+    run_folders,
+    saved_step,
+    target_timesteps,
+)
 
 #: Per-cell files in the cell folder: one JSON line per attempt, and the attempts' training output.
 ATTEMPTS_FILE, LOG_FILE = "sweep_attempts.jsonl", "train.log"
@@ -291,9 +299,8 @@ def cell_progress(cell: Cell) -> CellProgress:
             rate = recent
         elif rows and rows[-1].get("time/fps"):
             rate = float(rows[-1]["time/fps"]) or rate
-        npz = run / "evaluations.npz"
-        if npz.is_file():
-            data = np.load(npz)
+        data = read_evaluations(run / "evaluations.npz")  # None: missing, or cut short by a kill
+        if data is not None:
             if len(data["timesteps"]):
                 last_eval = (int(data["timesteps"][-1]), float(np.mean(data["results"][-1])))
     # Finished elsewhere (its run folder is not here): its recorded rows stand. Read only when no evaluation is here.
