@@ -119,9 +119,15 @@ def resolve_conf_file(conf: str | os.PathLike | None, algo: str = "coresac") -> 
     if not os.path.exists(conf) and os.sep not in conf and packaged.is_file():
         return str(packaged)
     if not os.path.exists(conf) and not is_module(conf):
-        names = ", ".join(sorted(p.stem for p in config_dir().glob("*.yml")))
-        raise ConfigError(f"-conf {conf}: no such file, packaged config or Python module; packaged configs: {names}")
+        raise ConfigError(
+            f"-conf {conf}: no such file, packaged config or Python module; packaged configs: {packaged_config_names()}"
+        )
     return conf
+
+
+def packaged_config_names() -> str:
+    """The packaged configs' names (``coresac, coresac-cpu, ...``), as error lines list what ``-conf`` accepts."""
+    return ", ".join(sorted(p.stem for p in config_dir().glob("*.yml")))
 
 
 def is_module(name: str) -> bool:

@@ -445,6 +445,7 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str], grid_file: str
         algorithm_class,
         check_hyperparams,
         config_dir,
+        packaged_config_names,
         read_config,
         resolve_conf_file,
     )
@@ -472,10 +473,9 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str], grid_file: str
         if variant.conf is not None and not _is_yaml_conf(variant.conf):
             # A grid is a file that may come from anyone, and rl_zoo3 runs a Python config (and importing a dotted
             # name's package runs it too): the sweep reads its configs as data only, before resolving any name.
-            names = ", ".join(sorted(p.stem for p in config_dir().glob("*.yml")))
             raise SweepError(
-                f"{where}: conf {variant.conf!r} is neither a packaged config ({names}) nor a .yml/.yaml file; the "
-                "sweep reads configs as YAML only (a Python config would run its code)"
+                f"{where}: conf {variant.conf!r} is neither a packaged config ({packaged_config_names()}) nor a "
+                ".yml/.yaml file; the sweep reads configs as YAML only (a Python config would run its code)"
             )
         if variant.conf is not None or (config_dir() / f"{variant.algo}.yml").is_file():
             try:
