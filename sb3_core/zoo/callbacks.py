@@ -24,6 +24,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.logger import CSVOutputFormat
 
 from sb3_core.zoo.checkpoint import drop_resumable_state, prune_checkpoints, save_checkpoint
+from sb3_core.zoo.runs import BEST_MODEL
 
 
 class CSVLoggerCallback(BaseCallback):
@@ -299,9 +300,9 @@ def _discard_partial_writes(staging: str | None, folder: str | None, temporary: 
     :return: the file being written then, by its final name (the best model is saved after the curve, so a staged
         one is it), or ``None`` when neither was.
     """
-    staged = None if staging is None else os.path.join(staging, "best_model.zip")
+    staged = None if staging is None else os.path.join(staging, BEST_MODEL)
     if staged is not None and os.path.exists(staged):
-        failed: str | None = os.path.join(folder or "", "best_model.zip")
+        failed: str | None = os.path.join(folder or "", BEST_MODEL)
     else:
         failed = final if os.path.exists(temporary) else None
     for path in (staged, temporary):
@@ -315,8 +316,8 @@ def _discard_partial_writes(staging: str | None, folder: str | None, temporary: 
 
 
 def _move_best_model(staging: str, folder: str) -> None:
-    if os.path.exists(os.path.join(staging, "best_model.zip")):
-        os.replace(os.path.join(staging, "best_model.zip"), os.path.join(folder, "best_model.zip"))
+    if os.path.exists(os.path.join(staging, BEST_MODEL)):
+        os.replace(os.path.join(staging, BEST_MODEL), os.path.join(folder, BEST_MODEL))
     with contextlib.suppress(OSError):  # left if a kill cut the save short: the next one reuses it
         os.rmdir(staging)
 

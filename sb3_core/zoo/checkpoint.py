@@ -11,16 +11,19 @@ One checkpoint at ``N`` agent steps is three files in the run folder, named like
 Each file is written to a temporary name, flushed to disk and renamed, then a manifest
 ``rl_model_{N}_steps.complete`` (JSON: the step and the three file names) is written the same way, last: a process
 killed at any moment (SIGKILL) leaves either a complete checkpoint or none, and only a state whose manifest names
-files that all exist counts (:func:`is_complete`; in a folder of an older version, without manifests, the zip's
-presence marked a complete one). No complete state is deleted before a newer one is complete. A save that fails
+files that all exist counts (:func:`is_complete`). No complete state is deleted before a newer one is complete. A save that fails
 (a full disk) or is interrupted removes the files it had written; what a killed save leaves (``.*.tmp`` files, a
 buffer without its manifest) is deleted by the next :func:`prune_checkpoints`.
 
 A finished run's resumable state sits next to its final model, under rl_zoo3's ``--save-replay-buffer`` name:
 ``replay_buffer.pkl`` and ``rng_state.pkl`` (:func:`save_final_state`), with its manifest ``{ID}.complete``, so
-``train -i RUN/{ID}.zip -n MORE`` continues it. A continuation restores all of the above but not the envs: they are made afresh and seeded
-``seed + step`` (:mod:`sb3_core.zoo.experiment`), so the episode in progress restarts and the continued run is not
-bit-identical to an uninterrupted one (``learn(..., reset_num_timesteps=False)`` in one process is).
+``train -i RUN/{ID}.zip -n MORE`` continues it. Which saved state a run folder resumes from is decided here, once
+(:func:`newest_state`); the file names are the run folder's layout (:mod:`sb3_core.zoo.runs`).
+
+A continuation restores all of the above but not the envs: they are made afresh and seeded ``seed + step``
+(:mod:`sb3_core.zoo.experiment`), so the episode in progress restarts (CoReSAC's ``_setup_learn`` closes it in the
+buffer) and the continued run is not bit-identical to an uninterrupted one (``learn(..., reset_num_timesteps=False)``
+in one process is).
 """
 
 from __future__ import annotations
@@ -31,7 +34,6 @@ import json
 import os
 import pickle
 import random
-import re
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
@@ -41,54 +43,49 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 # The names and steps of checkpoints are the run folder's layout (sb3_core.zoo.runs); imported from here too.
-from sb3_core.zoo.runs import CHECKPOINT_ZIP, checkpoint_step, saved_step  # noqa: F401
+from sb3_core.zoo.runs import (  # noqa: F401
+    CHECKPOINT_PREFIX,
+    CHECKPOINT_ZIP,
+    FINAL_REPLAY_BUFFER,
+    checkpoint_files,
+    checkpoint_step,
+    checkpoint_zips,
+    files_of_model,
+    final_model,
+    final_state_files,
+    run_env_name,
+    saved_step,
+    state_pickles,
+)
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle
 
 
-def checkpoint_files(folder: str | os.PathLike, steps: int, prefix: str = "rl_model") -> dict[str, Path]:
-    """The three paths of the checkpoint at ``steps`` agent steps.
-
-    :param folder: the run folder.
-    :param steps: agent steps (``model.num_timesteps``) at the checkpoint.
-    :param prefix: file name prefix.
-    :return: ``{"model": ..., "replay_buffer": ..., "rng_state": ...}``.
-    """
-    folder = Path(folder)
-    return {
-        "model": folder / f"{prefix}_{steps}_steps.zip",
-        "replay_buffer": folder / f"{prefix}_replay_buffer_{steps}_steps.pkl",
-        "rng_state": folder / f"{prefix}_rng_state_{steps}_steps.pkl",
-    }
-
-
-def files_of_model(model_path: str | os.PathLike) -> dict[str, Path]:
-    """The checkpoint files that belong to a checkpoint's ``.zip`` (or, for any other zip, rl_zoo3's names).
-
-    :param model_path: a ``{prefix}_{N}_steps.zip`` checkpoint, or a final model zip.
-    :return: the same mapping as :func:`checkpoint_files`; a final model maps to ``replay_buffer.pkl`` (what
-        ``--save-replay-buffer`` writes) and has no RNG state file.
-    """
-    path = Path(model_path)
-    match = CHECKPOINT_ZIP.match(path.name)
-    if match and not match["prefix"].endswith(("_replay_buffer", "_rng_state")):
-        return checkpoint_files(path.parent, int(match["steps"]), match["prefix"])
-    folder = path.parent
-    return {"model": path, "replay_buffer": folder / "replay_buffer.pkl", "rng_state": folder / "rng_state.pkl"}
-
-
-def latest_checkpoint(folder: str | os.PathLike, prefix: str = "rl_model") -> Path | None:
+def latest_checkpoint(folder: str | os.PathLike, prefix: str = CHECKPOINT_PREFIX) -> Path | None:
     """The complete checkpoint with the most steps in a run folder, or ``None``.
 
     :param folder: the run folder (``logs/{algo}/{EnvName}_{k}``).
     :param prefix: file name prefix.
     """
-    found = []
-    manifests = uses_manifests(folder)
-    for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip")):
-        match = CHECKPOINT_ZIP.match(os.path.basename(name))
-        if match and match["prefix"] == prefix and (not manifests or is_complete(name)):
-            found.append((int(match["steps"]), Path(name)))
-    return max(found)[1] if found else None
+    complete = [path for _, path in checkpoint_zips(folder, prefix) if is_complete(path)]
+    return complete[-1] if complete else None
+
+
+def newest_state(run: str | os.PathLike, env_id: str | None = None) -> Path | None:
+    """The model zip whose state a run folder resumes from (``train -i RUN``, and the sweep's resume of a cell):
+    the final model when its state is complete (a finished run's, newer than any checkpoint), else the newest
+    complete checkpoint, else the final model without its state (a run stopped before its first checkpoint);
+    ``None`` when the folder has none of these.
+
+    :param run: the run folder.
+    :param env_id: the env ID (names the final model); ``None``: the one the folder's name gives.
+    """
+    final = final_model(run, env_id or run_env_name(run))
+    if is_complete(final):
+        return final
+    checkpoint = latest_checkpoint(run)
+    if checkpoint is not None:
+        return checkpoint
+    return final if final.is_file() else None
 
 
 # ---------------------------------------------------------------------------------------------------- manifests
@@ -99,12 +96,6 @@ MANIFEST_SUFFIX = ".complete"
 def manifest_path(model_path: str | os.PathLike) -> Path:
     """The manifest of the state whose model is ``model_path``."""
     return Path(model_path).with_suffix(MANIFEST_SUFFIX)
-
-
-def uses_manifests(folder: str | os.PathLike) -> bool:
-    """Whether a run folder was written with manifests (by this version): then only a state whose manifest lists
-    files that all exist is complete. Older folders have none: a checkpoint zip alone marks a complete one."""
-    return any(Path(folder).glob(f"*{MANIFEST_SUFFIX}"))
 
 
 def is_complete(model_path: str | os.PathLike) -> bool:
@@ -212,7 +203,7 @@ def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, prefix: str
             _atomic_write(paths["replay_buffer"], model.save_replay_buffer)  # type: ignore[attr-defined]
         _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
         _atomic_write(paths["model"], model.save)
-        # Last: the manifest marks the checkpoint complete (a folder of an older version: the zip did).
+        # Last: the manifest marks the checkpoint complete.
         listed = {key: path for key, path in paths.items() if path.is_file()}
         _write_manifest(paths["model"], listed, model.num_timesteps)
     return paths
@@ -244,7 +235,7 @@ def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike, model_path
     """
     from sb3_core.model_file import check_model_file
 
-    paths = {"replay_buffer": Path(folder) / "replay_buffer.pkl", "rng_state": Path(folder) / "rng_state.pkl"}
+    paths = final_state_files(folder)
     # The model stays if the rest fails: rl_zoo3's final model, for enjoy and evaluate.
     with _removed_unless_complete(Path(model_path), paths.values()):
         _atomic_write(paths["rng_state"], lambda f: pickle.dump(rng_state(model), f))
@@ -256,28 +247,19 @@ def save_final_state(model: BaseAlgorithm, folder: str | os.PathLike, model_path
     return paths
 
 
-def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_model") -> None:
+def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = CHECKPOINT_PREFIX) -> None:
     """Delete the replay buffers and RNG states of all but the ``keep`` newest checkpoints (models are kept), and
     what a killed save left behind (temporary files, a buffer or RNG state whose zip was never written).
 
     Replay buffers are the large part (GBs at the paper's settings); older model zips stay for ``enjoy``.
     """
-    folder = Path(folder)
-    manifests = uses_manifests(folder)
     # Only complete states count: a newer zip whose manifest a kill never wrote must not cost the complete one.
-    steps = sorted(
-        int(m["steps"])
-        for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip"))
-        if (m := CHECKPOINT_ZIP.match(os.path.basename(name)))
-        and m["prefix"] == prefix
-        and (not manifests or is_complete(name))
-    )
+    steps = [step for step, path in checkpoint_zips(folder, prefix) if is_complete(path)]
     kept = set(steps[max(len(steps) - keep, 0) :])
     for key in ("replay_buffer", "rng_state"):
-        for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_{key}_*_steps.pkl")):
-            step = re.fullmatch(rf"{re.escape(prefix)}_{key}_(\d+)_steps\.pkl", os.path.basename(name))
-            if step and int(step[1]) not in kept:
-                Path(name).unlink(missing_ok=True)
+        for step, path in state_pickles(folder, key, prefix):
+            if step not in kept:
+                path.unlink(missing_ok=True)
     # The temporaries of every atomic write: checkpoint files (.NAME.tmp) and evaluations.npz (.evaluations.tmp.npz,
     # np.savez appends .npz), left by a kill mid-write.
     for pattern in (".*.tmp", ".evaluations.tmp.npz"):
@@ -285,11 +267,11 @@ def prune_checkpoints(folder: str | os.PathLike, keep: int, prefix: str = "rl_mo
             Path(tmp).unlink(missing_ok=True)
 
 
-def drop_resumable_state(folder: str | os.PathLike, prefix: str = "rl_model") -> None:
+def drop_resumable_state(folder: str | os.PathLike, prefix: str = CHECKPOINT_PREFIX) -> None:
     """Delete every replay buffer and RNG state of a run folder (its models stay), once a continuation of it in
     another folder has saved a newer resumable checkpoint: a run keeps one resumable state, however often resumed."""
     prune_checkpoints(folder, keep=0, prefix=prefix)
-    final = {"replay_buffer": Path(folder) / "replay_buffer.pkl", "rng_state": Path(folder) / "rng_state.pkl"}
+    final = final_state_files(folder)
     if final["rng_state"].is_file():  # written by save_final_state, not only by rl_zoo3's --save-replay-buffer
         for path in final.values():
             path.unlink(missing_ok=True)
@@ -306,7 +288,7 @@ def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, ver
     files = files_of_model(model_path)
     buffer = getattr(model, "replay_buffer", None)
     # A checkpoint's own buffer wins over a finished run's replay_buffer.pkl that rl_zoo3 may have loaded already.
-    own_buffer = files["replay_buffer"].name != "replay_buffer.pkl"
+    own_buffer = files["replay_buffer"].name != FINAL_REPLAY_BUFFER
     if buffer is not None and (buffer.size() == 0 or own_buffer) and files["replay_buffer"].is_file():
         if verbose:
             print(f"Loading replay buffer {files['replay_buffer']}")
@@ -314,9 +296,6 @@ def load_training_state(model: BaseAlgorithm, model_path: str | os.PathLike, ver
         buffer = model.replay_buffer  # type: ignore[attr-defined]
     elif buffer is not None and buffer.size() == 0 and verbose:
         print(f"WARNING: no replay buffer next to {model_path}: resuming with an empty buffer")
-    if buffer is not None and hasattr(buffer, "truncate_last_steps"):
-        # The envs are reset on resume: close the episode that was in progress at the checkpoint.
-        buffer.truncate_last_steps()
     if not files["rng_state"].is_file():
         return None
     state = load_pickle(files["rng_state"], "RNG state")

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sb3_core.zoo import cli
+from sb3_core.zoo.runs import BEST_MODEL
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -174,7 +175,7 @@ def check_run(
             f"which `{train}` writes (pass --exp-id N for run N, by default the newest)",
         )
     if load_best:
-        model = run / "best_model.zip"
+        model = run / BEST_MODEL
     elif load_checkpoint is not None:
         model = run / f"rl_model_{load_checkpoint}_steps.zip"
     elif load_last_checkpoint:

@@ -31,7 +31,7 @@ import numpy as np
 from sb3_core.zoo import protocol
 from sb3_core.zoo.cli import fail
 from sb3_core.zoo.curves import Curve, draw_curve, draw_references, results_curves
-from sb3_core.zoo.runs import model_step, read_evaluations, run_env_name, run_number, run_settings
+from sb3_core.zoo.runs import EVALUATIONS_FILE, model_step, read_evaluations, run_env_name, run_number, run_settings
 from sb3_core.zoo.seed_statistics import mean_stderr
 from sb3_core.zoo.sweep_folder import latest_step, read_results
 
@@ -62,7 +62,7 @@ def load_run(path: str | Path) -> Run:
     if not path.exists():
         raise FileNotFoundError(_no_such_run(path))
     folder = path.parent if path.suffix == ".npz" else path
-    npz = folder / "evaluations.npz"
+    npz = folder / EVALUATIONS_FILE
     settings = run_settings(folder)
     if not npz.is_file():
         raise FileNotFoundError(_no_evaluation(folder, settings))
@@ -106,7 +106,7 @@ def _no_evaluation(folder: Path, settings: dict) -> str:
     """Why a run has no ``evaluations.npz``: not evaluated yet (and when it will be), or never evaluating."""
     eval_freq = settings.get("eval_freq")
     if eval_freq is None or int(eval_freq) <= 0:
-        return f"{folder / 'evaluations.npz'} not found: the run does not evaluate (train with --eval-freq > 0)"
+        return f"{folder / EVALUATIONS_FILE} not found: the run does not evaluate (train with --eval-freq > 0)"
     every = int(eval_freq)
     # A continuation starts at the step it resumed at, though its own logs may record none yet.
     resumed = int(settings.get("resume_step") or 0)

@@ -27,6 +27,72 @@ INFERENCE_BUFFER_SIZE = 64
 
 #: A checkpoint's model zip, ``{prefix}_{N}_steps.zip`` (SB3's ``CheckpointCallback`` names, which ours keep).
 CHECKPOINT_ZIP = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
+#: The prefix of the checkpoints ``sb3_core.zoo.train`` writes (SB3's ``CheckpointCallback`` default).
+CHECKPOINT_PREFIX = "rl_model"
+#: A finished run's resumable state beside its final model: rl_zoo3's ``--save-replay-buffer`` name, and the RNG
+#: states that go with it.
+FINAL_REPLAY_BUFFER, FINAL_RNG_STATE = "replay_buffer.pkl", "rng_state.pkl"
+#: The periodic evaluations (SB3's ``EvalCallback`` file) and the model it keeps of the best of them.
+EVALUATIONS_FILE, BEST_MODEL = "evaluations.npz", "best_model.zip"
+#: The logger's rows, one per log interval (:class:`sb3_core.zoo.callbacks.CSVLoggerCallback`).
+PROGRESS_FILE = "progress.csv"
+
+
+def checkpoint_files(folder: str | os.PathLike, steps: int, prefix: str = CHECKPOINT_PREFIX) -> dict[str, Path]:
+    """The three paths of the checkpoint at ``steps`` agent steps.
+
+    :param folder: the run folder.
+    :param steps: agent steps (``model.num_timesteps``) at the checkpoint.
+    :param prefix: file name prefix.
+    :return: ``{"model": ..., "replay_buffer": ..., "rng_state": ...}``.
+    """
+    folder = Path(folder)
+    return {
+        "model": folder / f"{prefix}_{steps}_steps.zip",
+        "replay_buffer": folder / f"{prefix}_replay_buffer_{steps}_steps.pkl",
+        "rng_state": folder / f"{prefix}_rng_state_{steps}_steps.pkl",
+    }
+
+
+def final_state_files(run: str | os.PathLike) -> dict[str, Path]:
+    """The replay buffer and RNG state of a finished run's final model (``replay_buffer.pkl``, ``rng_state.pkl``)."""
+    return {"replay_buffer": Path(run) / FINAL_REPLAY_BUFFER, "rng_state": Path(run) / FINAL_RNG_STATE}
+
+
+def files_of_model(model_path: str | os.PathLike) -> dict[str, Path]:
+    """The state files that belong to a model zip: a checkpoint's own (:func:`checkpoint_files`), or for any other
+    zip (a final model) those of :func:`final_state_files` beside it.
+
+    :param model_path: a ``{prefix}_{N}_steps.zip`` checkpoint, or a final model zip.
+    :return: ``{"model": ..., "replay_buffer": ..., "rng_state": ...}``.
+    """
+    path = Path(model_path)
+    match = CHECKPOINT_ZIP.match(path.name)
+    if match and not match["prefix"].endswith(("_replay_buffer", "_rng_state")):
+        return checkpoint_files(path.parent, int(match["steps"]), match["prefix"])
+    return {"model": path, **final_state_files(path.parent)}
+
+
+def checkpoint_zips(folder: str | os.PathLike, prefix: str = CHECKPOINT_PREFIX) -> list[tuple[int, Path]]:
+    """Every checkpoint model zip of a run folder with its step, fewest steps first (complete or not: see
+    :func:`sb3_core.zoo.checkpoint.latest_checkpoint` for the newest complete one)."""
+    found = []
+    for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_*_steps.zip")):
+        match = CHECKPOINT_ZIP.match(os.path.basename(name))
+        if match and match["prefix"] == prefix:
+            found.append((int(match["steps"]), Path(name)))
+    return sorted(found)
+
+
+def state_pickles(folder: str | os.PathLike, key: str, prefix: str = CHECKPOINT_PREFIX) -> list[tuple[int, Path]]:
+    """The checkpoints' ``key`` files (``replay_buffer`` or ``rng_state``) of a run folder, with their steps."""
+    pattern = re.compile(rf"{re.escape(prefix)}_{key}_(\d+)_steps\.pkl")
+    found = []
+    for name in glob.glob(os.path.join(glob.escape(str(folder)), f"{prefix}_{key}_*_steps.pkl")):
+        match = pattern.fullmatch(os.path.basename(name))
+        if match:
+            found.append((int(match[1]), Path(name)))
+    return sorted(found)
 
 
 def env_name(env_id: str) -> str:
@@ -66,7 +132,7 @@ def run_folders(algo_dir: str | os.PathLike, env_id: str, with_evaluations: bool
     found = []
     for path in algo_dir.glob(f"{glob.escape(name)}_*") if algo_dir.is_dir() else []:
         match = re.fullmatch(rf"{re.escape(name)}_(\d+)", path.name)
-        if match and path.is_dir() and (not with_evaluations or (path / "evaluations.npz").is_file()):
+        if match and path.is_dir() and (not with_evaluations or (path / EVALUATIONS_FILE).is_file()):
             found.append((int(match[1]), path))
     return [path for _, path in sorted(found)]
 
@@ -119,9 +185,9 @@ def model_step(model_path: str | os.PathLike) -> int | None:
 def find_model(run: Path, env_id: str, load_best: bool = False, load_checkpoint: int | None = None) -> Path:
     """The model zip of a run: final (default), ``best_model.zip``, or the checkpoint at ``load_checkpoint`` steps."""
     if load_best:
-        path = run / "best_model.zip"
+        path = run / BEST_MODEL
     elif load_checkpoint is not None:
-        path = run / f"rl_model_{load_checkpoint}_steps.zip"
+        path = checkpoint_files(run, load_checkpoint)["model"]
     else:
         path = final_model(run, env_id)
     if not path.is_file():

@@ -21,9 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from sb3_core.zoo.runs import (
-    checkpoint_step,
+    EVALUATIONS_FILE,
+    PROGRESS_FILE,
     env_name,
     final_model,
+    model_step,
     read_evaluations,
     run_folders,
     saved_step,
@@ -145,24 +147,21 @@ class CellState:
 
 # ---------------------------------------------------------------------------------------------------- cell state
 def latest_step(run: Path) -> int:
-    """The newest agent step a run folder records: its last ``progress.csv`` row, newest checkpoint or final model
-    (0 when it records none)."""
-    from sb3_core.zoo.checkpoint import latest_checkpoint
+    """The newest agent step a run folder records: its last ``progress.csv`` row or the state a resume would start
+    from (0 when it records neither)."""
+    from sb3_core.zoo.checkpoint import newest_state
 
     rows = progress_rows(run)
     steps = [int(float(rows[-1]["time/total_timesteps"]))] if rows else []
-    checkpoint = latest_checkpoint(run)
-    if checkpoint is not None:
-        steps.append(checkpoint_step(checkpoint) or 0)
-    for final in run.glob("*.zip"):
-        if final.name != "best_model.zip" and checkpoint_step(final) is None:
-            steps.append(saved_step(final) or 0)
+    state = newest_state(run)
+    if state is not None:
+        steps.append(model_step(state) or 0)
     return max(steps, default=0)
 
 
 def progress_rows(run: Path) -> list[dict[str, str]]:
     """A run folder's ``progress.csv`` rows that record a step, oldest first (none when the file is missing)."""
-    path = run / "progress.csv"
+    path = run / PROGRESS_FILE
     if not path.is_file():
         return []
     with open(path, newline="") as f:
@@ -172,7 +171,7 @@ def progress_rows(run: Path) -> list[dict[str, str]]:
 
 def cell_state(cell: Cell) -> CellState:
     """Finished, resumable from a checkpoint, or not started (see :class:`CellState`)."""
-    from sb3_core.zoo.checkpoint import latest_checkpoint
+    from sb3_core.zoo.checkpoint import is_complete, newest_state
 
     best: tuple[int, int, Path] | None = None
     for k, run in enumerate(cell.run_folders()):
@@ -180,9 +179,9 @@ def cell_state(cell: Cell) -> CellState:
         steps, target = saved_step(final) if final.is_file() else None, target_timesteps(run)
         if steps is not None and target is not None and steps >= target:
             return CellState(run, None, steps)
-        checkpoint = latest_checkpoint(run)
-        if checkpoint is not None:
-            candidate = (checkpoint_step(checkpoint) or 0, k, run)
+        state = newest_state(run, cell.env_id)  # what train -i resumes this folder from
+        if state is not None and is_complete(state):  # a grid's cell resumes with its buffer, or starts anew
+            candidate = (model_step(state) or 0, k, run)
             best = candidate if best is None or candidate[:2] > best[:2] else best
     recorded = recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))
     if recorded:  # finished elsewhere (its run folder is not here): the recorded result stands
@@ -299,7 +298,7 @@ def cell_progress(cell: Cell) -> CellProgress:
             rate = recent
         elif rows and rows[-1].get("time/fps"):
             rate = float(rows[-1]["time/fps"]) or rate
-        data = read_evaluations(run / "evaluations.npz")  # None: missing, or cut short by a kill
+        data = read_evaluations(run / EVALUATIONS_FILE)  # None: missing, or cut short by a kill
         if data is not None:
             if len(data["timesteps"]):
                 last_eval = (int(data["timesteps"][-1]), float(np.mean(data["results"][-1])))

@@ -50,7 +50,7 @@ from sb3_core.zoo import protocol
 # results file in curves, so this module imports them and none of them imports it.
 from sb3_core.zoo.curves import results_curves as curves  # noqa: F401  (re-exported: sweep_results.curves)
 from sb3_core.zoo.plot import plot_results  # noqa: F401
-from sb3_core.zoo.runs import read_evaluations, run_folders, run_settings
+from sb3_core.zoo.runs import EVALUATIONS_FILE, read_evaluations, run_folders, run_settings
 from sb3_core.zoo.seed_statistics import mean_stderr_floats, sample_std
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
     ATTEMPTS_FILE,
@@ -142,9 +142,9 @@ def collect(folder: str | Path) -> list[dict[str, object]]:
             cell = Cell(Variant(variant, algo_dir.name), env_id, seed, root)
             finished = cell_state(cell).finished is not None
             repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))
-            data = read_evaluations(run / "evaluations.npz")
+            data = read_evaluations(run / EVALUATIONS_FILE)
             if data is None:  # cut short by a kill while it was written: the cell's rows wait for the next one
-                print(f"{PROG}: skipping {run / 'evaluations.npz'}: damaged (cut short by a kill?)", file=sys.stderr)
+                print(f"{PROG}: skipping {run / EVALUATIONS_FILE}: damaged (cut short by a kill?)", file=sys.stderr)
                 continue
             results = np.asarray(data["results"], dtype=float).reshape(len(data["timesteps"]), -1)
             # SB3's EvalCallback stores "successes" only where the env reports is_success (the door).

@@ -42,21 +42,24 @@ import yaml
 
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
-from sb3_core.zoo.checkpoint import files_of_model, is_complete, latest_checkpoint, uses_manifests
+from sb3_core.zoo.checkpoint import is_complete, newest_state
 from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo.runs import (
+    CHECKPOINT_PREFIX,
     checkpoint_step,
     continued_run,
+    files_of_model,
     final_model,
     is_empty_run,
     newest_continuation,
     read_settings,
-    saved_step,
     settings_file,
 )
 from sb3_core.zoo.safe_files import UnsafeFileError, parse_key_values
 
 PROG = "sb3_core.zoo.train"
+#: How the messages name a run folder's checkpoints.
+CHECKPOINT_GLOB = f"{CHECKPOINT_PREFIX}_*_steps.zip"
 
 
 def prepare_argv(argv: list[str]) -> tuple[list[str], frozenset[str], str | None]:
@@ -128,19 +131,8 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
     note = None
     if os.path.isdir(trained_agent):
         run = Path(trained_agent)
-        model = latest_checkpoint(run)
-        final = final_model(run, env_id or "")
-        # The final state counts when complete: its manifest (a folder of an older version: its RNG state file).
-        final_complete = is_complete(final) if uses_manifests(run) else (run / "rng_state.pkl").is_file()
-        if final.is_file() and (model is None or final_complete):
-            # The final model: a finished run's (its replay buffer and RNG states sit next to it, newer than any
-            # checkpoint's), or one stopped before its first checkpoint by an older version (no buffer to restore).
-            if model is None:
-                # Said once the state is known to be this folder's: a superseded folder's checkpoints are there, but
-                # incomplete (a continuation took their buffers), and the error below names the folder to use.
-                note = f"{PROG}: no complete checkpoint (rl_model_*_steps.zip) in {run}: resuming from the final model {final}"
-            model = final
-        if model is None:
+        newest = newest_state(run, env_id)
+        if newest is None:
             parent = continued_run(run)
             if parent is not None:
                 cli.fail(
@@ -148,23 +140,23 @@ def resolve_trained_agent(trained_agent: str, env_id: str | None, use_run_config
                     f"-i {trained_agent}: this continuation of {parent} stopped before its first checkpoint; "
                     f"resume from the folder it continues: -i {newest_resumable(parent, env_id)}",
                 )
-            cli.fail(PROG, f"-i {trained_agent}: no checkpoint (rl_model_*_steps.zip) or final model in this folder")
+            cli.fail(PROG, f"-i {trained_agent}: no checkpoint ({CHECKPOINT_GLOB}) or final model in this folder")
+        model = newest
+        if checkpoint_step(model) is None and not is_complete(model):
+            # Said once the state is known to be this folder's: a superseded folder's checkpoints are there, but
+            # incomplete (a continuation took their buffers), and the error below names the folder to use.
+            note = f"{PROG}: no complete checkpoint ({CHECKPOINT_GLOB}) in {run}: resuming from the final model {model}"
     elif trained_agent.endswith(".zip") and os.path.isfile(trained_agent):
         model, run = Path(trained_agent), Path(trained_agent).parent
-        checkpoint = latest_checkpoint(run)
-        if model.name == final_model(run, env_id or "").name and checkpoint is not None:
-            if uses_manifests(run):
-                if not is_complete(model):
-                    # Stopped with Ctrl-C (its checkpoint holds the buffer), or killed during the final save.
-                    print(
-                        f"{PROG}: {model.name} has no complete state beside it: resuming from {checkpoint}, "
-                        "the newest complete checkpoint"
-                    )
-                    model = checkpoint
-            # A stopped run's final model: the checkpoint written with it (Ctrl-C, same step) holds the replay buffer.
-            elif not (run / "rng_state.pkl").is_file() and checkpoint_step(checkpoint) == saved_step(model):
-                print(f"{PROG}: resuming from {checkpoint}, the checkpoint saved with {model.name}")
-                model = checkpoint
+        if model.name == final_model(run, env_id or "").name and not is_complete(model):
+            # Stopped with Ctrl-C (its checkpoint holds the buffer), or killed during the final save.
+            newest = newest_state(run, env_id)
+            if newest is not None and newest != model:
+                print(
+                    f"{PROG}: {model.name} has no complete state beside it: resuming from {newest}, "
+                    "the newest complete checkpoint"
+                )
+                model = newest
     else:
         cli.fail(PROG, f"-i {trained_agent}: not a model .zip file or a run folder")
     files = files_of_model(model)
@@ -191,7 +183,7 @@ def newest_resumable(run: Path, env_id: str | None) -> Path:
     while chain[-1] != run.resolve() and (parent := continued_run(chain[-1])) is not None:
         chain.append(parent)
     for folder in chain:
-        if latest_checkpoint(folder) is not None or final_model(folder, env_id or "").is_file():
+        if newest_state(folder, env_id) is not None:
             return folder
     return run.resolve()
 
@@ -313,7 +305,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(1) from None
     except KeyboardInterrupt:
         managers.remove_if_empty()
-        checkpoint = latest_checkpoint(managers.save_path) if managers.save_path else None
+        checkpoint = _newest_complete_state(managers.save_path, managers.manager)
         if checkpoint is not None:
             # Ctrl-C (or SIGTERM) while the final model and state were saved: the newest complete state resumes.
             print(
@@ -418,7 +410,7 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
     from sb3_core.model_file import ModelFileError, check_model_file
 
     save_path = Path(manager.save_path) if manager is not None else None
-    kept = "nothing resumable yet"
+    kept, state = "nothing resumable yet", None
     where = error.filename or "a file"
     if save_path is not None:
         final = final_model(save_path, manager.env_name.gym_id)
@@ -429,15 +421,27 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
                 final.unlink(missing_ok=True)
                 if error.filename is None:  # rl_zoo3's save of it: its failed write() named no file
                     where = str(final)
-        checkpoint = latest_checkpoint(save_path)
-        if checkpoint is not None:
-            kept = f"the last complete checkpoint {checkpoint}"
+        state = _newest_complete_state(save_path, manager)
+        if state is not None:
+            what = (
+                "the last complete checkpoint" if checkpoint_step(state) is not None else "the complete final state of"
+            )
+            kept = f"{what} {state}"
         _remove_if_empty(str(save_path))
     resume = ""
-    if manager is not None and "checkpoint" in kept:
+    if state is not None:
         resume = f"; free space (or fix the permissions), then resume with: {manager.resume_command()}"
     print(f"{PROG}: error: cannot write {where}: {error.strerror}; kept {kept}{resume}", file=sys.stderr)
     raise SystemExit(1) from None
+
+
+def _newest_complete_state(save_path: str | os.PathLike | None, manager: Any) -> Path | None:
+    """The state a resume of this run would start from (:func:`~sb3_core.zoo.checkpoint.newest_state`), when it is
+    complete; ``None`` before the run folder exists or when nothing in it resumes."""
+    if not save_path:
+        return None
+    state = newest_state(save_path, manager.env_name.gym_id if manager is not None else None)
+    return state if state is not None and is_complete(state) else None
 
 
 class Preempted(KeyboardInterrupt):

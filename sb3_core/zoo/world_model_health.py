@@ -48,7 +48,7 @@ def contrastive_curve(run_dirs: Sequence[Path], env_id: str) -> tuple[list[tuple
     curve: dict[int, float] = {}
     chance = None
     for run in map(Path, run_dirs):
-        if not (run / "progress.csv").is_file():
+        if not (run / runs.PROGRESS_FILE).is_file():
             continue
         settings = runs.run_settings(run)
         repeat = protocol.action_repeat(env_id, settings.get("env_kwargs"))

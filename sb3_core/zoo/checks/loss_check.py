@@ -27,7 +27,7 @@ def losses_at(folder: Path, env_id: str, env_steps: list[int]) -> dict[int, dict
     """The losses of ``progress.csv`` at each of ``env_steps`` (the training rows, not the evaluation-only ones)."""
     repeat = protocol.action_repeat(env_id, runs.run_settings(folder).get("env_kwargs"))
     found: dict[int, dict[str, float]] = {}
-    with open(folder / "progress.csv", newline="") as f:
+    with open(folder / runs.PROGRESS_FILE, newline="") as f:
         for row in csv.DictReader(f):
             steps = int(row["time/total_timesteps"] or 0) * repeat
             if steps in env_steps and row.get("train/contrastive_loss"):
