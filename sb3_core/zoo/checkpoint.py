@@ -188,7 +188,26 @@ def load_replay_buffer(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     buffer.device = model.device  # a buffer saved on another device, as SB3 does
 
 
-def save_checkpoint(model: BaseAlgorithm, folder: str | os.PathLike, prefix: str = "rl_model") -> dict[str, Path]:
+def load_vec_normalize(path: str | os.PathLike, venv: Any) -> Any:
+    """``VecNormalize.load(path, venv)`` without running code the pickle may carry: only the classes normalization
+    statistics are made of are unpickled (:func:`sb3_core.zoo.safe_files.load_pickle`).
+
+    :param path: a run's ``vecnormalize.pkl``.
+    :param venv: the vectorised env to normalize.
+    :raises UnsafeFileError: the file names anything else, or is not a ``VecNormalize``; nothing of it ran.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    vec_normalize = load_pickle(path, "normalization statistics")
+    if not isinstance(vec_normalize, VecNormalize):
+        raise UnsafeFileError(f"{path}: not normalization statistics (a {type(vec_normalize).__name__})")
+    vec_normalize.set_venv(venv)
+    return vec_normalize
+
+
+def save_checkpoint(
+    model: BaseAlgorithm, folder: str | os.PathLike, prefix: str = CHECKPOINT_PREFIX
+) -> dict[str, Path]:
     """Write a complete checkpoint of ``model`` at its current step count.
 
     :param model: an off-policy model (its replay buffer is saved when it has one).

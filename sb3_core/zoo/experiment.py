@@ -34,16 +34,23 @@ What it changes, and why:
 
 The manager's own settings are constructor arguments (:class:`CoreExperimentManager`); ``sb3_core.zoo.train`` hands
 rl_zoo3's ``train()`` a factory that passes them.
+
+rl_zoo3 is steered through overridden methods that call up with the manager as it is, or, where its method has no
+seam for what changes, the piece is owned here outright and calls nothing of it: building the envs
+(:mod:`sb3_core.zoo.run_envs`: the seeds and verbosity differ per env, normalization statistics are read safely),
+reading a Python config (:meth:`CoreExperimentManager._read_python_config`), loading the agent, ``learn`` (the step
+counter kept, Ctrl-C remembered) and the final save (the replay buffer written with its RNG states).
 """
 
 from __future__ import annotations
 
 import collections
-import contextlib
-import io
+import collections.abc
+import importlib
 import os
 import pprint
 import re
+import runpy
 import shlex
 from collections.abc import Sequence
 from pathlib import Path
@@ -74,7 +81,6 @@ from sb3_core.zoo.callbacks import (
 )
 from sb3_core.zoo.checkpoint import (
     drop_resumable_state,
-    files_of_model,
     is_complete,
     load_training_state,
     prune_checkpoints,
@@ -92,7 +98,17 @@ from sb3_core.zoo.hyperparams import (
 )
 from sb3_core.zoo.named_classes import NamedClassError, check_named_classes
 from sb3_core.zoo.progress_display import TrainingProgressCallback
-from sb3_core.zoo.runs import final_model, model_step, read_settings
+from sb3_core.zoo.run_envs import EnvSettings, build_envs
+from sb3_core.zoo.runs import (
+    EVALUATIONS_FILE,
+    PROGRESS_FILE,
+    files_of_model,
+    final_model,
+    final_state_files,
+    model_step,
+    read_settings,
+    vec_normalize_file,
+)
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, parse_literal
 from sb3_core.zoo.timing import StepTimingVecEnv, TimingCallback
 
@@ -282,27 +298,31 @@ class CoreExperimentManager(ExperimentManager):
         return hyperparams, saved, "\n".join(lines) + "\n"
 
     def _read_python_config(self) -> tuple[dict[str, Any], dict[str, Any], str]:
-        """rl_zoo3's ``read_hyperparameters`` of a Python config (a ``.py`` file it ``exec``s, or a module it imports),
-        and what it printed.
+        """A Python config's entries (a ``.py`` file's or an importable module's ``hyperparams`` mapping), selected
+        and merged as a YAML config's are (:meth:`_select_entry`).
 
-        Only rl_zoo3's method runs such a config (this package executes no config), and it prints the entry as it
-        reads it: its output is captured so that it is shown after the checks, as for a YAML config. Its own merge of
-        ``--env-kwargs`` (the mapping replaced whole) is kept out: :meth:`read_hyperparameters` merges them.
+        Read here rather than by rl_zoo3's ``read_hyperparameters``, which replaces the entry's ``env_kwargs`` whole
+        with ``--env-kwargs``, updates the module's own mapping in place and prints as it reads. The config's code runs
+        as under rl_zoo3: only when the user names it with ``-conf`` (a run folder's config and a sweep grid's are
+        read as YAML, never run).
         """
-        cli_env_kwargs, self.env_kwargs = self.env_kwargs, {}
-        listing = io.StringIO()
         try:
-            with contextlib.redirect_stdout(listing):
-                hyperparams, saved = super().read_hyperparameters()
-        except (AttributeError, KeyError, TypeError) as e:
-            # rl_zoo3 reads `module.hyperparams` (`-conf this`: AttributeError) and indexes it by env ID.
+            if self.config.endswith(".py"):
+                entries = runpy.run_path(self.config)["hyperparams"]
+            else:
+                entries = importlib.import_module(self.config).hyperparams
+        except (AttributeError, KeyError) as e:
+            # `-conf this` (a module without hyperparams): AttributeError; a .py file without it: KeyError.
             raise ConfigError(
                 f"-conf {self.config}: cannot read its hyperparams ({type(e).__name__}: {e}); a Python config "
                 "defines hyperparams = {env_id: {key: value, ...}}"
             ) from None
-        finally:
-            self.env_kwargs = cli_env_kwargs
-        return hyperparams, saved, listing.getvalue()
+        if not isinstance(entries, collections.abc.Mapping):
+            raise ConfigError(
+                f"-conf {self.config}: its hyperparams is a {type(entries).__name__}; a Python config defines "
+                "hyperparams = {env_id: {key: value, ...}}"
+            )
+        return self._select_entry(dict(entries))
 
     def _read_run_config(self) -> dict[str, Any]:
         """The one entry of a resumed run's ``config.yml`` (rl_zoo3's ``yaml.dump`` output), read as data."""
@@ -326,16 +346,38 @@ class CoreExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------------------------------------ envs
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
-        seed, verbose = self.seed, self.verbose
+        # Built by sb3_core.zoo.run_envs, not by rl_zoo3's method, which reads the seed and verbosity from the manager
+        # (ours differ per env) and unpickles a resumed run's normalization statistics.
+        env_id = self.env_name.gym_id
+        if self.is_robotics_env(env_id) or ("parking-v0" in env_id and not self.monitor_kwargs):
+            self.monitor_kwargs = {"info_keywords": ("is_success",)}  # rl_zoo3: goal envs log their success rate
+        settings = EnvSettings(
+            env_id=env_id,
+            env_kwargs=self.eval_env_kwargs if eval_env else self.env_kwargs,
+            env_wrapper=self.env_wrapper,
+            vec_env_class=self.vec_env_class,
+            vec_env_kwargs=self.vec_env_kwargs,
+            vec_env_wrapper=self.vec_env_wrapper,
+            monitor_kwargs=self.monitor_kwargs,
+            normalize_kwargs=dict(self.normalize_kwargs) if self.normalize else None,
+            frame_stack=self.frame_stack,
+        )
         offset = protocol.EVAL_SEED_OFFSET if eval_env else self.resume_step
         # Modulo 2**32: rl_zoo3 draws random seeds up to 2**32 - 1, and dm_control's RandomState takes no more.
-        self.seed = None if seed is None else (seed + offset) % 2**32
-        if eval_env:
-            self.verbose = 0  # the wrappers are the training env's; rl_zoo3 would print each one twice
+        seed = None if self.seed is None else (self.seed + offset) % 2**32
+        stats = vec_normalize_file(os.path.dirname(self.trained_agent), env_id) if self.continue_training else None
         try:
-            env = super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
-        finally:
-            self.seed, self.verbose = seed, verbose
+            env = build_envs(
+                settings,
+                n_envs,
+                seed,
+                monitor_dir=None if eval_env or no_log else self.save_path,
+                eval_env=eval_env,
+                normalize_stats=stats,
+                verbose=0 if eval_env else self.verbose,  # the evaluation env's wrappers are the training env's
+            )
+        except UnsafeFileError as e:
+            raise ConfigError(str(e)) from None
         # The time spent stepping, for TimingCallback's time/env_s. The evaluation env gets the wrapper too: SB3's
         # sync_envs_normalization walks the training and evaluation envs' wrappers side by side.
         return StepTimingVecEnv(env)
@@ -360,7 +402,7 @@ class CoreExperimentManager(ExperimentManager):
                 callback = _atomic_eval_callback(callback)
             if isinstance(callback, EvalCallback) and self.continue_training and self.resume_step:
                 callback.n_calls = calls_before
-                previous = os.path.join(os.path.dirname(self.trained_agent), "evaluations.npz")
+                previous = os.path.join(os.path.dirname(self.trained_agent), EVALUATIONS_FILE)
                 copied = preload_evaluations(callback, previous, self.resume_step)  # written at training start
                 if copied and self.verbose:
                     print(f"Continuing {previous}: {copied} evaluations up to step {self.resume_step}")
@@ -376,7 +418,7 @@ class CoreExperimentManager(ExperimentManager):
         self.callbacks = [
             *first,
             *rest,
-            CSVLoggerCallback(os.path.join(self.save_path, "progress.csv")),
+            CSVLoggerCallback(os.path.join(self.save_path, PROGRESS_FILE)),
             TimingCallback(timed),
             EarlyRowsCallback(),
             DivergenceCallback(),
@@ -497,14 +539,17 @@ class CoreExperimentManager(ExperimentManager):
             if isinstance(callback, (TimingCallback, TrainingProgressCallback)) and getattr(callback, "model", None):
                 callback._on_training_end()
         final_state = not self.interrupted and (self.save_freq > 0 or self.save_replay_buffer)
-        # A finished run's replay_buffer.pkl is written below, atomically and with the RNG states that go with it
-        # (rl_zoo3 writes it in place); after Ctrl-C rl_zoo3 still writes the one --save-replay-buffer asked for.
-        asked = self.save_replay_buffer
-        self.save_replay_buffer = asked and not final_state
-        try:
-            super().save_trained_model(model)
-        finally:
-            self.save_replay_buffer = asked
+        # rl_zoo3's save, owned here: a finished run's replay_buffer.pkl is written below, atomically and with the RNG
+        # states that go with it (rl_zoo3 writes it in place); after Ctrl-C the one --save-replay-buffer asked for.
+        print(f"Saving to {self.save_path}")
+        model.save(final_model(self.save_path, self.env_name.gym_id))
+        if self.save_replay_buffer and not final_state and hasattr(model, "save_replay_buffer"):
+            print("Saving replay buffer")
+            model.save_replay_buffer(final_state_files(self.save_path)["replay_buffer"])
+        if self.normalize:  # the running statistics, which acting with the model needs
+            vec_normalize = model.get_vec_normalize_env()
+            assert vec_normalize is not None
+            vec_normalize.save(str(vec_normalize_file(self.save_path, self.env_name.gym_id)))
         if self.interrupted:
             # Ctrl-C: also write what -i needs to continue (replay buffer, optimizers, RNG states).
             paths = save_checkpoint(model, self.save_path)

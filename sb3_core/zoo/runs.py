@@ -110,6 +110,11 @@ def settings_file(run: str | os.PathLike, env_id: str, name: str) -> Path:
     return Path(run) / env_name(env_id) / name
 
 
+def vec_normalize_file(run: str | os.PathLike, env_id: str) -> Path:
+    """A run's ``VecNormalize`` statistics, where rl_zoo3 keeps them: ``{run}/{EnvName}/vecnormalize.pkl``."""
+    return settings_file(run, env_id, "vecnormalize.pkl")
+
+
 def run_env_name(run: str | os.PathLike) -> str:
     """The ``EnvName`` of a run folder ``{EnvName}_{k}`` (its name when it has no ``_{k}``)."""
     return re.sub(r"_\d+$", "", Path(run).name)

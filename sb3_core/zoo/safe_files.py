@@ -290,8 +290,8 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
 
 
 # ---------------------------------------------------------------------------------------------------- pickles
-#: What a checkpoint's replay buffer and RNG state pickles may name: data containers and their rebuild helpers,
-#: none of which runs code it is given.
+#: What a run's replay buffer, RNG state and normalization statistics pickles may name: data containers and their
+#: rebuild helpers, none of which runs code it is given.
 PICKLE_ALLOWED = frozenset(
     {
         ("builtins", "slice"),
@@ -316,6 +316,9 @@ PICKLE_ALLOWED = frozenset(
         ("gymnasium.spaces.discrete", "Discrete"),
         ("torch", "device"),
         ("torch._utils", "_rebuild_tensor_v2"),
+        # VecNormalize's statistics (rl_zoo3's vecnormalize.pkl): its __setstate__ only restores the attributes.
+        ("stable_baselines3.common.vec_env.vec_normalize", "VecNormalize"),
+        ("stable_baselines3.common.running_mean_std", "RunningMeanStd"),
     }
 )
 
@@ -359,7 +362,7 @@ def load_pickle(path: str | os.PathLike, what: str = "file") -> Any:
             return _AllowListUnpickler(f).load()
         except UnsafeFileError as e:
             raise UnsafeFileError(
-                f"{path}: this {what} names {e}, which a replay buffer or RNG state never holds; "
+                f"{path}: this {what} names {e}, which a replay buffer, RNG state or VecNormalize never holds; "
                 "refusing to unpickle it (resume only from runs you made)"
             ) from None
         except (pickle.UnpicklingError, EOFError, ValueError, TypeError, IndexError, KeyError, AttributeError) as e:
