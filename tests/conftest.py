@@ -1,8 +1,9 @@
-"""Shared fixtures: small, fast renders and synthetic DAVIS-layout folders."""
+"""Shared fixtures: small, fast renders, synthetic DAVIS-layout folders, one torch thread, a payload's marker file."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -35,3 +36,9 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture
+def marker(tmp_path: Path) -> Path:
+    """The file a payload of the untrusted-input tests writes when its code runs (it must never appear)."""
+    return tmp_path / "PAYLOAD_RAN"

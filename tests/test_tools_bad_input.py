@@ -7,8 +7,8 @@ import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import train
-from test_zoo_resume import TINY
 from test_zoo_toy_env import TOY_ID
+from train_runs import TINY
 
 
 def _error_line(tmp_path, capsys, *extra: str) -> str:

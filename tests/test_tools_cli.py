@@ -15,14 +15,15 @@ import yaml
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import enjoy, evaluate, plot, video
 from test_envs_human import xvfb
-from test_zoo_resume import _environ
 from test_zoo_toy_env import TOY_ID
-from test_zoo_train import EPISODE, TINY_SAC, _train
+from test_zoo_train import EPISODE, TINY_SAC
+from train_runs import NAME, environ, no_update_conf, toy_argv, train_output, train_toy
 
 
 @pytest.fixture(scope="module")
 def sac_logs(tmp_path_factory) -> Path:
-    return _train(tmp_path_factory, "sac", {**TINY_SAC, "n_timesteps": 120, "eval_freq": 120})
+    run = train_toy(tmp_path_factory.mktemp("sac"), "sac", {**TINY_SAC, "n_timesteps": 120, "eval_freq": 120})
+    return run.parent.parent  # the -f folder
 
 
 @pytest.fixture
@@ -84,8 +85,8 @@ def _enjoy_command(logs: Path, *extra: str) -> list[str]:
 
 
 def test_enjoy_without_a_display_says_so_in_one_line(sac_logs):
-    environ = {k: v for k, v in _environ().items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
-    result = subprocess.run(_enjoy_command(sac_logs), env=environ, capture_output=True, text=True, timeout=120)
+    headless = {k: v for k, v in environ().items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    result = subprocess.run(_enjoy_command(sac_logs), env=headless, capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert lines[-1].startswith("sb3_core.zoo.enjoy: error: ") and "DISPLAY is not set" in lines[-1]
@@ -100,8 +101,8 @@ def xvfb_display():
 
 
 def test_enjoy_shows_the_episode_in_a_window(sac_logs, xvfb_display):
-    environ = {**_environ(), "DISPLAY": xvfb_display}
-    result = subprocess.run(_enjoy_command(sac_logs), env=environ, capture_output=True, text=True, timeout=180)
+    shown = {**environ(), "DISPLAY": xvfb_display}
+    result = subprocess.run(_enjoy_command(sac_logs), env=shown, capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stderr[-3000:]
     assert result.stdout.count(f"Episode Length {EPISODE}") == 2
 
@@ -385,13 +386,11 @@ def test_evaluate_with_the_same_seed_gives_the_same_returns(tmp_path):
 
 def test_plot_draws_a_real_extended_run_as_one_seed_and_one_curve(tmp_path, capsys):
     """The README's path: train, extend the finished run with -i, then plot RUN_*."""
-    from test_zoo_continuation import NAME, _conf, _train
-
-    conf = _conf(tmp_path, TOY_ID, n_timesteps=60, eval_freq=20, save_freq=40)
+    conf = no_update_conf(tmp_path, n_timesteps=60, eval_freq=20, save_freq=40)
     logs = tmp_path / "logs"
-    argv = ["--algo", "coresac", "--env", TOY_ID, "-f", str(logs)]
-    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
-    _train(capsys, [*argv, "-i", str(logs / "coresac" / f"{NAME}_1" / f"{NAME}.zip"), "-n", "100"])
+    argv = toy_argv("coresac", logs)
+    train_output(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
+    train_output(capsys, [*argv, "-i", str(logs / "coresac" / f"{NAME}_1" / f"{NAME}.zip"), "-n", "100"])
     runs = sorted((logs / "coresac").glob(f"{NAME}_*"))
     assert len(runs) == 2
     legend, lines = _plotted(tmp_path, runs, capsys)

@@ -5,14 +5,10 @@ from __future__ import annotations
 import math
 
 import pytest
-import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import train
-from test_zoo_resume import TINY
-from test_zoo_toy_env import TOY_ID
-
-NAME = "ZooToy-pixel-target-v0"
+from train_runs import NAME, TINY, toy_argv, write_conf
 
 
 @pytest.mark.parametrize(
@@ -23,19 +19,11 @@ NAME = "ZooToy-pixel-target-v0"
     ],
 )
 def test_a_diverging_run_stops_with_one_line_and_keeps_its_checkpoints(algo, params, tmp_path, capsys):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY[algo], "n_timesteps": 2000}}))
+    conf = write_conf(tmp_path, {**TINY[algo], "n_timesteps": 2000})
     with pytest.raises(SystemExit) as exc:
         train.main(
             [
-                "--algo",
-                algo,
-                "--env",
-                TOY_ID,
-                "-conf",
-                str(conf),
-                "-f",
-                str(tmp_path / "logs"),
+                *toy_argv(algo, tmp_path / "logs", "-conf", str(conf)),
                 "--seed",
                 "0",
                 "--save-freq",

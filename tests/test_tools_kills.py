@@ -16,19 +16,14 @@ checkpoint at its step).
 from __future__ import annotations
 
 import signal
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
-from test_zoo_resume import TINY, _environ
-from test_zoo_toy_env import TOY_ID
+from train_runs import NAME, TESTS, TINY, run_process, seeded_argv, train_command, write_conf
 
-NAME = "ZooToy-pixel-target-v0"
-HERE = Path(__file__).resolve().parent
 EVALUATIONS = [80, 160, 240]
 
 #: (moment, the newest complete checkpoint when it strikes)
@@ -63,7 +58,6 @@ QUICK_SIGNALS = {
 
 
 def _conf(tmp_path: Path) -> Path:
-    conf = tmp_path / "conf.yml"
     entry = {
         **TINY["coresac"],
         "n_timesteps": 240,
@@ -72,26 +66,7 @@ def _conf(tmp_path: Path) -> Path:
         "n_eval_episodes": 1,
         "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": 20},
     }
-    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    return conf
-
-
-def _train(logs: Path, *extra: str) -> list[str]:
-    return [
-        "--algo",
-        "coresac",
-        "--env",
-        TOY_ID,
-        "-f",
-        str(logs),
-        "--gym-packages",
-        "test_zoo_toy_env",
-        "--seed",
-        "3",
-        "--num-threads",
-        "1",
-        *extra,
-    ]
+    return write_conf(tmp_path, entry)
 
 
 @pytest.mark.parametrize(
@@ -103,23 +78,19 @@ def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_ch
     from sb3_core.zoo.safe_files import load_yaml
 
     logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
-    killed = subprocess.run(
-        [sys.executable, str(HERE / "kill_at.py"), moment, *_train(logs, "-conf", str(_conf(tmp_path)))],
-        env=_environ(),
-        capture_output=True,
-        text=True,
+    killed = run_process(
+        [
+            sys.executable,
+            str(TESTS / "kill_at.py"),
+            moment,
+            *seeded_argv("coresac", logs, "-conf", str(_conf(tmp_path))),
+        ],
         timeout=300,
     )
     assert killed.returncode == -signal.SIGKILL, f"{moment} never struck:\n{killed.stderr[-2000:]}"
     assert checkpoint_step(latest_checkpoint(run)) == complete  # the newest complete state is intact
 
-    resumed = subprocess.run(
-        [sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
-        env=_environ(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    resumed = run_process(train_command(seeded_argv("coresac", logs, "-i", str(run))), timeout=300)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     second = logs / "coresac" / f"{NAME}_2"
     args = load_yaml(second / NAME / "args.yml")
@@ -150,31 +121,18 @@ def test_a_signal_at_any_moment_resumes_with_every_evaluation_once(moment, signu
     logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
     command = [
         sys.executable,
-        str(HERE / "kill_at.py"),
+        str(TESTS / "kill_at.py"),
         f"{moment}/{signum.name}",
-        *_train(logs, "-conf", str(_conf(tmp_path))),
+        *seeded_argv("coresac", logs, "-conf", str(_conf(tmp_path))),
     ]
     # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
-    stopped = subprocess.run(
-        command,
-        env=_environ(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
+    stopped = run_process(command, timeout=300, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert stopped.returncode == 128 + signum, f"{moment}: exit {stopped.returncode}\n{stopped.stderr[-2000:]}"
     assert "Traceback" not in stopped.stderr, stopped.stderr[-3000:]
     state = checkpoint_step(latest_checkpoint(run))  # the state written on the way out, or the newest before
     assert state is not None and state >= dict(MOMENTS).get(moment, 80)
 
-    resumed = subprocess.run(
-        [sys.executable, "-m", "sb3_core.zoo.train", *_train(logs, "-i", str(run))],
-        env=_environ(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    resumed = run_process(train_command(seeded_argv("coresac", logs, "-i", str(run))), timeout=300)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     second = logs / "coresac" / f"{NAME}_2"
     assert load_yaml(second / NAME / "args.yml")["resume_step"] == state

@@ -21,10 +21,9 @@ import yaml
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import enjoy, sweep, train
 from sb3_core.zoo.safe_files import load_yaml
-from test_zoo_resume import TINY
 from test_zoo_toy_env import TOY_ID
+from train_runs import NAME, TINY, exit_line, toy_argv, train_toy, write_conf
 
-NAME = "ZooToy-pixel-target-v0"
 ENTRY = {**TINY["sac"], "env_kwargs": {**TINY["sac"]["env_kwargs"], "episode_length": 10}}
 
 
@@ -49,39 +48,7 @@ def _payloads(marker: Path) -> dict[str, list]:
 def sac_run(tmp_path_factory) -> Path:
     """A finished tiny SAC run with its resumable final state."""
     root = tmp_path_factory.mktemp("named")
-    conf = root / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, "n_timesteps": 20}}))
-    train.main(
-        [
-            "--algo",
-            "sac",
-            "--env",
-            TOY_ID,
-            "-conf",
-            str(conf),
-            "-f",
-            str(root / "logs"),
-            "--seed",
-            "1",
-            "--save-freq",
-            "20",
-            "--eval-freq",
-            "-1",
-        ]
-    )
-    return root / "logs" / "sac" / f"{NAME}_1"
-
-
-@pytest.fixture
-def marker(tmp_path) -> Path:
-    return tmp_path / "PAYLOAD_RAN"
-
-
-def _exit_line(capsys, call) -> str:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exc:
-        call()
-    assert exc.value.code != 0
-    return capsys.readouterr().err.strip().splitlines()[-1]
+    return train_toy(root, "sac", {**ENTRY, "n_timesteps": 20}, "--save-freq", "20", "--eval-freq", "-1")
 
 
 def _with_key(run: Path, tmp_path: Path, key: str, value: object) -> tuple[Path, Path]:
@@ -123,25 +90,20 @@ def test_the_name_payloads_are_live_under_rl_zoo3(tmp_path, marker):
 def test_a_run_folder_naming_a_function_is_refused_in_one_line(tool, key, sac_run, tmp_path, marker, capsys):
     run, config = _with_key(sac_run, tmp_path, key, _payloads(marker)[key])
     calls = {
-        "train -i": lambda: train.main(
-            ["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "40"]
-        ),
+        "train -i": lambda: train.main(toy_argv("sac", tmp_path / "more", "-i", str(run), "-n", "40")),
         "enjoy": lambda: enjoy.main(
             ["--algo", "sac", "--env", TOY_ID, "-f", str(run.parent.parent), "--exp-id", "1", "-n", "3", "--no-render"]
         ),
     }
-    line = _exit_line(capsys, calls[tool])
+    line = exit_line(capsys, calls[tool])
     assert key in line and str(config) in line and "subprocess.call" in line or "pydoc.pipepager" in line, line
     assert "--gym-packages" in line, line  # how to allow one's own package
     assert not marker.exists()
 
 
 def test_a_conf_file_naming_a_function_is_refused_in_one_line(tmp_path, marker, capsys):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, "n_timesteps": 20, **_payloads(marker)}}))
-    line = _exit_line(
-        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")])
-    )
+    conf = write_conf(tmp_path, {**ENTRY, "n_timesteps": 20, **_payloads(marker)})
+    line = exit_line(capsys, lambda: train.main(toy_argv("sac", tmp_path / "logs", "-conf", str(conf))))
     assert "callback" in line and str(conf) in line and "subprocess.call" in line, line
     assert (
         not marker.exists()
@@ -151,39 +113,34 @@ def test_a_conf_file_naming_a_function_is_refused_in_one_line(tmp_path, marker, 
 
 
 def test_params_naming_a_function_or_a_module_import_nothing(tmp_path, marker, capsys):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, "n_timesteps": 20}}))
-    argv = ["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs"), "-params"]
+    conf = write_conf(tmp_path, {**ENTRY, "n_timesteps": 20})
+    argv = toy_argv("sac", tmp_path / "logs", "-conf", str(conf), "-params")
     payload = f"callback:[{{'subprocess.call': {{'args': 'touch {marker}', 'shell': True}}}}]"
-    line = _exit_line(capsys, lambda: train.main([*argv, payload]))
+    line = exit_line(capsys, lambda: train.main([*argv, payload]))
     assert "callback (from -params)" in line and "subprocess.call" in line, line
     assert not marker.exists()
     sys.modules.pop("this", None)
-    line = _exit_line(capsys, lambda: train.main([*argv, "callback:'this.d'"]))
+    line = exit_line(capsys, lambda: train.main([*argv, "callback:'this.d'"]))
     assert "this.d" in line and "nothing of it was imported" in line, line
     assert "this" not in sys.modules  # importing it runs it (it prints the Zen of Python)
 
 
 def test_a_class_of_another_kind_is_not_called(tmp_path, capsys):
-    conf = tmp_path / "conf.yml"
     for key, name in (
         ("callback", "stable_baselines3.common.utils.get_device"),
         ("callback", "gymnasium.wrappers.TimeLimit"),
         ("env_wrapper", "stable_baselines3.common.callbacks.CheckpointCallback"),
     ):
-        conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, key: name}}))
-        line = _exit_line(
-            capsys,
-            lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")]),
-        )
+        conf = write_conf(tmp_path, {**ENTRY, key: name})
+        line = exit_line(capsys, lambda: train.main(toy_argv("sac", tmp_path / "logs", "-conf", str(conf))))
         assert f"{key} ({TOY_ID} in {conf})" in line and "is not a subclass of" in line, line
 
 
 @pytest.mark.parametrize("where", ["grid", "conf"])
 def test_a_sweep_refuses_a_function_in_its_grid_or_conf_before_any_cell_runs(where, tmp_path, marker, capsys):
-    conf, grid = tmp_path / "conf.yml", tmp_path / "grid.yml"
     payload = _payloads(marker)["callback"]
-    conf.write_text(yaml.safe_dump({TOY_ID: {**ENTRY, **({"callback": payload} if where == "conf" else {})}}))
+    conf = write_conf(tmp_path, {**ENTRY, **({"callback": payload} if where == "conf" else {})})
+    grid = tmp_path / "grid.yml"
     params = {"callback": payload} if where == "grid" else {}
     grid.write_text(
         yaml.safe_dump({"envs": [TOY_ID], "variants": {"sac": {"algo": "sac", "conf": str(conf), "params": params}}})
@@ -196,7 +153,7 @@ def test_a_sweep_refuses_a_function_in_its_grid_or_conf_before_any_cell_runs(whe
 
 
 def test_classes_of_allowed_packages_and_of_ones_own_still_work(tmp_path, capsys):
-    conf, logs = tmp_path / "conf.yml", tmp_path / "logs"
+    logs = tmp_path / "logs"
     entry = {
         **ENTRY,
         "n_timesteps": 200,
@@ -204,29 +161,15 @@ def test_classes_of_allowed_packages_and_of_ones_own_still_work(tmp_path, capsys
         "env_wrapper": [{"gymnasium.wrappers.TimeLimit": {"max_episode_steps": 5}}, f"{__name__}.HalfReward"],
         "vec_env_wrapper": "stable_baselines3.common.vec_env.VecFrameStack",
     }
-    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    argv = [
-        "--algo",
-        "sac",
-        "--env",
-        TOY_ID,
-        "-conf",
-        str(conf),
-        "-f",
-        str(logs),
-        "--seed",
-        "0",
-        "--eval-freq",
-        "-1",
-        "--save-replay-buffer",
-    ]
+    conf = write_conf(tmp_path, entry)
+    argv = toy_argv("sac", logs, "-conf", str(conf), "--seed", "0", "--eval-freq", "-1", "--save-replay-buffer")
     # Without --gym-packages, the own wrapper is refused, with the flag that allows it.
-    line = _exit_line(capsys, lambda: train.main(argv))
+    line = exit_line(capsys, lambda: train.main(argv))
     assert f"pass --gym-packages {__name__}" in line, line
     with pytest.raises(TypeError, match="n_stack"):  # VecFrameStack needs its n_stack: rl_zoo3 built it
         train.main([*argv, "--gym-packages", __name__])
     entry["vec_env_wrapper"] = [{"stable_baselines3.common.vec_env.VecFrameStack": {"n_stack": 2}}]
-    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
+    write_conf(tmp_path, entry)
     train.main([*argv, "--gym-packages", __name__])
     run = sorted((logs / "sac").glob(f"{NAME}_*"))[-1]
     from stable_baselines3 import SAC

@@ -3,52 +3,32 @@
 
 from __future__ import annotations
 
-import os
 import re
 import subprocess
-import sys
-from pathlib import Path
 
 import optuna
-import yaml
 
-from test_zoo_toy_env import TOY_ID
+from train_runs import environ, process_argv, train_command, write_conf
 
-TESTS = Path(__file__).parent
 TRIALS_PER_WORKER = 1
 
 
 def test_two_workers_share_one_study_through_a_journal_file(tmp_path):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(
-        yaml.safe_dump(
-            {
-                TOY_ID: {
-                    "policy": "MlpPolicy",
-                    "n_timesteps": 100,
-                    "buffer_size": 2000,
-                    "learning_starts": 50,
-                    "policy_kwargs": "dict(net_arch=[16])",
-                    "env_kwargs": {"height": 8, "width": 8},
-                }
-            }
-        )
-    )
+    entry = {
+        "policy": "MlpPolicy",
+        "n_timesteps": 100,
+        "buffer_size": 2000,
+        "learning_starts": 50,
+        "policy_kwargs": "dict(net_arch=[16])",
+        "env_kwargs": {"height": 8, "width": 8},
+    }
+    conf = write_conf(tmp_path, entry)
     storage = tmp_path / "study.log"  # rl_zoo3 opens a path ending in .log as an Optuna JournalStorage
-    command = [
-        sys.executable,
-        "-m",
-        "sb3_core.zoo.train",
-        "--algo",
+    argv = process_argv(
         "sac",
-        "--env",
-        TOY_ID,
-        "--gym-packages",
-        "test_zoo_toy_env",
+        tmp_path / "logs",
         "-conf",
         str(conf),
-        "-f",
-        str(tmp_path / "logs"),
         "--num-threads",
         "1",
         "--eval-episodes",
@@ -65,10 +45,11 @@ def test_two_workers_share_one_study_through_a_journal_file(tmp_path):
         "--n-startup-trials",
         "1",
         "--no-optim-plots",
-    ]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
+    )
     workers = [
-        subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        subprocess.Popen(
+            train_command(argv), env=environ(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
         for _ in range(2)
     ]
     outputs = [worker.communicate(timeout=300)[0] for worker in workers]

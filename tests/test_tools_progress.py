@@ -10,8 +10,8 @@ from rich.console import Console
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo.progress_display import TrainingProgressCallback, estimate_remaining, expected_updates
-from test_zoo_resume import TINY
 from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
+from train_runs import TINY
 
 
 def _model(**overrides):

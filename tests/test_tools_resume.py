@@ -5,18 +5,27 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import yaml
 
-from test_zoo_resume import TINY, _command, _environ, _episodes_logged
 from test_zoo_toy_env import TOY_ID
+from train_runs import (
+    NAME,
+    TINY,
+    TOY_PACKAGE,
+    environ,
+    episodes_logged,
+    process_argv,
+    run_process,
+    toy_command,
+    train_command,
+    write_conf,
+)
 
 EPISODE = 20
-NAME = "ZooToy-pixel-target-v0"
 
 
 def _conf(tmp_path: Path, **extra: object) -> Path:
@@ -29,9 +38,7 @@ def _conf(tmp_path: Path, **extra: object) -> Path:
         "eval_freq": 1000,
         **extra,
     }
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    return conf
+    return write_conf(tmp_path, entry)
 
 
 #: The step count a run stopped after its third episode is logged may save: the monitor writes an episode's line
@@ -47,14 +54,14 @@ def _start_and_interrupt(
     # SIGINT back to its default: a shell without job control starts background jobs with it ignored.
     process = subprocess.Popen(
         command,
-        env=_environ(),
+        env=environ(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 240
-    while _episodes_logged(monitor) < episodes:
+    while episodes_logged(monitor) < episodes:
         if process.poll() is not None:
             raise AssertionError(process.stderr.read()[-3000:])
         assert time.monotonic() < deadline, "the run did not start in time"
@@ -68,7 +75,7 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     """The README's resume command, `-i RUN_FOLDER` without -conf, on a run stopped long before its first checkpoint."""
     conf, logs = _conf(tmp_path), tmp_path / "logs"
     first = logs / "coresac" / f"{NAME}_1"
-    stopped = _start_and_interrupt(_command("coresac", conf, logs), first / "0.monitor.csv", episodes=3)
+    stopped = _start_and_interrupt(toy_command("coresac", conf, logs), first / "0.monitor.csv", episodes=3)
     assert stopped.returncode == 128 + signal.SIGINT, stopped.stderr[-3000:]  # a stopped run is no finished one
     checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
     assert len(checkpoints) == 1, list(first.iterdir())
@@ -88,7 +95,7 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_a_resumable_run(tmp_path):
     assert str(first / NAME / "config.yml") in resumed.stdout  # where the hyperparameters came from
     # ... and the final model zip of a stopped run resumes the same way.
     again = _resume_command(logs, second / f"{NAME}.zip", "-n", str(steps + 3 * EPISODE + 4 * EPISODE))
-    result = subprocess.run(again, env=_environ(), capture_output=True, text=True, timeout=240)
+    result = run_process(again)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "Resuming at step" in result.stdout and "Loading replay buffer" in result.stdout
 
@@ -97,7 +104,7 @@ def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
     """Preemption (timeout, docker stop, Slurm, Ray) sends SIGTERM: the run saves and says how to resume."""
     conf, logs = _conf(tmp_path), tmp_path / "logs"
     first = logs / "coresac" / f"{NAME}_1"
-    stopped = _start_and_interrupt(_command("coresac", conf, logs), first / "0.monitor.csv", 3, signal.SIGTERM)
+    stopped = _start_and_interrupt(toy_command("coresac", conf, logs), first / "0.monitor.csv", 3, signal.SIGTERM)
     assert stopped.returncode == 128 + signal.SIGTERM, stopped.stderr[-3000:]
     checkpoints = sorted(first.glob("rl_model_*_steps.zip"))
     assert len(checkpoints) == 1, list(first.iterdir())
@@ -105,37 +112,14 @@ def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
     assert FIRST_STEP_AFTER_3_EPISODES <= steps < 1000
     assert (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
     assert f"Interrupted at step {steps}" in stopped.stdout and "Resume with: " in stopped.stdout
-    resumed = subprocess.run(
-        _resume_command(logs, first, "-n", str(steps + 2 * EPISODE)),
-        env=_environ(),
-        capture_output=True,
-        text=True,
-        timeout=240,
-    )
+    resumed = run_process(_resume_command(logs, first, "-n", str(steps + 2 * EPISODE)))
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert f"Resuming at step {steps}" in resumed.stdout and "Restored RNG states" in resumed.stdout
 
 
 def _resume_command(logs: Path, trained_agent: Path, *extra: str) -> list[str]:
     """The README's resume command: the run's folder or model, no -conf."""
-    return [
-        sys.executable,
-        "-m",
-        "sb3_core.zoo.train",
-        "--algo",
-        "coresac",
-        "--env",
-        TOY_ID,
-        "-f",
-        str(logs),
-        "-i",
-        str(trained_agent),
-        "--gym-packages",
-        "test_zoo_toy_env",
-        "--num-threads",
-        "1",
-        *extra,
-    ]
+    return train_command(process_argv("coresac", logs, "-i", str(trained_agent), "--num-threads", "1", *extra))
 
 
 def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):
@@ -144,7 +128,7 @@ def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):
     conf = _conf(tmp_path, n_timesteps=60, eval_freq=40, save_freq=50, n_eval_episodes=1)
     logs = tmp_path / "logs"
     argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(logs), "--seed", "1"]
-    train.main([*argv, "--env-kwargs", "step_sleep:0.0", "--gym-packages", "test_zoo_toy_env"])
+    train.main([*argv, "--env-kwargs", "step_sleep:0.0", *TOY_PACKAGE])
     params = logs / "coresac" / f"{NAME}_1" / NAME
     args = yaml.load((params / "args.yml").read_text(), Loader=yaml.UnsafeLoader)
     assert (args["eval_freq"], args["save_freq"], args["eval_episodes"], args["n_timesteps"]) == (40, 50, 1, 60)
@@ -161,18 +145,7 @@ def test_a_failed_start_leaves_no_empty_run_folder(tmp_path):
     from sb3_core.zoo import train
 
     conf, logs = _conf(tmp_path), tmp_path / "logs"
-    argv = [
-        "--algo",
-        "coresac",
-        "--env",
-        TOY_ID,
-        "-conf",
-        str(conf),
-        "-f",
-        str(logs),
-        "--gym-packages",
-        "test_zoo_toy_env",
-    ]
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "-f", str(logs), *TOY_PACKAGE]
     # Fails after rl_zoo3 created the run folder: the policy cannot be built for this observation.
     with pytest.raises(ValueError, match="NoSuchPolicy"):
         train.main([*argv, "-params", "policy:'NoSuchPolicy'"])
@@ -186,7 +159,7 @@ def test_a_bad_hyperparameter_leaves_no_empty_log_or_algorithm_folder(tmp_path, 
     from sb3_core.zoo import train
 
     conf, logs = _conf(tmp_path), tmp_path / "new" / "logs"
-    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), "--gym-packages", "test_zoo_toy_env"]
+    argv = ["--algo", "coresac", "--env", TOY_ID, "-conf", str(conf), *TOY_PACKAGE]
     with pytest.raises(SystemExit):
         train.main([*argv, "-f", str(logs), "-params", "batchsize:32"])
     assert "unknown hyperparameter 'batchsize'" in capsys.readouterr().err
@@ -204,39 +177,19 @@ def test_resuming_a_folder_without_any_model_says_so(tmp_path, capsys):
     empty = tmp_path / "run"
     empty.mkdir()
     with pytest.raises(SystemExit):
-        train.main(["--algo", "coresac", "--env", TOY_ID, "-i", str(empty), "--gym-packages", "test_zoo_toy_env"])
+        train.main(["--algo", "coresac", "--env", TOY_ID, "-i", str(empty), *TOY_PACKAGE])
     assert "no checkpoint (rl_model_*_steps.zip) or final model" in capsys.readouterr().err
 
 
 def test_seeds_launched_together_into_one_folder_each_get_their_own_run(tmp_path):
     """`for s in 0 1 2; do train --seed $s -f logs & done`: three folders, one seed each, no mixed monitor file."""
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["sac"], "n_timesteps": 60}}))
-    logs = tmp_path / "logs"
+    conf, logs = write_conf(tmp_path, {**TINY["sac"], "n_timesteps": 60}), tmp_path / "logs"
     commands = [
-        [
-            sys.executable,
-            "-m",
-            "sb3_core.zoo.train",
-            "--algo",
-            "sac",
-            "--env",
-            TOY_ID,
-            "-conf",
-            str(conf),
-            "-f",
-            str(logs),
-            "--gym-packages",
-            "test_zoo_toy_env",
-            "--seed",
-            str(seed),
-            "--eval-freq",
-            "-1",
-        ]
+        train_command(process_argv("sac", logs, "-conf", str(conf), "--seed", str(seed), "--eval-freq", "-1"))
         for seed in range(3)
     ]
     processes = [
-        subprocess.Popen(c, env=_environ(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in commands
+        subprocess.Popen(c, env=environ(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in commands
     ]
     results = [p.communicate(timeout=240) for p in processes]
     assert all(p.returncode == 0 for p in processes), [err[-2000:] for _, err in results]
@@ -262,14 +215,7 @@ def test_a_write_that_fails_is_one_line_naming_the_file_and_what_was_kept(tmp_pa
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
         resource.setrlimit(resource.RLIMIT_FSIZE, (700_000, resource.RLIM_INFINITY))
 
-    result = subprocess.run(
-        _command("coresac", conf, logs),
-        env=_environ(),
-        capture_output=True,
-        text=True,
-        timeout=240,
-        preexec_fn=limit_file_size,
-    )
+    result = run_process(toy_command("coresac", conf, logs), preexec_fn=limit_file_size)
     assert result.returncode == 1, result.stderr[-3000:]
     line = result.stderr.strip().splitlines()[-1]
     run = logs / "coresac" / f"{NAME}_1"
@@ -289,14 +235,7 @@ def test_a_best_model_write_that_fails_names_it_and_leaves_no_partial_file(tmp_p
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
         resource.setrlimit(resource.RLIMIT_FSIZE, (50_000, resource.RLIM_INFINITY))
 
-    result = subprocess.run(
-        _command("coresac", conf, logs),
-        env=_environ(),
-        capture_output=True,
-        text=True,
-        timeout=240,
-        preexec_fn=limit_file_size,
-    )
+    result = run_process(toy_command("coresac", conf, logs), preexec_fn=limit_file_size)
     assert result.returncode == 1, result.stderr[-3000:]
     line = result.stderr.strip().splitlines()[-1]
     run = logs / "coresac" / f"{NAME}_1"

@@ -25,10 +25,8 @@ from sb3_core import CoReSAC
 from sb3_core.save_util import safe_custom_objects
 from sb3_core.zoo import evaluate, plot, sweep, train, video
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle, load_yaml, parse_literal
-from test_zoo_resume import TINY
 from test_zoo_toy_env import TOY_ID
-
-NAME = "ZooToy-pixel-target-v0"
+from train_runs import NAME, TINY, TOY_PACKAGE, exit_line, toy_argv, train_toy, write_conf
 
 
 class Payload:
@@ -45,34 +43,8 @@ class Payload:
 def coresac_run(tmp_path_factory) -> Path:
     """A finished tiny CoReSAC run with a checkpoint (model, replay buffer, RNG state) and its final state."""
     root = tmp_path_factory.mktemp("untrusted")
-    conf = root / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["coresac"], "n_timesteps": 160}}))
-    train.main(
-        [
-            "--algo",
-            "coresac",
-            "--env",
-            TOY_ID,
-            "-conf",
-            str(conf),
-            "-f",
-            str(root / "logs"),
-            "--seed",
-            "1",
-            "--save-freq",
-            "120",
-            "--eval-freq",
-            "80",
-            "--eval-episodes",
-            "1",
-        ]
-    )
-    return root / "logs" / "coresac" / f"{NAME}_1"
-
-
-@pytest.fixture
-def marker(tmp_path) -> Path:
-    return tmp_path / "PAYLOAD_RAN"
+    extra = ["--save-freq", "120", "--eval-freq", "80", "--eval-episodes", "1"]
+    return train_toy(root, "coresac", {**TINY["coresac"], "n_timesteps": 160}, *extra)
 
 
 def _copy(run: Path, tmp_path: Path) -> Path:
@@ -81,11 +53,9 @@ def _copy(run: Path, tmp_path: Path) -> Path:
     return copy
 
 
-def _exit_line(capsys, call) -> str:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exc:
-        call()
-    assert exc.value.code != 0
-    return capsys.readouterr().err.strip().splitlines()[-1]
+def _resume(run: Path, tmp_path: Path, *extra: str) -> None:
+    """``train -i RUN`` (CoReSAC, in this process) into a new ``-f`` folder, ``tmp_path/more``."""
+    train.main(toy_argv("coresac", tmp_path / "more", "-i", str(run), *extra))
 
 
 # ------------------------------------------------------------------------------------------------ YAML
@@ -126,11 +96,9 @@ def test_tools_reading_a_run_folder_refuse_a_yaml_payload_in_one_line(tool, core
         "plot": lambda: plot.main([str(run), "-o", str(tmp_path / "curve.png")]),
         "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", folder, "-n", "1", "--no-progress"]),
         "video": lambda: video.main(["--env", TOY_ID, "-f", folder, "-o", str(tmp_path / "v.mp4"), "--no-progress"]),
-        "train -i": lambda: train.main(
-            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run)]
-        ),
+        "train -i": lambda: _resume(run, tmp_path),
     }
-    line = _exit_line(capsys, calls[tool])
+    line = exit_line(capsys, calls[tool])
     assert "os.system" in line and "read as data" in line
     assert not marker.exists()
 
@@ -140,9 +108,7 @@ def test_train_i_refuses_an_unsafe_args_yml_rather_than_draw_a_new_seed(coresac_
     args = run / NAME / "args.yml"
     _yaml_payload(args, marker)
     more = tmp_path / "more"
-    line = _exit_line(
-        capsys, lambda: train.main(["--algo", "coresac", "--env", TOY_ID, "-f", str(more), "-i", str(run)])
-    )
+    line = exit_line(capsys, lambda: _resume(run, tmp_path))
     assert str(args) in line and "os.system" in line and "read as data" in line
     assert not marker.exists() and not more.exists()  # refused before anything was started
     # A folder without args.yml: the new seed is said, not drawn in silence.
@@ -228,19 +194,14 @@ def test_every_tool_refuses_an_alias_bomb_in_one_line(tool, coresac_run, tmp_pat
                 "-n",
                 "3",
                 "--no-render",
-                "--gym-packages",
-                "test_zoo_toy_env",
+                *TOY_PACKAGE,
             ]
         ),
-        "train -i": lambda: train.main(
-            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run)]
-        ),
-        "train -conf": lambda: train.main(
-            ["--algo", "sac", "--env", TOY_ID, "-conf", str(bomb), "-f", str(tmp_path / "more")]
-        ),
+        "train -i": lambda: _resume(run, tmp_path),
+        "train -conf": lambda: train.main(toy_argv("sac", tmp_path / "more", "-conf", str(bomb))),
         "sweep --grid": lambda: sweep.run(["-f", str(tmp_path / "s"), "--grid", str(bomb), "--dry-run"]),
     }
-    line = _exit_line(capsys, calls[tool])
+    line = exit_line(capsys, calls[tool])
     assert "alias bomb" in line and str(bomb if tool in ("train -conf", "sweep --grid") else run) in line, line
 
 
@@ -268,26 +229,16 @@ def test_literals_are_read_and_code_is_refused(marker):
 @pytest.mark.parametrize("option", ["-params", "--env-kwargs", "--eval-env-kwargs"])
 def test_train_reads_key_value_options_as_data(option, tmp_path, marker, capsys):
     payload = f"gamma:__import__('os').system('touch {marker}') or 0.99"
-    line = _exit_line(
-        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path), option, payload])
-    )
+    line = exit_line(capsys, lambda: train.main(toy_argv("sac", tmp_path, option, payload)))
     assert option in line and "is not a literal value" in line
     assert not marker.exists()
 
 
 def test_train_passes_parsed_params_to_the_run(tmp_path):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: {**TINY["sac"], "n_timesteps": 40}}))
+    conf = write_conf(tmp_path, {**TINY["sac"], "n_timesteps": 40})
     train.main(
         [
-            "--algo",
-            "sac",
-            "--env",
-            TOY_ID,
-            "-conf",
-            str(conf),
-            "-f",
-            str(tmp_path / "logs"),
+            *toy_argv("sac", tmp_path / "logs", "-conf", str(conf)),
             "--seed",
             "0",
             "-params",
@@ -309,12 +260,9 @@ def test_train_passes_parsed_params_to_the_run(tmp_path):
 
 
 def test_a_policy_kwargs_string_in_a_config_is_read_as_data(tmp_path, marker, capsys):
-    conf = tmp_path / "conf.yml"
     entry = {**TINY["sac"], "policy_kwargs": f"__import__('os').system('touch {marker}')"}
-    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    line = _exit_line(
-        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", str(conf), "-f", str(tmp_path / "logs")])
-    )
+    conf = write_conf(tmp_path, entry)
+    line = exit_line(capsys, lambda: train.main(toy_argv("sac", tmp_path / "logs", "-conf", str(conf))))
     assert "policy_kwargs" in line and "is not a literal value" in line
     assert not marker.exists()
 
@@ -326,8 +274,7 @@ def test_sweep_reads_params_and_grid_policy_kwargs_as_data(tmp_path, marker, cap
             ["-f", str(tmp_path / "s"), "--algo", "sac", "--env", TOY_ID, "-params", f"gamma:{payload}", "--dry-run"]
         )
     assert "is not a literal value" in capsys.readouterr().err
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: TINY["sac"]}))
+    conf = write_conf(tmp_path, TINY["sac"])
     grid = tmp_path / "grid.yml"
     grid.write_text(
         yaml.safe_dump(
@@ -430,11 +377,9 @@ def test_a_state_dict_payload_is_refused_in_one_line_naming_the_entry(
             target.writestr(item, content)
     calls = {
         "evaluate": lambda: evaluate.main(["--env", TOY_ID, "-f", str(run.parent.parent), "-n", "1", "--no-progress"]),
-        "train -i": lambda: train.main(
-            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(model), "-n", "200"]
-        ),
+        "train -i": lambda: _resume(model, tmp_path, "-n", "200"),
     }
-    line = _exit_line(capsys, calls[tool])
+    line = exit_line(capsys, calls[tool])
     assert f"{model}: {entry} names posix.system" in line and "weights-only load refused it" in line, line
     assert not marker.exists()
 
@@ -452,12 +397,7 @@ def test_resume_refuses_a_pickle_payload_and_runs_none_of_it(which, coresac_run,
         pickle.load(f)
     assert marker.exists()
     marker.unlink()
-    line = _exit_line(
-        capsys,
-        lambda: train.main(
-            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "200"]
-        ),
-    )
+    line = exit_line(capsys, lambda: _resume(run, tmp_path, "-n", "200"))
     assert "posix.system" in line or "os.system" in line
     assert "refusing to unpickle" in line
     assert not marker.exists()
@@ -469,12 +409,7 @@ def test_resume_refuses_a_file_that_is_no_pickle_in_one_line(which, coresac_run,
     target = run / f"{which}.pkl"
     target.unlink()
     target.symlink_to("/etc/passwd")  # text: pickle stops at a stack underflow
-    line = _exit_line(
-        capsys,
-        lambda: train.main(
-            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "200"]
-        ),
-    )
+    line = exit_line(capsys, lambda: _resume(run, tmp_path, "-n", "200"))
     assert f"{target}: not a" in line and "pickle (UnpicklingError" in line and "cannot resume from it" in line, line
 
 
@@ -482,19 +417,12 @@ def test_resume_refuses_an_rng_state_without_its_step_in_one_line(coresac_run, t
     run = _copy(coresac_run, tmp_path)
     with open(run / "rng_state.pkl", "wb") as f:
         pickle.dump([1, 2, 3], f)  # data the allow-list passes, but no RNG state
-    line = _exit_line(
-        capsys,
-        lambda: train.main(
-            ["--algo", "coresac", "--env", TOY_ID, "-f", str(tmp_path / "more"), "-i", str(run), "-n", "200"]
-        ),
-    )
+    line = exit_line(capsys, lambda: _resume(run, tmp_path, "-n", "200"))
     assert f"{run / 'rng_state.pkl'}: not an RNG state (no num_timesteps in it)" in line, line
 
 
 def test_a_python_config_without_hyperparams_is_one_line(tmp_path, capsys):
-    line = _exit_line(
-        capsys, lambda: train.main(["--algo", "sac", "--env", TOY_ID, "-conf", "this", "-f", str(tmp_path / "logs")])
-    )
+    line = exit_line(capsys, lambda: train.main(toy_argv("sac", tmp_path / "logs", "-conf", "this")))
     assert line.startswith("sb3_core.zoo.train: error: -conf this: cannot read its hyperparams"), line
     assert "has no attribute 'hyperparams'" in line
 
@@ -516,12 +444,11 @@ def test_enjoy_loads_a_model_zip_without_unpickling_and_refuses_a_yaml_payload(c
         "-n",
         "3",
         "--no-render",
-        "--gym-packages",
-        "test_zoo_toy_env",
+        *TOY_PACKAGE,
     ]
     enjoy.main(argv)
     assert not marker.exists()
     _yaml_payload(run / NAME / "config.yml", marker)
-    line = _exit_line(capsys, lambda: enjoy.main(argv))
+    line = exit_line(capsys, lambda: enjoy.main(argv))
     assert "os.system" in line and "read as data" in line
     assert not marker.exists()

@@ -16,13 +16,11 @@ import numpy as np
 import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from test_zoo_resume import TINY
 from test_zoo_toy_env import ToyPixelEnv, one_torch_thread  # noqa: F401  (fixture)
+from train_runs import NAME, TOY_PACKAGE, exit_line, no_update_conf, toy_argv, train_output
 
 STOP_ID = "ZooToy/pixel-target-stop-v0"
 STOP_NAME = "ZooToy-pixel-target-stop-v0"
-NAME = "ZooToy-pixel-target-v0"
-EPISODE = 20
 
 
 class CtrlCToyEnv(ToyPixelEnv):
@@ -45,45 +43,16 @@ if STOP_ID not in gym.registry:
     gym.register(STOP_ID, entry_point=f"{__name__}:CtrlCToyEnv")
 
 
-def _conf(tmp_path: Path, env_id: str, **extra: object) -> Path:
-    entry = {
-        **TINY["coresac"],
-        "learning_starts": 10_000,  # no updates: the plumbing is under test, not learning
-        "env_kwargs": {**TINY["coresac"]["env_kwargs"], "episode_length": EPISODE},
-        "eval_env_kwargs": {"split": "validation"},
-        "n_eval_episodes": 1,
-        **extra,
-    }
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({env_id: entry}))
-    return conf
-
-
-def _train(capsys, argv: list[str], exit_code: int = 0) -> str:
-    """Run ``train`` in-process; its output. ``exit_code``: the status it must end with (130 after Ctrl-C)."""
-    import pytest
-
-    from sb3_core.zoo import train
-
-    if exit_code:
-        with pytest.raises(SystemExit) as exc:
-            train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
-        assert exc.value.code == exit_code
-    else:
-        train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
-    return capsys.readouterr().out
-
-
 def _args(run: Path, name: str) -> dict:
     return dict(yaml.load((run / name / "args.yml").read_text(), Loader=yaml.UnsafeLoader))
 
 
 def test_ctrl_c_then_the_printed_command_continues_the_same_run(tmp_path, capsys):
-    conf, logs = _conf(tmp_path, STOP_ID, n_timesteps=100, eval_freq=20, save_freq=40), tmp_path / "logs"
+    conf, logs = no_update_conf(tmp_path, STOP_ID, n_timesteps=100, eval_freq=20, save_freq=40), tmp_path / "logs"
     first, second = logs / "coresac" / f"{STOP_NAME}_1", logs / "coresac" / f"{STOP_NAME}_2"
     CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 50, 0
-    argv = ["--algo", "coresac", "--env", STOP_ID, "-conf", str(conf), "-f", str(logs), "--seed", "7", "-P"]
-    out = _train(capsys, argv, exit_code=130)  # a stopped run is no finished one
+    argv = toy_argv("coresac", logs, "-conf", str(conf), "--seed", "7", "-P", env_id=STOP_ID)
+    out = train_output(capsys, argv, exit_code=130)  # a stopped run is no finished one
     stopped = 49  # the 50th step raised before it counted
     assert f"Interrupted at step {stopped}" in out
     # The printed command keeps the user's flags (-P, --seed, -conf), with -i naming the run.
@@ -93,7 +62,7 @@ def test_ctrl_c_then_the_printed_command_continues_the_same_run(tmp_path, capsys
     assert "-P" in command and command[command.index("--seed") + 1] == "7" and command[-2:] == ["-i", str(first)]
     assert list(np.load(first / "evaluations.npz")["timesteps"]) == [20, 40]
 
-    resumed = _train(capsys, command[3:])
+    resumed = train_output(capsys, command[3:])
     assert f"Resuming at step {stopped}: {100 - stopped} steps left to 100" in resumed
     args = _args(second, STOP_NAME)
     assert args["seed"] == 7 and args["continues_run"] == f"../{STOP_NAME}_1" and args["resume_step"] == stopped
@@ -110,17 +79,17 @@ def test_ctrl_c_then_the_printed_command_continues_the_same_run(tmp_path, capsys
 
 
 def test_extending_a_finished_run_keeps_its_seed_step_and_curve(tmp_path, capsys):
-    conf = _conf(tmp_path, test_zoo_toy_env.TOY_ID, n_timesteps=60, eval_freq=20, save_freq=40)
+    conf = no_update_conf(tmp_path, n_timesteps=60, eval_freq=20, save_freq=40)
     logs = tmp_path / "logs"
     first, second = logs / "coresac" / f"{NAME}_1", logs / "coresac" / f"{NAME}_2"
-    argv = ["--algo", "coresac", "--env", test_zoo_toy_env.TOY_ID, "-f", str(logs)]
-    out = _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
+    argv = toy_argv("coresac", logs)
+    out = train_output(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
     assert out.count("Wrapping the env in a VecTransposeImage.") == 1  # the training env's; not the eval env's too
     # A finished run keeps one resumable state, next to its final model (the 40-step checkpoint's buffer is gone).
     assert sorted(p.name for p in first.glob("*.pkl")) == ["replay_buffer.pkl", "rng_state.pkl"]
 
     # The README's extension: the final model (its name has no step) and a larger total; no --seed, no -conf.
-    resumed = _train(capsys, [*argv, "-i", str(first / f"{NAME}.zip"), "-n", "100"])
+    resumed = train_output(capsys, [*argv, "-i", str(first / f"{NAME}.zip"), "-n", "100"])
     assert "Resuming at step 60: 40 steps left to 100" in resumed
     config = first / NAME / "config.yml"
     assert f"Loading hyperparameters from: {config}\n" in resumed  # the run's config, not a temporary copy
@@ -137,25 +106,21 @@ def test_extending_a_finished_run_keeps_its_seed_step_and_curve(tmp_path, capsys
 
 
 def _error(capsys, argv: list[str]) -> str:
-    import pytest
-
+    """The last line of a ``train`` (in this process) that must fail."""
     from sb3_core.zoo import train
 
-    with pytest.raises(SystemExit) as exc:
-        train.main([*argv, "--gym-packages", "test_zoo_toy_env"])
-    assert exc.value.code != 0
-    return capsys.readouterr().err.strip().splitlines()[-1]
+    return exit_line(capsys, lambda: train.main([*argv, *TOY_PACKAGE]))
 
 
 def test_resuming_a_superseded_or_dead_folder_names_the_folder_to_use(tmp_path, capsys):
     """-i on the first part of a run whose continuation saved a newer state (its buffers are gone), and on a
     continuation killed before its first checkpoint: one line naming the folder that resumes the run."""
-    conf = _conf(tmp_path, test_zoo_toy_env.TOY_ID, n_timesteps=60, eval_freq=20, save_freq=40)
+    conf = no_update_conf(tmp_path, n_timesteps=60, eval_freq=20, save_freq=40)
     logs = tmp_path / "logs"
     first, second = logs / "coresac" / f"{NAME}_1", logs / "coresac" / f"{NAME}_2"
-    argv = ["--algo", "coresac", "--env", test_zoo_toy_env.TOY_ID, "-f", str(logs)]
-    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
-    _train(capsys, [*argv, "-i", str(first / f"{NAME}.zip"), "-n", "100"])  # second: the run's newest state
+    argv = toy_argv("coresac", logs)
+    train_output(capsys, [*argv, "-conf", str(conf), "--seed", "7"])
+    train_output(capsys, [*argv, "-i", str(first / f"{NAME}.zip"), "-n", "100"])  # second: the run's newest state
     assert not (first / "replay_buffer.pkl").exists()
     for old in (first, first / f"{NAME}.zip", first / "rl_model_40_steps.zip"):
         line = _error(capsys, [*argv, "-i", str(old), "-n", "140"])
@@ -178,17 +143,17 @@ def test_resuming_a_superseded_folder_says_only_that(tmp_path, capsys):
 
     from sb3_core.zoo import train
 
-    conf = _conf(tmp_path, STOP_ID, n_timesteps=100, eval_freq=20, save_freq=40)
+    conf = no_update_conf(tmp_path, STOP_ID, n_timesteps=100, eval_freq=20, save_freq=40)
     logs = tmp_path / "logs"
     first, second = logs / "coresac" / f"{STOP_NAME}_1", logs / "coresac" / f"{STOP_NAME}_2"
-    argv = ["--algo", "coresac", "--env", STOP_ID, "-f", str(logs)]
+    argv = toy_argv("coresac", logs, env_id=STOP_ID)
     CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 50, 0
-    _train(capsys, [*argv, "-conf", str(conf), "--seed", "7"], 130)  # stopped at 49, after the 40-step checkpoint
+    train_output(capsys, [*argv, "-conf", str(conf), "--seed", "7"], 130)  # stopped at 49, after the 40-step checkpoint
     CtrlCToyEnv.STOP_AT, CtrlCToyEnv.steps = 30, 0
-    _train(capsys, [*argv, "-i", str(first)], 130)  # the continuation, stopped too: it holds the run's state
+    train_output(capsys, [*argv, "-i", str(first)], 130)  # the continuation, stopped too: it holds the run's state
     assert (first / "rl_model_40_steps.zip").is_file() and (first / f"{STOP_NAME}.zip").is_file()
     with pytest.raises(SystemExit):
-        train.main([*argv, "-i", str(first), "--gym-packages", "test_zoo_toy_env"])
+        train.main([*argv, "-i", str(first), *TOY_PACKAGE])
     captured = capsys.readouterr()
     assert "resuming from the final model" not in captured.out + captured.err
     (line,) = [line for line in captured.err.splitlines() if line.startswith("sb3_core.zoo.train: error:")]
@@ -196,10 +161,10 @@ def test_resuming_a_superseded_folder_says_only_that(tmp_path, capsys):
 
 
 def test_resuming_a_finished_run_without_more_steps_says_to_pass_n(tmp_path, capsys):
-    conf = _conf(tmp_path, test_zoo_toy_env.TOY_ID, n_timesteps=40, eval_freq=20, save_freq=40)
+    conf = no_update_conf(tmp_path, n_timesteps=40, eval_freq=20, save_freq=40)
     logs = tmp_path / "logs"
-    argv = ["--algo", "coresac", "--env", test_zoo_toy_env.TOY_ID, "-f", str(logs)]
-    _train(capsys, [*argv, "-conf", str(conf)])
+    argv = toy_argv("coresac", logs)
+    train_output(capsys, [*argv, "-conf", str(conf)])
     line = _error(capsys, [*argv, "-i", str(logs / "coresac" / f"{NAME}_1")])
     assert "already at its n_timesteps 40" in line and "pass -n" in line
     assert sorted(p.name for p in (logs / "coresac").iterdir()) == [f"{NAME}_1"]  # no new folder left behind

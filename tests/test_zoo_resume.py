@@ -2,98 +2,24 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
 import time
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from test_zoo_toy_env import TOY_ID
+from train_runs import TINY, environ, episodes_logged, run_process, toy_command, write_conf
 
-TESTS = Path(__file__).parent
 STEPS, SAVE_EVERY, EPISODE = 600, 200, 20
 
 OPTIMIZERS = {
     "sac": ["actor.optimizer.pth", "critic.optimizer.pth"],
     "coresac": ["policy.model_optimizer.pth", "policy.critic_optimizer.pth", "policy.actor_optimizer.pth"],
 }
-
-TINY = {
-    "sac": {
-        "policy": "MlpPolicy",
-        "buffer_size": 2000,
-        "learning_starts": 100,
-        "batch_size": 16,
-        "train_freq": 4,
-        "policy_kwargs": {"net_arch": [16]},
-        "env_kwargs": {"height": 8, "width": 8},
-    },
-    "coresac": {
-        "policy": "CnnPolicy",
-        "buffer_size": 2000,
-        "learning_starts": 100,
-        "batch_size": 4,
-        "sequence_length": 4,
-        "update_ratio": 0.1,
-        "policy_kwargs": {
-            "net_arch": [16],
-            "decoder_sizes": [16],
-            "reward_sizes": [16],
-            "inverse_dynamics_sizes": [16],
-            "features_extractor_kwargs": {
-                "crop_size": 20,
-                "feature_dim": 8,
-                "cnn_channels": 4,
-                "deterministic_dim": 8,
-                "stochastic_dim": 4,
-                "obs_mlp_sizes": [8],
-                "gru_mlp_sizes": [8],
-                "prior_sizes": [8],
-                "posterior_sizes": [8],
-            },
-        },
-        "env_kwargs": {"height": 24, "width": 24},
-    },
-}
-
-
-def _command(algo: str, conf: Path, logs: Path, *extra: str) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "sb3_core.zoo.train",
-        "--algo",
-        algo,
-        "--env",
-        TOY_ID,
-        "-conf",
-        str(conf),
-        "-f",
-        str(logs),
-        "--gym-packages",
-        "test_zoo_toy_env",
-        "--seed",
-        "3",
-        "--num-threads",
-        "1",
-        "--eval-episodes",
-        "1",
-        *extra,
-    ]
-
-
-def _environ() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
-
-
-def _episodes_logged(monitor: Path) -> int:
-    return max(len(monitor.read_text().splitlines()) - 2, 0) if monitor.is_file() else 0
 
 
 @pytest.mark.parametrize("algo", ["sac", "coresac"])
@@ -108,16 +34,14 @@ def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(alg
         "save_freq": SAVE_EVERY,
         "eval_freq": SAVE_EVERY,
     }
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    logs = tmp_path / "logs"
+    conf, logs = write_conf(tmp_path, entry), tmp_path / "logs"
     first = logs / algo / "ZooToy-pixel-target-v0_1"
 
-    command = _command(algo, conf, logs)
-    process = subprocess.Popen(command, env=_environ(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    command = toy_command(algo, conf, logs)
+    process = subprocess.Popen(command, env=environ(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     # Kill once the run is past the 400-step checkpoint (22 episodes = 440 steps) and before it ends (600).
     deadline = time.monotonic() + 240
-    while _episodes_logged(first / "0.monitor.csv") < 22:
+    while episodes_logged(first / "0.monitor.csv") < 22:
         assert process.poll() is None, process.stderr.read().decode()[-3000:]
         assert time.monotonic() < deadline, "the run did not reach step 440 in time"
         time.sleep(0.05)
@@ -131,9 +55,7 @@ def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(alg
         assert {"policy.pth", "ent_coef_optimizer.pth", *OPTIMIZERS[algo]} <= set(archive.namelist())
 
     # Resume from the run folder (its newest complete checkpoint: 400 steps).
-    resumed = subprocess.run(
-        _command(algo, conf, logs, "-i", str(first)), env=_environ(), capture_output=True, text=True, timeout=240
-    )
+    resumed = run_process(toy_command(algo, conf, logs, "-i", str(first)))
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert "Resuming at step 400: 200 steps left to 600" in resumed.stdout
     assert "Restored RNG states" in resumed.stdout
@@ -187,7 +109,7 @@ def test_a_save_killed_mid_write_leaves_the_previous_checkpoint_loadable(tmp_pat
 
     folder = tmp_path / "run"
     process = subprocess.Popen(
-        [sys.executable, "-c", _KILLED_MID_SAVE, str(folder)], env=_environ(), stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", _KILLED_MID_SAVE, str(folder)], env=environ(), stdout=subprocess.PIPE, text=True
     )
     assert process.stdout.readline().strip() == "mid-write", "the save did not start"
     process.send_signal(signal.SIGKILL)  # half of the 50-step model zip is on disk

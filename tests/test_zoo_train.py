@@ -19,6 +19,7 @@ from test_zoo_toy_env import (  # noqa: F401  (one_torch_thread: fixture)
     VALIDATION_EXTRA_STEPS,
     one_torch_thread,
 )
+from train_runs import train_toy
 
 EPISODE = TOY_EPISODE
 STEPS = TINY_SAC["n_timesteps"]
@@ -58,11 +59,8 @@ TINY_CORESAC = {
 
 
 def _train(tmp_path_factory, algo: str, entry: dict, extra: list[str] = ()) -> Path:
-    root = tmp_path_factory.mktemp(algo)
-    conf = root / "conf.yml"
-    conf.write_text(yaml.safe_dump({TOY_ID: entry}))
-    train.main(["--algo", algo, "--env", TOY_ID, "-conf", str(conf), "-f", str(root / "logs"), "--seed", "1", *extra])
-    return root / "logs"
+    """A seed-1 run of ``entry`` in a new folder; its ``-f`` folder."""
+    return train_toy(tmp_path_factory.mktemp(algo), algo, entry, *extra).parent.parent
 
 
 @pytest.fixture(scope="module")
