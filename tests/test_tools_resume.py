@@ -1,13 +1,15 @@
-"""Train, stop with Ctrl-C at any time, resume with the README's command; failed starts leave no empty folder;
-``args.yml``/``config.yml`` record the frequencies the run used."""
+"""Train, stop with Ctrl-C or SIGTERM at any time or kill -9 between checkpoints, resume with the README's command;
+failed starts leave no empty folder; ``args.yml``/``config.yml`` record the frequencies the run used."""
 
 from __future__ import annotations
 
 import signal
 import subprocess
 import time
+import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -26,6 +28,13 @@ from train_runs import (
 )
 
 EPISODE = 20
+#: The kill -9 run: its length and its checkpoint (and evaluation) frequency.
+STEPS, SAVE_EVERY = 600, 200
+#: The optimizers a checkpoint zip holds next to the policy.
+OPTIMIZERS = {
+    "sac": ["actor.optimizer.pth", "critic.optimizer.pth"],
+    "coresac": ["policy.model_optimizer.pth", "policy.critic_optimizer.pth", "policy.actor_optimizer.pth"],
+}
 
 
 def _conf(tmp_path: Path, **extra: object) -> Path:
@@ -120,6 +129,58 @@ def test_sigterm_saves_a_resumable_checkpoint_as_ctrl_c_does(tmp_path):
 def _resume_command(logs: Path, trained_agent: Path, *extra: str) -> list[str]:
     """The README's resume command: the run's folder or model, no -conf."""
     return train_command(process_argv("coresac", logs, "-i", str(trained_agent), "--num-threads", "1", *extra))
+
+
+@pytest.mark.parametrize("algo", ["sac", "coresac"])
+def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(algo, tmp_path):
+    if algo == "coresac":
+        pytest.importorskip("sb3_core.core_sac")
+    entry = {
+        **TINY[algo],
+        "n_timesteps": STEPS,
+        # 5 ms per step: slow enough to kill between two checkpoints, whatever the machine's load.
+        "env_kwargs": {**TINY[algo]["env_kwargs"], "episode_length": EPISODE, "step_sleep": 0.005},
+        "save_freq": SAVE_EVERY,
+        "eval_freq": SAVE_EVERY,
+    }
+    conf, logs = write_conf(tmp_path, entry), tmp_path / "logs"
+    first = logs / algo / f"{NAME}_1"
+
+    command = toy_command(algo, conf, logs)
+    process = subprocess.Popen(command, env=environ(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # Kill once the run is past the 400-step checkpoint (22 episodes = 440 steps) and before it ends (600).
+    deadline = time.monotonic() + 240
+    while episodes_logged(first / "0.monitor.csv") < 22:
+        assert process.poll() is None, process.stderr.read().decode()[-3000:]
+        assert time.monotonic() < deadline, "the run did not reach step 440 in time"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert process.returncode == -signal.SIGKILL
+    assert not (first / f"{NAME}.zip").exists(), "killed too late: the run had finished"
+    assert (first / "rl_model_400_steps.zip").is_file() and not (first / "rl_model_600_steps.zip").exists()
+    # The checkpoint holds every optimizer next to the policy.
+    with zipfile.ZipFile(first / "rl_model_400_steps.zip") as archive:
+        assert {"policy.pth", "ent_coef_optimizer.pth", *OPTIMIZERS[algo]} <= set(archive.namelist())
+
+    # Resume from the run folder (its newest complete checkpoint: 400 steps).
+    resumed = run_process(toy_command(algo, conf, logs, "-i", str(first)))
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert "Resuming at step 400: 200 steps left to 600" in resumed.stdout
+    assert "Restored RNG states" in resumed.stdout
+    second = logs / algo / f"{NAME}_2"
+
+    from sb3_core.zoo.hyperparams import algorithm_class
+
+    cls = algorithm_class(algo)
+    model = cls.load(second / f"{NAME}.zip", device="cpu")
+    assert model.num_timesteps == STEPS
+    # The replay buffer came back: the finished run's (next to its final model) holds the 400 steps before the kill
+    # plus 200 after.
+    model.load_replay_buffer(second / "replay_buffer.pkl")
+    assert model.replay_buffer.size() >= STEPS - 5
+    # evaluations.npz continues the interrupted run's (200, 400) with the resumed run's 600.
+    assert list(np.load(second / "evaluations.npz")["timesteps"]) == [200, 400, 600]
 
 
 def test_args_and_config_record_the_frequencies_the_run_used(tmp_path):

@@ -1,77 +1,27 @@
-"""A training run killed with SIGKILL between checkpoints resumes with ``-i`` and ends at the same step count."""
+"""A checkpoint's files: a save killed or interrupted mid-write, a manifest naming a file outside the state, a full
+disk: the newest complete checkpoint stays loadable and is the one ``-i`` finds."""
 
 from __future__ import annotations
 
 import signal
 import subprocess
 import sys
-import time
-import zipfile
 
-import numpy as np
 import pytest
 
 from test_zoo_toy_env import TOY_ID
-from train_runs import TINY, environ, episodes_logged, run_process, toy_command, write_conf
-
-STEPS, SAVE_EVERY, EPISODE = 600, 200, 20
-
-OPTIMIZERS = {
-    "sac": ["actor.optimizer.pth", "critic.optimizer.pth"],
-    "coresac": ["policy.model_optimizer.pth", "policy.critic_optimizer.pth", "policy.actor_optimizer.pth"],
-}
+from train_runs import environ
 
 
-@pytest.mark.parametrize("algo", ["sac", "coresac"])
-def test_sigkill_between_checkpoints_then_resume_reaches_the_same_step_count(algo, tmp_path):
-    if algo == "coresac":
-        pytest.importorskip("sb3_core.core_sac")
-    entry = {
-        **TINY[algo],
-        "n_timesteps": STEPS,
-        # 5 ms per step: slow enough to kill between two checkpoints, whatever the machine's load.
-        "env_kwargs": {**TINY[algo]["env_kwargs"], "episode_length": EPISODE, "step_sleep": 0.005},
-        "save_freq": SAVE_EVERY,
-        "eval_freq": SAVE_EVERY,
-    }
-    conf, logs = write_conf(tmp_path, entry), tmp_path / "logs"
-    first = logs / algo / "ZooToy-pixel-target-v0_1"
+def _sac_after_20_steps():  # type: ignore[no-untyped-def]
+    """A tiny SAC on 10-step toy episodes, trained 20 steps: a replay buffer and RNG state to checkpoint."""
+    import gymnasium as gym
+    from stable_baselines3 import SAC
 
-    command = toy_command(algo, conf, logs)
-    process = subprocess.Popen(command, env=environ(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    # Kill once the run is past the 400-step checkpoint (22 episodes = 440 steps) and before it ends (600).
-    deadline = time.monotonic() + 240
-    while episodes_logged(first / "0.monitor.csv") < 22:
-        assert process.poll() is None, process.stderr.read().decode()[-3000:]
-        assert time.monotonic() < deadline, "the run did not reach step 440 in time"
-        time.sleep(0.05)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
-    assert process.returncode == -signal.SIGKILL
-    assert not (first / "ZooToy-pixel-target-v0.zip").exists(), "killed too late: the run had finished"
-    assert (first / "rl_model_400_steps.zip").is_file() and not (first / "rl_model_600_steps.zip").exists()
-    # The checkpoint holds every optimizer next to the policy.
-    with zipfile.ZipFile(first / "rl_model_400_steps.zip") as archive:
-        assert {"policy.pth", "ent_coef_optimizer.pth", *OPTIMIZERS[algo]} <= set(archive.namelist())
-
-    # Resume from the run folder (its newest complete checkpoint: 400 steps).
-    resumed = run_process(toy_command(algo, conf, logs, "-i", str(first)))
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert "Resuming at step 400: 200 steps left to 600" in resumed.stdout
-    assert "Restored RNG states" in resumed.stdout
-    second = logs / algo / "ZooToy-pixel-target-v0_2"
-
-    from sb3_core.zoo.hyperparams import algorithm_class
-
-    cls = algorithm_class(algo)
-    model = cls.load(second / "ZooToy-pixel-target-v0.zip", device="cpu")
-    assert model.num_timesteps == STEPS
-    # The replay buffer came back: the finished run's (next to its final model) holds the 400 steps before the kill
-    # plus 200 after.
-    model.load_replay_buffer(second / "replay_buffer.pkl")
-    assert model.replay_buffer.size() >= STEPS - 5
-    # evaluations.npz continues the interrupted run's (200, 400) with the resumed run's 600.
-    assert list(np.load(second / "evaluations.npz")["timesteps"]) == [200, 400, 600]
+    env = gym.make(TOY_ID, height=8, width=8, episode_length=10)
+    model = SAC("MlpPolicy", env, buffer_size=500, learning_starts=10, batch_size=8, policy_kwargs={"net_arch": [16]})
+    model.learn(20)
+    return model
 
 
 _KILLED_MID_SAVE = """
@@ -132,15 +82,9 @@ def test_a_save_killed_mid_write_leaves_the_previous_checkpoint_loadable(tmp_pat
 
 
 def test_an_exception_mid_write_keeps_the_checkpoint_it_would_replace(tmp_path):
-    import gymnasium as gym
-    from stable_baselines3 import SAC
-
     from sb3_core.zoo.checkpoint import checkpoint_files, save_checkpoint
 
-    env = gym.make(TOY_ID, height=8, width=8, episode_length=10)
-    kwargs = {"buffer_size": 500, "learning_starts": 10, "batch_size": 8, "policy_kwargs": {"net_arch": [16]}}
-    model = SAC("MlpPolicy", env, **kwargs)
-    model.learn(20)
+    model = _sac_after_20_steps()
     paths = save_checkpoint(model, tmp_path)
     before = {key: path.read_bytes() for key, path in paths.items()}
     model.replay_buffer.rewards[:] = 123.0  # a different buffer at the same step, as a Ctrl-C at a save step writes
@@ -160,16 +104,11 @@ def test_an_exception_mid_write_keeps_the_checkpoint_it_would_replace(tmp_path):
 def test_a_manifest_naming_a_file_outside_its_state_makes_the_state_incomplete(foreign, tmp_path, capsys):
     import json
 
-    import gymnasium as gym
-    from stable_baselines3 import SAC
-
     from sb3_core.zoo.checkpoint import is_complete, latest_checkpoint, manifest_path, save_checkpoint
 
     (tmp_path / "outside.pkl").write_bytes(b"")  # each name exists, seen from the run folder
     run = tmp_path / "a" / "run"
-    env = gym.make(TOY_ID, height=8, width=8, episode_length=10)
-    model = SAC("MlpPolicy", env, buffer_size=500, learning_starts=10, batch_size=8, policy_kwargs={"net_arch": [16]})
-    model.learn(20)
+    model = _sac_after_20_steps()
     save_checkpoint(model, run)
     model.learn(10, reset_num_timesteps=False)
     newest = save_checkpoint(model, run)["model"]
@@ -188,15 +127,9 @@ def test_a_manifest_naming_a_file_outside_its_state_makes_the_state_incomplete(f
 def test_a_state_whose_write_fails_on_a_full_disk_leaves_none_of_its_files(state, tmp_path):
     import errno
 
-    import gymnasium as gym
-    from stable_baselines3 import SAC
-
     from sb3_core.zoo.checkpoint import latest_checkpoint, save_checkpoint, save_final_state
 
-    env = gym.make(TOY_ID, height=8, width=8, episode_length=10)
-    kwargs = {"buffer_size": 500, "learning_starts": 10, "batch_size": 8, "policy_kwargs": {"net_arch": [16]}}
-    model = SAC("MlpPolicy", env, **kwargs)
-    model.learn(20)
+    model = _sac_after_20_steps()
     save_checkpoint(model, tmp_path)
     model.learn(10, reset_num_timesteps=False)
     before = sorted(p.name for p in tmp_path.iterdir())
