@@ -222,6 +222,32 @@ def test_load_hyperparams_errors_name_the_problem():
     assert resolve_conf_file("coresac-cpu").endswith("coresac-cpu.yml")
 
 
+def test_resolve_conf_file_yaml_only_refuses_a_conf_that_names_no_yaml_before_looking_it_up(tmp_path):
+    """``yaml_only`` (the sweep's): a packaged name or a .yml/.yaml path resolves as before; a module name, a .py file
+    or an unknown name is a ConfigError naming the conf and what is accepted, and no module is imported."""
+    import sys
+
+    script = tmp_path / "evil.py"
+    script.write_text("hyperparams = {}\n")
+    sys.modules.pop("this", None)  # importing it prints the Zen of Python
+    for conf in ("this", "this.zen", str(script), "coresac-cpux"):
+        with pytest.raises(ConfigError) as refused:
+            resolve_conf_file(conf, "coresac", yaml_only=True)
+        message = str(refused.value)
+        assert message.startswith(f"conf {conf!r} is neither a packaged config (") and "coresac-cpu, " in message
+        assert "nor a .yml/.yaml file" in message and "YAML only" in message, message
+    assert "this" not in sys.modules
+    assert resolve_conf_file(str(script)) == str(script)  # without it, rl_zoo3 gets the Python file
+    packaged = str(config_dir() / "coresac-cpu.yml")
+    assert resolve_conf_file("coresac-cpu", yaml_only=True) == resolve_conf_file("coresac-cpu") == packaged
+    assert resolve_conf_file(None, "coresac", yaml_only=True) == str(config_dir() / "coresac.yml")
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("{}\n")
+    assert resolve_conf_file(str(mine), yaml_only=True) == str(mine)
+    with pytest.raises(ConfigError, match="no such file"):  # YAML by its name, but not there
+        resolve_conf_file(str(tmp_path / "none.yml"), yaml_only=True)
+
+
 def test_train_defaults_conf_to_the_packaged_file():
     from sb3_core.zoo.train import prepare_argv
 

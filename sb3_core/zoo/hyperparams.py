@@ -101,13 +101,17 @@ def config_dir() -> Path:
     return Path(zoo_configs.__file__).parent
 
 
-def resolve_conf_file(conf: str | os.PathLike | None, algo: str = "coresac") -> str:
+def resolve_conf_file(conf: str | os.PathLike | None, algo: str = "coresac", *, yaml_only: bool = False) -> str:
     """Turn a ``-conf`` value into a file path.
 
     :param conf: ``None`` for the packaged ``{algo}.yml``; a bare name such as ``coresac-cpu`` for a packaged file;
         any other value is returned unchanged (a path, or a Python module rl_zoo3 imports).
     :param algo: the algorithm whose packaged config is the default.
+    :param yaml_only: accept YAML only: a packaged config's name or a ``.yml``/``.yaml`` path. Decided from the text
+        alone, before any module is looked up: rl_zoo3 runs a Python config, and looking up ``a.b`` imports ``a``.
     :return: the path (or module name) rl_zoo3 should read.
+    :raises ConfigError: no packaged config for ``algo``; no such file, packaged config or module; with
+        ``yaml_only``, a ``conf`` that names no YAML.
     """
     if conf is None:
         path = config_dir() / f"{algo}.yml"
@@ -116,6 +120,11 @@ def resolve_conf_file(conf: str | os.PathLike | None, algo: str = "coresac") -> 
         return str(path)
     conf = str(conf)
     packaged = config_dir() / f"{conf}.yml"
+    if yaml_only and not conf.endswith((".yml", ".yaml")) and not (os.sep not in conf and packaged.is_file()):
+        raise ConfigError(
+            f"conf {conf!r} is neither a packaged config ({packaged_config_names()}) nor a .yml/.yaml file; "
+            "configs are read as YAML only (a Python config would run its code)"
+        )
     if not os.path.exists(conf) and os.sep not in conf and packaged.is_file():
         return str(packaged)
     if not os.path.exists(conf) and not is_module(conf):
