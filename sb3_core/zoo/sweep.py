@@ -445,7 +445,6 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str], grid_file: str
         algorithm_class,
         check_hyperparams,
         config_dir,
-        packaged_config_names,
         read_config,
         resolve_conf_file,
     )
@@ -470,17 +469,12 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str], grid_file: str
             except UnsafeFileError:
                 raise SweepError(f"{where}: params {key}: {value!r} cannot be passed as a -params value") from None
         conf = None
-        if variant.conf is not None and not _is_yaml_conf(variant.conf):
-            # A grid is a file that may come from anyone, and rl_zoo3 runs a Python config (and importing a dotted
-            # name's package runs it too): the sweep reads its configs as data only, before resolving any name.
-            raise SweepError(
-                f"{where}: conf {variant.conf!r} is neither a packaged config ({packaged_config_names()}) nor a "
-                ".yml/.yaml file; the sweep reads configs as YAML only (a Python config would run its code)"
-            )
         if variant.conf is not None or (config_dir() / f"{variant.algo}.yml").is_file():
             try:
-                conf = resolve_conf_file(variant.conf, variant.algo)
-            except ConfigError as e:  # no such file or packaged config
+                # A grid is a file that may come from anyone, and rl_zoo3 runs a Python config (and importing a
+                # dotted name's package runs it too): the sweep reads its configs as data only.
+                conf = resolve_conf_file(variant.conf, variant.algo, yaml_only=True)
+            except ConfigError as e:  # not YAML, or no such file or packaged config
                 raise SweepError(f"{where}: {e}") from None
         entries = read_config(conf) if conf else None
         for env_id in sorted({cell.env_id for cell in cells if cell.variant == variant}):
@@ -663,16 +657,6 @@ def _variants_from_args(args: argparse.Namespace, grid: dict[str, Any] | None) -
         raise SweepError("give --algo ALGO [ALGO ...] or --grid FILE")
     confs = _conf_by_algo(args.conf or [], args.algo)
     return [Variant(name=algo, algo=algo, conf=confs.get(algo), params=tuple(params.items())) for algo in args.algo]
-
-
-def _is_yaml_conf(conf: str) -> bool:
-    """Whether a variant's ``conf`` names YAML: a packaged config's name (``coresac-cpu``) or a ``.yml``/``.yaml``
-    path. Decided from the text alone, so that no module is looked up (looking up ``a.b`` imports ``a``)."""
-    from sb3_core.zoo.hyperparams import config_dir
-
-    if conf.endswith((".yml", ".yaml")):
-        return True
-    return os.sep not in conf and (config_dir() / f"{conf}.yml").is_file()
 
 
 def _conf_by_algo(items: list[str], algos: list[str]) -> dict[str, str]:
