@@ -153,3 +153,29 @@ def test_a_state_whose_write_fails_on_a_full_disk_leaves_none_of_its_files(state
     # Nothing of the state that did not complete takes space; the complete checkpoint before it is intact.
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(before)
     assert latest_checkpoint(tmp_path) == tmp_path / "rl_model_20_steps.zip"
+
+
+def test_newest_state_is_the_complete_final_state_else_the_newest_complete_checkpoint(tmp_path):
+    """The one decision of which saved state a run folder resumes from (train -i RUN and the sweep both use it)."""
+    from sb3_core.zoo.checkpoint import is_complete, newest_state, prune_checkpoints, save_checkpoint, save_final_state
+
+    run = tmp_path / "ZooToy-pixel-target-v0_1"
+    run.mkdir()
+    assert newest_state(run) is None
+    model = _sac_after_20_steps()
+    final = run / "ZooToy-pixel-target-v0.zip"  # the env name comes from the folder's name
+    model.save(final)
+    assert newest_state(run) == final and not is_complete(final)  # a final model without its state: still one
+    save_checkpoint(model, run)
+    model.learn(10, reset_num_timesteps=False)
+    save_checkpoint(model, run)
+    # The final model is older and stateless: the newest complete checkpoint wins; then an incomplete newer one
+    # (its manifest never written) does not.
+    assert newest_state(run) == run / "rl_model_30_steps.zip"
+    (run / "rl_model_30_steps.complete").unlink()
+    assert newest_state(run) == run / "rl_model_20_steps.zip"
+    # A finished run: its final state supersedes every checkpoint (whose buffers the pruning takes).
+    model.save(final)
+    save_final_state(model, run, final)
+    prune_checkpoints(run, keep=0)
+    assert newest_state(run, "ZooToy/pixel-target-v0") == newest_state(run) == final

@@ -20,7 +20,9 @@ import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from conftest import SMALL_RENDER
 from sb3_core.zoo import cli, protocol, train
 from sb3_core.zoo.hyperparams import ConfigError
+from test_tools_untrusted_files import Payload
 from test_zoo_toy_env import TINY_SAC, TOY_ID, one_torch_thread  # noqa: F401  (fixture)
+from train_runs import exit_line
 
 DCS_ID = "DCS/cartpole-swingup-dynamic-medium-v0"
 NAME = "ZooToy-pixel-target-v0"
@@ -86,7 +88,7 @@ def _normalized_run(tmp_path: Path) -> Path:
     return tmp_path / "logs" / "sac" / f"{NAME}_1"
 
 
-def test_normalization_statistics_are_saved_and_read_back_safely(tmp_path, capsys, one_torch_thread):  # noqa: F811
+def test_normalization_statistics_are_saved_and_read_back_safely(tmp_path, capsys, marker, one_torch_thread):  # noqa: F811
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -114,22 +116,14 @@ def test_normalization_statistics_are_saved_and_read_back_safely(tmp_path, capsy
     assert continued.obs_rms.count > saved.obs_rms.count
 
     # A vecnormalize.pkl that is not one: refused, and nothing of it runs (rl_zoo3 pickle.load-ed it under -i).
-    marker = tmp_path / "PAYLOAD_RAN"
-
-    class Payload:
-        def __reduce__(self):  # type: ignore[no-untyped-def]
-            return (os.system, (f"touch {marker}",))
-
     stats = continuation / NAME / "vecnormalize.pkl"
-    stats.write_bytes(pickle.dumps(Payload()))
+    stats.write_bytes(pickle.dumps(Payload(marker)))
     with pytest.raises(UnsafeFileError, match="names posix.system"):
         load_vec_normalize(stats, venv())
     capsys.readouterr()
-    with pytest.raises(SystemExit) as exc:
-        argv = ["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path / "logs"), "-i", str(continuation), "-n", "400"]
-        train.main(argv)
-    line = capsys.readouterr().err.strip().splitlines()[-1]
-    assert exc.value.code != 0 and "vecnormalize.pkl" in line and "posix.system" in line, line
+    argv = ["--algo", "sac", "--env", TOY_ID, "-f", str(tmp_path / "logs"), "-i", str(continuation), "-n", "400"]
+    line = exit_line(capsys, lambda: train.main(argv))
+    assert "vecnormalize.pkl" in line and "posix.system" in line, line
     assert not marker.exists()
 
 

@@ -159,7 +159,7 @@ def restore_rng_state(model: BaseAlgorithm, state: dict[str, Any]) -> None:
     """Put back the RNG states saved by :func:`rng_state` (after ``load``, which reseeds everything)."""
     random.setstate(state["python"])
     np.random.set_state(state["numpy"])
-    th.set_rng_state(_byte_tensor(state["torch"]))  # an array (or, in older files, a tensor)
+    th.set_rng_state(_byte_tensor(state["torch"]))
     if "cuda" in state and th.cuda.is_available():
         th.cuda.set_rng_state_all([_byte_tensor(cuda_state) for cuda_state in state["cuda"]])
     if "action_space" in state and model.action_space is not None:
@@ -167,7 +167,8 @@ def restore_rng_state(model: BaseAlgorithm, state: dict[str, Any]) -> None:
 
 
 def _byte_tensor(value: Any) -> th.Tensor:
-    return value if isinstance(value, th.Tensor) else th.from_numpy(np.asarray(value, dtype=np.uint8).copy())
+    """An RNG state saved as an array (:func:`rng_state`) as the byte tensor torch takes."""
+    return th.from_numpy(np.asarray(value, dtype=np.uint8).copy())
 
 
 def load_replay_buffer(model: BaseAlgorithm, path: str | os.PathLike) -> None:

@@ -12,9 +12,9 @@ from them is parsed as data:
   numbers, strings, ``True``/``False``/``None``, lists, tuples, sets, dicts, ``dict(key=value)``,
   ``float('inf')`` and the names of :data:`SAFE_NAMES` (``nn.ReLU``, ``th.optim.AdamW``, ...). rl_zoo3 would
   ``eval`` them.
-* **Pickles** (a checkpoint's replay buffer and RNG state): :func:`load_pickle` unpickles only the classes and
-  functions of :data:`PICKLE_ALLOWED` (NumPy arrays and generators, gymnasium spaces, torch devices and tensors)
-  and the replay buffers of :func:`sb3_core.save_util.replay_buffer_classes` (SB3's and this package's); a pickle
+* **Pickles** (a checkpoint's replay buffer and RNG state, a run's ``vecnormalize.pkl``): :func:`load_pickle`
+  unpickles only the classes and functions of :data:`PICKLE_ALLOWED` (NumPy arrays and generators, gymnasium spaces,
+  torch devices and tensors, VecNormalize's statistics) and the replay buffers of :func:`sb3_core.save_util.replay_buffer_classes` (SB3's and this package's); a pickle
   that names anything else is refused before it runs.
 * **Model zips**: :func:`sb3_core.save_util.safe_custom_objects` stands in for every pickled entry.
 
@@ -333,18 +333,8 @@ def _allowed_in_pickles(module: str, name: str) -> bool:
     return any((cls.__module__, cls.__name__) == (module, name) for cls in replay_buffer_classes())
 
 
-def _storage_from_bytes(data: bytes) -> Any:
-    """torch's pickled storages (RNG states written before they were saved as arrays), read with torch's
-    weights-only loader: torch's own helper for them unpickles anything."""
-    import torch as th
-
-    return th.load(io.BytesIO(data), weights_only=True)
-
-
 class _AllowListUnpickler(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> Any:
-        if (module, name) == ("torch.storage", "_load_from_bytes"):
-            return _storage_from_bytes
         if _allowed_in_pickles(module, name):
             return super().find_class(module, name)
         raise UnsafeFileError(f"{module}.{name}")
