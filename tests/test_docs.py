@@ -250,7 +250,7 @@ def test_the_defaults_table_is_coresacs_signature() -> None:
     """Every keyword of ``CoReSAC.__init__`` (but ``env`` and ``_init_setup_model``) has a row, every row a keyword,
     and each row's default is the signature's (same value and type: ``10`` is not ``10.0``)."""
     from sb3_core import CoReSAC
-    from sb3_core.zoo.hyperparams import same_value
+    from sb3_core.zoo.defaults import same_value
 
     signature = {k: v for k, v in _signature_defaults(CoReSAC).items() if k not in ("env", "_init_setup_model")}
     documented = {}
@@ -268,7 +268,7 @@ def test_the_other_options_table_lists_each_default_first() -> None:
     from sb3_core import CoReSAC
     from sb3_core.extractor import CoReFeaturesExtractor
     from sb3_core.policies import CoReSACPolicy
-    from sb3_core.zoo.hyperparams import same_value
+    from sb3_core.zoo.defaults import same_value
 
     owners = {"": CoReSAC, "features_extractor_kwargs: ": CoReFeaturesExtractor, "policy_kwargs: ": CoReSACPolicy}
     rows = _default_rows("values (default first)")

@@ -94,7 +94,8 @@ def test_the_final_models_return_is_final_csv() -> None:
 def _updates(env_id: str, conf: str | None, agent_steps: int | None = None) -> int:
     """The updates a run of the packaged config makes, counted as the progress display counts them."""
     from sb3_core import CoReSAC
-    from sb3_core.zoo.hyperparams import load_hyperparams, with_defaults
+    from sb3_core.zoo.defaults import with_defaults
+    from sb3_core.zoo.hyperparams import load_hyperparams
     from sb3_core.zoo.progress_display import expected_updates
 
     entry = with_defaults(load_hyperparams(env_id, "coresac", conf), CoReSAC)

@@ -19,7 +19,7 @@ import distracting_envs  # noqa: F401  (registers the DCS IDs)
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from conftest import SMALL_RENDER
 from sb3_core.zoo import cli, protocol, train
-from sb3_core.zoo.hyperparams import ConfigError
+from sb3_core.zoo.config_files import ConfigError
 from test_tools_untrusted_files import Payload
 from test_zoo_toy_env import TINY_SAC, TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 from train_runs import exit_line

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from sb3_core.zoo import runs
-from sb3_core.zoo.hyperparams import ConfigError
+from sb3_core.zoo.config_files import ConfigError
 
 ENV = "DCS/cartpole-swingup-clean-v0"
 NAME = "DCS-cartpole-swingup-clean-v0"

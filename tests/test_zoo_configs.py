@@ -10,19 +10,9 @@ import distracting_envs  # noqa: F401  (registers the IDs)
 from distracting_envs.registry import all_envs
 from sb3_core import PAPER_EQUATIONS
 from sb3_core.zoo import protocol
-from sb3_core.zoo.hyperparams import (
-    REQUIRED_KEYS,
-    ConfigError,
-    algorithm_class,
-    check_hyperparams,
-    config_dir,
-    constructor_defaults,
-    load_hyperparams,
-    resolve_conf_file,
-    same_value,
-    split_hyperparams,
-    with_defaults,
-)
+from sb3_core.zoo.config_files import ConfigError, config_dir, resolve_conf_file
+from sb3_core.zoo.defaults import REQUIRED_KEYS, constructor_defaults, same_value, with_defaults
+from sb3_core.zoo.hyperparams import algorithm_class, check_hyperparams, load_hyperparams, split_hyperparams
 from test_zoo_toy_env import one_torch_thread  # noqa: F401  (fixture)
 from zoo_configs.generate import CPU_DOOR_IDS, CPU_IDS, SPECS, group_name
 

@@ -7,7 +7,7 @@ import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from sb3_core.zoo import train
-from sb3_core.zoo.hyperparams import ConfigError
+from sb3_core.zoo.config_files import ConfigError
 from test_zoo_toy_env import TOY_ID, one_torch_thread  # noqa: F401  (fixture)
 
 GOOD = {
@@ -89,7 +89,8 @@ def test_env_id_missing_from_the_config(tmp_path, capsys):
 def test_an_id_missing_from_a_cpu_config_lists_its_ids_and_the_full_config(tmp_path, capsys):
     """The CPU config has 24 of the 162 IDs: the one line names them, and that without -conf the full config (which
     has an entry for every ID) is used; the start leaves no folder."""
-    from sb3_core.zoo.hyperparams import config_dir, load_hyperparams, read_config
+    from sb3_core.zoo.config_files import config_dir, read_config
+    from sb3_core.zoo.hyperparams import load_hyperparams
 
     logs = tmp_path / "logs"
     argv = ["--algo", "coresac", "-conf", "coresac-cpu", "--env", "DCS/cheetah-run-dynamic-hard-v0", "-f", str(logs)]
@@ -147,7 +148,7 @@ def test_a_bad_params_value_is_the_one_line_printed_not_under_the_hyperparameter
 
 def test_an_unresolvable_annotation_leaves_the_others_resolved():
     """One name only a type checker imports must not leave every annotation a string (and every check skipped)."""
-    from sb3_core.zoo.hyperparams import _annotations_one_by_one
+    from sb3_core.zoo.signatures import _annotations_one_by_one
 
     def init(a: int, b: NotImportedHere, c: list[int] | None = None):  # noqa: F821
         pass

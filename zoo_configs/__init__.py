@@ -2,6 +2,6 @@
 ``sac-cpu.yml``, ``radsac.yml`` and ``radsac-cpu.yml``.
 
 They are generated from the environment registry and the paper's tables by ``python -m zoo_configs.generate``, and
-hold only what differs from the constructors' defaults (``sb3_core.zoo.hyperparams.with_defaults`` fills those in);
+hold only what differs from the constructors' defaults (``sb3_core.zoo.defaults.with_defaults`` fills those in);
 ``tests/test_zoo_configs.py`` fails when a shipped file differs from what the generator writes.
 """

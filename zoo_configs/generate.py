@@ -11,7 +11,7 @@ step (``gradient_steps: -1`` with ``update_ratio``), so no episode length is nee
 The defaults are the constructors': an entry holds only what differs from the signature of ``CoReSAC.__init__``
 (``RADSAC``'s, SB3 ``SAC``'s for the baselines; the policy's and its features extractor's inside ``policy_kwargs``),
 plus ``policy`` and the keys that are no constructor argument (budget, schedule, observation pipeline, evaluation).
-The tables below hold only such values; :func:`sb3_core.zoo.hyperparams.without_defaults` drops any that a table
+The tables below hold only such values; :func:`sb3_core.zoo.defaults.without_defaults` drops any that a table
 repeats, and :meth:`ConfigSpec.hyperparameters` is what an entry means, the defaults filled in.
 
 The YAML uses one anchor per algorithm and family and one per task; each env ID is an alias of its task's anchor.
@@ -31,7 +31,8 @@ import yaml
 from distracting_envs import RegisteredEnv, all_envs
 from sb3_core import PAPER_EQUATIONS
 from sb3_core.zoo import protocol
-from sb3_core.zoo.hyperparams import algorithm_class, with_defaults, without_defaults
+from sb3_core.zoo.defaults import with_defaults, without_defaults
+from sb3_core.zoo.hyperparams import algorithm_class
 
 HERE = Path(__file__).parent
 
@@ -212,7 +213,7 @@ _HEADER = """\
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
 # A key at its constructor default is left out (the algorithm's signature; inside policy_kwargs, the policy's and its
-# features extractor's): sb3_core.zoo.hyperparams.with_defaults(entry, algorithm class) fills them in.
+# features extractor's): sb3_core.zoo.defaults.with_defaults(entry, algorithm class) fills them in.
 # Train: python -m sb3_core.zoo.train --algo {algo} --env {env} --seed 0 -f logs
 """
 

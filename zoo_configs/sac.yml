@@ -8,7 +8,7 @@
 # Keys only sb3_core.zoo.train reads: eval_env_kwargs (merged over env_kwargs for the evaluation env: the DCS
 # validation video split), eval_freq, n_eval_episodes, save_freq (defaults of the CLI flags of the same meaning).
 # A key at its constructor default is left out (the algorithm's signature; inside policy_kwargs, the policy's and its
-# features extractor's): sb3_core.zoo.hyperparams.with_defaults(entry, algorithm class) fills them in.
+# features extractor's): sb3_core.zoo.defaults.with_defaults(entry, algorithm class) fills them in.
 # Train: python -m sb3_core.zoo.train --algo sac --env DCS/cheetah-run-dynamic-medium-v0 --seed 0 -f logs
 
 

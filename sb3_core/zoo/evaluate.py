@@ -25,7 +25,7 @@ import numpy as np
 
 from sb3_core.zoo import protocol
 from sb3_core.zoo.cli import KeyValues, add_num_threads_argument, check_env_id, fail, set_num_threads
-from sb3_core.zoo.hyperparams import ConfigError
+from sb3_core.zoo.config_files import ConfigError
 from sb3_core.zoo.runs import accepts_kwarg, load_model, resolve_model, run_policy_kwargs, run_settings
 from sb3_core.zoo.seed_statistics import mean_stderr_floats, sample_std
 

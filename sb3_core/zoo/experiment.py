@@ -87,15 +87,8 @@ from sb3_core.zoo.checkpoint import (
     save_checkpoint,
     save_final_state,
 )
-from sb3_core.zoo.hyperparams import (
-    LITERAL_KEYS,
-    RUN_KEYS,
-    ConfigError,
-    check_env_kwargs,
-    check_hyperparams,
-    no_entry_message,
-    read_config,
-)
+from sb3_core.zoo.config_files import ConfigError, no_entry_message, read_config
+from sb3_core.zoo.hyperparams import LITERAL_KEYS, RUN_KEYS, check_env_kwargs, check_hyperparams
 from sb3_core.zoo.named_classes import NamedClassError, check_named_classes
 from sb3_core.zoo.progress_display import TrainingProgressCallback
 from sb3_core.zoo.run_envs import EnvSettings, build_envs

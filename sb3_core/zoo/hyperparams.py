@@ -1,6 +1,8 @@
-"""Load and check the packaged hyperparameter YAML (``zoo_configs/*.yml``) without rl_zoo3.
+"""One env ID's hyperparameter entry (``zoo_configs/*.yml``), loaded, checked and split without rl_zoo3.
 
-Each YAML file maps a registered env ID to one entry in rl_zoo3's format. Keys fall in three groups:
+Each YAML file maps a registered env ID to one entry in rl_zoo3's format (the files are found and read by
+:mod:`sb3_core.zoo.config_files`, the defaults an entry leaves out are :mod:`sb3_core.zoo.defaults`', and a value is
+checked against its constructor annotation by :mod:`sb3_core.zoo.signatures`). Keys fall in three groups:
 
 * keys rl_zoo3 consumes (``n_timesteps``, ``env_kwargs``, ``n_envs``, ``frame_stack``, ...);
 * protocol keys that ``sb3_core.zoo.train`` consumes and plain rl_zoo3 does not know (:data:`RUN_KEYS`):
@@ -27,14 +29,12 @@ import difflib
 import importlib
 import inspect
 import os
-import types
 import typing
-from pathlib import Path
 from typing import Any
 
-import yaml
-
 from sb3_core.zoo.cli import ZOO_ALGOS, is_number_text
+from sb3_core.zoo.config_files import ConfigError, no_entry_message, read_config, resolve_conf_file
+from sb3_core.zoo.signatures import init_parameters, is_int, matches_annotation, type_name
 
 if typing.TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -60,7 +60,7 @@ ZOO_KEYS = frozenset(
 RUN_KEYS = frozenset({"eval_env_kwargs", "eval_freq", "n_eval_episodes", "save_freq"})
 
 #: Constructor arguments rl_zoo3 passes itself; a YAML entry must not set them.
-_MANAGED_ARGS = frozenset({"env", "tensorboard_log", "seed", "verbose", "device", "_init_setup_model"})
+MANAGED_ARGS = frozenset({"env", "tensorboard_log", "seed", "verbose", "device", "_init_setup_model"})
 
 #: Keys whose string values rl_zoo3 ``eval``s (``exp_manager._preprocess_hyperparams``): read as literals instead,
 #: by the experiment manager, and checked as literals here.
@@ -90,91 +90,6 @@ VALUE_RANGES: dict[str, tuple[float, float, str]] = {
 ALGORITHMS: dict[str, str] = {**ZOO_ALGOS, "sac": "stable_baselines3:SAC"}
 
 
-class ConfigError(ValueError):
-    """A configuration mistake the user can fix: the message is one line naming the key, ID or file."""
-
-
-def config_dir() -> Path:
-    """The folder that holds the packaged ``zoo_configs/*.yml``."""
-    import zoo_configs
-
-    return Path(zoo_configs.__file__).parent
-
-
-def resolve_conf_file(conf: str | os.PathLike | None, algo: str = "coresac", *, yaml_only: bool = False) -> str:
-    """Turn a ``-conf`` value into a file path.
-
-    :param conf: ``None`` for the packaged ``{algo}.yml``; a bare name such as ``coresac-cpu`` for a packaged file;
-        any other value is returned unchanged (a path, or a Python module rl_zoo3 imports).
-    :param algo: the algorithm whose packaged config is the default.
-    :param yaml_only: accept YAML only: a packaged config's name or a ``.yml``/``.yaml`` path. Decided from the text
-        alone, before any module is looked up: rl_zoo3 runs a Python config, and looking up ``a.b`` imports ``a``.
-    :return: the path (or module name) rl_zoo3 should read.
-    :raises ConfigError: no packaged config for ``algo``; no such file, packaged config or module; with
-        ``yaml_only``, a ``conf`` that names no YAML.
-    """
-    if conf is None:
-        path = config_dir() / f"{algo}.yml"
-        if not path.is_file():
-            raise ConfigError(f"no packaged config for --algo {algo} (looked for {path}); pass -conf FILE")
-        return str(path)
-    conf = str(conf)
-    packaged = config_dir() / f"{conf}.yml"
-    if yaml_only and not conf.endswith((".yml", ".yaml")) and not (os.sep not in conf and packaged.is_file()):
-        raise ConfigError(
-            f"conf {conf!r} is neither a packaged config ({packaged_config_names()}) nor a .yml/.yaml file; "
-            "configs are read as YAML only (a Python config would run its code)"
-        )
-    if not os.path.exists(conf) and os.sep not in conf and packaged.is_file():
-        return str(packaged)
-    if not os.path.exists(conf) and not is_module(conf):
-        raise ConfigError(
-            f"-conf {conf}: no such file, packaged config or Python module; packaged configs: {packaged_config_names()}"
-        )
-    return conf
-
-
-def packaged_config_names() -> str:
-    """The packaged configs' names (``coresac, coresac-cpu, ...``), as error lines list what ``-conf`` accepts."""
-    return ", ".join(sorted(p.stem for p in config_dir().glob("*.yml")))
-
-
-def is_module(name: str) -> bool:
-    """Whether ``name`` is an importable module (rl_zoo3 also takes ``-conf`` as a Python module with the
-    hyperparameters)."""
-    import importlib.util
-
-    if name.endswith((".yml", ".yaml")) or not all(part.isidentifier() for part in name.split(".")):
-        return False
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):
-        return False
-
-
-def read_config(conf_file: str) -> dict[str, Any]:
-    """Read a whole YAML config (every env ID's entry).
-
-    :param conf_file: path of a ``.yml``/``.yaml`` file.
-    :return: the mapping env ID -> entry.
-    """
-    from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
-
-    try:
-        config = load_yaml(conf_file)  # as data, and bounded: a config may come from anyone
-    except FileNotFoundError:
-        raise ConfigError(f"config file {conf_file} not found") from None
-    except OSError as e:
-        raise ConfigError(f"config file {conf_file}: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"config file {conf_file} is not valid YAML: {' '.join(str(e).split())}") from None
-    except UnsafeFileError as e:
-        raise ConfigError(f"config file {e}") from None
-    if not isinstance(config, dict):
-        raise ConfigError(f"config file {conf_file} must map env IDs to hyperparameter entries")
-    return config
-
-
 def load_hyperparams(
     env_id: str,
     algo: str = "coresac",
@@ -202,41 +117,6 @@ def load_hyperparams(
     return entry
 
 
-#: Up to this many IDs, a config that lacks an ID has them all listed in the error.
-_LISTED_IDS = 30
-
-
-def no_entry_message(
-    env_id: str, path: str | os.PathLike, config: dict[str, Any], algo: str, default: str | None
-) -> str:
-    """The error line for an env ID that a config has no entry for: the IDs it has (a CPU config has a few dozen of
-    the 162), the closest one, and whether the packaged full config, used without ``-conf``, has the ID.
-
-    :param env_id: the ID asked for.
-    :param path: the config file.
-    :param config: its entries.
-    :param algo: the algorithm, whose packaged ``{algo}.yml`` is the config by default.
-    :param default: how to ask for that default (on the command line: "Dropping -conf"); ``None``: not named.
-    """
-    # ``x-...`` entries are the packaged files' YAML anchors (zoo_configs/generate.py), not IDs.
-    ids = sorted(str(key) for key in config if not str(key).startswith("x-"))
-    close = difflib.get_close_matches(env_id, ids, n=1)
-    message = f"no entry for env ID {env_id!r} in {path}" + (f"; did you mean {close[0]}?" if close else "")
-    if len(ids) <= _LISTED_IDS:
-        message += f" It has {len(ids)}: {', '.join(ids)}."
-    else:
-        message += f" It has {len(ids)} IDs."
-    full = config_dir() / f"{algo}.yml"
-    if default is not None and full.is_file() and os.path.abspath(path) != str(full.resolve()):
-        try:
-            has_id = env_id in read_config(str(full))
-        except ConfigError:
-            has_id = False
-        if has_id:
-            message += f" {default} uses the full config {full}, which has an entry for it."
-    return message
-
-
 def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """Split an entry into constructor kwargs and run settings, converting what rl_zoo3 would convert.
 
@@ -253,118 +133,6 @@ def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict
     if isinstance(model_kwargs.get("train_freq"), list):
         model_kwargs["train_freq"] = tuple(model_kwargs["train_freq"])
     return model_kwargs, run
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# Constructor defaults: the one source of every value an entry leaves out. A packaged entry holds only what differs
-# from them (zoo_configs/generate.py writes it with without_defaults); with_defaults gives back what it means.
-
-#: Keys an entry holds even at their constructor default: rl_zoo3 reads ``policy`` itself (a resumed run deletes it).
-REQUIRED_KEYS = frozenset({"policy"})
-
-#: Arguments of a policy or a features extractor that its owner passes itself (spaces, schedule, action dimension).
-_BUILT_ARGS = frozenset({"observation_space", "action_space", "lr_schedule", "action_dim"})
-
-
-def constructor_defaults(algo_class: type) -> dict[str, Any]:
-    """The default of every keyword of the algorithm's constructor that an entry may set, read from its signature
-    (:func:`inspect.signature`); a ``**kwargs`` the class passes on to its base (``RADSAC`` to SB3's ``SAC``) adds the
-    base's. Arguments without a default and those the command line sets (``env``, ``seed``, ``device``, ...) are
-    left out."""
-    return {
-        name: p.default
-        for name, p in _init_parameters(algo_class).items()
-        if p.default is not inspect.Parameter.empty and name not in _MANAGED_ARGS
-    }
-
-
-def _own_defaults(cls: Any) -> dict[str, Any] | None:
-    """The keyword defaults a policy's or features extractor's own signature states; ``None`` for what is not a
-    class. What a ``**kwargs`` passes on is not read: the class may fill it in code (``RADSACPolicy`` sets its
-    extractor so, whose ``crop_size`` ``RADSAC`` sets)."""
-    if not isinstance(cls, type):
-        return None
-    params = init_signature(cls).parameters
-    return {
-        name: p.default
-        for name, p in params.items()
-        if p.default is not inspect.Parameter.empty and name not in _BUILT_ARGS
-    }
-
-
-def _nested_defaults(
-    algo_class: type, policy: Any, policy_kwargs: dict[str, Any]
-) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
-    """The defaults of ``policy_kwargs`` (the policy's signature) and of its ``features_extractor_kwargs`` (the
-    signature of the extractor class it names, or of the policy's default one)."""
-    policy_class = getattr(algo_class, "policy_aliases", {}).get(policy) if isinstance(policy, str) else policy
-    policy_defaults = _own_defaults(policy_class)
-    if policy_defaults is None:
-        return None, None
-    extractor = policy_kwargs.get("features_extractor_class", policy_defaults.get("features_extractor_class"))
-    return policy_defaults, _own_defaults(extractor)
-
-
-def same_value(a: Any, b: Any) -> bool:
-    """Equal values of equal types, a list equal to a tuple (YAML has no tuples): ``1`` is not ``1.0`` nor ``True``."""
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(same_value(x, y) for x, y in zip(a, b))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same_value(a[key], b[key]) for key in a)
-    return type(a) is type(b) and a == b
-
-
-def _drop(mapping: dict[str, Any], defaults: dict[str, Any], keep: frozenset[str] = frozenset()) -> dict[str, Any]:
-    return {k: v for k, v in mapping.items() if k in keep or k not in defaults or not same_value(v, defaults[k])}
-
-
-def with_defaults(hyperparams: dict[str, Any], algo_class: type) -> dict[str, Any]:
-    """The hyperparameters an entry means: its own keys, and the constructor default of every key it leaves out, in
-    ``policy_kwargs`` (the policy's defaults) and its ``features_extractor_kwargs`` (the extractor's) too.
-
-    :param hyperparams: an entry (rl_zoo3 format).
-    :param algo_class: the algorithm class, e.g. ``CoReSAC``.
-    :return: a new mapping; a ``policy_kwargs`` string (rl_zoo3 evaluates those) is left as it is.
-    """
-    out = {**constructor_defaults(algo_class), **copy.deepcopy(hyperparams)}
-    given = out.get("policy_kwargs") or {}
-    if not isinstance(given, dict):
-        return out
-    policy_defaults, extractor_defaults = _nested_defaults(algo_class, out.get("policy"), given)
-    if policy_defaults is not None:
-        policy_kwargs = {**policy_defaults, **given}
-        extractor_kwargs = policy_kwargs.get("features_extractor_kwargs") or {}
-        if extractor_defaults is not None and isinstance(extractor_kwargs, dict):
-            policy_kwargs["features_extractor_kwargs"] = {**extractor_defaults, **extractor_kwargs}
-        out["policy_kwargs"] = policy_kwargs
-    return out
-
-
-def without_defaults(hyperparams: dict[str, Any], algo_class: type) -> dict[str, Any]:
-    """An entry less every key at its constructor default (:data:`REQUIRED_KEYS` stay): what a config file holds.
-
-    ``policy_kwargs`` and its ``features_extractor_kwargs`` lose their keys at the policy's and the extractor's
-    defaults, and a mapping left empty so is left out (both constructors read ``None`` as ``{}``).
-    :func:`with_defaults` of the result equals :func:`with_defaults` of ``hyperparams``.
-    """
-    defaults = constructor_defaults(algo_class)
-    out = copy.deepcopy(_drop(hyperparams, defaults, REQUIRED_KEYS))
-    given = out.get("policy_kwargs")
-    if not isinstance(given, dict):
-        return out
-    policy_defaults, extractor_defaults = _nested_defaults(algo_class, out.get("policy", defaults.get("policy")), given)
-    if policy_defaults is None:
-        return out
-    policy_kwargs = _drop(given, {k: v for k, v in policy_defaults.items() if k != "features_extractor_kwargs"})
-    extractor_kwargs = policy_kwargs.get("features_extractor_kwargs")
-    if isinstance(extractor_kwargs, dict) and extractor_defaults is not None:
-        policy_kwargs["features_extractor_kwargs"] = _drop(extractor_kwargs, extractor_defaults)
-        if extractor_kwargs and not policy_kwargs["features_extractor_kwargs"]:
-            del policy_kwargs["features_extractor_kwargs"]
-    out["policy_kwargs"] = policy_kwargs
-    if given and not policy_kwargs:
-        del out["policy_kwargs"]
-    return out
 
 
 def algorithm_class(algo: str) -> type[BaseAlgorithm]:
@@ -397,15 +165,15 @@ def check_hyperparams(
     :param cli_where: what to name in the error for those keys.
     :raises ConfigError: naming the first wrong key or value.
     """
-    params = _init_parameters(algo_class)
+    params = init_parameters(algo_class)
     accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-    valid = {name for name in params if name not in _MANAGED_ARGS} | ZOO_KEYS | RUN_KEYS
+    valid = {name for name in params if name not in MANAGED_ARGS} | ZOO_KEYS | RUN_KEYS
 
     def source(key: str) -> str:
         return cli_where if key in cli_keys else where
 
     for key, value in hyperparams.items():
-        if key in _MANAGED_ARGS:
+        if key in MANAGED_ARGS:
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) is set by the command line, not the config")
         if key not in valid:
             if accepts_any:
@@ -416,7 +184,7 @@ def check_hyperparams(
         if key in params:
             _check_value(key, value, params[key].annotation, source(key))
     for key in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "save_freq", "frame_stack"):
-        if key in hyperparams and not _is_int(hyperparams[key]):
+        if key in hyperparams and not is_int(hyperparams[key]):
             raise ConfigError(f"hyperparameter {key!r} ({source(key)}) must be an integer, got {hyperparams[key]!r}")
     for key, (lowest, highest, accepted) in VALUE_RANGES.items():
         if key in getattr(algo_class, "checked_options", ()):
@@ -455,7 +223,7 @@ def _check_crop(hyperparams: dict[str, Any], source: Any) -> None:
     """A crop larger than the configured frames fails here, before any env is built (RADSAC's ``crop_size``,
     CoReSAC's ``policy_kwargs.features_extractor_kwargs.crop_size``)."""
     env_kwargs = hyperparams.get("env_kwargs")
-    if not isinstance(env_kwargs, dict) or not all(_is_int(env_kwargs.get(k)) for k in ("height", "width")):
+    if not isinstance(env_kwargs, dict) or not all(is_int(env_kwargs.get(k)) for k in ("height", "width")):
         return
     side = min(int(env_kwargs["height"]), int(env_kwargs["width"]))
     policy_kwargs = hyperparams.get("policy_kwargs")
@@ -464,7 +232,7 @@ def _check_crop(hyperparams: dict[str, Any], source: Any) -> None:
     if isinstance(extractor, dict):
         crops["policy_kwargs"] = extractor.get("crop_size")
     for key, crop in crops.items():
-        if _is_int(crop) and not 0 < int(crop) <= side:
+        if is_int(crop) and not 0 < int(crop) <= side:
             raise ConfigError(
                 f"hyperparameter crop_size ({source(key)}) must be in [1, {side}] for the "
                 f"{env_kwargs['height']}x{env_kwargs['width']} frames of env_kwargs, got {crop}"
@@ -503,66 +271,11 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None, where: str)
             raise ConfigError(f"unknown env kwarg {key!r} for {env_id} ({where}){hint}")
 
 
-# ----------------------------------------------------------------------------------------------------------------
-# Type checks against annotations. Only what can be decided is rejected; unknown annotations accept any value.
-
-
-def _init_parameters(cls: type[Any]) -> dict[str, inspect.Parameter]:
-    """The constructor's parameters with resolved annotations. A ``**kwargs`` that a subclass passes on to its base
-    (``RADSAC`` to SB3's ``SAC``) is replaced by the base's parameters, so its keys are still checked."""
-    own = _own_init_parameters(cls)
-    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in own.values()):
-        return own
-    for base in cls.__mro__[1:]:
-        if "__init__" in vars(base) and base is not object:
-            inherited = _init_parameters(base)
-            own = {name: p for name, p in own.items() if p.kind is not inspect.Parameter.VAR_KEYWORD}
-            return {**inherited, **own}
-    return own
-
-
-def init_signature(cls: type[Any]) -> inspect.Signature:
-    """The signature of ``cls.__init__`` (with ``self``): what the class itself declares, not what ``cls(...)``
-    accepts through a metaclass or ``__new__``."""
-    return inspect.signature(cls.__init__)
-
-
-def _own_init_parameters(cls: type[Any]) -> dict[str, inspect.Parameter]:
-    signature = init_signature(cls)
-    try:
-        hints = typing.get_type_hints(cls.__init__)
-    except Exception:
-        # One unresolvable name (e.g. a type imported only for checkers) fails get_type_hints for the whole
-        # signature, which would leave every annotation a string and skip every check: resolve them one by one.
-        hints = _annotations_one_by_one(cls.__init__)
-    return {
-        name: p.replace(annotation=hints.get(name, p.annotation))
-        for name, p in signature.parameters.items()
-        if name != "self"
-    }
-
-
-def _annotations_one_by_one(function: Any) -> dict[str, Any]:
-    """The annotations of ``function`` that resolve in its module; the others are left out (unchecked)."""
-    namespace = dict(getattr(function, "__globals__", {}))
-    hints = {}
-    for name, annotation in getattr(function, "__annotations__", {}).items():
-        # typing's own resolution, one annotation at a time (of the installed class's signature, never a file's).
-        def single() -> None: ...
-
-        single.__annotations__ = {name: annotation}
-        try:
-            hints[name] = typing.get_type_hints(single, globalns=namespace)[name]
-        except Exception:
-            continue
-    return hints
-
-
 def _check_policy_kwargs(policy_kwargs: dict[str, Any], algo_class: type, policy: str, where: str) -> None:
     policy_class = getattr(algo_class, "policy_aliases", {}).get(policy)
     if policy_class is None:
         return
-    params = _init_parameters(policy_class)
+    params = init_parameters(policy_class)
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
         return
     settable = {n for n in params if n not in ("observation_space", "action_space", "lr_schedule")}
@@ -593,58 +306,7 @@ def _check_value(key: str, value: Any, annotation: Any, where: str) -> None:
             f"hyperparameter {key!r} ({where}) must be a number or 'lin_<number>', got {value!r}"
             " (YAML reads 3e-4 as text: write 3.0e-4)"
         )
-    if _matches(value, annotation) is False:
+    if matches_annotation(value, annotation) is False:
         raise ConfigError(
-            f"hyperparameter {key!r} ({where}) has the wrong type: expected {_type_name(annotation)}, got {value!r}"
+            f"hyperparameter {key!r} ({where}) has the wrong type: expected {type_name(annotation)}, got {value!r}"
         )
-
-
-def _matches(value: Any, annotation: Any) -> bool | None:
-    """``True``/``False`` when the value does or does not fit the annotation, ``None`` when it cannot be told."""
-    if annotation is inspect.Parameter.empty or annotation is Any:
-        return None
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin in (typing.Union, types.UnionType):
-        results = [_matches(value, arg) for arg in args]
-        if any(r is True for r in results):
-            return True
-        return None if any(r is None for r in results) else False
-    if annotation is type(None):
-        return value is None
-    if annotation is bool:
-        return isinstance(value, bool)
-    if annotation is int:
-        return _is_int(value)
-    if annotation is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if annotation is str:
-        return isinstance(value, str)
-    if origin is tuple or annotation is tuple:
-        if not isinstance(value, (list, tuple)):
-            return False
-        if args and Ellipsis not in args:
-            if len(args) != len(value):
-                return False
-            results = [_matches(v, a) for v, a in zip(value, args)]
-            return False if any(r is False for r in results) else True
-        return True
-    if origin in (list, collections.abc.Sequence) or annotation is list:
-        return isinstance(value, (list, tuple))
-    if origin is dict or annotation is dict:
-        return isinstance(value, dict)
-    if origin is type:
-        return isinstance(value, (str, type))
-    if origin is collections.abc.Callable:
-        return callable(value)
-    return None
-
-
-def _type_name(annotation: Any) -> str:
-    if isinstance(annotation, type):
-        return annotation.__name__
-    return str(annotation).replace("typing.", "")
-
-
-def _is_int(value: Any) -> typing.TypeGuard[int]:
-    return isinstance(value, int) and not isinstance(value, bool)

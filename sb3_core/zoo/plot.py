@@ -448,7 +448,7 @@ def _run_by_env(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Pa
 def main(argv: list[str] | None = None) -> None:
     """Console entry point (``coresac-plot``)."""
     from sb3_core.zoo.cli import fail
-    from sb3_core.zoo.hyperparams import ConfigError
+    from sb3_core.zoo.config_files import ConfigError
 
     try:
         run(argv)

@@ -18,8 +18,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-from sb3_core.zoo.hyperparams import ConfigError, algorithm_class, init_signature
+from sb3_core.zoo.config_files import ConfigError
+from sb3_core.zoo.hyperparams import algorithm_class
 from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
+from sb3_core.zoo.signatures import init_signature
 
 #: Replay capacity when a model is loaded only to act.
 INFERENCE_BUFFER_SIZE = 64

@@ -254,7 +254,8 @@ def machine_record(cell: Cell) -> dict[str, str]:
 
 def _config_entry(cell: Cell) -> dict[str, Any]:
     """The cell's hyperparameter entry in its config (empty when the config has none for its env ID)."""
-    from sb3_core.zoo.hyperparams import ConfigError, load_hyperparams
+    from sb3_core.zoo.config_files import ConfigError
+    from sb3_core.zoo.hyperparams import load_hyperparams
 
     try:
         return load_hyperparams(cell.env_id, cell.variant.algo, cell.variant.conf, check=False)
@@ -439,15 +440,8 @@ def check_cells(cells: Sequence[Cell], train_args: Sequence[str], grid_file: str
         raise SweepError(message) from None
 
     from sb3_core.zoo import cli
-    from sb3_core.zoo.hyperparams import (
-        ALGORITHMS,
-        ConfigError,
-        algorithm_class,
-        check_hyperparams,
-        config_dir,
-        read_config,
-        resolve_conf_file,
-    )
+    from sb3_core.zoo.config_files import ConfigError, config_dir, read_config, resolve_conf_file
+    from sb3_core.zoo.hyperparams import ALGORITHMS, algorithm_class, check_hyperparams
     from sb3_core.zoo.named_classes import NamedClassError, check_named_classes
 
     cli.register_algorithms()

@@ -43,7 +43,7 @@ import yaml
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
 from sb3_core.zoo.checkpoint import is_complete, newest_state
-from sb3_core.zoo.hyperparams import ConfigError, config_dir, resolve_conf_file
+from sb3_core.zoo.config_files import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo.runs import (
     CHECKPOINT_PREFIX,
     checkpoint_step,
