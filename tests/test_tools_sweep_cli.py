@@ -121,6 +121,19 @@ def test_a_variant_with_its_own_seeds_runs_those_and_seed_picks_among_them(tmp_p
     assert cells("--seed", "1", "2") == [("coresac", "1"), ("coresac", "2"), ("coresac-clean", "1")]
 
 
+def _complete_checkpoint(run: Path, steps: int) -> None:
+    """The files of a complete checkpoint (empty, with the manifest that names them): what the sweep resumes from."""
+    import json
+
+    from sb3_core.zoo.runs import checkpoint_files
+
+    files = checkpoint_files(run, steps)
+    for path in files.values():
+        path.write_bytes(b"")
+    record = {"steps": steps, "files": {key: path.name for key, path in files.items()}}
+    files["model"].with_suffix(".complete").write_text(json.dumps(record))
+
+
 def _progress_csv(run: Path, rows: list[tuple[int, float]]) -> None:
     """SB3's progress.csv columns that the sweep's progress reads: total steps and the attempt's steps per second."""
     lines = ["time/fps,time/total_timesteps,train/actor_loss"] + [f"{fps},{steps},0.1" for steps, fps in rows]
@@ -134,7 +147,7 @@ def test_dry_run_shows_each_cells_step_last_evaluation_rate_and_time_left(tmp_pa
     name = CLEAN.replace("/", "-")
     # Seed 0: running in its resumed (second) folder, at step 3000 of 10000, 2.5 steps/s in this attempt.
     first = _fake_run(folder, "sac", "sac", CLEAN, 0, 1, [1000], np.array([[5.0, 7.0]]))
-    (first / "rl_model_1500_steps.zip").write_bytes(b"")
+    _complete_checkpoint(first, 1500)
     running = _fake_run(folder, "sac", "sac", CLEAN, 0, 2, [1000, 2000], np.array([[5.0, 7.0], [20.0, 30.0]]))
     for run in (first, running):
         (run / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
@@ -143,7 +156,7 @@ def test_dry_run_shows_each_cells_step_last_evaluation_rate_and_time_left(tmp_pa
     # Seed 1: stopped at its checkpoint (no progress.csv); its one ended attempt ran 2000 steps in 1000 s.
     stopped = _fake_run(folder, "sac", "sac", CLEAN, 1, 1, [1000], np.array([[1.0, 3.0]]))
     (stopped / name / "args.yml").write_text(yaml.safe_dump({"env": CLEAN, "algo": "sac", "n_timesteps": 10_000}))
-    (stopped / "rl_model_2000_steps.zip").write_bytes(b"")
+    _complete_checkpoint(stopped, 2000)
     records = [{"argv": ["python"], "resume_step": 0}, {"status": "failed", "steps": 2000, "wall_s": 1000.0}]
     (stopped.parent.parent / sweep.ATTEMPTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in records))
 

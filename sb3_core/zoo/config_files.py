@@ -9,8 +9,6 @@ import os
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 
 class ConfigError(ValueError):
     """A configuration mistake the user can fix: the message is one line naming the key, ID or file."""
@@ -80,18 +78,9 @@ def read_config(conf_file: str) -> dict[str, Any]:
     :param conf_file: path of a ``.yml``/``.yaml`` file.
     :return: the mapping env ID -> entry.
     """
-    from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml
+    from sb3_core.zoo.safe_files import load_yaml_file
 
-    try:
-        config = load_yaml(conf_file)  # as data, and bounded: a config may come from anyone
-    except FileNotFoundError:
-        raise ConfigError(f"config file {conf_file} not found") from None
-    except OSError as e:
-        raise ConfigError(f"config file {conf_file}: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"config file {conf_file} is not valid YAML: {' '.join(str(e).split())}") from None
-    except UnsafeFileError as e:
-        raise ConfigError(f"config file {e}") from None
+    config = load_yaml_file(conf_file, "config file", ConfigError)  # as data, bounded: it may come from anyone
     if not isinstance(config, dict):
         raise ConfigError(f"config file {conf_file} must map env IDs to hyperparameter entries")
     return config

@@ -28,6 +28,7 @@ import collections
 import io
 import os
 import pickle
+from collections.abc import Callable
 from typing import Any
 
 import yaml
@@ -243,6 +244,23 @@ def load_yaml(source: str | os.PathLike | io.TextIOBase) -> Any:
         ) from None
     finally:
         loader.dispose()
+
+
+def load_yaml_file(path: str | os.PathLike, label: str, error: Callable[[str], Exception]) -> Any:
+    """:func:`load_yaml` of a file the user named, each failure as one line: ``error("{label} {path}: ...")``.
+
+    :param path: the file.
+    :param label: how the message names it, before its path (``"config file"``, ``"--grid"``).
+    :param error: the exception class the caller's command reports in one line (``ConfigError``, ``SweepError``).
+    """
+    try:
+        return load_yaml(path)
+    except OSError as e:
+        raise error(f"{label} {path}: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise error(f"{label} {path} is not valid YAML: {' '.join(str(e).split())}") from None
+    except UnsafeFileError as e:  # its message starts with the path
+        raise error(f"{label} {e}") from None
 
 
 def _too_deep(name: str) -> UnsafeFileError:

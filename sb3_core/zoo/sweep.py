@@ -57,9 +57,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml, parse_key_values, parse_literal
+from sb3_core.zoo.safe_files import UnsafeFileError, load_yaml_file, parse_key_values, parse_literal
 
 # The cells and their state live in sweep_folder, shared with sweep_results and plot; re-exported here.
 from sb3_core.zoo.sweep_folder import (  # noqa: F401
@@ -350,14 +348,7 @@ def load_grid(path: str | os.PathLike) -> dict[str, Any]:
 
     :raises SweepError: unreadable file, unknown key, or a malformed variant.
     """
-    try:
-        grid = load_yaml(path)  # as data, and bounded: a grid on shared storage may be anyone's
-    except OSError as e:
-        raise SweepError(f"--grid {path}: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise SweepError(f"--grid {path} is not valid YAML: {' '.join(str(e).split())}") from None
-    except UnsafeFileError as e:
-        raise SweepError(f"--grid {e}") from None
+    grid = load_yaml_file(path, "--grid", SweepError)  # as data, bounded: a grid on shared storage may be anyone's
     if not isinstance(grid, dict) or not isinstance(grid.get("variants"), dict) or not grid["variants"]:
         raise SweepError(f"--grid {path}: expected a mapping with a non-empty 'variants' mapping")
     unknown = set(grid) - _GRID_KEYS
