@@ -31,8 +31,8 @@ import distracting_envs  # noqa: F401  (registers the IDs)
 from sb3_core import CoReSAC
 from sb3_core.precision import MIXED_PRECISION_CHOICES
 from sb3_core.update import UpdateReport
-from sb3_core.zoo.checkpoint import files_of_model
 from sb3_core.zoo.hyperparams import load_hyperparams, split_hyperparams
+from sb3_core.zoo.runs import files_of_model
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -82,7 +82,8 @@ def test_a_save_killed_mid_write_leaves_the_previous_checkpoint_loadable(tmp_pat
 
 
 def test_an_exception_mid_write_keeps_the_checkpoint_it_would_replace(tmp_path):
-    from sb3_core.zoo.checkpoint import checkpoint_files, save_checkpoint
+    from sb3_core.zoo.checkpoint import save_checkpoint
+    from sb3_core.zoo.runs import checkpoint_files
 
     model = _sac_after_20_steps()
     paths = save_checkpoint(model, tmp_path)

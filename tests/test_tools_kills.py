@@ -74,7 +74,8 @@ def _conf(tmp_path: Path) -> Path:
 )
 def test_a_kill_at_any_moment_resumes_losing_at_most_the_steps_since_the_last_checkpoint(moment, complete, tmp_path):
     from sb3_core.zoo import plot
-    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
+    from sb3_core.zoo.checkpoint import latest_checkpoint
+    from sb3_core.zoo.runs import checkpoint_step
     from sb3_core.zoo.safe_files import load_yaml
 
     logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"
@@ -115,7 +116,8 @@ def _signal_moments() -> list:
 
 @pytest.mark.parametrize("moment, signum", _signal_moments())
 def test_a_signal_at_any_moment_resumes_with_every_evaluation_once(moment, signum, tmp_path):
-    from sb3_core.zoo.checkpoint import checkpoint_step, latest_checkpoint
+    from sb3_core.zoo.checkpoint import latest_checkpoint
+    from sb3_core.zoo.runs import checkpoint_step
     from sb3_core.zoo.safe_files import load_yaml
 
     logs, run = tmp_path / "logs", tmp_path / "logs" / "coresac" / f"{NAME}_1"

@@ -11,9 +11,9 @@ One checkpoint at ``N`` agent steps is three files in the run folder, named like
 Each file is written to a temporary name, flushed to disk and renamed, then a manifest
 ``rl_model_{N}_steps.complete`` (JSON: the step and the three file names) is written the same way, last: a process
 killed at any moment (SIGKILL) leaves either a complete checkpoint or none, and only a state whose manifest names
-files that all exist counts (:func:`is_complete`). No complete state is deleted before a newer one is complete. A save that fails
-(a full disk) or is interrupted removes the files it had written; what a killed save leaves (``.*.tmp`` files, a
-buffer without its manifest) is deleted by the next :func:`prune_checkpoints`.
+files that all exist counts (:func:`is_complete`). No complete state is deleted before a newer one is complete. A
+save that fails (a full disk) or is interrupted removes the files it had written; what a killed save leaves
+(``.*.tmp`` files, a buffer without its manifest) is deleted by the next :func:`prune_checkpoints`.
 
 A finished run's resumable state sits next to its final model, under rl_zoo3's ``--save-replay-buffer`` name:
 ``replay_buffer.pkl`` and ``rng_state.pkl`` (:func:`save_final_state`), with its manifest ``{ID}.complete``, so
@@ -42,19 +42,16 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-# The names and steps of checkpoints are the run folder's layout (sb3_core.zoo.runs); imported from here too.
-from sb3_core.zoo.runs import (  # noqa: F401
+# The file names are the run folder's layout, spelled in sb3_core.zoo.runs.
+from sb3_core.zoo.runs import (
     CHECKPOINT_PREFIX,
-    CHECKPOINT_ZIP,
     FINAL_REPLAY_BUFFER,
     checkpoint_files,
-    checkpoint_step,
     checkpoint_zips,
     files_of_model,
     final_model,
     final_state_files,
     run_env_name,
-    saved_step,
     state_pickles,
 )
 from sb3_core.zoo.safe_files import UnsafeFileError, load_pickle
@@ -86,6 +83,12 @@ def newest_state(run: str | os.PathLike, env_id: str | None = None) -> Path | No
     if checkpoint is not None:
         return checkpoint
     return final if final.is_file() else None
+
+
+def newest_complete_state(run: str | os.PathLike, env_id: str | None = None) -> Path | None:
+    """:func:`newest_state` when that state is complete (its buffer and RNG states are there), else ``None``."""
+    state = newest_state(run, env_id)
+    return state if state is not None and is_complete(state) else None
 
 
 # ---------------------------------------------------------------------------------------------------- manifests

@@ -45,14 +45,13 @@ counter kept, Ctrl-C remembered) and the final save (the replay buffer written w
 from __future__ import annotations
 
 import collections
-import collections.abc
 import importlib
 import os
 import pprint
 import re
 import runpy
 import shlex
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -310,7 +309,7 @@ class CoreExperimentManager(ExperimentManager):
                 f"-conf {self.config}: cannot read its hyperparams ({type(e).__name__}: {e}); a Python config "
                 "defines hyperparams = {env_id: {key: value, ...}}"
             ) from None
-        if not isinstance(entries, collections.abc.Mapping):
+        if not isinstance(entries, Mapping):
             raise ConfigError(
                 f"-conf {self.config}: its hyperparams is a {type(entries).__name__}; a Python config defines "
                 "hyperparams = {env_id: {key: value, ...}}"

@@ -171,7 +171,7 @@ def progress_rows(run: Path) -> list[dict[str, str]]:
 
 def cell_state(cell: Cell) -> CellState:
     """Finished, resumable from a checkpoint, or not started (see :class:`CellState`)."""
-    from sb3_core.zoo.checkpoint import is_complete, newest_state
+    from sb3_core.zoo.checkpoint import newest_complete_state
 
     best: tuple[int, int, Path] | None = None
     for k, run in enumerate(cell.run_folders()):
@@ -179,8 +179,9 @@ def cell_state(cell: Cell) -> CellState:
         steps, target = saved_step(final) if final.is_file() else None, target_timesteps(run)
         if steps is not None and target is not None and steps >= target:
             return CellState(run, None, steps)
-        state = newest_state(run, cell.env_id)  # what train -i resumes this folder from
-        if state is not None and is_complete(state):  # a grid's cell resumes with its buffer, or starts anew
+        # What train -i resumes this folder from, when complete: a grid's cell resumes with its buffer, or starts anew.
+        state = newest_complete_state(run, cell.env_id)
+        if state is not None:
             candidate = (model_step(state) or 0, k, run)
             best = candidate if best is None or candidate[:2] > best[:2] else best
     recorded = recorded_finished_cells(cell.folder).get((cell.variant.name, cell.env_id, cell.seed))

@@ -42,7 +42,7 @@ import yaml
 
 from sb3_core.errors import TrainingDivergedError
 from sb3_core.zoo import cli
-from sb3_core.zoo.checkpoint import is_complete, newest_state
+from sb3_core.zoo.checkpoint import is_complete, newest_complete_state, newest_state
 from sb3_core.zoo.config_files import ConfigError, config_dir, resolve_conf_file
 from sb3_core.zoo.runs import (
     CHECKPOINT_PREFIX,
@@ -305,7 +305,8 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(1) from None
     except KeyboardInterrupt:
         managers.remove_if_empty()
-        checkpoint = _newest_complete_state(managers.save_path, managers.manager)
+        save_path, manager = managers.save_path, managers.manager  # a save path only once the manager is made
+        checkpoint = newest_complete_state(save_path, manager.env_name.gym_id) if save_path else None
         if checkpoint is not None:
             # Ctrl-C (or SIGTERM) while the final model and state were saved: the newest complete state resumes.
             print(
@@ -421,7 +422,7 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
                 final.unlink(missing_ok=True)
                 if error.filename is None:  # rl_zoo3's save of it: its failed write() named no file
                     where = str(final)
-        state = _newest_complete_state(save_path, manager)
+        state = newest_complete_state(save_path, manager.env_name.gym_id)
         if state is not None:
             what = (
                 "the last complete checkpoint" if checkpoint_step(state) is not None else "the complete final state of"
@@ -433,15 +434,6 @@ def _report_write_failure(error: OSError, manager: Any) -> None:
         resume = f"; free space (or fix the permissions), then resume with: {manager.resume_command()}"
     print(f"{PROG}: error: cannot write {where}: {error.strerror}; kept {kept}{resume}", file=sys.stderr)
     raise SystemExit(1) from None
-
-
-def _newest_complete_state(save_path: str | os.PathLike | None, manager: Any) -> Path | None:
-    """The state a resume of this run would start from (:func:`~sb3_core.zoo.checkpoint.newest_state`), when it is
-    complete; ``None`` before the run folder exists or when nothing in it resumes."""
-    if not save_path:
-        return None
-    state = newest_state(save_path, manager.env_name.gym_id if manager is not None else None)
-    return state if state is not None and is_complete(state) else None
 
 
 class Preempted(KeyboardInterrupt):
