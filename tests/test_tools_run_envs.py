@@ -4,7 +4,6 @@ safely), a Python ``-conf`` read without rl_zoo3's whole-mapping ``env_kwargs`` 
 
 from __future__ import annotations
 
-import argparse
 import os
 import pickle
 from pathlib import Path
@@ -18,32 +17,18 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 import distracting_envs  # noqa: F401  (registers the DCS IDs)
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
 from conftest import SMALL_RENDER
-from sb3_core.zoo import cli, protocol, train
+from sb3_core.zoo import protocol, train
 from sb3_core.zoo.config_files import ConfigError
 from test_tools_untrusted_files import Payload
 from test_zoo_toy_env import TINY_SAC, TOY_ID, one_torch_thread  # noqa: F401  (fixture)
-from train_runs import exit_line
+from train_runs import exit_line, experiment_manager
 
 DCS_ID = "DCS/cartpole-swingup-dynamic-medium-v0"
 NAME = "ZooToy-pixel-target-v0"
 
 
 def _manager(tmp_path: Path, env_id: str, config: Path, **options):  # type: ignore[no-untyped-def]
-    from sb3_core.zoo.experiment import CoreExperimentManager
-
-    cli.register_algorithms()
-    args = argparse.Namespace(algo="sac", env=env_id, seed=3)
-    return CoreExperimentManager(
-        args,
-        "sac",
-        env_id,
-        str(tmp_path / "logs"),
-        config=str(config),
-        seed=3,
-        log_interval=-1,
-        verbose=1,
-        **options,
-    )
+    return experiment_manager(tmp_path, env_id, config, seed=3, verbose=1, **options)
 
 
 def _chain(env) -> list[str]:  # type: ignore[no-untyped-def]

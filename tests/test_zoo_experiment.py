@@ -3,14 +3,12 @@ trains a tiny run: no class attribute to set first, the env timed by its wrapper
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 import yaml
 
 import test_zoo_toy_env  # noqa: F401  (registers the toy ID)
-from sb3_core.zoo import cli
 from test_zoo_toy_env import TINY_SAC, TOY_ID, one_torch_thread  # noqa: F401  (fixture)
+from train_runs import experiment_manager
 
 STEPS = TINY_SAC["n_timesteps"]
 
@@ -22,25 +20,10 @@ ENTRY = {
 
 
 def _manager(tmp_path, **options):
-    from sb3_core.zoo.experiment import CoreExperimentManager
-
-    cli.register_algorithms()
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({TOY_ID: ENTRY}))
-    args = argparse.Namespace(algo="sac", env=TOY_ID, seed=1)
-    return CoreExperimentManager(
-        args,
-        "sac",
-        TOY_ID,
-        str(tmp_path / "logs"),
-        eval_freq=100,
-        n_eval_episodes=5,
-        save_freq=100,
-        config=str(conf),
-        seed=1,
-        log_interval=-1,
-        verbose=0,
-        **options,
+    return experiment_manager(
+        tmp_path, TOY_ID, conf, seed=1, verbose=0, eval_freq=100, n_eval_episodes=5, save_freq=100, **options
     )
 
 

@@ -208,6 +208,32 @@ def train_output(capsys: pytest.CaptureFixture[str], argv: list[str], exit_code:
     return capsys.readouterr().out
 
 
+def experiment_manager(tmp_path: Path, env_id: str, config: Path, seed: int, verbose: int, **options: Any) -> Any:
+    """A ``CoreExperimentManager`` built directly, as ``sb3_core.zoo.train`` builds it for rl_zoo3: ``sac`` on
+    ``env_id`` with ``config``, logging under ``tmp_path/logs``.
+
+    :param options: the other constructor arguments (``eval_freq``, ``env_kwargs``, ``explicit_cli``, ...).
+    """
+    import argparse
+
+    from sb3_core.zoo import cli
+    from sb3_core.zoo.experiment import CoreExperimentManager
+
+    cli.register_algorithms()
+    args = argparse.Namespace(algo="sac", env=env_id, seed=seed)
+    return CoreExperimentManager(
+        args,
+        "sac",
+        env_id,
+        str(tmp_path / "logs"),
+        config=str(config),
+        seed=seed,
+        log_interval=-1,
+        verbose=verbose,
+        **options,
+    )
+
+
 def exit_line(capsys: pytest.CaptureFixture[str], call: Callable[[], object]) -> str:
     """Call a tool that must stop with a non-zero status; the last line it wrote to stderr.
 
